@@ -1,0 +1,345 @@
+"""Case files: TOML in, validated SI parameter objects out.
+
+The format is defined by ``paper.toml`` (shipped in ``spallkit/data``): tables
+``[bearing]``, ``[assembly]``, ``[operating]`` (required) and ``[damping]``, ``[defect]``,
+``[simulation]``, ``[spectrum]`` (optional). Units are part of every key name; this module
+is the only place where millimetres, micrometres and degrees are converted to SI.
+
+Every mistake is reported as one :class:`~spallkit.errors.CaseFileError` line naming the
+table, the key, the value and what is allowed.
+"""
+
+from __future__ import annotations
+
+import difflib
+import hashlib
+import math
+import tomllib
+from importlib import resources
+from pathlib import Path
+from typing import Annotated, Any, Literal
+
+from annotated_types import Ge, Gt, Le, Lt
+from pydantic import BaseModel, ConfigDict, Field, ValidationError, model_validator
+
+from .bearing import Bearing
+from .defect import Defect, SquareDefect, TabulatedDefect
+from .errors import CaseFileError
+from .params import (
+    Assembly,
+    Case,
+    ContactDamping,
+    OperatingPoint,
+    SimulationSettings,
+    SpectrumSettings,
+)
+
+MM, UM, DEG = 1e-3, 1e-6, math.pi / 180.0
+
+Finite = Field(allow_inf_nan=False)
+Positive = Annotated[float, Gt(0), Field(allow_inf_nan=False)]
+NonNegative = Annotated[float, Ge(0), Field(allow_inf_nan=False)]
+
+
+class _Table(BaseModel):
+    model_config = ConfigDict(extra="forbid", frozen=True, strict=True)
+
+
+class BearingTable(_Table):
+    n_balls: Annotated[int, Ge(3), Le(100)]
+    ball_radius_mm: Annotated[float, Gt(0), Lt(1000), Field(allow_inf_nan=False)]
+    pitch_radius_mm: Annotated[float, Gt(0), Lt(10000), Field(allow_inf_nan=False)]
+    clearance_um: Annotated[float, Gt(-1000), Lt(1000), Field(allow_inf_nan=False)] = 0.0
+    contact_angle_deg: Annotated[float, Ge(0), Lt(90), Field(allow_inf_nan=False)] = 0.0
+    load_deflection_factor: Positive
+
+    @model_validator(mode="after")
+    def _geometry(self) -> BearingTable:
+        if self.ball_radius_mm >= self.pitch_radius_mm:
+            raise ValueError(
+                f"ball_radius_mm = {self.ball_radius_mm} must be smaller than "
+                f"pitch_radius_mm = {self.pitch_radius_mm}")
+        # Balls of radius R_b on a pitch circle R_p overlap unless R_b <= R_p sin(pi / N_b).
+        limit = self.pitch_radius_mm * math.sin(math.pi / self.n_balls)
+        if self.ball_radius_mm > limit:
+            raise ValueError(
+                f"ball_radius_mm = {self.ball_radius_mm}: {self.n_balls} balls overlap on a "
+                f"pitch radius of {self.pitch_radius_mm} mm; allowed range (0, {limit:.4g}]")
+        return self
+
+    def to_si(self) -> Bearing:
+        return Bearing(
+            n_balls=self.n_balls,
+            ball_radius_m=self.ball_radius_mm * MM,
+            pitch_radius_m=self.pitch_radius_mm * MM,
+            clearance_m=self.clearance_um * UM,
+            contact_angle_rad=self.contact_angle_deg * DEG,
+            load_deflection_factor=self.load_deflection_factor,
+        )
+
+
+class AssemblyTable(_Table):
+    inner_mass_kg: Positive
+    outer_mass_kg: Positive
+    support_stiffness_x_N_per_m: Positive
+    support_stiffness_y_N_per_m: Positive
+    support_damping_x_Ns_per_m: NonNegative
+    support_damping_y_Ns_per_m: NonNegative
+
+    def to_si(self) -> Assembly:
+        return Assembly(**self.model_dump())
+
+
+class DampingTable(_Table):
+    contact_damping_ratio: Annotated[float, Ge(0), Le(1), Field(allow_inf_nan=False)] | None = None
+    contact_damping_Ns_per_m: NonNegative | None = None
+
+    @model_validator(mode="after")
+    def _one(self) -> DampingTable:
+        if self.contact_damping_ratio is not None and self.contact_damping_Ns_per_m is not None:
+            raise ValueError("give contact_damping_ratio or contact_damping_Ns_per_m, not both")
+        return self
+
+    def to_si(self) -> ContactDamping:
+        if self.contact_damping_Ns_per_m is not None:
+            return ContactDamping(ratio=None, constant_Ns_per_m=self.contact_damping_Ns_per_m)
+        ratio = 1e-5 if self.contact_damping_ratio is None else self.contact_damping_ratio
+        return ContactDamping(ratio=ratio)
+
+
+class OperatingTable(_Table):
+    shaft_speed_hz: Annotated[float, Gt(0), Le(2000), Field(allow_inf_nan=False)]
+    load_x_N: Annotated[float, Field(allow_inf_nan=False)] = 0.0
+    load_y_N: Annotated[float, Field(allow_inf_nan=False)] = 0.0
+    slip_percent: Annotated[float, Ge(0), Le(10), Field(allow_inf_nan=False)] = 0.0
+    seed: Annotated[int, Ge(0)] = 0
+
+    @model_validator(mode="after")
+    def _loaded(self) -> OperatingTable:
+        if self.load_x_N == 0.0 and self.load_y_N == 0.0:
+            raise ValueError(
+                "load_x_N and load_y_N are both 0: an unloaded bearing has no load zone; "
+                "give a radial load, e.g. load_y_N = -400.0")
+        return self
+
+    def to_si(self) -> OperatingPoint:
+        return OperatingPoint(**self.model_dump())
+
+
+class DefectTable(_Table):
+    race: Literal["outer", "inner"] = "outer"
+    shape: Literal["square", "tabulated"] = "square"
+    extent_deg: Annotated[float, Gt(0), Lt(360), Field(allow_inf_nan=False)] | None = None
+    depth_um: Annotated[float, Gt(0), Lt(10000), Field(allow_inf_nan=False)] | None = None
+    center_deg: Annotated[float, Ge(-360), Le(360), Field(allow_inf_nan=False)] = 270.0
+    profile_angle_deg: list[Annotated[float, Ge(-180), Le(180), Finite]] | None = None
+    profile_depth_um: list[Annotated[float, Ge(0), Lt(10000), Finite]] | None = None
+
+    @model_validator(mode="after")
+    def _shape(self) -> DefectTable:
+        if self.shape == "square":
+            for key in ("extent_deg", "depth_um"):
+                if getattr(self, key) is None:
+                    raise ValueError(f"a square defect needs {key}")
+            for key in ("profile_angle_deg", "profile_depth_um"):
+                if getattr(self, key) is not None:
+                    raise ValueError(f"{key} belongs to shape = \"tabulated\", not \"square\"")
+        else:
+            a, d = self.profile_angle_deg, self.profile_depth_um
+            if a is None or d is None:
+                raise ValueError("a tabulated defect needs profile_angle_deg and profile_depth_um")
+            if len(a) != len(d) or len(a) < 2:
+                raise ValueError("profile_angle_deg and profile_depth_um need equal lengths >= 2")
+            if any(b <= c for c, b in zip(a, a[1:], strict=False)):
+                raise ValueError("profile_angle_deg must be strictly increasing")
+            if max(d) <= 0.0:
+                raise ValueError("profile_depth_um must be > 0 somewhere")
+            for key in ("extent_deg", "depth_um"):
+                if getattr(self, key) is not None:
+                    raise ValueError(
+                        f"{key} is implied by the table for shape = \"tabulated\"; remove it")
+        return self
+
+    def to_si(self) -> Defect:
+        if self.shape == "square":
+            return SquareDefect(extent_rad=self.extent_deg * DEG, depth_m=self.depth_um * UM,
+                                center_rad=self.center_deg * DEG, race=self.race)
+        return TabulatedDefect(
+            offset_rad=tuple(a * DEG for a in self.profile_angle_deg),
+            depth_m=tuple(d * UM for d in self.profile_depth_um),
+            center_rad=self.center_deg * DEG, race=self.race)
+
+
+class SimulationTable(_Table):
+    duration_s: Annotated[float, Gt(0), Le(3600), Field(allow_inf_nan=False)] = 2.1
+    sample_rate_hz: Annotated[float, Gt(0), Le(10e6), Field(allow_inf_nan=False)] = 32768.0
+
+    def to_si(self) -> SimulationSettings:
+        return SimulationSettings(**self.model_dump())
+
+
+class SpectrumTable(_Table):
+    window: Literal["hann", "hamming", "blackman", "boxcar", "flattop"] = "hann"
+    resolution_hz: Positive = 128.0
+
+    def to_si(self) -> SpectrumSettings:
+        return SpectrumSettings(**self.model_dump())
+
+
+class CaseFile(_Table):
+    """The whole case file; table names as in ``paper.toml``."""
+
+    bearing: BearingTable
+    assembly: AssemblyTable
+    operating: OperatingTable
+    damping: DampingTable = DampingTable()
+    defect: DefectTable | None = None
+    simulation: SimulationTable = SimulationTable()
+    spectrum: SpectrumTable = SpectrumTable()
+
+    def to_case(self) -> Case:
+        return Case(
+            bearing=self.bearing.to_si(),
+            assembly=self.assembly.to_si(),
+            operating=self.operating.to_si(),
+            damping=self.damping.to_si(),
+            defect=None if self.defect is None else self.defect.to_si(),
+            simulation=self.simulation.to_si(),
+            spectrum=self.spectrum.to_si(),
+        )
+
+
+def _allowed(model: type[BaseModel], key: str) -> str:
+    """Describe a field's allowed range from its constraints, e.g. ``(0, 360)``."""
+    info = model.model_fields.get(key)
+    if info is None:
+        return ""
+    lo = hi = None
+    lo_open = hi_open = True
+    metadata = list(info.metadata)
+    for arg in getattr(info.annotation, "__args__", ()):  # Optional[Annotated[...]]
+        metadata += list(getattr(arg, "__metadata__", ()))
+    for m in metadata:
+        if isinstance(m, Gt):
+            lo = m.gt
+        elif isinstance(m, Ge):
+            lo, lo_open = m.ge, False
+        elif isinstance(m, Lt):
+            hi = m.lt
+        elif isinstance(m, Le):
+            hi, hi_open = m.le, False
+    if lo is None and hi is None:
+        return ""
+    left = "(" if lo_open or lo is None else "["
+    right = ")" if hi_open or hi is None else "]"
+    return (f"; allowed range {left}{'-inf' if lo is None else lo}, "
+            f"{'inf' if hi is None else hi}{right}")
+
+
+_TABLES: dict[str, type[_Table]] = {
+    name: field.annotation if isinstance(field.annotation, type) else DefectTable
+    for name, field in CaseFile.model_fields.items()
+}
+
+
+def _describe(error: dict[str, Any]) -> str:
+    loc = [str(p) for p in error["loc"]]
+    kind = error["type"]
+    table = loc[0] if loc else ""
+    key = loc[1] if len(loc) > 1 and not loc[1].isdigit() else ""
+    # pydantic adds union-branch names (e.g. "function-after[...]") to the location
+    key = "" if key.startswith(("function", "constrained", "list", "float", "int")) else key
+    if kind == "extra_forbidden":
+        if len(loc) == 1:
+            return (f"unknown table [{table}]; allowed tables: "
+                    + ", ".join(f"[{t}]" for t in CaseFile.model_fields))
+        model = _TABLES.get(table)
+        names = list(model.model_fields) if model else []
+        close = difflib.get_close_matches(loc[-1], names, n=1, cutoff=0.6)
+        hint = f"; did you mean '{close[0]}'? (units are part of the key)" if close else ""
+        return f"[{table}] unknown key '{loc[-1]}'{hint}; allowed keys: {', '.join(names)}"
+    if kind == "missing":
+        if len(loc) == 1:
+            return f"missing table [{table}]"
+        return f"[{table}] missing key '{loc[-1]}'"
+    msg = error["msg"].removeprefix("Value error, ")
+    if kind == "value_error" and not key:
+        return f"[{table}] {msg}"
+    where = f"[{table}] {key}" if key else f"[{table}]"
+    value = error.get("input")
+    rng = _allowed(_TABLES[table], key) if key and table in _TABLES else ""
+    return f"{where} = {value!r}: {msg[0].lower() + msg[1:]}{rng}"
+
+
+def parse_case(data: dict[str, Any], *, source: str = "case") -> Case:
+    """Validate a case-file dictionary (as read from TOML) into a :class:`Case`."""
+    return read_case_file(data, source=source).to_case()
+
+
+def read_case_file(data: dict[str, Any], *, source: str = "case") -> CaseFile:
+    try:
+        return CaseFile.model_validate(data)
+    except ValidationError as exc:
+        first = exc.errors()[0]
+        raise CaseFileError(f"{source}: {_describe(first)}") from None
+    except ValueError as exc:  # raised by a parameter object's own checks
+        raise CaseFileError(f"{source}: {exc}") from None
+
+
+def load_toml(path: str | Path) -> dict[str, Any]:
+    path = Path(path)
+    try:
+        text = path.read_text(encoding="utf-8")
+    except FileNotFoundError:
+        raise CaseFileError(f"{path}: no such file; give the path of a case file "
+                            "such as paper.toml") from None
+    except (IsADirectoryError, PermissionError, UnicodeDecodeError) as exc:
+        raise CaseFileError(f"{path}: cannot read it as a text file ({exc.strerror or exc})"
+                            ) from None
+    try:
+        return tomllib.loads(text)
+    except tomllib.TOMLDecodeError as exc:
+        raise CaseFileError(f"{path}: not valid TOML ({exc})") from None
+
+
+def load_case(path: str | Path) -> Case:
+    """Read and validate a case file into SI parameter objects."""
+    return parse_case(load_toml(path), source=str(path))
+
+
+def paper_case_text() -> str:
+    """The paper's case study (Section 4.1, Table 1), as shipped with spallkit."""
+    return resources.files("spallkit").joinpath("data/paper.toml").read_text(encoding="utf-8")
+
+
+def paper_case() -> Case:
+    return parse_case(tomllib.loads(paper_case_text()), source="paper.toml")
+
+
+def case_hash(text_or_data: str | bytes) -> str:
+    """SHA-256 of a case file's bytes, for provenance."""
+    data = text_or_data.encode() if isinstance(text_or_data, str) else text_or_data
+    return hashlib.sha256(data).hexdigest()
+
+
+def case_to_toml(case_file: CaseFile) -> str:
+    """Write a validated case file back as TOML (the inverse of :func:`read_case_file`)."""
+    lines: list[str] = []
+    for table, value in case_file.model_dump(exclude_none=True).items():
+        lines.append(f"[{table}]")
+        for key, item in value.items():
+            lines.append(f"{key} = {_toml_value(item)}")
+        lines.append("")
+    return "\n".join(lines)
+
+
+def _toml_value(item: Any) -> str:
+    if isinstance(item, bool):
+        return "true" if item else "false"
+    if isinstance(item, str):
+        return '"' + item.replace("\\", "\\\\").replace('"', '\\"') + '"'
+    if isinstance(item, float):
+        return repr(item)
+    if isinstance(item, list):
+        return "[" + ", ".join(_toml_value(v) for v in item) + "]"
+    return str(item)

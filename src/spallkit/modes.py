@@ -1,0 +1,221 @@
+"""Linearised multi-body model and its rigid-body modes (paper Sections 3.3 and 3.4).
+
+Eq. (18) is linearised about the quasi-static solution of Eq. (15); Eq. (19) assembles its
+stiffness and damping; Eq. (21) is its first-order (state-space) eigenproblem, solved here
+in the equivalent form ``A z = lambda z`` with ``A = [[0, I], [-M^-1 K, -M^-1 C]]``
+(ERRATA note 8). Eq. (21) as printed carries a sign slip: ``[[0, -K], [-M, 0]] v =
+-lambda [[M, C], [0, M]] v`` reduces to ``(lambda^2 M + lambda C - K) v = 0``; the intended
+pencil is ``[[0, -K], [M, 0]] v = lambda [[M, C], [0, M]] v``, whose eigenvalues are those of
+``A`` (checked in the tests). Eq. (22) turns the eigenvalues into natural frequencies and
+damping ratios.
+
+Degrees of freedom are ordered as in Eq. (10): ``[x_i, y_i, x_o, y_o]``.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import xarray as xr
+
+from .bearing import characteristic_frequencies
+from .params import Assembly, Case
+from .quasistatic import load_distribution
+from .stiffness import bearing_damping, bearing_stiffness, contact_damping_constant
+
+MODE_LABELS = ("x1", "x2", "y1", "y2")
+# Fixed right-hand side for inverse iteration; generic so it is never orthogonal to a mode.
+_PROBE = np.array([1.0, 0.7548776662, 0.5698402910, 0.4301597090])
+
+
+def mass_matrix(assembly: Assembly) -> np.ndarray:
+    """``M`` of Eqs. (13) and (14), shape (4, 4)."""
+    mi, mo = assembly.inner_mass_kg, assembly.outer_mass_kg
+    return np.diag([mi, mi, mo, mo])
+
+
+def _couple(bearing_part: np.ndarray, support: np.ndarray) -> np.ndarray:
+    """Block form of Eq. (19): ``[[B, -B], [-B, B + S]]``."""
+    n = bearing_part.shape[:-2]
+    out = np.empty(n + (4, 4))
+    out[..., :2, :2] = bearing_part
+    out[..., :2, 2:] = -bearing_part
+    out[..., 2:, :2] = -bearing_part
+    out[..., 2:, 2:] = bearing_part + support
+    return out
+
+
+def linearised_stiffness(k_b: np.ndarray, assembly: Assembly) -> np.ndarray:
+    """``K_bar`` of Eq. (19) from ``K_b`` (Eq. 17) and ``K_o`` (Eq. 14); shape (..., 4, 4)."""
+    k_o = np.diag([assembly.support_stiffness_x_N_per_m, assembly.support_stiffness_y_N_per_m])
+    return _couple(k_b, k_o)
+
+
+def linearised_damping(c_b: np.ndarray, assembly: Assembly) -> np.ndarray:
+    """``C_bar`` of Eq. (19) from ``C_b`` (Eq. 20) and ``C_o`` (Eq. 14); shape (..., 4, 4)."""
+    c_o = np.diag([assembly.support_damping_x_Ns_per_m, assembly.support_damping_y_Ns_per_m])
+    return _couple(c_b, c_o)
+
+
+def eigen_modes(mass: np.ndarray, stiffness: np.ndarray, damping: np.ndarray):
+    """Solve Eq. (21) and apply Eq. (22) at every cage angle.
+
+    Parameters
+    ----------
+    mass : (4, 4) array
+    stiffness, damping : (n, 4, 4) arrays
+        ``K_bar`` and ``C_bar`` of Eq. (19).
+
+    Returns
+    -------
+    omega : (n, 4) array
+        Undamped natural frequencies ``|lambda_n|`` in rad/s, columns ordered
+        ``x1, x2, y1, y2`` (two most x-dominated modes first, each pair by frequency).
+    zeta : (n, 4) array
+        Damping ratios ``|Re lambda_n| / |lambda_n|``.
+    x_fraction : (n, 4) array
+        Share of the mode shape's squared amplitude in the x degrees of freedom (1: pure x).
+
+    Notes
+    -----
+    Eigenvalues come from LAPACK (``numpy.linalg.eigvals``); each mode shape is then one step
+    of inverse iteration, ``(lambda^2 M + lambda C + K) v = b``, which is exact to rounding
+    for an eigenvalue known to machine precision and costs far less than computing all
+    eight eigenvectors of the state matrix.
+    """
+    n = stiffness.shape[0]
+    minv = np.linalg.inv(mass)
+    a = np.zeros((n, 8, 8))
+    a[:, :4, 4:] = np.eye(4)
+    a[:, 4:, :4] = -minv @ stiffness
+    a[:, 4:, 4:] = -minv @ damping
+    lam = np.linalg.eigvals(a)
+    # One of each conjugate pair: the four with the largest imaginary part.
+    order = np.argsort(-lam.imag, axis=1)[:, :4]
+    lam = np.take_along_axis(lam, order, axis=1)
+    # Shift by a relative 1e-10 so the pencil is never exactly singular; the nearest mode
+    # still dominates the solution by a factor ~1e10 (classical inverse iteration).
+    shift = (lam * (1.0 + 1e-10))[..., None, None]
+    pencil = shift**2 * mass + shift * damping[:, None] + stiffness[:, None]
+    with np.errstate(all="ignore"):
+        v = np.linalg.solve(pencil, np.broadcast_to(_PROBE.astype(complex)[:, None],
+                                                    (n, 4, 4, 1)))[..., 0]
+    amp = np.abs(v) ** 2
+    x_fraction = (amp[..., 0] + amp[..., 2]) / amp.sum(axis=-1)
+    omega = np.abs(lam)
+    zeta = np.abs(lam.real) / omega
+    # Label: the two most x-dominated modes are x1, x2 (ascending frequency), the others y.
+    by_x = np.argsort(-x_fraction, axis=1, kind="stable")
+    groups = []
+    for part in (by_x[:, :2], by_x[:, 2:]):
+        idx = np.take_along_axis(part, np.argsort(np.take_along_axis(omega, part, 1), 1), 1)
+        groups.append(idx)
+    pick = np.concatenate(groups, axis=1)
+    return (np.take_along_axis(omega, pick, 1), np.take_along_axis(zeta, pick, 1),
+            np.take_along_axis(x_fraction, pick, 1))
+
+
+def cage_angle_grid(case: Case, cage_steps: int) -> np.ndarray:
+    """Cage angles covering one period of the stiffness variation.
+
+    Outer-race or no defect: one ball spacing (the ball set repeats, Section 4.3).
+    Inner-race defect: one shaft revolution (the defect returns to the load zone).
+    """
+    bearing = case.bearing
+    span = bearing.ball_spacing_rad
+    if case.defect is not None and case.defect.race == "inner":
+        span = 2.0 * math.pi * bearing.cage_ratio
+    return np.linspace(0.0, span, cage_steps, endpoint=False)
+
+
+def modal_analysis(
+    case: Case,
+    *,
+    cage_angle_rad: np.ndarray | None = None,
+    cage_steps: int = 360,
+) -> xr.Dataset:
+    """Load distribution, stiffness and rigid-body modes against cage angle.
+
+    Parameters
+    ----------
+    case : Case
+        The defect, if any, is ``case.defect``.
+    cage_angle_rad : array_like, shape (n,), optional
+        Cage angles in rad; default ``cage_steps`` angles over one period
+        (:func:`cage_angle_grid`).
+
+    Returns
+    -------
+    xarray.Dataset
+        Coordinates ``cage_angle_rad``, ``ball`` and ``mode`` (``x1, x2, y1, y2``); variables
+        from Eqs. (15) to (22), each with its ``units`` attribute.
+    """
+    b, op, asm = case.bearing, case.operating, case.assembly
+    phi_c = cage_angle_grid(case, cage_steps) if cage_angle_rad is None else np.atleast_1d(
+        np.asarray(cage_angle_rad, dtype=float))
+    c_contact = contact_damping_constant(
+        b, case.damping, load_x_N=op.load_x_N, load_y_N=op.load_y_N)
+    sol = load_distribution(
+        b, load_x_N=op.load_x_N, load_y_N=op.load_y_N, cage_angle_rad=phi_c, defect=case.defect)
+    k_b = bearing_stiffness(sol, b.load_deflection_factor)
+    c_b = bearing_damping(sol.ball_angle_rad, c_contact)
+    omega, zeta, x_frac = eigen_modes(
+        mass_matrix(asm), linearised_stiffness(k_b, asm), linearised_damping(c_b, asm))
+    xo = op.load_x_N / asm.support_stiffness_x_N_per_m  # Section 3.3: x_o = F_x / k_ox
+    yo = op.load_y_N / asm.support_stiffness_y_N_per_m
+    cage, per_mode = ("cage_angle_rad",), ("cage_angle_rad", "mode")
+    variables = sol.variables()
+    variables.update({
+        "k_xx_N_per_m": (cage, k_b[:, 0, 0], {"units": "N/m", "equation": "Eq. (17)"}),
+        "k_yy_N_per_m": (cage, k_b[:, 1, 1], {"units": "N/m", "equation": "Eq. (17)"}),
+        "k_xy_N_per_m": (cage, k_b[:, 0, 1], {"units": "N/m", "equation": "Eq. (17)"}),
+        "c_xx_Ns_per_m": (cage, c_b[:, 0, 0], {"units": "N s/m", "equation": "Eq. (20)"}),
+        "c_yy_Ns_per_m": (cage, c_b[:, 1, 1], {"units": "N s/m", "equation": "Eq. (20)"}),
+        "c_xy_Ns_per_m": (cage, c_b[:, 0, 1], {"units": "N s/m", "equation": "Eq. (20)"}),
+        "natural_frequency_hz": (per_mode, omega / (2.0 * math.pi),
+                                 {"units": "Hz", "equation": "Eq. (22), |lambda_n| / 2 pi"}),
+        "damping_ratio": (per_mode, zeta, {"units": "1", "equation": "Eq. (22)"}),
+        "x_fraction": (per_mode, x_frac,
+                       {"units": "1", "long_name": "share of mode shape in x motion"}),
+        "x_inner_m": (cage, xo + sol.delta_x_m, {"units": "m", "equation": "Section 3.3"}),
+        "y_inner_m": (cage, yo + sol.delta_y_m, {"units": "m", "equation": "Section 3.3"}),
+    })
+    coords = sol.coords()
+    coords["mode"] = ("mode", list(MODE_LABELS))
+    ds = xr.Dataset(variables, coords=coords, attrs={
+        "contact_damping_Ns_per_m": c_contact,
+        "f_cage_hz": characteristic_frequencies(b, op.shaft_speed_hz).cage_hz,
+        "x_outer_m": xo,
+        "y_outer_m": yo,
+        "newton_iterations": sol.iterations,
+    })
+    return ds
+
+
+def modes_summary(case: Case, ds: xr.Dataset) -> dict:
+    """Headline statistics of :func:`modal_analysis`, keyed as ``spallkit modes --json``."""
+    freqs = characteristic_frequencies(case.bearing, case.operating.shaft_speed_hz)
+
+    def stats(values: np.ndarray) -> dict[str, float]:
+        return {"min": float(values.min()), "max": float(values.max()),
+                "mean": float(values.mean())}
+
+    nd = ds["balls_in_defect"].values
+    out = {
+        "f_cage_hz": freqs.cage_hz,
+        "f_bpo_hz": freqs.bpfo_hz,
+        "k_xx_N_per_m": stats(ds["k_xx_N_per_m"].values),
+        "k_yy_N_per_m": stats(ds["k_yy_N_per_m"].values),
+        "k_xy_N_per_m": stats(ds["k_xy_N_per_m"].values),
+        "balls_in_defect": {"min": int(nd.min()), "max": int(nd.max())},
+        "contact_damping_Ns_per_m": float(ds.attrs["contact_damping_Ns_per_m"]),
+        "modes": {},
+    }
+    for label in MODE_LABELS:
+        f = ds["natural_frequency_hz"].sel(mode=label).values
+        z = ds["damping_ratio"].sel(mode=label).values
+        out["modes"][label] = {"f_min_hz": float(f.min()), "f_max_hz": float(f.max()),
+                               "f_mean_hz": float(f.mean()), "zeta_mean": float(z.mean())}
+    return out
+

@@ -1,0 +1,125 @@
+"""SI parameter objects, grouped by lifetime (frozen dataclasses).
+
+``Bearing`` (geometry, :mod:`spallkit.bearing`) and ``Assembly`` are built once per machine;
+``OperatingPoint`` changes per measurement; a defect (:mod:`spallkit.defect`) is what is
+estimated. ``Case`` bundles them. Case files (:mod:`spallkit.casefile`) are converted into
+these objects at the edge; nothing inside spallkit sees millimetres or degrees.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field, replace
+
+from .bearing import Bearing
+from .defect import Defect
+
+
+def _positive(name: str, value: float, *, allow_zero: bool = False) -> None:
+    ok = value >= 0.0 if allow_zero else value > 0.0
+    if not (ok and math.isfinite(value)):
+        raise ValueError(f"{name} = {value!r} must be {'>= 0' if allow_zero else '> 0'}")
+
+
+@dataclass(frozen=True)
+class Assembly:
+    """Ring masses and support of Eqs. (13) and (14)."""
+
+    inner_mass_kg: float
+    outer_mass_kg: float
+    support_stiffness_x_N_per_m: float
+    support_stiffness_y_N_per_m: float
+    support_damping_x_Ns_per_m: float
+    support_damping_y_Ns_per_m: float
+
+    def __post_init__(self) -> None:
+        _positive("inner_mass_kg", self.inner_mass_kg)
+        _positive("outer_mass_kg", self.outer_mass_kg)
+        _positive("support_stiffness_x_N_per_m", self.support_stiffness_x_N_per_m)
+        _positive("support_stiffness_y_N_per_m", self.support_stiffness_y_N_per_m)
+        _positive("support_damping_x_Ns_per_m", self.support_damping_x_Ns_per_m, allow_zero=True)
+        _positive("support_damping_y_Ns_per_m", self.support_damping_y_Ns_per_m, allow_zero=True)
+
+
+@dataclass(frozen=True)
+class ContactDamping:
+    """Viscous contact damping ``c`` of Eqs. (9) and (20) (ERRATA notes 3 and 7).
+
+    Give either ``constant_Ns_per_m`` or ``ratio``: the defect-free ``c_yy`` (N s/m) as a
+    fraction of the defect-free mean ``k_yy`` (N/m); see
+    :func:`spallkit.stiffness.contact_damping_constant`.
+    """
+
+    ratio: float | None = 1e-5
+    constant_Ns_per_m: float | None = None
+
+    def __post_init__(self) -> None:
+        if (self.ratio is None) == (self.constant_Ns_per_m is None):
+            raise ValueError("give exactly one of ratio and constant_Ns_per_m")
+        if self.ratio is not None:
+            _positive("ratio", self.ratio, allow_zero=True)
+        if self.constant_Ns_per_m is not None:
+            _positive("constant_Ns_per_m", self.constant_Ns_per_m, allow_zero=True)
+
+
+@dataclass(frozen=True)
+class OperatingPoint:
+    """Shaft speed, static load of Eq. (1) on the inner ring, and cage slip."""
+
+    shaft_speed_hz: float
+    load_x_N: float
+    load_y_N: float
+    slip_percent: float = 0.0
+    seed: int = 0
+
+    def __post_init__(self) -> None:
+        _positive("shaft_speed_hz", self.shaft_speed_hz)
+        _positive("slip_percent", self.slip_percent, allow_zero=True)
+        if math.hypot(self.load_x_N, self.load_y_N) == 0.0:
+            raise ValueError("the radial load is zero: there is no load zone")
+
+    @property
+    def shaft_speed_rad_s(self) -> float:
+        return 2.0 * math.pi * self.shaft_speed_hz
+
+    @property
+    def load_angle_rad(self) -> float:
+        """Direction of the load, the centre of the load zone (270 deg for a downward load)."""
+        return math.atan2(self.load_y_N, self.load_x_N) % (2.0 * math.pi)
+
+
+@dataclass(frozen=True)
+class SimulationSettings:
+    duration_s: float = 2.1
+    sample_rate_hz: float = 32768.0
+
+    def __post_init__(self) -> None:
+        _positive("duration_s", self.duration_s)
+        _positive("sample_rate_hz", self.sample_rate_hz)
+
+
+@dataclass(frozen=True)
+class SpectrumSettings:
+    """Averaged (Welch) spectra: Hann segments of ``fs / resolution`` samples (ERRATA note 12)."""
+
+    window: str = "hann"
+    resolution_hz: float = 128.0
+
+    def __post_init__(self) -> None:
+        _positive("resolution_hz", self.resolution_hz)
+
+
+@dataclass(frozen=True)
+class Case:
+    """Everything one analysis needs, in SI units."""
+
+    bearing: Bearing
+    assembly: Assembly
+    operating: OperatingPoint
+    damping: ContactDamping = field(default_factory=ContactDamping)
+    defect: Defect | None = None
+    simulation: SimulationSettings = field(default_factory=SimulationSettings)
+    spectrum: SpectrumSettings = field(default_factory=SpectrumSettings)
+
+    def with_defect(self, defect: Defect | None) -> Case:
+        return replace(self, defect=defect)
