@@ -30,6 +30,7 @@ from .params import (
     Case,
     ContactDamping,
     OperatingPoint,
+    Resonator,
     SimulationSettings,
     SpectrumSettings,
 )
@@ -93,6 +94,7 @@ class AssemblyTable(_Table):
 class DampingTable(_Table):
     contact_damping_ratio: Annotated[float, Ge(0), Le(1), Field(allow_inf_nan=False)] | None = None
     contact_damping_Ns_per_m: NonNegative | None = None
+    contact_damping_rate: Literal["total", "relative"] = "total"
 
     @model_validator(mode="after")
     def _one(self) -> DampingTable:
@@ -101,10 +103,12 @@ class DampingTable(_Table):
         return self
 
     def to_si(self) -> ContactDamping:
+        rate = self.contact_damping_rate
         if self.contact_damping_Ns_per_m is not None:
-            return ContactDamping(ratio=None, constant_Ns_per_m=self.contact_damping_Ns_per_m)
+            return ContactDamping(ratio=None, constant_Ns_per_m=self.contact_damping_Ns_per_m,
+                                  rate=rate)
         ratio = 1e-5 if self.contact_damping_ratio is None else self.contact_damping_ratio
-        return ContactDamping(ratio=ratio)
+        return ContactDamping(ratio=ratio, rate=rate)
 
 
 class OperatingTable(_Table):
@@ -173,9 +177,26 @@ class DefectTable(_Table):
 class SimulationTable(_Table):
     duration_s: Annotated[float, Gt(0), Le(3600), Field(allow_inf_nan=False)] = 2.1
     sample_rate_hz: Annotated[float, Gt(0), Le(10e6), Field(allow_inf_nan=False)] = 32768.0
+    rtol: Annotated[float, Ge(1e-13), Le(1e-2)] = 1e-6
+    initial_cage_angle_deg: Annotated[float, Ge(-360), Le(360), Finite] = 0.0
 
     def to_si(self) -> SimulationSettings:
-        return SimulationSettings(**self.model_dump())
+        return SimulationSettings(duration_s=self.duration_s, sample_rate_hz=self.sample_rate_hz,
+                                  rtol=self.rtol,
+                                  initial_cage_angle_rad=self.initial_cage_angle_deg * DEG)
+
+
+class ResonatorTable(_Table):
+    enabled: bool = True
+    mass_kg: Annotated[float, Gt(0), Le(100), Finite] = 0.05
+    frequency_hz: Annotated[float, Gt(0), Le(1e6), Finite] = 13000.0
+    damping_ratio: Annotated[float, Gt(0), Lt(1), Finite] = 0.02
+
+    def to_si(self) -> Resonator | None:
+        if not self.enabled:
+            return None
+        return Resonator(mass_kg=self.mass_kg, frequency_hz=self.frequency_hz,
+                         damping_ratio=self.damping_ratio)
 
 
 class SpectrumTable(_Table):
@@ -196,6 +217,7 @@ class CaseFile(_Table):
     defect: DefectTable | None = None
     simulation: SimulationTable = SimulationTable()
     spectrum: SpectrumTable = SpectrumTable()
+    resonator: ResonatorTable | None = None
 
     def to_case(self) -> Case:
         return Case(
@@ -206,6 +228,7 @@ class CaseFile(_Table):
             defect=None if self.defect is None else self.defect.to_si(),
             simulation=self.simulation.to_si(),
             spectrum=self.spectrum.to_si(),
+            resonator=None if self.resonator is None else self.resonator.to_si(),
         )
 
 
@@ -237,8 +260,9 @@ def _allowed(model: type[BaseModel], key: str) -> str:
 
 
 _TABLES: dict[str, type[_Table]] = {
-    name: field.annotation if isinstance(field.annotation, type) else DefectTable
-    for name, field in CaseFile.model_fields.items()
+    "bearing": BearingTable, "assembly": AssemblyTable, "operating": OperatingTable,
+    "damping": DampingTable, "defect": DefectTable, "simulation": SimulationTable,
+    "spectrum": SpectrumTable, "resonator": ResonatorTable,
 }
 
 

@@ -141,9 +141,7 @@ def depth_profile(
     if defect is None:
         return np.zeros_like(phi)
     center = defect_center(defect, bearing, cage_angle_rad)
-    psi = wrap_angle(phi - np.asarray(center)[..., None]) if np.ndim(center) else wrap_angle(
-        phi - center
-    )
+    psi = wrap_angle(phi - (np.expand_dims(center, -1) if np.ndim(center) else center))
     if isinstance(defect, SquareDefect):
         return square_profile(
             psi,
@@ -153,6 +151,39 @@ def depth_profile(
             ball_radius_m=bearing.ball_radius_m,
         )
     return np.interp(psi, defect._offsets, defect._depths, left=0.0, right=0.0)
+
+
+def depth_slope(
+    defect: Defect | None,
+    bearing: Bearing,
+    ball_angle_rad: np.ndarray | float,
+    cage_angle_rad: np.ndarray | float = 0.0,
+) -> np.ndarray:
+    """``d d(phi) / d phi`` in m/rad, the slope of Eq. (5) (zero on the floor and outside).
+
+    The dashpot of Eq. (9) sees ``d(delta_j)/dt``, which contains
+    ``-d'(phi_j - phi_f) (dphi_j/dt - dphi_f/dt)``.
+    """
+    phi = np.asarray(ball_angle_rad, dtype=float)
+    if defect is None:
+        return np.zeros_like(phi)
+    center = defect_center(defect, bearing, cage_angle_rad)
+    psi = wrap_angle(phi - (np.expand_dims(center, -1) if np.ndim(center) else center))
+    if isinstance(defect, TabulatedDefect):
+        offs, deps = defect._offsets, defect._depths
+        seg = np.clip(np.searchsorted(offs, psi, side="right") - 1, 0, offs.size - 2)
+        slope = (deps[seg + 1] - deps[seg]) / (offs[seg + 1] - offs[seg])
+        return np.where((psi > offs[0]) & (psi < offs[-1]), slope, 0.0)
+    r_half = 0.5 * race_radius(bearing, defect.race)
+    u = 0.5 * defect.extent_rad - np.abs(psi)
+    x = r_half * u
+    arg = bearing.ball_radius_m**2 - x * x
+    depth = square_profile(psi, extent_rad=defect.extent_rad, depth_m=defect.depth_m,
+                           race_radius_m=2 * r_half, ball_radius_m=bearing.ball_radius_m)
+    on_ramp = (u > 0.0) & (arg > 0.0) & (depth < defect.depth_m)
+    with np.errstate(invalid="ignore", divide="ignore"):
+        slope = -x / np.sqrt(np.where(on_ramp, arg, 1.0)) * r_half * np.sign(psi)
+    return np.where(on_ramp, slope, 0.0)
 
 
 def actual_square_profile(defect: SquareDefect, ball_angle_rad: np.ndarray | float) -> np.ndarray:

@@ -48,10 +48,16 @@ class ContactDamping:
     Give either ``constant_Ns_per_m`` or ``ratio``: the defect-free ``c_yy`` (N s/m) as a
     fraction of the defect-free mean ``k_yy`` (N/m); see
     :func:`spallkit.stiffness.contact_damping_constant`.
+
+    ``rate`` says which ``d(delta_j)/dt`` the dashpot of Eq. (9) sees: ``"total"`` (default)
+    is the time derivative of Eq. (7), including the ball's travel over the defect profile
+    and the rotation of ``phi_j``; ``"relative"`` keeps only the ring velocities,
+    ``(dx_i - dx_o) cos phi_j + (dy_i - dy_o) sin phi_j``.
     """
 
     ratio: float | None = 1e-5
     constant_Ns_per_m: float | None = None
+    rate: str = "total"
 
     def __post_init__(self) -> None:
         if (self.ratio is None) == (self.constant_Ns_per_m is None):
@@ -60,6 +66,8 @@ class ContactDamping:
             _positive("ratio", self.ratio, allow_zero=True)
         if self.constant_Ns_per_m is not None:
             _positive("constant_Ns_per_m", self.constant_Ns_per_m, allow_zero=True)
+        if self.rate not in ("total", "relative"):
+            raise ValueError("rate must be 'total' or 'relative'")
 
 
 @dataclass(frozen=True)
@@ -90,12 +98,49 @@ class OperatingPoint:
 
 @dataclass(frozen=True)
 class SimulationSettings:
+    """Time integration of Eq. (9): record length, output rate and integrator tolerance.
+
+    ``initial_cage_angle_rad`` is ``phi_c(0)``; the initial state is the quasi-static
+    solution at that angle (Section 4.1).
+    """
+
     duration_s: float = 2.1
     sample_rate_hz: float = 32768.0
+    rtol: float = 1e-6
+    initial_cage_angle_rad: float = 0.0
 
     def __post_init__(self) -> None:
         _positive("duration_s", self.duration_s)
         _positive("sample_rate_hz", self.sample_rate_hz)
+        if not 1e-13 <= self.rtol <= 1e-2:
+            raise ValueError(f"rtol = {self.rtol!r} must lie in [1e-13, 1e-2]")
+
+
+@dataclass(frozen=True)
+class Resonator:
+    """Optional lightly damped high-frequency resonator on the outer ring (ERRATA note 15).
+
+    A mass ``m_r`` tied to the outer ring in x and y by a spring and dashpot tuned to
+    ``frequency_hz`` and ``damping_ratio``. It stands for the housing's high-frequency
+    bearing resonance of refs. 5 and 6; when present, the accelerometer sits on it.
+    """
+
+    mass_kg: float = 0.05
+    frequency_hz: float = 13000.0
+    damping_ratio: float = 0.02
+
+    def __post_init__(self) -> None:
+        _positive("mass_kg", self.mass_kg)
+        _positive("frequency_hz", self.frequency_hz)
+        _positive("damping_ratio", self.damping_ratio)
+
+    @property
+    def stiffness_N_per_m(self) -> float:
+        return self.mass_kg * (2.0 * math.pi * self.frequency_hz) ** 2
+
+    @property
+    def damping_Ns_per_m(self) -> float:
+        return 2.0 * self.damping_ratio * self.mass_kg * 2.0 * math.pi * self.frequency_hz
 
 
 @dataclass(frozen=True)
@@ -120,6 +165,7 @@ class Case:
     defect: Defect | None = None
     simulation: SimulationSettings = field(default_factory=SimulationSettings)
     spectrum: SpectrumSettings = field(default_factory=SpectrumSettings)
+    resonator: Resonator | None = None
 
     def with_defect(self, defect: Defect | None) -> Case:
         return replace(self, defect=defect)

@@ -1,0 +1,286 @@
+"""Time integration of Eq. (9): one entry point for one case, one for a batch."""
+
+from __future__ import annotations
+
+import math
+import time
+from collections.abc import Callable, Sequence
+from concurrent.futures import ThreadPoolExecutor
+from dataclasses import dataclass, replace
+
+import numpy as np
+import xarray as xr
+
+from .. import kernels as kn
+from ..bearing import ball_angles
+from ..contact import hertz_deflection
+from ..errors import SimulationError
+from ..params import Case
+from ..quasistatic import load_distribution
+from .system import DynamicSystem, build_system
+
+_CAUSES = {
+    kn.STATUS_NONFINITE: "the state became non-finite (NaN or inf)",
+    kn.STATUS_STEP_UNDERFLOW: "the step size fell below the floating-point resolution of t",
+    kn.STATUS_MAX_STEPS: "the step limit was reached (the system is too stiff or diverging)",
+    kn.STATUS_DIVERGED: "the rings moved apart by more than a ball radius (diverged)",
+}
+
+
+@dataclass(frozen=True)
+class SimulationResult:
+    """Raw arrays of one integration (``n`` output samples); see :meth:`to_xarray`."""
+
+    system: DynamicSystem
+    time_s: np.ndarray  # (n,)
+    state: np.ndarray  # (n, 8 or 12) positions then velocities, layout of Eq. (10)
+    acceleration: np.ndarray  # (n, 4 or 6)
+    contact_force_N: np.ndarray  # (n, N_b) Q_j of Eq. (8)
+    steps: int
+    rejected_steps: int
+    rhs_evaluations: int
+    success: bool
+    message: str
+    wall_time_s: float
+
+    @property
+    def sensor_acceleration(self) -> np.ndarray:
+        """``(n, 2)`` housing accelerometer ``[ax, ay]``: the resonator if present, else the
+        outer ring."""
+        cols = [4, 5] if self.system.case.resonator is not None else [2, 3]
+        return self.acceleration[:, cols]
+
+    def to_xarray(self, *, static: bool = True) -> xr.Dataset:
+        return _to_dataset(self, static=static)
+
+
+def _initial_state(system: DynamicSystem) -> np.ndarray:
+    """Quasi-static solution at ``phi_c(0)`` (Section 4.1), at rest."""
+    case = system.case
+    op, a = case.operating, case.assembly
+    phi0 = case.simulation.initial_cage_angle_rad
+    defect = case.defect
+    if defect is not None and defect.race == "inner":  # phi_f(0) is the given centre
+        defect = replace(defect, center_rad=defect.center_rad - phi0 / case.bearing.cage_ratio)
+    sol = load_distribution(case.bearing, load_x_N=op.load_x_N, load_y_N=op.load_y_N,
+                            cage_angle_rad=[phi0], defect=defect)
+    xo = op.load_x_N / a.support_stiffness_x_N_per_m  # Section 3.3
+    yo = op.load_y_N / a.support_stiffness_y_N_per_m
+    pos = [xo + sol.delta_x_m[0], yo + sol.delta_y_m[0], xo, yo]
+    if case.resonator is not None:
+        return np.array(pos + [0.0] * 4 + [xo, yo, 0.0, 0.0])
+    return np.array(pos + [0.0] * 4)
+
+
+def _tolerances(system: DynamicSystem, rtol: float) -> np.ndarray:
+    """Absolute tolerances scaled to the physics: ``rtol`` times 1e-3 of the Hertz deflection
+    of the most loaded ball for positions, and that times the bearing mode's angular
+    frequency for velocities."""
+    case = system.case
+    f = math.hypot(case.operating.load_x_N, case.operating.load_y_N)
+    d_ref = float(hertz_deflection(5.0 * f / case.bearing.n_balls,
+                                   case.bearing.load_deflection_factor))
+    k_ref = 1.5 * f / max(d_ref, 1e-12)
+    m = case.assembly
+    w_ref = math.sqrt(k_ref * (1.0 / m.inner_mass_kg + 1.0 / m.outer_mass_kg))
+    pos = rtol * 1e-3 * d_ref
+    n = system.n_state
+    atol = np.empty(n)
+    half = n // 2
+    atol[:half] = pos
+    atol[half:] = pos * w_ref
+    return atol
+
+
+def _run(system: DynamicSystem, t_out: np.ndarray, rtol: float, max_steps: int,
+         progress: Callable[[float], None] | None, chunk_s: float) -> SimulationResult:
+    start = time.perf_counter()
+    n, nb = t_out.size, system.case.bearing.n_balls
+    ns = system.n_state
+    y0 = _initial_state(system)
+    atol = _tolerances(system, rtol)
+    out_y = np.empty((n, ns))
+    out_acc = np.empty((n, ns // 2))
+    out_q = np.empty((n, nb))
+    h, h_max = 1e-6, system.max_step_s()
+    steps = rejected = nfev = 0
+    status, t_status = kn.STATUS_OK, t_out[-1]
+    per_chunk = max(2, int(round(chunk_s / max(t_out[1] - t_out[0], 1e-12)))) if n > 1 else n
+    i = 0
+    y = y0
+    while i < n:
+        j = min(n, i + per_chunk)
+        lo = max(i - 1, 0)  # chunks overlap by one sample: the restart point
+        sl = slice(lo, j)
+        stats = kn.integrate_dopri5(system.par, y, y0, t_out[sl], rtol, atol, h, h_max,
+                                    max_steps - steps, out_y[sl], out_acc[sl], out_q[sl])
+        steps += int(stats[0])
+        rejected += int(stats[1])
+        nfev += int(stats[2])
+        h = stats[5]
+        if int(stats[3]) != kn.STATUS_OK:
+            status, t_status = int(stats[3]), float(stats[4])
+            break
+        y = out_y[j - 1].copy()
+        i = j
+        if progress is not None:
+            progress(float(t_out[j - 1]))
+    ok = status == kn.STATUS_OK
+    if ok:
+        message = f"integrated {t_out[-1] - t_out[0]:.6g} s in {steps} steps"
+    else:
+        k = max(0, min(n - 1, int(np.searchsorted(t_out, t_status)) - 1))
+        state = ", ".join(f"{v:.3e}" for v in out_y[k, :4]) if k > 0 else "initial"
+        message = (f"simulation failed at t = {t_status:.6g} s: {_CAUSES[status]}; ring "
+                   f"positions [x_i, y_i, x_o, y_o] = [{state}] m; check the stiffness, "
+                   "masses and load in the case file")
+    return SimulationResult(system=system, time_s=t_out, state=out_y, acceleration=out_acc,
+                            contact_force_N=out_q, steps=steps, rejected_steps=rejected,
+                            rhs_evaluations=nfev, success=ok, message=message,
+                            wall_time_s=time.perf_counter() - start)
+
+
+def simulate(
+    case: Case,
+    *,
+    duration_s: float | None = None,
+    sample_rate_hz: float | None = None,
+    rtol: float | None = None,
+    max_steps: int = 20_000_000,
+    progress: Callable[[float], None] | None = None,
+    raise_on_failure: bool = True,
+) -> SimulationResult:
+    """Integrate the nonlinear equations of motion (Eq. 9) of one case.
+
+    Parameters
+    ----------
+    case : Case
+        Bearing, assembly, operating point, optional defect and resonator.
+    duration_s, sample_rate_hz, rtol : float, optional
+        Override ``case.simulation``. Output samples are at ``k / sample_rate_hz``,
+        ``0 <= k / sample_rate_hz < duration_s`` (dense output, not steps).
+    progress : callable, optional
+        Called with the simulated time reached, about every 50 ms of simulated time.
+    raise_on_failure : bool
+        Raise :class:`~spallkit.errors.SimulationError` (default) or return the partial
+        result with ``success = False`` and a ``message``.
+
+    Returns
+    -------
+    SimulationResult
+        ``.to_xarray()`` gives the labelled dataset.
+    """
+    sim = case.simulation
+    duration = sim.duration_s if duration_s is None else float(duration_s)
+    fs = sim.sample_rate_hz if sample_rate_hz is None else float(sample_rate_hz)
+    tol = sim.rtol if rtol is None else float(rtol)
+    if not (duration > 0 and fs > 0 and 1e-13 <= tol <= 1e-2):
+        raise SimulationError("duration_s and sample_rate_hz must be > 0 and rtol in "
+                              "[1e-13, 1e-2]")
+    n = int(math.ceil(duration * fs - 1e-9))
+    t_out = np.arange(n) / fs
+    system = build_system(case, duration_s=duration)
+    result = _run(system, t_out, tol, max_steps, progress, chunk_s=0.05)
+    if raise_on_failure and not result.success:
+        raise SimulationError(result.message)
+    return result
+
+
+def simulate_batch(
+    cases: Sequence[Case],
+    *,
+    duration_s: float | None = None,
+    sample_rate_hz: float | None = None,
+    rtol: float | None = None,
+    workers: int = 1,
+    max_steps: int = 20_000_000,
+) -> list[SimulationResult]:
+    """Integrate many cases (different extents, loads, speeds...) in one call.
+
+    The compiled integrator releases the GIL, so ``workers > 1`` runs cases on that many
+    threads of this process. Failures do not raise: each result carries ``success`` and
+    ``message`` (diffrax style), so one bad case does not sink a sweep.
+    """
+    def one(case: Case) -> SimulationResult:
+        return simulate(case, duration_s=duration_s, sample_rate_hz=sample_rate_hz, rtol=rtol,
+                        max_steps=max_steps, raise_on_failure=False)
+
+    if workers <= 1 or len(cases) < 2:
+        return [one(c) for c in cases]
+    with ThreadPoolExecutor(max_workers=workers) as pool:
+        return list(pool.map(one, cases))
+
+
+def _to_dataset(res: SimulationResult, *, static: bool) -> xr.Dataset:
+    case = res.system.case
+    b = case.bearing
+    t = res.time_s
+    phi_c = res.system.slip.cage_angle(t)
+    phi = ball_angles(b, phi_c)
+    q = res.contact_force_N
+    names = ["x_inner_m", "y_inner_m", "x_outer_m", "y_outer_m"]
+    accel = ["ax_inner_m_per_s2", "ay_inner_m_per_s2", "ax_outer_m_per_s2", "ay_outer_m_per_s2"]
+    if case.resonator is not None:
+        names += ["x_resonator_m", "y_resonator_m"]
+        accel += ["ax_resonator_m_per_s2", "ay_resonator_m_per_s2"]
+    half = len(names)
+    tt, tb = ("time_s",), ("time_s", "ball")
+    v: dict[str, tuple] = {}
+    for i, name in enumerate(names):
+        v[name] = (tt, res.state[:, i], {"units": "m"})
+        v["v" + name.replace("_m", "_m_per_s", 1)] = (tt, res.state[:, half + i],
+                                                       {"units": "m/s"})
+        v[accel[i]] = (tt, res.acceleration[:, i], {"units": "m/s^2"})
+    sensor = res.sensor_acceleration
+    v["ax"] = (tt, sensor[:, 0], {"units": "m/s^2", "long_name": "housing acceleration, x"})
+    v["ay"] = (tt, sensor[:, 1], {"units": "m/s^2", "long_name": "housing acceleration, y"})
+    v["cage_angle_rad"] = (tt, phi_c, {"units": "rad", "equation": "Eq. (3), with slip"})
+    v["Q_N"] = (tb, q, {"units": "N", "equation": "Eq. (8), dynamic"})
+    v["F_x_N"] = (tb, q * np.cos(phi), {"units": "N", "equation": "Eq. (15), dynamic"})
+    v["F_y_N"] = (tb, q * np.sin(phi), {"units": "N", "equation": "Eq. (15), dynamic"})
+    if static and res.success:
+        op = case.operating
+        w_s = op.shaft_speed_rad_s
+        if case.defect is not None and case.defect.race == "inner":
+            # the defect position follows time, not the slipping cage: solve per sample
+            defect_angle = w_s * t * b.cage_ratio
+            sol = _static_inner(case, phi_c, defect_angle)
+        else:
+            sol = load_distribution(b, load_x_N=op.load_x_N, load_y_N=op.load_y_N,
+                                    cage_angle_rad=phi_c, defect=case.defect)
+        v["Q_static_N"] = (tb, sol.load_N, {"units": "N", "equation": "Eq. (15), static"})
+        v["F_x_static_N"] = (tb, sol.force_x_N, {"units": "N"})
+        v["F_y_static_N"] = (tb, sol.force_y_N, {"units": "N"})
+    attrs = {
+        "steps": res.steps,
+        "rejected_steps": res.rejected_steps,
+        "rhs_evaluations": res.rhs_evaluations,
+        "success": int(res.success),
+        "message": res.message,
+        "wall_time_s": res.wall_time_s,
+        "contact_damping_Ns_per_m": res.system.contact_damping_Ns_per_m,
+        "sample_rate_hz": float(1.0 / (t[1] - t[0])) if t.size > 1 else 0.0,
+        "sensor": "resonator" if case.resonator is not None else "outer ring",
+    }
+    return xr.Dataset(v, coords={"time_s": ("time_s", t, {"units": "s"}),
+                                 "ball": ("ball", np.arange(1, b.n_balls + 1))}, attrs=attrs)
+
+
+def _static_inner(case: Case, phi_c: np.ndarray, defect_angle: np.ndarray):
+    """Static solution for a rotating inner-race defect at each sample (slow path)."""
+    from ..quasistatic import LoadDistribution
+
+    op, b = case.operating, case.bearing
+    parts = []
+    for pc, da in zip(phi_c, defect_angle, strict=True):
+        d = replace(case.defect, center_rad=case.defect.center_rad + da / b.cage_ratio
+                    - pc / b.cage_ratio)
+        parts.append(load_distribution(b, load_x_N=op.load_x_N, load_y_N=op.load_y_N,
+                                       cage_angle_rad=[pc], defect=d))
+    return LoadDistribution(
+        cage_angle_rad=phi_c, ball_angle_rad=np.concatenate([p.ball_angle_rad for p in parts]),
+        delta_x_m=np.concatenate([p.delta_x_m for p in parts]),
+        delta_y_m=np.concatenate([p.delta_y_m for p in parts]),
+        defect_depth_m=np.concatenate([p.defect_depth_m for p in parts]),
+        deformation_m=np.concatenate([p.deformation_m for p in parts]),
+        load_N=np.concatenate([p.load_N for p in parts]), iterations=0)

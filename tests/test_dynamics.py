@@ -1,0 +1,156 @@
+"""Equations of motion (Eqs. 9 to 14) and the Dormand-Prince integrator."""
+
+import math
+from dataclasses import replace
+
+import numpy as np
+import pytest
+
+from spallkit import kernels as kn
+from spallkit.defect import TabulatedDefect
+from spallkit.dynamics import build_system, simulate, simulate_batch
+from spallkit.dynamics.equations import equations_of_motion
+from spallkit.dynamics.simulate import _initial_state
+from spallkit.errors import SimulationError
+from spallkit.params import ContactDamping, OperatingPoint, Resonator
+
+from .conftest import square
+
+
+def _variants(paper):
+    table = TabulatedDefect(offset_rad=(-0.2, -0.15, 0.1, 0.2), depth_m=(0, 40e-6, 30e-6, 0),
+                            center_rad=4.6)
+    slip = replace(paper.operating, slip_percent=1.5, seed=4)
+    return {
+        "paper": paper,
+        "60deg-slip": replace(paper.with_defect(square(60.0)), operating=slip),
+        "inner": paper.with_defect(square(30.0, race="inner")),
+        "table": paper.with_defect(table),
+        "relative-rate": replace(paper, damping=ContactDamping(ratio=1e-5, rate="relative")),
+        "resonator": replace(paper, resonator=Resonator()),
+        "free": paper.with_defect(None),
+    }
+
+
+@pytest.mark.parametrize("name", ["paper", "60deg-slip", "inner", "table", "relative-rate",
+                                  "resonator", "free"])
+def test_kernel_matches_numpy_twin(paper, name):
+    case = _variants(paper)[name]
+    system = build_system(case, duration_s=0.5)
+    y0 = _initial_state(system)
+    rng = np.random.default_rng(1)
+    n = system.n_state
+    dydt = np.empty(n)
+    q = np.empty(case.bearing.n_balls)
+    for t in np.linspace(0.0, 0.45, 400):
+        y = y0.copy()
+        y[:4] += rng.normal(0, 2e-6, 4)
+        y[n // 2:n // 2 + 4] += rng.normal(0, 1e-3, 4)
+        if n == 12:
+            y[8:10] += rng.normal(0, 1e-7, 2)
+        kn.equations_of_motion(t, y, system.par, dydt, q)
+        ref, q_ref = equations_of_motion(t, y, system)
+        scale = np.abs(ref).max()
+        assert np.allclose(dydt, ref, rtol=1e-9, atol=1e-9 * scale), (t, dydt - ref)
+        assert np.allclose(q, q_ref, rtol=1e-9, atol=1e-9)
+
+
+def test_initial_state_is_static_equilibrium(paper):
+    # With the dashpot on ring velocities only, the quasi-static state is an exact rest point.
+    case = replace(paper, damping=ContactDamping(ratio=1e-5, rate="relative"))
+    system = build_system(case, duration_s=0.1)
+    dydt, _ = equations_of_motion(0.0, _initial_state(system), system)
+    assert np.abs(dydt[4:8]).max() < 1e-6  # m/s^2, against ~1e3 from any one ball
+    # With the total rate, the balls' travel through the load zone loads the dashpot:
+    # at most c w_c delta_max per ball.
+    system = build_system(paper, duration_s=0.1)
+    dydt, q = equations_of_motion(0.0, _initial_state(system), system)
+    delta_max = (q.max() / paper.bearing.load_deflection_factor) ** (2 / 3)
+    w_c = 2 * math.pi * 7.98
+    bound = system.contact_damping_Ns_per_m * w_c * delta_max * 9 / 0.3
+    assert 0 < np.abs(dydt[4:8]).max() < bound
+
+
+def _free_oscillator(paper, *, h, t_end):
+    """Hertz contact switched off by a huge clearance: the outer ring is two independent
+    linear damped oscillators with an exact solution (the inner ring floats freely under a
+    negligible load)."""
+    b = replace(paper.bearing, clearance_m=1e-3)
+    case = replace(paper.with_defect(None), bearing=b, damping=ContactDamping(None, 0.0),
+                   operating=OperatingPoint(20.0, 0.0, -1e-9))
+    system = build_system(case, duration_s=t_end)
+    y0 = np.zeros(8)
+    y0[2], y0[3], y0[7] = 1e-6, -2e-6, 3e-3
+    t_out = np.arange(0.0, t_end + h / 2, h)
+    out_y = np.empty((t_out.size, 8))
+    stats = kn.integrate_dopri5(system.par, y0, y0, t_out, 1e-2, np.full(8, 1e10), h, h,
+                                10**7, out_y, np.empty((t_out.size, 4)),
+                                np.empty((t_out.size, 9)))
+    assert stats[3] == kn.STATUS_OK
+    a = case.assembly
+    exact = []
+    for x0, v0, k, c in ((y0[2], y0[6], a.support_stiffness_x_N_per_m,
+                          a.support_damping_x_Ns_per_m),
+                         (y0[3], y0[7], a.support_stiffness_y_N_per_m,
+                          a.support_damping_y_Ns_per_m)):
+        wn = math.sqrt(k / a.outer_mass_kg)
+        z = c / (2 * math.sqrt(k * a.outer_mass_kg))
+        wd = wn * math.sqrt(1 - z * z)
+        t = t_out
+        exact.append(np.exp(-z * wn * t) * (x0 * np.cos(wd * t)
+                                            + (v0 + z * wn * x0) / wd * np.sin(wd * t)))
+    return out_y[:, 2:4], np.stack(exact, axis=1)
+
+
+def test_convergence_order_is_five(paper):
+    # Dormand-Prince 5(4) advances the 5th-order solution: halving a fixed step must cut the
+    # global error by 2^5 = 32 (accepting 2^4.5 for pre-asymptotic effects).
+    errs = []
+    for h in (4e-4, 2e-4, 1e-4):
+        y, exact = _free_oscillator(paper, h=h, t_end=0.02)
+        errs.append(np.abs(y[-1] - exact[-1]).max())
+    orders = np.log2(np.array(errs[:-1]) / np.array(errs[1:]))
+    assert np.all(orders > 4.5), orders
+    assert np.all(orders < 6.0), orders
+
+
+def test_seed_gives_bit_identical_output(paper):
+    case = replace(paper, operating=replace(paper.operating, slip_percent=1.0, seed=11))
+    a = simulate(case, duration_s=0.05)
+    b = simulate(case, duration_s=0.05)
+    c = simulate(replace(case, operating=replace(case.operating, seed=12)), duration_s=0.05)
+    assert np.array_equal(a.acceleration, b.acceleration)
+    assert not np.array_equal(a.acceleration, c.acceleration)
+
+
+def test_batch_equals_single_runs(paper):
+    cases = [paper.with_defect(square(e)) for e in (20.0, 45.0, 60.0)]
+    singles = [simulate(c, duration_s=0.03) for c in cases]
+    for workers in (1, 2):
+        batch = simulate_batch(cases, duration_s=0.03, workers=workers)
+        for s, b in zip(singles, batch, strict=True):
+            assert b.success and np.array_equal(s.acceleration, b.acceleration)
+
+
+def test_failure_names_time_and_cause(paper):
+    # An absurd support stiffness makes the problem too stiff for the step limit.
+    asm = replace(paper.assembly, support_stiffness_y_N_per_m=1e22)
+    case = replace(paper, assembly=asm)
+    with pytest.raises(SimulationError, match=r"failed at t = [0-9.e+-]+ s: .*step"):
+        simulate(case, duration_s=0.01, max_steps=2000)
+    res = simulate_batch([case], duration_s=0.01, max_steps=2000)[0]
+    assert not res.success and "failed at t" in res.message
+
+
+def test_dataset_labels_and_static_solution(paper):
+    ds = simulate(paper.with_defect(square(60.0)), duration_s=0.02).to_xarray()
+    for name in ("ax", "ay", "ax_outer_m_per_s2", "y_inner_m", "vy_outer_m_per_s", "Q_N",
+                 "F_x_N", "F_y_N", "Q_static_N", "cage_angle_rad"):
+        assert name in ds and "units" in ds[name].attrs
+    assert ds.Q_N.dims == ("time_s", "ball")
+    assert ds.attrs["success"] == 1 and ds.attrs["steps"] > 0
+    # the dynamic contact forces fluctuate around the static solution (Fig. 4e, f)
+    total_dyn = ds.F_y_N.sum("ball")
+    total_static = ds.F_y_static_N.sum("ball")
+    assert float(abs(total_static + 400.0).max()) < 1e-6
+    assert float(abs(total_dyn - total_static).mean()) < 40.0
