@@ -61,3 +61,37 @@ def test_invalid_case_exits_2(paper_file, tmp_path):
     r = run("modes", str(bad))
     assert r.returncode == 2 and r.stderr.startswith("error: ")
     assert "ball_radius_mm" in r.stderr
+
+
+def test_simulate_csv_json_and_overwrite(paper_file, tmp_path):
+    out = tmp_path / "sig.csv"
+    r = run("simulate", str(paper_file), "--duration", "0.05", "--out", str(out), "--json")
+    assert r.returncode == 0, r.stderr
+    summary = json.loads(r.stdout)
+    assert {"samples", "steps", "rejected_steps", "rhs_evaluations", "wall_time_s",
+            "rms_ax_m_per_s2", "rms_ay_m_per_s2"} <= set(summary)
+    lines = out.read_text().splitlines()
+    assert lines[0] == "t,ax,ay" and len(lines) == 1 + summary["samples"]
+    assert summary["samples"] == int(0.05 * 32768) + 1 or summary["samples"] == 1639
+    r = run("simulate", str(paper_file), "--duration", "0.05", "--out", str(out))
+    assert r.returncode == 2 and "--force" in r.stderr
+    r = run("simulate", str(paper_file), "--duration", "0.05", "--out", str(out), "--force")
+    assert r.returncode == 0
+    assert not list(tmp_path.glob(".*.part"))  # no temporary left behind
+
+
+def test_simulate_netcdf_carries_units_and_case(paper_file, tmp_path):
+    import xarray as xr
+
+    out = tmp_path / "sig.nc"
+    r = run("simulate", str(paper_file), "--duration", "0.02", "--out", str(out))
+    assert r.returncode == 0, r.stderr
+    with xr.open_dataset(out) as ds:
+        assert ds["ay"].attrs["units"] == "m/s^2"
+        assert "[bearing]" in ds.attrs["case_toml"] and len(ds.attrs["case_sha256"]) == 64
+        assert ds.sizes["ball"] == 9
+
+
+def test_simulate_rejects_unknown_suffix(paper_file, tmp_path):
+    r = run("simulate", str(paper_file), "--out", str(tmp_path / "x.txt"))
+    assert r.returncode == 2 and "must be .csv or .nc" in r.stderr

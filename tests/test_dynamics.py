@@ -154,3 +154,32 @@ def test_dataset_labels_and_static_solution(paper):
     total_static = ds.F_y_static_N.sum("ball")
     assert float(abs(total_static + 400.0).max()) < 1e-6
     assert float(abs(total_dyn - total_static).mean()) < 40.0
+
+
+def test_spectral_peaks_move_as_in_section_4_5(paper):
+    # Fig. 5: from 20 to 60 deg the 1-5 kHz peak rises in x and falls in y. 0.5 s gives
+    # 127 averaged 256-sample segments, plenty for a stable peak at 128 Hz resolution.
+    from spallkit.signal import welch_spectrum
+
+    peaks = {}
+    for extent in (20.0, 60.0):
+        a = simulate(paper.with_defect(square(extent)), duration_s=0.5).sensor_acceleration
+        sx = welch_spectrum(a[:, 0], sample_rate_hz=32768.0)
+        sy = welch_spectrum(a[:, 1], sample_rate_hz=32768.0)
+        peaks[extent] = (sx.band_peak_hz(1000, 5000), sy.band_peak_hz(1000, 5000))
+    assert peaks[60.0][0] > peaks[20.0][0]
+    assert peaks[60.0][1] < peaks[20.0][1]
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("extent", [20.0, 60.0])
+def test_accelerations_match_tight_scipy_reference(paper, extent):
+    # Issue 3: against solve_ivp(DOP853, rtol=1e-10) on the numpy twin, the RMS of the
+    # difference must stay within 1e-3 of the RMS of the signal over 0.2 s.
+    from spallkit.dynamics.reference import reference_accelerations
+
+    case = paper.with_defect(square(extent))
+    ours = simulate(case, duration_s=0.2).sensor_acceleration
+    _, ref, _ = reference_accelerations(case, duration_s=0.2, sample_rate_hz=32768.0)
+    rel = np.sqrt(np.mean((ours - ref) ** 2, axis=0)) / np.sqrt(np.mean(ref**2, axis=0))
+    assert np.all(rel < 1e-3), rel

@@ -64,6 +64,101 @@ def modes(
     _print_modes(case, summary)
 
 
+@app.command()
+def simulate(
+    case_file: CaseArg,
+    duration: Annotated[float | None, typer.Option("--duration", min=1e-6, max=3600.0,
+                                                   help="Seconds to simulate "
+                                                   "[default: from the case file].")] = None,
+    sample_rate: Annotated[float | None, typer.Option("--sample-rate", min=1.0, max=1e7,
+                                                      help="Output rate in Hz "
+                                                      "[default: from the case file].")] = None,
+    out_file: Annotated[Path | None, typer.Option("--out", help="Write the signal: .csv "
+                                                  "(t,ax,ay in m/s^2) or .nc (everything).")]
+    = None,
+    as_json: Annotated[bool, typer.Option("--json", help="Print a JSON summary.")] = False,
+    force: Annotated[bool, typer.Option("--force", help="Overwrite an existing --out.")] = False,
+) -> None:
+    """Simulate the housing vibration of a case (Eq. 9) and write it to a file."""
+    import time
+
+    import numpy as np
+
+    from .casefile import load_case
+    from .dynamics import simulate as run_simulation
+    from .io import write_csv, write_netcdf
+
+    if out_file is not None:
+        if out_file.suffix not in (".csv", ".nc"):
+            raise SpallkitError(f"--out {out_file}: the suffix must be .csv or .nc")
+        if out_file.exists() and not force:
+            raise SpallkitError(f"{out_file} exists; pass --force to overwrite it")
+    case = load_case(case_file)
+    total = case.simulation.duration_s if duration is None else duration
+    start = time.perf_counter()
+    with _progress(f"simulating {total:g} s", total) as advance:
+        result = run_simulation(case, duration_s=duration, sample_rate_hz=sample_rate,
+                                progress=advance)
+    wall = time.perf_counter() - start
+    a = result.sensor_acceleration
+    if out_file is not None:
+        if out_file.suffix == ".csv":
+            write_csv(out_file, {"t": result.time_s, "ax": a[:, 0], "ay": a[:, 1]})
+        else:
+            write_netcdf(out_file, _with_provenance(result.to_xarray(), case_file))
+    summary = {
+        "samples": int(result.time_s.size),
+        "duration_s": float(result.time_s.size / (sample_rate or case.simulation.sample_rate_hz)),
+        "steps": result.steps,
+        "rejected_steps": result.rejected_steps,
+        "rhs_evaluations": result.rhs_evaluations,
+        "wall_time_s": wall,
+        "rms_ax_m_per_s2": float(np.sqrt(np.mean(a[:, 0] ** 2))),
+        "rms_ay_m_per_s2": float(np.sqrt(np.mean(a[:, 1] ** 2))),
+        "success": result.success,
+        "message": result.message,
+        "out": None if out_file is None else str(out_file),
+    }
+    if as_json:
+        sys.stdout.write(json.dumps(summary, indent=2) + "\n")
+    else:
+        out.print(f"{summary['samples']} samples, {result.steps} steps "
+                  f"({result.rejected_steps} rejected) in {wall:.3g} s; RMS ax = "
+                  f"{summary['rms_ax_m_per_s2']:.4g} m/s^2, ay = "
+                  f"{summary['rms_ay_m_per_s2']:.4g} m/s^2"
+                  + ("" if out_file is None else f"; wrote {out_file}"), highlight=False)
+
+
+def _with_provenance(ds, case_file: Path):
+    from . import __version__
+    from .casefile import case_hash
+
+    raw = Path(case_file).read_bytes()
+    ds.attrs.update(spallkit_version=__version__, case_sha256=case_hash(raw),
+                    case_toml=raw.decode("utf-8"), case_file=str(case_file))
+    return ds
+
+
+class _progress:
+    """A rich progress bar on a terminal (stderr), silent otherwise."""
+
+    def __init__(self, label: str, total: float) -> None:
+        from rich.progress import BarColumn, Progress, TextColumn, TimeRemainingColumn
+
+        self._bar = Progress(TextColumn("{task.description}"), BarColumn(),
+                             TextColumn("{task.percentage:>5.1f}%"), TimeRemainingColumn(),
+                             console=err, transient=True, disable=not err.is_terminal)
+        self._label, self._total = label, total
+
+    def __enter__(self):
+        self._bar.start()
+        task = self._bar.add_task(self._label, total=self._total)
+        return lambda done: self._bar.update(task, completed=done)
+
+    def __exit__(self, *exc) -> None:
+        self._bar.stop()
+
+
 def _print_modes(case, summary: dict) -> None:
     d = case.defect
     what = "defect-free bearing" if d is None else (

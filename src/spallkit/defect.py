@@ -118,12 +118,16 @@ def square_profile(
     ``x^2 / (R_b + sqrt(R_b^2 - x^2))`` is used to avoid cancellation near the edge.
     """
     psi = np.asarray(psi, dtype=float)
-    u = 0.5 * extent_rad - np.abs(psi)
+    out = np.zeros(psi.shape)
+    inside = np.abs(psi) < 0.5 * extent_rad  # only a few balls are over the defect
+    u = 0.5 * extent_rad - np.abs(psi[inside])
     x2 = (0.5 * race_radius_m * u) ** 2
     arg = ball_radius_m * ball_radius_m - x2
-    with np.errstate(invalid="ignore"):
-        drop = np.where(arg > 0.0, x2 / (ball_radius_m + np.sqrt(np.maximum(arg, 0.0))), np.inf)
-    return np.where(u > 0.0, np.minimum(depth_m, drop), 0.0)
+    drop = np.full(u.shape, depth_m)
+    ramp = arg > 0.0
+    drop[ramp] = x2[ramp] / (ball_radius_m + np.sqrt(arg[ramp]))
+    out[inside] = np.minimum(depth_m, drop)
+    return out
 
 
 def depth_profile(

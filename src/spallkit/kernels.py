@@ -318,13 +318,13 @@ def integrate_dopri5(par, y0, y_ref, t_out, rtol, atol,
     """Adaptive Dormand-Prince 5(4) integration of Eq. (9) with dense output at ``t_out``.
 
     Step control: error norm ``sqrt(mean((err / (atol + rtol max|y - y_ref|))^2))`` and the
-    PI controller of Hairer's DOPRI5 (beta = 0.04). ``y_ref`` is the static equilibrium: the
-    rings sit ~1e-4 m off centre under load while they vibrate by ~1e-8 m, so a tolerance
-    relative to the absolute position would be blind to the vibration. ``h_max`` bounds the step so that no ball
-    crosses more than a fraction of the narrowest defect feature in one step, which keeps
-    the error estimator from stepping over a defect edge. At each output time the state is
-    interpolated (contd5) and the right-hand side evaluated, giving accelerations and
-    contact forces consistent with the state.
+    PI controller of Hairer's DOPRI5 (beta = 0.04). ``y_ref`` is the static equilibrium:
+    the rings sit ~1e-4 m off centre under load while they vibrate by ~1e-8 m, so a
+    tolerance relative to the absolute position would be blind to the vibration.
+    ``h_max`` bounds the step so that no ball crosses more than a fraction of the narrowest
+    defect feature in one step, which keeps the error estimator from stepping over a defect
+    edge. At each output time the state is interpolated (contd5) and the right-hand side
+    evaluated, giving accelerations and contact forces consistent with the state.
 
     Returns ``stats = [steps, rejected, rhs_evals, status, t_status, h_next]``; the
     integration can be continued from ``out_y[-1]`` with ``h0 = h_next``.

@@ -1,0 +1,54 @@
+"""Signal analysis: averaged spectra (ERRATA note 12) and envelope tools.
+
+Array convention: signals are 1-D arrays in m/s^2 sampled uniformly at ``sample_rate_hz``.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+import scipy.signal
+
+
+@dataclass(frozen=True)
+class Spectrum:
+    """One-sided power spectral density, ``psd`` in (m/s^2)^2/Hz at ``frequency_hz``."""
+
+    frequency_hz: np.ndarray
+    psd: np.ndarray
+
+    def band_peak_hz(self, low_hz: float, high_hz: float) -> float:
+        """Frequency of the largest PSD value in ``[low_hz, high_hz]``."""
+        band = (self.frequency_hz >= low_hz) & (self.frequency_hz <= high_hz)
+        if not band.any():
+            raise ValueError(f"no spectral line between {low_hz} and {high_hz} Hz")
+        return float(self.frequency_hz[band][np.argmax(self.psd[band])])
+
+    def band_centroid_hz(self, low_hz: float, high_hz: float) -> float:
+        """Power-weighted mean frequency in ``[low_hz, high_hz]``."""
+        band = (self.frequency_hz >= low_hz) & (self.frequency_hz <= high_hz)
+        p = self.psd[band]
+        return float(np.sum(self.frequency_hz[band] * p) / np.sum(p))
+
+
+def welch_spectrum(
+    signal: np.ndarray,
+    *,
+    sample_rate_hz: float,
+    resolution_hz: float = 128.0,
+    window: str = "hann",
+) -> Spectrum:
+    """Averaged (Welch) PSD with segments of ``sample_rate_hz / resolution_hz`` samples.
+
+    The paper's "Hanning window and a frequency resolution of 128 Hz" at 32,768 Hz means
+    256-sample Hann segments (ERRATA note 12); segments overlap by half (scipy's default).
+    """
+    x = np.asarray(signal, dtype=float)
+    nperseg = max(8, int(round(sample_rate_hz / resolution_hz)))
+    if x.size < nperseg:
+        raise ValueError(f"the signal has {x.size} samples, fewer than one {nperseg}-sample "
+                         f"segment at {resolution_hz} Hz resolution")
+    f, p = scipy.signal.welch(x, fs=sample_rate_hz, window=window, nperseg=nperseg,
+                              detrend="constant", scaling="density")
+    return Spectrum(frequency_hz=f, psd=p)
