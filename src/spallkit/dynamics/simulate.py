@@ -14,7 +14,7 @@ import xarray as xr
 from .. import kernels as kn
 from ..bearing import ball_angles
 from ..contact import hertz_deflection
-from ..errors import SimulationError
+from ..errors import SimulationError, SpallkitError
 from ..params import Case
 from ..quasistatic import load_distribution
 from .system import DynamicSystem, build_system
@@ -31,7 +31,7 @@ _CAUSES = {
 class SimulationResult:
     """Raw arrays of one integration (``n`` output samples); see :meth:`to_xarray`."""
 
-    system: DynamicSystem
+    system: DynamicSystem | None  # None when the case could not even be set up
     time_s: np.ndarray  # (n,)
     state: np.ndarray  # (n, 8 or 12) positions then velocities, layout of Eq. (10)
     acceleration: np.ndarray  # (n, 4 or 6)
@@ -202,13 +202,25 @@ def simulate_batch(
     ``message`` (diffrax style), so one bad case does not sink a sweep.
     """
     def one(case: Case) -> SimulationResult:
-        return simulate(case, duration_s=duration_s, sample_rate_hz=sample_rate_hz, rtol=rtol,
-                        max_steps=max_steps, raise_on_failure=False)
+        try:
+            return simulate(case, duration_s=duration_s, sample_rate_hz=sample_rate_hz,
+                            rtol=rtol, max_steps=max_steps, raise_on_failure=False)
+        except SpallkitError as exc:  # e.g. no initial equilibrium: report, do not raise
+            return _failed(case, str(exc))
 
     if workers <= 1 or len(cases) < 2:
         return [one(c) for c in cases]
     with ThreadPoolExecutor(max_workers=workers) as pool:
         return list(pool.map(one, cases))
+
+
+def _failed(case: Case, message: str) -> SimulationResult:
+    empty = np.empty((0, 8))
+    return SimulationResult(system=None, time_s=np.empty(0), state=empty,
+                            acceleration=np.empty((0, 4)),
+                            contact_force_N=np.empty((0, case.bearing.n_balls)), steps=0,
+                            rejected_steps=0, rhs_evaluations=0, success=False,
+                            message=message, wall_time_s=0.0)
 
 
 def _to_dataset(res: SimulationResult, *, static: bool) -> xr.Dataset:
