@@ -129,6 +129,81 @@ def simulate(
                   + ("" if out_file is None else f"; wrote {out_file}"), highlight=False)
 
 
+@app.command()
+def estimate(
+    signal_file: Annotated[Path, typer.Argument(help="Recording: .csv (t,ax,ay), .wav, .mat, "
+                                                ".npy, .npz or .nc.", show_default=False)],
+    case_file: Annotated[Path, typer.Option("--case", help="Case file without [defect]: "
+                                            "bearing, assembly, damping, operating point.",
+                                            show_default=False)],
+    sample_rate: Annotated[float | None, typer.Option("--sample-rate", min=1.0, help="Hz, "
+                                                      "when the file has no time column or "
+                                                      "rate.")] = None,
+    channel: Annotated[str | None, typer.Option("--channel", help="Channel mapping, e.g. "
+                                                "'ay=X097_DE_time' or 'ax=2,ay=3'.")] = None,
+    calibration: Annotated[float, typer.Option("--calibration", help="(m/s^2) per file "
+                                               "unit, e.g. 9.81 for g.")] = 1.0,
+    center_deg: Annotated[float | None, typer.Option("--center-deg", min=-360.0, max=360.0,
+                                                     help="Defect centre [default: the load "
+                                                     "direction].")] = None,
+    depth_um: Annotated[float | None, typer.Option("--depth-um", min=0.1, max=10000.0,
+                                                   help="Defect depth [default: deep enough "
+                                                   "to destress the balls].")] = None,
+    as_json: Annotated[bool, typer.Option("--json", help="Print one JSON object.")] = False,
+    plot_file: Annotated[Path | None, typer.Option("--plot", help="Draw spectra against the "
+                                                   "candidates and the detected events "
+                                                   "(.png, .svg or .pdf).")] = None,
+    force: Annotated[bool, typer.Option("--force", help="Overwrite an existing --plot.")]
+    = False,
+) -> None:
+    """Estimate the size of an outer-race defect from a housing vibration record."""
+    from .casefile import load_case
+    from .estimate import estimate_defect
+    from .recording import read_signal
+
+    if plot_file is not None:
+        if plot_file.suffix.lower() not in (".png", ".svg", ".pdf"):
+            raise SpallkitError(f"--plot {plot_file}: the suffix must be .png, .svg or .pdf")
+        if plot_file.exists() and not force:
+            raise SpallkitError(f"{plot_file} exists; pass --force to overwrite it")
+    case = load_case(case_file)
+    signal = read_signal(signal_file, sample_rate_hz=sample_rate, channel=channel,
+                         calibration=calibration)
+    result = estimate_defect(signal, case, center_deg=center_deg, depth_um=depth_um)
+    if plot_file is not None and result.extent_deg is not None:
+        from .io import atomic_write
+        from .plotting import estimate_plot
+
+        fig = estimate_plot(result, signal)
+        with atomic_write(plot_file) as tmp:
+            fig.savefig(tmp, format=plot_file.suffix.lstrip(".").lower(), dpi=110)
+    if as_json:
+        sys.stdout.write(json.dumps(result.to_dict(), indent=2, default=float) + "\n")
+        return
+    _print_estimate(result)
+
+
+def _print_estimate(result) -> None:
+    if result.extent_deg is None:
+        out.print(result.message, highlight=False)
+        return
+    out.print(f"[bold]{result.extent_deg:.2f} deg[/bold] ({result.extent_mm:.2f} mm on the "
+              f"outer raceway), branch k = {result.order}, Delta t = "
+              f"{result.delta_t_s * 1e3:.3f} +- {result.delta_t_std_s * 1e3:.3f} ms, "
+              f"confidence {result.confidence:.2f}", highlight=False)
+    out.print(result.message, highlight=False)
+    table = Table("extent [deg]", "k", "timing", "score", "probability", "peak x / y [Hz] "
+                  "pred.", "measured", "note")
+    for c in result.candidates:
+        p, m = c.predicted, c.measured
+        pk = "/".join(f"{p[k]:.0f}" for k in ("peak_ax_hz", "peak_ay_hz") if k in p)
+        mk = "/".join(f"{m[k]:.0f}" for k in ("peak_ax_hz", "peak_ay_hz") if k in m)
+        table.add_row(f"{c.extent_deg:.2f}", str(c.order), c.family,
+                      "-" if not c.feasible else f"{c.score:.4f}", f"{c.probability:.3f}",
+                      pk, mk, c.note or ("ruled out" if c.probability < 0.01 else ""))
+    out.print(table)
+
+
 def _with_provenance(ds, case_file: Path):
     from . import __version__
     from .casefile import case_hash

@@ -31,10 +31,11 @@ from .bearing import characteristic_frequencies
 from .contact import hertz_deflection
 from .defect import SquareDefect
 from .dynamics import simulate_batch
-from .errors import NoEquilibriumError, SpallkitError
+from .errors import NoEquilibriumError
 from .modes import modal_analysis
 from .params import Case
 from .quasistatic import load_distribution
+from .recording import Signal, check_signal
 from .signal import welch_spectrum
 
 #: Effective number of independent spectral values behind a score. A score ``S`` is a mean
@@ -47,33 +48,6 @@ EFFECTIVE_POINTS = 8.0
 POOR_FIT = 0.5
 #: Timing within this many degrees of 0 or of the ball spacing: entry and exit overlap.
 DEGENERATE_DEG = 3.0
-
-
-@dataclass(frozen=True)
-class Signal:
-    """A housing acceleration record: horizontal ``ax`` and/or vertical ``ay`` in m/s^2."""
-
-    sample_rate_hz: float
-    ax: np.ndarray | None = None
-    ay: np.ndarray | None = None
-
-    def __post_init__(self) -> None:
-        if self.ax is None and self.ay is None:
-            raise SpallkitError("the signal has no channel: give ax, ay or both")
-        if not self.sample_rate_hz > 0:
-            raise SpallkitError(f"sample rate {self.sample_rate_hz!r} Hz must be > 0")
-
-    @property
-    def channels(self) -> list[np.ndarray | None]:
-        return [self.ax, self.ay]
-
-    @property
-    def n_samples(self) -> int:
-        return int((self.ax if self.ax is not None else self.ay).size)
-
-    @property
-    def duration_s(self) -> float:
-        return self.n_samples / self.sample_rate_hz
 
 
 @dataclass(frozen=True)
@@ -110,16 +84,21 @@ class EstimateResult:
     family: str | None = None
     delta_t_s: float | None = None
     delta_t_std_s: float | None = None
+    delta_t_events_s: float | None = None  # raw interval between the detected events
     confidence: float | None = None
     ambiguous: bool = False
     candidates: tuple[Candidate, ...] = ()
     timing: ev.EventTiming | None = None
+    #: measured mode-band PSD per channel ``(frequency_hz, psd)`` or None, for plots
+    spectra: tuple = ()
+    analysis_start_s: float = 0.0
 
     def to_dict(self) -> dict:
         return {
             "success": self.success, "message": self.message, "extent_deg": self.extent_deg,
             "extent_mm": self.extent_mm, "order": self.order, "family": self.family,
             "delta_t_s": self.delta_t_s, "delta_t_std_s": self.delta_t_std_s,
+            "delta_t_events_s": self.delta_t_events_s,
             "confidence": self.confidence, "ambiguous": self.ambiguous, "fault": self.fault,
             "candidates": [c.to_dict() for c in self.candidates],
         }
@@ -145,6 +124,13 @@ def mode_band(case: Case, sample_rate_hz: float) -> tuple[float, float]:
     lo = max(0.25 * float(f.min()), 10.0 * f_bpo)
     hi = min(2.0 * float(f.max()), 0.45 * sample_rate_hz)
     return lo, hi
+
+
+def required_band_top(case: Case) -> float:
+    """Highest frequency the record must resolve: the defect-free bearing modes ``x2, y2``
+    with a 20 % margin (a defect only lowers the y modes; the x modes rise a little)."""
+    ds = modal_analysis(case.with_defect(None), cage_steps=36)
+    return 1.2 * float(ds.natural_frequency_hz.sel(mode=["x2", "y2"]).max())
 
 
 def _deep_depth(case: Case) -> float:
@@ -257,6 +243,7 @@ def estimate_defect(
     fs = signal.sample_rate_hz
     freqs = characteristic_frequencies(case.bearing, case.operating.shaft_speed_hz)
     s_deg = 360.0 / case.bearing.n_balls
+    check_signal(signal, f_bpo_hz=freqs.bpfo_hz, band_top_hz=required_band_top(case))
     band = mode_band(case, fs)
     skip = int(min(0.05 * fs, 0.1 * signal.n_samples))  # start-up transient of simulators
     channels = [None if x is None else np.asarray(x, dtype=float)[skip:]
@@ -363,6 +350,7 @@ def estimate_defect(
         msd = {f"peak_{n}_hz": _peak(meas.band_psd[i]) for i, n in ((0, "ax"), (1, "ay"))
                if meas.band_psd[i] is not None}
         pred.update({k: round(v, 5) for k, v in parts.items()})
+        pred.update(_mode_bands(base, c.extent_deg, depth, center))
         scored.append(replace(c, score=score, predicted=pred, measured=msd))
     if not scored:
         return EstimateResult(success=False, fault=fault, timing=tm, message=(
@@ -394,7 +382,10 @@ def estimate_defect(
         ambiguous = True
         conf = min(conf, 0.5)
         notes.append(f"only {tm.n_passes} ball passes: record longer signals")
-    dt = families[best.family] * tm.pass_period_s
+    # Delta t of refs. 1, 2 and Section 4.4, mod(extent, s) / w_c: the measured event
+    # interval corrected by the offset the synthesis found between the events and the edges.
+    dt = (best.extent_deg % s_deg) / s_deg * tm.pass_period_s
+    dt_events = families[best.family] * tm.pass_period_s
     dt_std = tm.gap_std_error * tm.pass_period_s
     others = sorted(scored + [c for c in proposals if not c.feasible],
                     key=lambda c: -c.probability)
@@ -408,7 +399,17 @@ def estimate_defect(
         success=True, message=msg, fault=fault, extent_deg=float(best.extent_deg),
         extent_mm=float(math.radians(best.extent_deg) * r_o * 1e3), order=best.order,
         family=best.family, delta_t_s=float(dt), delta_t_std_s=float(dt_std),
-        confidence=conf, ambiguous=ambiguous, candidates=tuple(others), timing=tm)
+        delta_t_events_s=float(dt_events),
+        confidence=conf, ambiguous=ambiguous, candidates=tuple(others), timing=tm,
+        spectra=tuple(meas.band_psd), analysis_start_s=skip / fs)
+
+
+def _mode_bands(case: Case, extent_deg: float, depth_m: float, center_deg: float) -> dict:
+    """Range of the bearing modes x2 and y2 over a ball pass for a candidate (Fig. 3b, d)."""
+    d = SquareDefect(math.radians(extent_deg), depth_m, math.radians(center_deg))
+    f = modal_analysis(case.with_defect(d), cage_steps=72).natural_frequency_hz
+    return {f"band_{m}_hz": [float(f.sel(mode=m).min()), float(f.sel(mode=m).max())]
+            for m in ("x2", "y2")}
 
 
 def posterior(scores: np.ndarray) -> np.ndarray:

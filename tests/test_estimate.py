@@ -1,0 +1,122 @@
+"""The extended-defect size estimator (issue: estimator) on simulated records."""
+
+import json
+import math
+import subprocess
+import sys
+from dataclasses import replace
+
+import numpy as np
+import pytest
+
+from spallkit.dynamics import simulate
+from spallkit.estimate import estimate_defect
+from spallkit.recording import Signal, SignalError
+
+from .conftest import square
+
+FS = 32768.0
+
+
+def record(paper, extent, *, snr_db=20.0, seed=5, duration=1.0, race="outer"):
+    """A noisy 1 %-slip record of the paper bearing, as a test rig would give it."""
+    op = replace(paper.operating, slip_percent=1.0, seed=seed)
+    defect = None if extent is None else square(extent, race=race)
+    a = simulate(replace(paper, operating=op).with_defect(defect),
+                 duration_s=duration).sensor_acceleration.copy()
+    rng = np.random.default_rng(seed)
+    for ch in range(2):
+        a[:, ch] += rng.normal(0.0, a[:, ch].std() / math.sqrt(10 ** (snr_db / 10)), len(a))
+    return a
+
+
+@pytest.fixture(scope="module")
+def unknown(paper):
+    return paper.with_defect(None)
+
+
+@pytest.fixture(scope="module")
+def records(paper):
+    return {e: record(paper, e) for e in (20.0, 60.0)}
+
+
+def test_tells_the_paper_defects_apart(records, unknown):
+    # Section 4.4: same Delta t for 20 and 60 deg; the third feature separates them.
+    out = {}
+    for extent, a in records.items():
+        res = estimate_defect(Signal(FS, a[:, 0], a[:, 1]), unknown)
+        assert res.fault["detected"] and res.success
+        out[extent] = res
+        assert res.extent_deg == pytest.approx(extent, abs=1.0)
+        assert res.confidence > 0.8
+    assert out[20.0].order == 0 and out[60.0].order == 1
+    # Delta t = mod(dphi, 40 deg) / w_c = 0.007 s for both (ERRATA note 11); measured between
+    # de- and restressing; 0.2 ms (half a degree of cage travel) of tolerance.
+    for res in out.values():
+        assert res.delta_t_s == pytest.approx(0.007, abs=2e-4)
+        assert res.delta_t_events_s < res.delta_t_s  # events lie inside the edges
+    # every candidate it ruled out is reported with a score or a reason
+    for res in out.values():
+        assert len(res.candidates) >= 3
+        assert all(c.note or math.isfinite(c.score) for c in res.candidates)
+
+
+def test_invariant_to_a_time_shift(records, unknown):
+    a = records[60.0]
+    shift = int(0.0123 * FS)
+    r1 = estimate_defect(Signal(FS, a[:, 0], a[:, 1]), unknown)
+    r2 = estimate_defect(Signal(FS, a[shift:, 0], a[shift:, 1]), unknown)
+    assert r1.order == r2.order
+    assert r1.extent_deg == pytest.approx(r2.extent_deg, abs=0.5)
+
+
+@pytest.mark.parametrize("channel", ["ax", "ay"])
+def test_single_channel(records, unknown, channel):
+    a = records[60.0]
+    sig = Signal(FS, ax=a[:, 0]) if channel == "ax" else Signal(FS, ay=a[:, 1])
+    res = estimate_defect(sig, unknown)
+    assert res.order == 1 and res.extent_deg == pytest.approx(60.0, abs=1.5)
+
+
+def test_healthy_and_inner_race_records_are_refused(paper, unknown):
+    for extent, race in ((None, "outer"), (20.0, "inner")):
+        a = record(paper, extent, race=race)
+        res = estimate_defect(Signal(FS, a[:, 0], a[:, 1]), unknown)
+        assert res.fault["detected"] is False and res.extent_deg is None
+        assert "no outer-race fault" in res.message
+
+
+def test_bad_signals_are_refused_before_work(records, unknown):
+    a = records[20.0]
+    nan = a[:, 1].copy()
+    nan[100] = np.nan
+    cases = [
+        (Signal(FS, ay=nan), "NaN"),
+        (Signal(FS, ay=a[:3000, 1]), "ball passes"),
+        (Signal(4000.0, ay=a[::8, 1]), "sample rate 4000 Hz is too low"),
+        (Signal(FS, ay=np.full(len(a), 1.5)), "constant"),
+        (Signal(FS, ay=np.clip(a[:, 1], -20, 20)), "clipped"),
+    ]
+    for sig, needle in cases:
+        with pytest.raises(SignalError, match=needle):
+            estimate_defect(sig, unknown)
+
+
+def test_cli_estimate_json(records, paper_file, tmp_path):
+    text = paper_file.read_text()
+    case = tmp_path / "unknown.toml"
+    case.write_text(text[: text.index("\n[defect]\n")] + text[text.index("\n[simulation]\n"):])
+    a = records[60.0]
+    sig = tmp_path / "rec.csv"
+    t = np.arange(len(a)) / FS
+    np.savetxt(sig, np.column_stack([t, a]), delimiter=",", header="t,ax,ay", comments="")
+    r = subprocess.run([sys.executable, "-m", "spallkit", "estimate", str(sig), "--case",
+                        str(case), "--json"], capture_output=True, text=True, timeout=300)
+    assert r.returncode == 0, r.stderr
+    out = json.loads(r.stdout)
+    for key in ("extent_deg", "extent_mm", "order", "delta_t_s", "confidence", "candidates",
+                "fault"):
+        assert key in out
+    assert out["fault"]["detected"] is True and out["order"] == 1
+    assert {"frequency_hz", "prominence_db"} <= set(out["fault"])
+    assert all({"extent_deg", "score"} <= set(c) for c in out["candidates"])
