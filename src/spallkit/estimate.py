@@ -36,7 +36,7 @@ from .modes import modal_analysis
 from .params import Case
 from .quasistatic import load_distribution
 from .recording import Signal, check_signal
-from .signal import welch_spectrum
+from .synthesis import Synthesizer, band_peak, compare, measure
 
 #: Effective number of independent spectral values behind a score. A score ``S`` is a mean
 #: squared log-spectral residual, i.e. a variance estimate, so the profile likelihood of a
@@ -52,7 +52,8 @@ DEGENERATE_DEG = 3.0
 
 @dataclass(frozen=True)
 class Candidate:
-    """One hypothesis: a square defect of ``extent_deg`` (branch ``order``, timing family)."""
+    """One hypothesis: a square defect of ``extent_deg``; ``order`` is the branch
+    ``k = floor(extent / s)``, ``family`` which detected event is taken as the entry."""
 
     extent_deg: float
     order: int
@@ -61,11 +62,13 @@ class Candidate:
     probability: float = 0.0
     feasible: bool = True
     note: str = ""
+    depth_um: float = float("nan")
     predicted: dict = field(default_factory=dict)
     measured: dict = field(default_factory=dict)
 
     def to_dict(self) -> dict:
         return {"extent_deg": self.extent_deg, "order": self.order, "family": self.family,
+                "depth_um": self.depth_um,
                 "score": None if math.isnan(self.score) else self.score,
                 "probability": self.probability, "feasible": self.feasible, "note": self.note,
                 "predicted": self.predicted, "measured": self.measured}
@@ -82,6 +85,7 @@ class EstimateResult:
     extent_mm: float | None = None
     order: int | None = None
     family: str | None = None
+    depth_um: float | None = None  # depth of the best candidate (assumed or searched)
     delta_t_s: float | None = None
     delta_t_std_s: float | None = None
     delta_t_events_s: float | None = None  # raw interval between the detected events
@@ -97,21 +101,12 @@ class EstimateResult:
         return {
             "success": self.success, "message": self.message, "extent_deg": self.extent_deg,
             "extent_mm": self.extent_mm, "order": self.order, "family": self.family,
+            "depth_um": self.depth_um,
             "delta_t_s": self.delta_t_s, "delta_t_std_s": self.delta_t_std_s,
             "delta_t_events_s": self.delta_t_events_s,
             "confidence": self.confidence, "ambiguous": self.ambiguous, "fault": self.fault,
             "candidates": [c.to_dict() for c in self.candidates],
         }
-
-
-@dataclass(frozen=True)
-class _Features:
-    """Measured or synthesized features, on the common analysis grid."""
-
-    timing: ev.EventTiming
-    band_psd: list  # per channel: PSD in the band, or None
-    entry_spec: list  # per channel: ring-down spectrum after the entry event
-    exit_spec: list
 
 
 def mode_band(case: Case, sample_rate_hz: float) -> tuple[float, float]:
@@ -138,65 +133,6 @@ def _deep_depth(case: Case) -> float:
     f = math.hypot(case.operating.load_x_N, case.operating.load_y_N)
     return 10.0 * float(hertz_deflection(5.0 * f / case.bearing.n_balls,
                                          case.bearing.load_deflection_factor))
-
-
-def _features(channels, fs, band, timing_ref_hz, *, window_s=None, entry_first=True,
-              timing=None) -> _Features:
-    filtered, env = ev.combined_envelope(channels, fs, band)
-    tm = timing if timing is not None else ev.time_events(env, fs, timing_ref_hz)
-    gap = tm.gap_fraction
-    if window_s is None:
-        window_s = min(2.0e-3, 0.8 * min(gap, 1.0 - gap) * tm.pass_period_s)
-    n_fft = 1 << int(math.ceil(math.log2(max(64, 4 * window_s * fs))))
-    freq, spec_a = ev.event_spectra(filtered, tm.times_a_s, fs, window_s, n_fft)
-    _, spec_b = ev.event_spectra(filtered, tm.times_b_s, fs, window_s, n_fft)
-    inband = (freq >= band[0]) & (freq <= band[1])
-    spec_a = [None if s is None else s[inband] for s in spec_a]
-    spec_b = [None if s is None else s[inband] for s in spec_b]
-    psd = []
-    for x in channels:
-        if x is None:
-            psd.append(None)
-            continue
-        sp = welch_spectrum(np.asarray(x) - np.mean(x), sample_rate_hz=fs,
-                            resolution_hz=max(128.0, 8.0 * fs / max(len(x), 1)))
-        keep = (sp.frequency_hz >= band[0]) & (sp.frequency_hz <= band[1])
-        psd.append((sp.frequency_hz[keep], sp.psd[keep]))
-    entry, exit_ = (spec_a, spec_b) if entry_first else (spec_b, spec_a)
-    return _Features(tm, psd, entry, exit_)
-
-
-def _log_distance(measured: np.ndarray, model: np.ndarray) -> float:
-    """Mean squared natural-log difference after the best fit ``a model + b`` (a, b >= 0):
-    the scale absorbs the unknown level, ``b`` a white-noise floor."""
-    from scipy.optimize import nnls
-
-    m = np.maximum(measured, 1e-300)
-    w = 1.0 / m  # relative residuals
-    design = np.column_stack([model * w, w])
-    coef, _ = nnls(design, np.ones_like(m))
-    fit = np.maximum(design @ coef / w, 1e-300)
-    return float(np.mean(np.log(m / fit) ** 2))
-
-
-def _score(meas: _Features, syn: _Features) -> tuple[float, dict]:
-    parts = {}
-    for ch, name in ((0, "x"), (1, "y")):
-        if meas.band_psd[ch] is None:
-            continue
-        fm, pm = meas.band_psd[ch]
-        fs_, ps = syn.band_psd[ch]
-        parts[f"psd_{name}"] = _log_distance(pm, np.interp(fm, fs_, ps))
-        both_m = np.concatenate([meas.entry_spec[ch], meas.exit_spec[ch]])
-        both_s = np.concatenate([syn.entry_spec[ch], syn.exit_spec[ch]])
-        if both_m.size == both_s.size:
-            parts[f"events_{name}"] = _log_distance(both_m, both_s)
-    return float(np.mean(list(parts.values()))), parts
-
-
-def _peak(freq_psd) -> float:
-    f, p = freq_psd
-    return float(f[np.argmax(p)])
 
 
 def _feasible(case: Case, extent_rad: float, depth_m: float, center_rad: float) -> str:
@@ -265,93 +201,28 @@ def estimate_defect(
     if not fc.detected:
         return EstimateResult(success=True, message=fc.message, fault=fault)
 
-    meas = _features(channels, fs, band, fc.frequency_hz)
-    tm = meas.timing
-    g = tm.gap_fraction
-    depth = _deep_depth(case) if depth_um is None else depth_um * 1e-6
     center = (math.degrees(case.operating.load_angle_rad) if center_deg is None
               else center_deg)
-    # the ball de-/restresses ~u inside each edge: u from Eq. (5) at the Hertz deflection
-    f_load = math.hypot(case.operating.load_x_N, case.operating.load_y_N)
-    d_ref = float(hertz_deflection(4.37 * f_load / case.bearing.n_balls,
-                                   case.bearing.load_deflection_factor))
-    u_loss = math.degrees(2 * math.sqrt(2 * case.bearing.ball_radius_m * d_ref)
-                          / case.bearing.outer_race_radius_m)
+    meas = measure(channels, fs, band, fc.frequency_hz)
+    meas_mirror = measure(channels, fs, band, fc.frequency_hz, entry_first=False,
+                          timing=meas.timing, window_s=meas.window_s)
+    tm = meas.timing
+    g = tm.gap_fraction
     families = {"direct": g, "mirror": 1.0 - g}
     if abs(g - 0.5) * s_deg < 0.5:  # the two families coincide
         families = {"direct": g}
-    k_max = max_order if max_order is not None else int(math.ceil(300.0 / s_deg))
-    proposals: list[Candidate] = []
-    for fam, gf in families.items():
-        for k in range(k_max + 1):
-            e0 = gf * s_deg + k * s_deg + 2 * u_loss
-            if e0 >= 359.0:
-                break
-            note = _feasible(case, math.radians(e0), depth, math.radians(center))
-            proposals.append(Candidate(extent_deg=e0, order=k, family=fam,
-                                       feasible=not note, note=note))
-            if note:
-                break  # larger ones cannot be carried either
+    syn = Synthesizer(case, sample_rate_hz=fs, band=band, skip=skip, channels=channels,
+                      center_deg=center, f_bpo_hz=freqs.bpfo_hz, f_cage_hz=freqs.cage_hz,
+                      duration_s=synth_duration_s, window_s=meas.window_s)
+    fixed_depth = None if depth_um is None else depth_um * 1e-6
+    proposals = _propose(case, families, s_deg, center, fixed_depth, max_order)
     live = [c for c in proposals if c.feasible]
-    base = replace(case, operating=replace(case.operating, slip_percent=0.0))
-
-    def synth(cands):
-        cases = [base.with_defect(SquareDefect(math.radians(c.extent_deg), depth,
-                                               math.radians(center))) for c in cands]
-        res = simulate_batch(cases, duration_s=synth_duration_s + skip / fs,
-                             sample_rate_hz=fs)
-        out = []
-        for c, r in zip(cands, res, strict=True):
-            if not r.success:
-                out.append(None)
-                continue
-            a = r.sensor_acceleration[skip:]
-            chans = [a[:, 0] if channels[0] is not None else None,
-                     a[:, 1] if channels[1] is not None else None]
-            syn = _features(chans, fs, band, freqs.bpfo_hz)
-            # which synthetic event is the entry: the one a geometric entry precedes
-            # a ball reaches the entry edge when w_c t = phi_f - extent / 2 (mod s)
-            edge = math.radians(center - 0.5 * c.extent_deg) % case.bearing.ball_spacing_rad
-            t_edge = edge / (2 * math.pi * freqs.cage_hz) - skip / fs
-            entry_first = _entry_is_a(syn.timing, t_edge, 1.0 / freqs.bpfo_hz)
-            if not entry_first:
-                syn = _features(chans, fs, band, freqs.bpfo_hz, entry_first=False,
-                                timing=syn.timing)
-            gap_syn = syn.timing.gap_fraction if entry_first else 1 - syn.timing.gap_fraction
-            out.append((syn, gap_syn))
-        return out
-
-    # Two rounds of timing refinement: move each candidate so that its synthetic
-    # entry-exit gap equals the measured one (the branch and family stay fixed).
-    for _ in range(2):
-        results = synth(live)
-        moved = []
-        for c, r in zip(live, results, strict=True):
-            if r is None:
-                moved.append(replace(c, feasible=False, note="simulation failed"))
-                continue
-            target = families[c.family]
-            e_new = float(c.extent_deg + (target - r[1]) * s_deg)
-            note = _feasible(case, math.radians(e_new), depth, math.radians(center))
-            moved.append(replace(c, extent_deg=e_new, feasible=not note, note=note))
-        proposals += [c for c in moved if not c.feasible]
-        live = [c for c in moved if c.feasible]
-    results = synth(live)
-    scored = []
-    for c, r in zip(live, results, strict=True):
-        if r is None:
-            continue
-        syn, _ = r
-        meas_c = meas if c.family == "direct" else _features(
-            channels, fs, band, fc.frequency_hz, entry_first=False, timing=tm)
-        score, parts = _score(meas_c, syn)
-        pred = {f"peak_{n}_hz": _peak(syn.band_psd[i]) for i, n in ((0, "ax"), (1, "ay"))
-                if syn.band_psd[i] is not None}
-        msd = {f"peak_{n}_hz": _peak(meas.band_psd[i]) for i, n in ((0, "ax"), (1, "ay"))
-               if meas.band_psd[i] is not None}
-        pred.update({k: round(v, 5) for k, v in parts.items()})
-        pred.update(_mode_bands(base, c.extent_deg, depth, center))
-        scored.append(replace(c, score=score, predicted=pred, measured=msd))
+    dropped = [c for c in proposals if not c.feasible]
+    live, out = _refine(syn, live, families, s_deg, case, center, rounds=2)
+    dropped += out
+    scored = _score_all(syn, live, meas, meas_mirror)
+    if fixed_depth is None:  # where the defect floor can carry balls, depth matters too
+        scored = _search_depth(syn, scored, families, s_deg, case, center, meas, meas_mirror)
     if not scored:
         return EstimateResult(success=False, fault=fault, timing=tm, message=(
             "an outer-race fault is present but no defect size the bearing can carry "
@@ -360,7 +231,6 @@ def estimate_defect(
     scored = [replace(c, probability=float(p)) for c, p in zip(scored, prob, strict=True)]
     best = scored[int(np.argmax(prob))]
     conf = float(prob.max())
-    ambiguous = False
     notes = []
 
     def degenerate(c: Candidate) -> bool:
@@ -369,39 +239,192 @@ def estimate_defect(
 
     if degenerate(best) or any(degenerate(c) and c.probability > 0.05 for c in scored) \
             or tm.separation < 0.05:
-        ambiguous = True
-        conf = min(conf, 0.5)
         notes.append("entry and exit events overlap (size near a multiple of the ball "
                      "spacing): the branch is uncertain")
     if best.score > POOR_FIT:
-        ambiguous = True
-        conf = min(conf, 0.5)
         notes.append(f"no candidate reproduces the record well (score {best.score:.2f}): "
                      "the model may not describe this machine")
     if tm.n_passes < 10:
-        ambiguous = True
-        conf = min(conf, 0.5)
         notes.append(f"only {tm.n_passes} ball passes: record longer signals")
+    if notes:
+        conf = min(conf, 0.5)
+    scored = [replace(c, predicted={**c.predicted, **_mode_bands(
+        syn.base, c.extent_deg, c.depth_um * 1e-6, center)}) if c.probability > 1e-3 else c
+        for c in scored]
     # Delta t of refs. 1, 2 and Section 4.4, mod(extent, s) / w_c: the measured event
     # interval corrected by the offset the synthesis found between the events and the edges.
     dt = (best.extent_deg % s_deg) / s_deg * tm.pass_period_s
     dt_events = families[best.family] * tm.pass_period_s
     dt_std = tm.gap_std_error * tm.pass_period_s
-    others = sorted(scored + [c for c in proposals if not c.feasible],
-                    key=lambda c: -c.probability)
-    r_o = case.bearing.outer_race_radius_m
-    extent_mm = math.radians(best.extent_deg) * r_o * 1e3
+    others = sorted(scored, key=lambda c: -c.probability) + dropped
+    extent_mm = math.radians(best.extent_deg) * case.bearing.outer_race_radius_m * 1e3
     msg = (f"outer-race defect of {best.extent_deg:.1f} deg ({extent_mm:.2f} mm), "
            f"branch k = {best.order}, confidence {conf:.2f}")
     if notes:
         msg += "; " + "; ".join(notes)
     return EstimateResult(
         success=True, message=msg, fault=fault, extent_deg=float(best.extent_deg),
-        extent_mm=float(math.radians(best.extent_deg) * r_o * 1e3), order=best.order,
-        family=best.family, delta_t_s=float(dt), delta_t_std_s=float(dt_std),
-        delta_t_events_s=float(dt_events),
-        confidence=conf, ambiguous=ambiguous, candidates=tuple(others), timing=tm,
-        spectra=tuple(meas.band_psd), analysis_start_s=skip / fs)
+        extent_mm=float(extent_mm), order=best.order, family=best.family,
+        depth_um=best.depth_um, delta_t_s=float(dt), delta_t_std_s=float(dt_std),
+        delta_t_events_s=float(dt_events), confidence=conf, ambiguous=bool(notes),
+        candidates=tuple(others), timing=tm, spectra=tuple(meas.band_psd),
+        analysis_start_s=skip / fs)
+
+
+def _floor_depth(case: Case, extent_deg: float, center_deg: float) -> float:
+    """Depth below which balls over the defect touch its floor (quasi-static, Eq. 15):
+    the largest deformation such a ball would have on an intact raceway."""
+    d = SquareDefect(math.radians(extent_deg), 1e-3, math.radians(center_deg))
+    phi = np.linspace(0.0, case.bearing.ball_spacing_rad, 24, endpoint=False)
+    s = load_distribution(case.bearing, load_x_N=case.operating.load_x_N,
+                          load_y_N=case.operating.load_y_N, cage_angle_rad=phi, defect=d)
+    over = s.defect_depth_m >= 1e-3 * (1 - 1e-9)
+    would = s.deformation_m + s.defect_depth_m
+    return float(would[over].max()) if over.any() else 0.0
+
+
+def _deep(case: Case, extent_deg: float, center_deg: float) -> float:
+    """A depth at which balls fully destress (the default assumption)."""
+    return max(_deep_depth(case), 1.3 * _floor_depth(case, extent_deg, center_deg))
+
+
+def _propose(case, families, s_deg, center, fixed_depth, max_order) -> list[Candidate]:
+    """Initial candidates ``g_f s + k s``, shifted by the de-/restressing offsets: a ball
+    de-/restresses about ``u`` inside each edge, ``u`` from Eq. (5) at its Hertz
+    deflection."""
+    f_load = math.hypot(case.operating.load_x_N, case.operating.load_y_N)
+    d_ref = float(hertz_deflection(4.37 * f_load / case.bearing.n_balls,
+                                   case.bearing.load_deflection_factor))
+    u_loss = math.degrees(2 * math.sqrt(2 * case.bearing.ball_radius_m * d_ref)
+                          / case.bearing.outer_race_radius_m)
+    k_max = max_order if max_order is not None else int(math.ceil(300.0 / s_deg))
+    out = []
+    for fam, gf in families.items():
+        for k in range(k_max + 1):
+            e0 = gf * s_deg + k * s_deg + 2 * u_loss
+            if e0 >= 359.0:
+                break
+            depth = fixed_depth if fixed_depth is not None else 1e-3
+            note = _feasible(case, math.radians(e0), depth, math.radians(center))
+            if not note and fixed_depth is None:
+                depth = _deep(case, e0, center)
+            out.append(Candidate(extent_deg=e0, order=int(e0 // s_deg), family=fam,
+                                 depth_um=depth * 1e6, feasible=not note, note=note))
+            if note:
+                break  # larger ones cannot be carried either
+    return out
+
+
+def _refine(syn, cands, families, s_deg, case, center, *, rounds):
+    """Move each candidate so that its synthetic entry-exit gap equals the measured one
+    (branch and family stay): this also calibrates out the detector's offset."""
+    dropped = []
+    for _ in range(rounds):
+        if not cands:
+            break
+        results = syn.run([c.extent_deg for c in cands], [c.depth_um * 1e-6 for c in cands])
+        moved = []
+        for c, r in zip(cands, results, strict=True):
+            if r is None:
+                dropped.append(replace(c, feasible=False, note="simulation failed"))
+                continue
+            e_new = float(c.extent_deg + (families[c.family] - r[1]) * s_deg)
+            note = _feasible(case, math.radians(e_new), c.depth_um * 1e-6,
+                             math.radians(center))
+            c = replace(c, extent_deg=e_new, order=int(e_new // s_deg), feasible=not note,
+                        note=note)
+            (moved if c.feasible else dropped).append(c)
+        cands = moved
+    return cands, dropped
+
+
+def _score_all(syn, cands, meas, meas_mirror) -> list[Candidate]:
+    if not cands:
+        return []
+    results = syn.run([c.extent_deg for c in cands], [c.depth_um * 1e-6 for c in cands])
+    out = []
+    for c, r in zip(cands, results, strict=True):
+        if r is None:
+            continue
+        features, _ = r
+        m = meas if c.family == "direct" else meas_mirror
+        score, parts = compare(m, features)
+        pred = {f"peak_{n}_hz": band_peak(features.band_psd[i])
+                for i, n in ((0, "ax"), (1, "ay")) if features.band_psd[i] is not None}
+        msd = {f"peak_{n}_hz": band_peak(meas.band_psd[i])
+               for i, n in ((0, "ax"), (1, "ay")) if meas.band_psd[i] is not None}
+        pred.update({k: round(v, 5) for k, v in parts.items()})
+        out.append(replace(c, score=score, predicted=pred, measured=msd))
+    return out
+
+
+def _search_depth(syn, scored, families, s_deg, case, center, meas, meas_mirror):
+    """Depth as a nuisance parameter. Where balls over the defect can reach its floor at
+    plausible depths, the floor carries load and the modes depend on the depth: try a
+    geometric grid from 15 um up to the floor depth, then two parabolic steps in log-depth
+    around the best, and keep the best depth of each candidate; its timing is then refined
+    once more at that depth."""
+    tried: dict[int, list[Candidate]] = {}
+    grid = []
+    for i, c in enumerate(scored):
+        floor = _floor_depth(case, c.extent_deg, center)
+        if floor <= 15e-6:
+            continue
+        tried[i] = [c]
+        grid += [(i, replace(c, depth_um=float(d * 1e6)))
+                 for d in np.geomspace(15e-6, floor, 6)[:-1]]
+
+    def evaluate(items):
+        ok = [(i, t) for i, t in items if not _feasible(
+            case, math.radians(t.extent_deg), t.depth_um * 1e-6, math.radians(center))]
+        res = _score_all(syn, [t for _, t in ok], meas, meas_mirror)
+        by_key = {(t.extent_deg, t.depth_um): t for t in res}
+        for i, t in ok:
+            if (t.extent_deg, t.depth_um) in by_key:
+                tried[i].append(by_key[(t.extent_deg, t.depth_um)])
+
+    evaluate(grid)
+    for _ in range(2):
+        steps = []
+        for i, pts in tried.items():
+            pts.sort(key=lambda t: t.depth_um)
+            k = int(np.argmin([t.score for t in pts]))
+            if 0 < k < len(pts) - 1:
+                x = np.log([pts[k - 1].depth_um, pts[k].depth_um, pts[k + 1].depth_um])
+                y = np.array([pts[k - 1].score, pts[k].score, pts[k + 1].score])
+                den = (x[0] - x[1]) * (x[0] - x[2]) * (x[1] - x[2])
+                a = (x[2] * (y[1] - y[0]) + x[1] * (y[0] - y[2]) + x[0] * (y[2] - y[1])) / den
+                b = (x[2] ** 2 * (y[0] - y[1]) + x[1] ** 2 * (y[2] - y[0])
+                     + x[0] ** 2 * (y[1] - y[2])) / den
+                if a > 0:
+                    xv = float(np.clip(-b / (2 * a), x[0], x[2]))
+                    if min(abs(xv - x[0]), abs(xv - x[1]), abs(xv - x[2])) > 1e-3:
+                        steps.append((i, replace(pts[k], depth_um=float(np.exp(xv)))))
+        if not steps:
+            break
+        evaluate(steps)
+    best = list(scored)
+    changed = []
+    for i, pts in tried.items():
+        top = min(pts, key=lambda t: t.score)
+        if top is not scored[i]:
+            best[i] = top
+            changed.append(i)
+    if changed:
+        refined, _ = _refine(syn, [best[i] for i in changed], families, s_deg, case, center,
+                             rounds=1)
+        rescored = _score_all(syn, refined, meas, meas_mirror)
+        for i, r in zip(changed, _match(refined, rescored, [best[i] for i in changed]),
+                        strict=True):
+            if r is not None and r.score < best[i].score:
+                best[i] = r
+    return best
+
+
+def _match(refined, rescored, originals):
+    """Pair refined-and-rescored candidates with the originals by family and branch."""
+    keyed = {(c.family, round(c.depth_um, 6)): c for c in rescored}
+    return [keyed.get((o.family, round(o.depth_um, 6))) for o in originals]
 
 
 def _mode_bands(case: Case, extent_deg: float, depth_m: float, center_deg: float) -> dict:
@@ -417,16 +440,6 @@ def posterior(scores: np.ndarray) -> np.ndarray:
     logl = -0.5 * EFFECTIVE_POINTS * np.log(np.maximum(scores, 1e-12))
     w = np.exp(logl - logl.max())
     return w / w.sum()
-
-
-def _entry_is_a(tm: ev.EventTiming, phase_entry_s: float, pass_period_s: float) -> bool:
-    """In a synthetic record (no slip, ball 1 at 0 at t = 0), is event family A the entry?
-    The entry is the event that follows a ball's arrival at the entry edge most closely."""
-    def lag(times):
-        t = times[np.isfinite(times)]
-        d = np.mod(t - phase_entry_s, pass_period_s)
-        return float(np.median(d))
-    return lag(tm.times_a_s) <= lag(tm.times_b_s)
 
 
 _HEALTHY_CACHE: dict = {}

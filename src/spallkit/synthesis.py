@@ -1,0 +1,143 @@
+"""Analysis by synthesis for the estimator: features of a record, and of simulated ones.
+
+:func:`measure` turns a record into the features the candidates are compared on (event
+timing, mode-band spectra, ring-down spectra after the entry and the exit); a
+:class:`Synthesizer` simulates candidate defects at the measured operating point with the
+batch simulator and measures them the same way; :func:`compare` scores the difference.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, replace
+
+import numpy as np
+
+from . import events as ev
+from .defect import SquareDefect
+from .dynamics import simulate_batch
+from .params import Case
+from .signal import welch_spectrum
+
+
+@dataclass(frozen=True)
+class Features:
+    """Measured or synthesized features, on the common analysis grid."""
+
+    timing: ev.EventTiming
+    band_psd: list  # per channel: PSD in the band, or None
+    entry_spec: list  # per channel: ring-down spectrum after the entry event
+    exit_spec: list
+    window_s: float  # ring-down window length (the synthetic records reuse the measured one)
+
+
+def measure(channels, fs, band, timing_ref_hz, *, window_s=None, entry_first=True,
+              timing=None) -> Features:
+    filtered, env = ev.combined_envelope(channels, fs, band)
+    tm = timing if timing is not None else ev.time_events(env, fs, timing_ref_hz)
+    gap = tm.gap_fraction
+    if window_s is None:
+        window_s = min(2.0e-3, 0.8 * min(gap, 1.0 - gap) * tm.pass_period_s)
+    n_fft = 1 << int(math.ceil(math.log2(max(64, 4 * window_s * fs))))
+    freq, spec_a = ev.event_spectra(filtered, tm.times_a_s, fs, window_s, n_fft)
+    _, spec_b = ev.event_spectra(filtered, tm.times_b_s, fs, window_s, n_fft)
+    inband = (freq >= band[0]) & (freq <= band[1])
+    spec_a = [None if s is None else s[inband] for s in spec_a]
+    spec_b = [None if s is None else s[inband] for s in spec_b]
+    psd = []
+    for x in channels:
+        if x is None:
+            psd.append(None)
+            continue
+        sp = welch_spectrum(np.asarray(x) - np.mean(x), sample_rate_hz=fs,
+                            resolution_hz=max(128.0, 8.0 * fs / max(len(x), 1)))
+        keep = (sp.frequency_hz >= band[0]) & (sp.frequency_hz <= band[1])
+        psd.append((sp.frequency_hz[keep], sp.psd[keep]))
+    entry, exit_ = (spec_a, spec_b) if entry_first else (spec_b, spec_a)
+    return Features(tm, psd, entry, exit_, window_s)
+
+
+def log_distance(measured: np.ndarray, model: np.ndarray) -> float:
+    """Mean squared natural-log difference after the best fit ``a model + b`` (a, b >= 0):
+    the scale absorbs the unknown level, ``b`` a white-noise floor."""
+    from scipy.optimize import nnls
+
+    m = np.maximum(measured, 1e-300)
+    w = 1.0 / m  # relative residuals
+    design = np.column_stack([model * w, w])
+    coef, _ = nnls(design, np.ones_like(m))
+    fit = np.maximum(design @ coef / w, 1e-300)
+    return float(np.mean(np.log(m / fit) ** 2))
+
+
+def compare(meas: Features, syn: Features) -> tuple[float, dict]:
+    parts = {}
+    for ch, name in ((0, "x"), (1, "y")):
+        if meas.band_psd[ch] is None:
+            continue
+        fm, pm = meas.band_psd[ch]
+        fs_, ps = syn.band_psd[ch]
+        parts[f"psd_{name}"] = log_distance(pm, np.interp(fm, fs_, ps))
+        both_m = np.concatenate([meas.entry_spec[ch], meas.exit_spec[ch]])
+        both_s = np.concatenate([syn.entry_spec[ch], syn.exit_spec[ch]])
+        if both_m.size == both_s.size:
+            parts[f"events_{name}"] = log_distance(both_m, both_s)
+    return float(np.mean(list(parts.values()))), parts
+
+
+def band_peak(freq_psd) -> float:
+    f, p = freq_psd
+    return float(f[np.argmax(p)])
+
+
+def _entry_is_a(tm: ev.EventTiming, phase_entry_s: float, pass_period_s: float) -> bool:
+    """In a synthetic record (no slip, ball 1 at 0 at t = 0), is event family A the entry?
+    The entry is the event that follows a ball's arrival at the entry edge most closely."""
+    def lag(times):
+        t = times[np.isfinite(times)]
+        d = np.mod(t - phase_entry_s, pass_period_s)
+        return float(np.median(d))
+    return lag(tm.times_a_s) <= lag(tm.times_b_s)
+
+
+class Synthesizer:
+    """Simulates candidate defects like the record: same sample rate, channels, band and
+    start-up trim; no slip (its features are averages, which slip does not move)."""
+
+    def __init__(self, case: Case, *, sample_rate_hz: float, band, skip: int, channels,
+                 center_deg: float, f_bpo_hz: float, f_cage_hz: float,
+                 duration_s: float, window_s: float) -> None:
+        self.base = replace(case, operating=replace(case.operating, slip_percent=0.0))
+        self.fs, self.band, self.skip = sample_rate_hz, band, skip
+        self.present = [x is not None for x in channels]
+        self.center_deg, self.f_bpo, self.f_cage = center_deg, f_bpo_hz, f_cage_hz
+        self.duration_s, self.window_s = duration_s, window_s
+        self.runs = 0
+
+    def run(self, extents_deg, depths_m) -> list:
+        """``[(features, entry-exit gap fraction) or None]`` for each candidate."""
+        cases = [self.base.with_defect(SquareDefect(math.radians(e), d,
+                                                    math.radians(self.center_deg)))
+                 for e, d in zip(extents_deg, depths_m, strict=True)]
+        self.runs += len(cases)
+        res = simulate_batch(cases, duration_s=self.duration_s + self.skip / self.fs,
+                             sample_rate_hz=self.fs)
+        out = []
+        spacing = self.base.bearing.ball_spacing_rad
+        for e, r in zip(extents_deg, res, strict=True):
+            if not r.success:
+                out.append(None)
+                continue
+            a = r.sensor_acceleration[self.skip:]
+            chans = [a[:, i] if self.present[i] else None for i in range(2)]
+            syn = measure(chans, self.fs, self.band, self.f_bpo, window_s=self.window_s)
+            # a ball reaches the entry edge when w_c t = phi_f - extent / 2 (mod s)
+            edge = math.radians(self.center_deg - 0.5 * e) % spacing
+            t_edge = edge / (2 * math.pi * self.f_cage) - self.skip / self.fs
+            entry_first = _entry_is_a(syn.timing, t_edge, 1.0 / self.f_bpo)
+            if not entry_first:
+                syn = measure(chans, self.fs, self.band, self.f_bpo, entry_first=False,
+                              timing=syn.timing, window_s=self.window_s)
+            gap = syn.timing.gap_fraction if entry_first else 1 - syn.timing.gap_fraction
+            out.append((syn, gap))
+        return out
