@@ -177,7 +177,7 @@ class DefectTable(_Table):
 class SimulationTable(_Table):
     duration_s: Annotated[float, Gt(0), Le(3600), Field(allow_inf_nan=False)] = 2.1
     sample_rate_hz: Annotated[float, Gt(0), Le(10e6), Field(allow_inf_nan=False)] = 32768.0
-    rtol: Annotated[float, Ge(1e-13), Le(1e-2)] = 1e-6
+    rtol: Annotated[float, Ge(1e-13), Le(1e-2)] = 5e-7
     initial_cage_angle_deg: Annotated[float, Ge(-360), Le(360), Finite] = 0.0
 
     def to_si(self) -> SimulationSettings:

@@ -106,7 +106,7 @@ class SimulationSettings:
 
     duration_s: float = 2.1
     sample_rate_hz: float = 32768.0
-    rtol: float = 1e-6
+    rtol: float = 5e-7
     initial_cage_angle_rad: float = 0.0
 
     def __post_init__(self) -> None:
