@@ -69,10 +69,10 @@ def simulate(
     case_file: CaseArg,
     duration: Annotated[float | None, typer.Option("--duration", min=1e-6, max=3600.0,
                                                    help="Seconds to simulate "
-                                                   "[default: from the case file].")] = None,
+                                                   "(default: from the case file).")] = None,
     sample_rate: Annotated[float | None, typer.Option("--sample-rate", min=1.0, max=1e7,
                                                       help="Output rate in Hz "
-                                                      "[default: from the case file].")] = None,
+                                                      "(default: from the case file).")] = None,
     out_file: Annotated[Path | None, typer.Option("--out", help="Write the signal: .csv "
                                                   "(t,ax,ay in m/s^2) or .nc (everything).")]
     = None,
@@ -144,11 +144,11 @@ def estimate(
     calibration: Annotated[float, typer.Option("--calibration", help="(m/s^2) per file "
                                                "unit, e.g. 9.81 for g.")] = 1.0,
     center_deg: Annotated[float | None, typer.Option("--center-deg", min=-360.0, max=360.0,
-                                                     help="Defect centre [default: the load "
-                                                     "direction].")] = None,
+                                                     help="Defect centre (default: the load "
+                                                     "direction).")] = None,
     depth_um: Annotated[float | None, typer.Option("--depth-um", min=0.1, max=10000.0,
-                                                   help="Defect depth [default: deep enough "
-                                                   "to destress the balls].")] = None,
+                                                   help="Defect depth (default: deep enough "
+                                                   "to destress the balls).")] = None,
     as_json: Annotated[bool, typer.Option("--json", help="Print one JSON object.")] = False,
     plot_file: Annotated[Path | None, typer.Option("--plot", help="Draw spectra against the "
                                                    "candidates and the detected events "
@@ -252,6 +252,18 @@ def _print_modes(case, summary: dict) -> None:
         table.add_row(label, f"{m['f_min_hz']:.1f}", f"{m['f_max_hz']:.1f}",
                       f"{m['f_mean_hz']:.1f}", f"{m['zeta_mean']:.4f}")
     out.print(table)
+
+
+def _register_lazy(name: str, module: str, attr: str) -> None:
+    """Register a command whose implementation lives in its own module (imported on use,
+    so `spallkit --help` stays fast)."""
+    import importlib
+
+    app.command(name=name)(getattr(importlib.import_module(module), attr))
+
+
+_register_lazy("paper", "spallkit.paper", "paper_command")
+_register_lazy("sweep", "spallkit.sweep.command", "sweep_command")
 
 
 def main() -> None:
