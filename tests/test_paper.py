@@ -1,6 +1,6 @@
 """`spallkit paper`: the paper's case study (Section 4, Figs. 2 to 5), checked on the data
 behind the figures (results.nc, summary.json), not on pixels. One --quick run serves all
-tests (0.25 s records, 18 entry-exit events per defect, 2 deg cage grid)."""
+tests (0.3 s records, about 20 entry-exit events per defect, 2 deg cage grid)."""
 
 from __future__ import annotations
 
@@ -276,9 +276,13 @@ def test_command_writes_report_and_prints_summary(tmp_path, paper_file):
     assert re.search(r"claims reproduced: (\d+) of \1\b", result.stdout), result.stdout
     assert (out / "report.html").is_file() and (out / MARKER).is_file()
     html = (out / "report.html").read_text(encoding="utf-8")
-    assert "Not run" in html[html.index('id="estimator"'):]
+    assert "Not run" not in html[html.index('id="estimator"'):]
     summary = json.loads((out / "summary.json").read_text())
     assert summary["provenance"]["case_file"] == str(paper_file)
+    # the command applies the estimator to both simulated signals and tells them apart
+    est = {round(e["true_extent_deg"]): e for e in summary["estimates"]}
+    assert est[20]["branch_k"] == 0 and est[60]["branch_k"] == 1
+    assert abs(est[20]["extent_deg"] - 20.0) < 1.0 and abs(est[60]["extent_deg"] - 60.0) < 1.0
 
 
 def test_command_refuses_foreign_folder(tmp_path):

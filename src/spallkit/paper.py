@@ -69,11 +69,11 @@ class PaperSettings:
 
 def paper_settings(case, *, quick: bool = False) -> PaperSettings:
     """Settings of Section 4.1 from the case file (2.1 s at 32,768 Hz, 128 Hz Hann spectra);
-    ``quick`` keeps the sample rate and spectra but simulates 0.25 s on a coarser cage grid
+    ``quick`` keeps the sample rate and spectra but simulates 0.3 s on a coarser cage grid
     (every file and figure is still produced)."""
     sim, spec = case.simulation, case.spectrum
     return PaperSettings(
-        duration_s=min(0.25, sim.duration_s) if quick else sim.duration_s,
+        duration_s=min(0.3, sim.duration_s) if quick else sim.duration_s,
         sample_rate_hz=sim.sample_rate_hz, resolution_hz=spec.resolution_hz,
         window=spec.window, steps_per_spacing=20 if quick else 160, quick=quick)
 
@@ -679,7 +679,7 @@ def run_paper(
         outer-race defects of 20 and 60 deg of its defect's depth and centre (50 um at 270
         deg without one).
     quick : bool
-        A short run for tests (0.25 s, coarse cage grid) that writes every file.
+        A short run for tests (0.3 s, coarse cage grid) that writes every file.
     progress : callable, optional
         ``progress(stage_label, fraction_done)``.
     estimator : callable, optional
@@ -781,6 +781,30 @@ def run_paper(
 
 # --------------------------------------------------------------------------- command
 
+def paper_estimator(case, signals: xr.Dataset) -> dict:
+    """Apply :func:`spallkit.estimate.estimate_defect` to a simulated record of the report:
+    the size estimate from the signal alone, with the case minus its defect."""
+    from .errors import SpallkitError
+    from .estimate import estimate_defect
+    from .recording import Signal
+
+    sig = Signal(float(signals.attrs["sample_rate_hz"]), ax=signals["ax_m_per_s2"].values,
+                 ay=signals["ay_m_per_s2"].values)
+    try:
+        res = estimate_defect(sig, case)
+    except SpallkitError as exc:
+        return {"extent_deg": float("nan"), "confidence": float("nan"), "message": str(exc)}
+    out = {"extent_deg": float("nan") if res.extent_deg is None else res.extent_deg,
+           "confidence": float("nan") if res.confidence is None else res.confidence,
+           "branch_k": -1 if res.order is None else res.order,
+           "delta_t_ms": float("nan") if res.delta_t_s is None else 1e3 * res.delta_t_s}
+    ruled_out = [f"{c.extent_deg:.1f}" for c in res.candidates
+                 if c.extent_deg != res.extent_deg and c.feasible][:4]
+    out["ruled_out_deg"] = ", ".join(ruled_out)
+    out["message"] = res.message
+    return out
+
+
 def paper_command(
     out: Annotated[Path, typer.Option(
         "--out", help="Folder for report.html, figures, results.nc and summary.json.")]
@@ -789,7 +813,7 @@ def paper_command(
         "--case", help="Case file (TOML); default: the packaged paper.toml.",
         show_default=False)] = None,
     quick: Annotated[bool, typer.Option(
-        "--quick", help="Short run (0.25 s signals) that still writes every file.")] = False,
+        "--quick", help="Short run (0.3 s signals) that still writes every file.")] = False,
     force: Annotated[bool, typer.Option(
         "--force", help="Write into a non-empty folder that spallkit paper did not write.")]
     = False,
@@ -807,6 +831,7 @@ def paper_command(
     with bar:
         task = bar.add_task("spallkit paper", total=1.0)
         summary = run_paper(out, case_file=case_file, quick=quick, force=force,
+                            estimator=paper_estimator,
                             progress=lambda text, f: bar.update(task, completed=f,
                                                                 description=text))
     table = Table(title=escape(f"spallkit paper -> {out}"), title_justify="left")
@@ -836,5 +861,5 @@ def paper_command(
                  highlight=False, markup=False)
 
 
-__all__ = ["PaperSettings", "compute", "evaluate_claims", "paper_command", "paper_settings",
-           "prepare_out_dir", "run_paper", "summarise"]
+__all__ = ["PaperSettings", "compute", "evaluate_claims", "paper_command", "paper_estimator",
+           "paper_settings", "prepare_out_dir", "run_paper", "summarise"]
