@@ -120,3 +120,26 @@ def test_cli_estimate_json(records, paper_file, tmp_path):
     assert out["fault"]["detected"] is True and out["order"] == 1
     assert {"frequency_hz", "prominence_db"} <= set(out["fault"])
     assert all({"extent_deg", "score"} <= set(c) for c in out["candidates"])
+
+
+def test_cli_estimate_plot_and_healthy_exit_code(records, paper, paper_file, tmp_path):
+    text = paper_file.read_text()
+    case = tmp_path / "unknown.toml"
+    case.write_text(text[: text.index("\n[defect]\n")] + text[text.index("\n[simulation]\n"):])
+    sig = tmp_path / "rec.npz"
+    a = records[20.0]
+    np.savez(sig, ax=a[:, 0], ay=a[:, 1], sample_rate_hz=np.array([FS]))
+    png = tmp_path / "est.png"
+    r = subprocess.run([sys.executable, "-m", "spallkit", "estimate", str(sig), "--case",
+                        str(case), "--plot", str(png)], capture_output=True, text=True,
+                       timeout=300)
+    assert r.returncode == 0, r.stderr
+    assert "20." in r.stdout and png.stat().st_size > 10_000
+    healthy = tmp_path / "healthy.npz"
+    h = record(paper, None)
+    np.savez(healthy, ax=h[:, 0], ay=h[:, 1], sample_rate_hz=np.array([FS]))
+    r = subprocess.run([sys.executable, "-m", "spallkit", "estimate", str(healthy), "--case",
+                        str(case), "--json"], capture_output=True, text=True, timeout=300)
+    assert r.returncode == 0, r.stderr
+    out = json.loads(r.stdout)
+    assert out["fault"]["detected"] is False and out["extent_deg"] is None

@@ -36,7 +36,7 @@ from .modes import modal_analysis
 from .params import Case
 from .quasistatic import load_distribution
 from .recording import Signal, check_signal
-from .synthesis import Synthesizer, band_peak, compare, measure
+from .synthesis import Synthesizer, band_peak, compare, measure, tsa_distance
 
 #: Effective number of independent spectral values behind a score. A score ``S`` is a mean
 #: squared log-spectral residual, i.e. a variance estimate, so the profile likelihood of a
@@ -48,6 +48,9 @@ EFFECTIVE_POINTS = 8.0
 POOR_FIT = 0.5
 #: Timing within this many degrees of 0 or of the ball spacing: entry and exit overlap.
 DEGENERATE_DEG = 3.0
+#: Detected events closer than this (deg of cage travel, mod s): their envelope peaks
+#: merge, so they are timed by matching whole synchronous averages instead.
+CLOSE_DEG = 10.0
 
 
 @dataclass(frozen=True)
@@ -215,14 +218,22 @@ def estimate_defect(
                       center_deg=center, f_bpo_hz=freqs.bpfo_hz, f_cage_hz=freqs.cage_hz,
                       duration_s=synth_duration_s, window_s=meas.window_s)
     fixed_depth = None if depth_um is None else depth_um * 1e-6
-    proposals = _propose(case, families, s_deg, center, fixed_depth, max_order)
+    close = min(g, 1.0 - g) * s_deg < CLOSE_DEG
+    if close:  # peaks merge: time the events by matching the whole synchronous average
+        proposals = _scan_close(syn, tm.tsa, g, s_deg, case, center, fixed_depth, max_order)
+    else:
+        proposals = _propose(case, families, s_deg, center, fixed_depth, max_order)
     live = [c for c in proposals if c.feasible]
     dropped = [c for c in proposals if not c.feasible]
-    live, out = _refine(syn, live, families, s_deg, case, center, rounds=2)
-    dropped += out
+    if close:
+        live = _fine_scan(syn, live, meas, meas_mirror, case, center, s_deg)
+    else:
+        live, out = _refine(syn, live, families, s_deg, case, center, rounds=2)
+        dropped += out
     scored = _score_all(syn, live, meas, meas_mirror)
     if fixed_depth is None:  # where the defect floor can carry balls, depth matters too
-        scored = _search_depth(syn, scored, families, s_deg, case, center, meas, meas_mirror)
+        scored = _search_depth(syn, scored, families, s_deg, case, center, meas, meas_mirror,
+                               refine=not close)
     if not scored:
         return EstimateResult(success=False, fault=fault, timing=tm, message=(
             "an outer-race fault is present but no defect size the bearing can carry "
@@ -248,9 +259,10 @@ def estimate_defect(
         notes.append(f"only {tm.n_passes} ball passes: record longer signals")
     if notes:
         conf = min(conf, 0.5)
+    shown = {id(c) for c in sorted(scored, key=lambda c: c.score)[:3]}
     scored = [replace(c, predicted={**c.predicted, **_mode_bands(
-        syn.base, c.extent_deg, c.depth_um * 1e-6, center)}) if c.probability > 1e-3 else c
-        for c in scored]
+        syn.base, c.extent_deg, c.depth_um * 1e-6, center)})
+        if c.probability > 1e-3 or id(c) in shown else c for c in scored]
     # Delta t of refs. 1, 2 and Section 4.4, mod(extent, s) / w_c: the measured event
     # interval corrected by the offset the synthesis found between the events and the edges.
     dt = (best.extent_deg % s_deg) / s_deg * tm.pass_period_s
@@ -358,7 +370,81 @@ def _score_all(syn, cands, meas, meas_mirror) -> list[Candidate]:
     return out
 
 
-def _search_depth(syn, scored, families, s_deg, case, center, meas, meas_mirror):
+def _scan_close(syn, tsa, g, s_deg, case, center, fixed_depth, max_order) -> list[Candidate]:
+    """Candidates when entry and exit lie within ``CLOSE_DEG`` of each other (mod s): scan
+    ``mod(extent, s)`` on both sides of 0 in every branch, match each synthetic synchronous
+    envelope average to the measured one (:func:`~spallkit.synthesis.tsa_distance`), and
+    keep the best of each branch and side, refined by a parabola through its neighbours."""
+    mods = np.arange(0.75, CLOSE_DEG + 4.0, 1.5)
+    k_max = max_order if max_order is not None else int(math.ceil(300.0 / s_deg))
+    grid: dict[tuple[int, str], list[float]] = {}
+    for k in range(k_max + 1):
+        for side, ms in (("low", mods), ("high", s_deg - mods[::-1])):
+            extents = [k * s_deg + m for m in ms if k * s_deg + m > 0.5]
+            grid[(k, side)] = [e for e in extents
+                               if not _feasible(case, math.radians(e), 1e-3,
+                                                math.radians(center))]
+    flat = [(key, e) for key, es in grid.items() for e in es]
+    depth = {e: (fixed_depth if fixed_depth is not None else _deep(case, e, center))
+             for _, e in flat}
+    tsas = syn.tsa([e for _, e in flat], [depth[e] for _, e in flat])
+    dist: dict[tuple[int, str], list[tuple[float, float]]] = {}
+    for (key, e), t in zip(flat, tsas, strict=True):
+        if t is not None:
+            dist.setdefault(key, []).append((e, tsa_distance(tsa, t)))
+    coarse = []
+    for pts in dist.values():
+        pts.sort()
+        i = int(np.argmin([d for _, d in pts]))
+        e_best = pts[i][0]
+        if 0 < i < len(pts) - 1:  # parabolic vertex through the neighbours
+            (x0, y0), (x1, y1), (x2, y2) = pts[i - 1], pts[i], pts[i + 1]
+            den = (y0 - 2 * y1 + y2)
+            if den > 0:
+                e_best = float(np.clip(x1 + 0.5 * (x1 - x0) * (y0 - y2) / den, x0, x2))
+        mod = e_best % s_deg
+        family = "direct" if abs(mod - g * s_deg) <= abs(mod - (1 - g) * s_deg) else "mirror"
+        d = fixed_depth if fixed_depth is not None else _deep(case, e_best, center)
+        note = _feasible(case, math.radians(e_best), d, math.radians(center))
+        coarse.append(Candidate(extent_deg=e_best, order=int(e_best // s_deg), family=family,
+                                depth_um=d * 1e6, feasible=not note, note=note,
+                                predicted={"tsa_distance": round(pts[i][1], 5)}))
+    return coarse
+
+
+def _fine_scan(syn, cands, meas, meas_mirror, case, center, s_deg, *, keep: int = 8,
+               step: float = 0.25) -> list[Candidate]:
+    """Close events interfere: the ring-down of one overlaps the next, so the spectra change
+    within a fraction of a degree. For the ``keep`` branches and sides that the coarse
+    synchronous-average match ranks best, scan the whole close window in ``step`` degrees
+    with the full spectral score on short periodic records; keep the best of each."""
+    cands = sorted([c for c in cands if c.feasible],
+                   key=lambda c: c.predicted.get("tsa_distance", 1.0))[:keep]
+    mods = np.arange(0.5, CLOSE_DEG + 2.0 + 1e-9, step)
+    trials, owner = [], []
+    for n, c in enumerate(cands):
+        low = (c.extent_deg % s_deg) < 0.5 * s_deg
+        for m in (mods if low else s_deg - mods):
+            e = c.order * s_deg + m
+            if not _feasible(case, math.radians(e), c.depth_um * 1e-6, math.radians(center)):
+                trials.append(replace(c, extent_deg=float(e)))
+                owner.append(n)
+    if not trials:
+        return cands
+    res = syn.run([t.extent_deg for t in trials], [t.depth_um * 1e-6 for t in trials],
+                  duration_s=max(0.05, 3.5 / syn.f_bpo), skip_s=0.02)
+    best: dict[int, tuple[float, Candidate]] = {}
+    for n, t, r in zip(owner, trials, res, strict=True):
+        if r is None:
+            continue
+        score, _ = compare(meas if t.family == "direct" else meas_mirror, r[0])
+        if n not in best or score < best[n][0]:
+            best[n] = (score, t)
+    return [t for _, t in best.values()]
+
+
+def _search_depth(syn, scored, families, s_deg, case, center, meas, meas_mirror, *,
+                  refine=True):
     """Depth as a nuisance parameter. Where balls over the defect can reach its floor at
     plausible depths, the floor carries load and the modes depend on the depth: try a
     geometric grid from 15 um up to the floor depth, then two parabolic steps in log-depth
@@ -410,7 +496,7 @@ def _search_depth(syn, scored, families, s_deg, case, center, meas, meas_mirror)
         if top is not scored[i]:
             best[i] = top
             changed.append(i)
-    if changed:
+    if changed and refine:
         refined, _ = _refine(syn, [best[i] for i in changed], families, s_deg, case, center,
                              rounds=1)
         rescored = _score_all(syn, refined, meas, meas_mirror)

@@ -114,13 +114,39 @@ class Synthesizer:
         self.duration_s, self.window_s = duration_s, window_s
         self.runs = 0
 
-    def run(self, extents_deg, depths_m) -> list:
-        """``[(features, entry-exit gap fraction) or None]`` for each candidate."""
+    def tsa(self, extents_deg, depths_m, *, duration_s: float = 0.15) -> list:
+        """Synchronous envelope averages of short candidate records (``None`` on failure).
+        Without slip a record is periodic, so a few passes give a converged average."""
         cases = [self.base.with_defect(SquareDefect(math.radians(e), d,
                                                     math.radians(self.center_deg)))
                  for e, d in zip(extents_deg, depths_m, strict=True)]
         self.runs += len(cases)
-        res = simulate_batch(cases, duration_s=self.duration_s + self.skip / self.fs,
+        res = simulate_batch(cases, duration_s=duration_s + self.skip / self.fs,
+                             sample_rate_hz=self.fs)
+        out = []
+        for r in res:
+            if not r.success:
+                out.append(None)
+                continue
+            a = r.sensor_acceleration[self.skip:]
+            chans = [a[:, i] if self.present[i] else None for i in range(2)]
+            _, env = ev.combined_envelope(chans, self.fs, self.band)
+            out.append(ev.time_events(env, self.fs, self.f_bpo).tsa)
+        return out
+
+    def run(self, extents_deg, depths_m, *, duration_s: float | None = None,
+            skip_s: float | None = None) -> list:
+        """``[(features, entry-exit gap fraction) or None]`` for each candidate.
+
+        ``duration_s`` and ``skip_s`` (the start-up transient dropped) default to the
+        record's; short scans use less: a record without slip is periodic."""
+        duration = self.duration_s if duration_s is None else duration_s
+        skip = self.skip if skip_s is None else int(round(skip_s * self.fs))
+        cases = [self.base.with_defect(SquareDefect(math.radians(e), d,
+                                                    math.radians(self.center_deg)))
+                 for e, d in zip(extents_deg, depths_m, strict=True)]
+        self.runs += len(cases)
+        res = simulate_batch(cases, duration_s=duration + skip / self.fs,
                              sample_rate_hz=self.fs)
         out = []
         spacing = self.base.bearing.ball_spacing_rad
@@ -128,12 +154,12 @@ class Synthesizer:
             if not r.success:
                 out.append(None)
                 continue
-            a = r.sensor_acceleration[self.skip:]
+            a = r.sensor_acceleration[skip:]
             chans = [a[:, i] if self.present[i] else None for i in range(2)]
             syn = measure(chans, self.fs, self.band, self.f_bpo, window_s=self.window_s)
             # a ball reaches the entry edge when w_c t = phi_f - extent / 2 (mod s)
             edge = math.radians(self.center_deg - 0.5 * e) % spacing
-            t_edge = edge / (2 * math.pi * self.f_cage) - self.skip / self.fs
+            t_edge = edge / (2 * math.pi * self.f_cage) - skip / self.fs
             entry_first = _entry_is_a(syn.timing, t_edge, 1.0 / self.f_bpo)
             if not entry_first:
                 syn = measure(chans, self.fs, self.band, self.f_bpo, entry_first=False,
@@ -141,3 +167,25 @@ class Synthesizer:
             gap = syn.timing.gap_fraction if entry_first else 1 - syn.timing.gap_fraction
             out.append((syn, gap))
         return out
+
+
+def tsa_distance(measured: np.ndarray, synthetic: np.ndarray, *, blur: float = 0.008) -> float:
+    """``1 - max`` circular correlation of two synchronous envelope averages (log scale).
+
+    The synthetic one (no slip) is blurred by a Gaussian of ``blur`` of a pass, the smear
+    that slip and tracking jitter give the measured one; the best circular shift absorbs the
+    arbitrary phase reference of each track.
+    """
+    n = measured.size
+    k = np.fft.rfftfreq(n, 1.0 / n)
+    blurred = np.fft.irfft(np.fft.rfft(synthetic) * np.exp(-0.5 * (2 * np.pi * k * blur) ** 2),
+                           n)
+
+    def norm(x):
+        y = np.log1p(np.maximum(x, 0.0) / max(float(np.mean(x)), 1e-300))
+        y = y - y.mean()
+        return y / max(float(np.linalg.norm(y)), 1e-300)
+
+    a, b = norm(measured), norm(blurred)
+    corr = np.fft.irfft(np.fft.rfft(a) * np.conj(np.fft.rfft(b)), n)
+    return float(1.0 - corr.max())
