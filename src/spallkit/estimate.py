@@ -412,7 +412,7 @@ def _scan_close(syn, tsa, g, s_deg, case, center, fixed_depth, max_order) -> lis
     return coarse
 
 
-def _fine_scan(syn, cands, meas, meas_mirror, case, center, s_deg, *, keep: int = 8,
+def _fine_scan(syn, cands, meas, meas_mirror, case, center, s_deg, *, keep: int = 4,
                step: float = 0.25) -> list[Candidate]:
     """Close events interfere: the ring-down of one overlaps the next, so the spectra change
     within a fraction of a degree. For the ``keep`` branches and sides that the coarse
@@ -420,7 +420,7 @@ def _fine_scan(syn, cands, meas, meas_mirror, case, center, s_deg, *, keep: int 
     with the full spectral score on short periodic records; keep the best of each."""
     cands = sorted([c for c in cands if c.feasible],
                    key=lambda c: c.predicted.get("tsa_distance", 1.0))[:keep]
-    mods = np.arange(0.5, CLOSE_DEG + 2.0 + 1e-9, step)
+    mods = np.arange(0.5, CLOSE_DEG + 1.0 + 1e-9, step)
     trials, owner = [], []
     for n, c in enumerate(cands):
         low = (c.extent_deg % s_deg) < 0.5 * s_deg
@@ -432,7 +432,7 @@ def _fine_scan(syn, cands, meas, meas_mirror, case, center, s_deg, *, keep: int 
     if not trials:
         return cands
     res = syn.run([t.extent_deg for t in trials], [t.depth_um * 1e-6 for t in trials],
-                  duration_s=max(0.05, 3.5 / syn.f_bpo), skip_s=0.02)
+                  duration_s=max(0.05, 3.5 / syn.f_bpo), skip_s=0.02, rtol=1e-5)
     best: dict[int, tuple[float, Candidate]] = {}
     for n, t, r in zip(owner, trials, res, strict=True):
         if r is None:

@@ -122,7 +122,7 @@ class Synthesizer:
                  for e, d in zip(extents_deg, depths_m, strict=True)]
         self.runs += len(cases)
         res = simulate_batch(cases, duration_s=duration_s + self.skip / self.fs,
-                             sample_rate_hz=self.fs)
+                             sample_rate_hz=self.fs, rtol=1e-5)
         out = []
         for r in res:
             if not r.success:
@@ -135,7 +135,7 @@ class Synthesizer:
         return out
 
     def run(self, extents_deg, depths_m, *, duration_s: float | None = None,
-            skip_s: float | None = None) -> list:
+            skip_s: float | None = None, rtol: float | None = None) -> list:
         """``[(features, entry-exit gap fraction) or None]`` for each candidate.
 
         ``duration_s`` and ``skip_s`` (the start-up transient dropped) default to the
@@ -147,7 +147,7 @@ class Synthesizer:
                  for e, d in zip(extents_deg, depths_m, strict=True)]
         self.runs += len(cases)
         res = simulate_batch(cases, duration_s=duration + skip / self.fs,
-                             sample_rate_hz=self.fs)
+                             sample_rate_hz=self.fs, rtol=rtol)
         out = []
         spacing = self.base.bearing.ball_spacing_rad
         for e, r in zip(extents_deg, res, strict=True):
