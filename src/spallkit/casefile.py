@@ -275,7 +275,9 @@ def _describe(error: dict[str, Any]) -> str:
     key = "" if key.startswith(("function", "constrained", "list", "float", "int")) else key
     if kind == "extra_forbidden":
         if len(loc) == 1:
-            return (f"unknown table [{table}]; allowed tables: "
+            close = difflib.get_close_matches(table, list(CaseFile.model_fields), n=1)
+            hint = f"; did you mean [{close[0]}]?" if close else ""
+            return (f"unknown table [{table}]{hint}; allowed tables: "
                     + ", ".join(f"[{t}]" for t in CaseFile.model_fields))
         model = _TABLES.get(table)
         names = list(model.model_fields) if model else []
@@ -304,8 +306,12 @@ def read_case_file(data: dict[str, Any], *, source: str = "case") -> CaseFile:
     try:
         return CaseFile.model_validate(data)
     except ValidationError as exc:
-        first = exc.errors()[0]
-        raise CaseFileError(f"{source}: {_describe(first)}") from None
+        errors = exc.errors()
+        # a misspelt name shows up as unknown *and* missing: the unknown one explains it
+        first = next((e for e in errors if e["type"] == "extra_forbidden"), errors[0])
+        # one line, whatever the user's key names contain
+        message = _describe(first).replace("\r", "\\r").replace("\n", "\\n")
+        raise CaseFileError(f"{source}: {message}") from None
     except ValueError as exc:  # raised by a parameter object's own checks
         raise CaseFileError(f"{source}: {exc}") from None
 

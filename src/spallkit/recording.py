@@ -11,6 +11,7 @@ unnamed channel is taken as ``ay``). Every problem is a one-line
 from __future__ import annotations
 
 import math
+import warnings
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -85,10 +86,15 @@ def _columns_from_csv(path: Path) -> tuple[list[str] | None, np.ndarray]:
         header = [f.strip().strip('"').lower() for f in first]
         body = lines[1:]
     try:
-        data = np.loadtxt(body, delimiter=sep, ndmin=2, dtype=float)
+        with warnings.catch_warnings():
+            warnings.simplefilter("ignore", UserWarning)  # "input contained no data"
+            data = np.loadtxt(body, delimiter=sep, ndmin=2, dtype=float)
     except ValueError as exc:
-        raise SignalError(f"{path}: not a numeric table ({exc}); use comma or white space "
+        reason = str(exc).splitlines()[0] if str(exc) else "unparsable"
+        raise SignalError(f"{path}: not a numeric table ({reason}); use comma or white space "
                           "between numbers and at most one header line") from None
+    if data.size == 0:
+        raise SignalError(f"{path}: the table has no samples")
     if header is not None and len(header) != data.shape[1]:
         raise SignalError(f"{path}: the header names {len(header)} columns but the rows have "
                           f"{data.shape[1]}")
@@ -205,6 +211,8 @@ def read_signal(
                 raise SignalError(f"{path}: cannot tell which channel is which ("
                                   + ", ".join(sorted(cols)) + "); pick with --channel, "
                                   "e.g. --channel ay=NAME")
+    if any(v.size < 2 for v in chosen.values()):
+        raise SignalError(f"{path}: fewer than two samples")
     fs = _sample_rate(path, t, fs_file, sample_rate_hz)
     n = {v.size for v in chosen.values()}
     if len(n) != 1:
