@@ -8,15 +8,17 @@
    start, validation, chunk files and ``sweep.nc`` included (target < 60 s).
 
 Run:  python benchmarks/bench_sweep.py [--modes-points 2000] [--simulate-points 160]
-      [--overhead-points 10000] [--skip-overhead]
+      [--overhead-points 10000] [--overhead-cage-steps 360] [--skip-overhead]
 Numbers are noisy on a shared 2-core machine: the client and the scheduler share the cores
-with the workers.
+with the workers, and so does anything else running. The overhead check therefore also
+prints CPU seconds (client, workers), which do not depend on the other load.
 """
 
 from __future__ import annotations
 
 import argparse
 import os
+import resource
 import shutil
 import sys
 import tempfile
@@ -60,12 +62,20 @@ def timed(path: Path, out: Path, **kw) -> float:
     return wall
 
 
+def _cpu() -> tuple[float, float]:
+    """CPU seconds of this process and of its finished children (the worker processes)."""
+    own = resource.getrusage(resource.RUSAGE_SELF)
+    kids = resource.getrusage(resource.RUSAGE_CHILDREN)
+    return own.ru_utime + own.ru_stime, kids.ru_utime + kids.ru_stime
+
+
 def main() -> None:
     ap = argparse.ArgumentParser()
     ap.add_argument("--modes-points", type=int, default=2000)
     ap.add_argument("--simulate-points", type=int, default=160)
     ap.add_argument("--duration", type=float, default=0.5)
     ap.add_argument("--overhead-points", type=int, default=10_000)
+    ap.add_argument("--overhead-cage-steps", type=int, default=360)
     ap.add_argument("--skip-overhead", action="store_true")
     args = ap.parse_args()
 
@@ -107,13 +117,20 @@ def main() -> None:
               f"target >= 1.8x: {'met' if ratio >= 1.8 else 'MISSED'})")
 
     if not args.skip_overhead:
-        n = args.overhead_points
-        path = modes_sweep(folder, n, "overhead")
+        n, steps = args.overhead_points, args.overhead_cage_steps
+        path = modes_sweep(folder, n, "overhead", cage_steps=steps)
+        own0, kids0 = _cpu()
         wall = timed(path, folder / "out-overhead", workers=2)
-        ideal = n * per_point / 2
-        print(f"  overhead check: {n} modes points, 2 workers, end to end (cluster start, "
-              f"validation, chunk files, sweep.nc): {wall:.1f} s = {n / wall:.0f} points/s; "
-              f"ideal {ideal:.1f} s (target < 60 s: {'met' if wall < 60 else 'MISSED'})")
+        own1, kids1 = _cpu()
+        ideal = n * per_point / 2 if steps == 360 else float("nan")
+        print(f"  overhead check: {n} modes points ({steps} cage angles), 2 workers, end to "
+              f"end (cluster start, validation, chunk files, sweep.nc): {wall:.1f} s = "
+              f"{n / wall:.0f} points/s; compute alone {ideal:.1f} s "
+              f"(target < 60 s: {'met' if wall < 60 else 'MISSED'})")
+        # CPU seconds do not depend on what else runs on the machine: (client + workers) / 2
+        # is the wall time an otherwise idle 2-core machine would need.
+        print(f"    CPU: client + scheduler {own1 - own0:.1f} s, workers {kids1 - kids0:.1f} s "
+              f"-> {((own1 - own0) + (kids1 - kids0)) / 2:.1f} s on an idle 2-core machine")
     shutil.rmtree(folder, ignore_errors=True)
 
 

@@ -13,6 +13,7 @@ temporary file and ``os.replace``, so a killed sweep loses at most the chunks in
 
 from __future__ import annotations
 
+import asyncio
 import json
 import logging
 import os
@@ -142,8 +143,9 @@ def _manifest(plan: SweepPlan) -> dict[str, Any]:
 def _prepare(plan: SweepPlan, out_dir: Path, chunks_dir: Path, *, resume: bool) -> set[int]:
     """Create or check ``out_dir``; return the chunk indices already done (on resume)."""
     manifest_path = out_dir / "sweep.json"
+    has_chunks = chunks_dir.is_dir() and any(chunks_dir.glob("chunk-*.nc"))
     if manifest_path.exists():
-        if not resume:
+        if not resume and has_chunks:
             raise SweepError(f"{out_dir} already holds a sweep ({manifest_path.name}); pass "
                              "--resume to continue it, or choose another --out")
         try:
@@ -151,7 +153,7 @@ def _prepare(plan: SweepPlan, out_dir: Path, chunks_dir: Path, *, resume: bool) 
         except (OSError, ValueError) as exc:
             raise SweepError(f"{manifest_path}: unreadable manifest ({exc})") from None
         _same_sweep(old, plan, str(manifest_path))
-    elif chunks_dir.is_dir() and any(chunks_dir.glob("chunk-*.nc")):
+    elif has_chunks:
         raise SweepError(f"{chunks_dir} holds chunks but no sweep.json; refusing to mix them "
                          "with this sweep: choose another --out")
     chunks_dir.mkdir(parents=True, exist_ok=True)
@@ -235,7 +237,8 @@ def _compute(plan: SweepPlan, todo: list[int], chunks_dir: Path, *, scheduler: s
         return
     client, cluster = _connect(scheduler, workers)
     try:
-        dashboard = _dashboard(client)
+        # without bokeh a local dashboard page only says "install bokeh": do not advertise it
+        dashboard = _dashboard(client) if cluster is None or _has_bokeh() else None
         report(dashboard)
         _run_on(client, plan, todo, lambda r: save(r, dashboard))
     finally:
@@ -253,13 +256,14 @@ def _connect(scheduler: str | None, workers: int | None):
         cluster = LocalCluster(n_workers=n, threads_per_worker=1, processes=True,
                                dashboard_address=":0")
         return Client(cluster, set_as_default=False), cluster
+    address = _address(scheduler)
     try:
-        if scheduler.endswith(".json"):
-            client = Client(scheduler_file=scheduler, timeout="30s", set_as_default=False)
-        else:
-            client = Client(scheduler, timeout="30s", set_as_default=False)
+        # Probe first: a Client that fails in its constructor hangs the interpreter's exit
+        # for a minute trying to close itself.
+        asyncio.run(_probe(address))
     except (OSError, TimeoutError, ValueError) as exc:
         raise SweepError(f"--scheduler {scheduler}: cannot connect ({exc})") from None
+    client = Client(address, timeout="30s", set_as_default=False)
     try:
         if workers:
             client.wait_for_workers(workers)
@@ -268,6 +272,23 @@ def _connect(scheduler: str | None, workers: int | None):
         client.close()
         raise
     return client, None
+
+
+def _address(scheduler: str) -> str:
+    if not scheduler.endswith(".json"):
+        return scheduler
+    try:  # a scheduler file, as written by `dask scheduler --scheduler-file`
+        return json.loads(Path(scheduler).read_text(encoding="utf-8"))["address"]
+    except (OSError, ValueError, KeyError, TypeError) as exc:
+        raise SweepError(f"--scheduler {scheduler}: not a readable scheduler file ({exc})"
+                         ) from None
+
+
+async def _probe(address: str) -> None:
+    from distributed.comm import connect
+
+    comm = await connect(address, timeout=10)
+    await comm.close()
 
 
 def _check_workers(client) -> None:
@@ -303,8 +324,7 @@ def _run_on(client, plan: SweepPlan, todo: list[int], save: Callable) -> None:
         for future, result in as_completed(futures, loop=client.loop, with_results=True,
                                            raise_errors=False):
             if isinstance(result, BaseException):
-                result.add_note(f"in sweep task {future.key}")
-                errors.append(result)
+                errors.append(_explain(result, future.key))
                 continue
             future.release()  # free worker memory: the chunk is about to be on disk
             save(result)
@@ -312,6 +332,17 @@ def _run_on(client, plan: SweepPlan, todo: list[int], save: Callable) -> None:
         client.cancel([f for f in futures if not f.done()])
     if errors:
         raise errors[0]
+
+
+def _explain(exc: BaseException, key: str) -> BaseException:
+    from dask.distributed import KilledWorker
+
+    if isinstance(exc, KilledWorker):
+        return SweepError(f"sweep task {key} took down a worker each time it ran (out of "
+                          "memory? a crash in compiled code?); the finished chunks are kept, "
+                          "rerun with --resume")
+    exc.add_note(f"in sweep task {key}")
+    return exc
 
 
 def _cpu_count() -> int:

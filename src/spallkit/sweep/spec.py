@@ -49,6 +49,8 @@ FORMAT_VERSION = 1
 #: Default points per Dask task: large enough that scheduling overhead (~1 ms per task) and
 #: the chunk's netCDF write stay small next to the work (modes ~5 ms, simulate ~25+ ms).
 CHUNK_CAP = {"modes": 100, "simulate": 8}
+#: Points per sweep: the point table and the combined dataset are held in memory.
+MAX_POINTS = 10_000_000
 #: Aim for at least this many chunks, so small sweeps still spread over the workers.
 MIN_CHUNKS = 32
 
@@ -267,6 +269,8 @@ class SweepSpec(_Model):
         """What determines the results (everything but where the base file lives)."""
         data = self.model_dump(mode="json", exclude={"base"}, by_alias=True)
         data["axis_order"] = list(self.axes)
+        if self.compute == "modes" and self.cage_steps is None:
+            data["cage_steps"] = 360  # the default, spelled out or not, is one sweep
         return data
 
 
@@ -453,6 +457,11 @@ def plan_sweep(spec: SweepSpec) -> SweepPlan:
     is_random = any(isinstance(a, RandomAxis) for a in spec.axes.values())
     grid_keys = [k for k in keys if not isinstance(spec.axes[k], RandomAxis)]
     rand_keys = [k for k in keys if isinstance(spec.axes[k], RandomAxis)]
+    total = math.prod(axis_values[k].size for k in grid_keys)
+    total *= axis_values[rand_keys[0]].size if rand_keys else 1
+    if total > MAX_POINTS:
+        raise SweepError(f"{src}: the axes make {total} points; allowed up to {MAX_POINTS} "
+                         "per sweep (split it into several sweeps)")
     # Grid axes crossed (first axis slowest), random axes drawn together and varying fastest.
     mesh = np.meshgrid(*(axis_values[k] for k in grid_keys), indexing="ij")
     n_grid = mesh[0].size if mesh else 1
