@@ -141,22 +141,20 @@ class SlipModel:
     speed_rad_s: np.ndarray  # (n_knots,) cage speed at each knot
     angle_rad: np.ndarray  # (n_knots,) cage angle at each knot (start at phi_c(0))
 
-    def cage_angle(self, t: np.ndarray | float) -> np.ndarray:
-        """Cage angle ``phi_c(t)`` in rad."""
+    def _segment(self, t):
+        """Knot index, time into the segment, and the speeds at its two ends."""
         t = np.asarray(t, dtype=float)
         k = np.clip((t // self.knot_interval_s).astype(int), 0, self.speed_rad_s.size - 2)
-        tau = t - k * self.knot_interval_s
-        w0 = self.speed_rad_s[k]
-        w1 = self.speed_rad_s[k + 1]
+        return k, t - k * self.knot_interval_s, self.speed_rad_s[k], self.speed_rad_s[k + 1]
+
+    def cage_angle(self, t: np.ndarray | float) -> np.ndarray:
+        """Cage angle ``phi_c(t)`` in rad."""
+        k, tau, w0, w1 = self._segment(t)
         return self.angle_rad[k] + w0 * tau + 0.5 * (w1 - w0) / self.knot_interval_s * tau**2
 
     def cage_speed(self, t: np.ndarray | float) -> np.ndarray:
         """Instantaneous cage speed ``d phi_c / dt`` in rad/s."""
-        t = np.asarray(t, dtype=float)
-        k = np.clip((t // self.knot_interval_s).astype(int), 0, self.speed_rad_s.size - 2)
-        tau = t - k * self.knot_interval_s
-        w0 = self.speed_rad_s[k]
-        w1 = self.speed_rad_s[k + 1]
+        _, tau, w0, w1 = self._segment(t)
         return w0 + (w1 - w0) * tau / self.knot_interval_s
 
 

@@ -130,6 +130,13 @@ def square_profile(
     return out
 
 
+def relative_angle(defect: Defect, bearing: Bearing, ball_angle_rad, cage_angle_rad):
+    """``psi = wrap(phi - phi_f)``: ball angles relative to the defect centre (Section 2.3)."""
+    phi = np.asarray(ball_angle_rad, dtype=float)
+    center = defect_center(defect, bearing, cage_angle_rad)
+    return wrap_angle(phi - (np.expand_dims(center, -1) if np.ndim(center) else center))
+
+
 def depth_profile(
     defect: Defect | None,
     bearing: Bearing,
@@ -141,11 +148,9 @@ def depth_profile(
     ``cage_angle_rad`` only matters for inner-race defects and must broadcast against
     ``ball_angle_rad`` after a trailing axis is added (shape ``(...)`` against ``(..., N)``).
     """
-    phi = np.asarray(ball_angle_rad, dtype=float)
     if defect is None:
-        return np.zeros_like(phi)
-    center = defect_center(defect, bearing, cage_angle_rad)
-    psi = wrap_angle(phi - (np.expand_dims(center, -1) if np.ndim(center) else center))
+        return np.zeros_like(np.asarray(ball_angle_rad, dtype=float))
+    psi = relative_angle(defect, bearing, ball_angle_rad, cage_angle_rad)
     if isinstance(defect, SquareDefect):
         return square_profile(
             psi,
@@ -168,11 +173,9 @@ def depth_slope(
     The dashpot of Eq. (9) sees ``d(delta_j)/dt``, which contains
     ``-d'(phi_j - phi_f) (dphi_j/dt - dphi_f/dt)``.
     """
-    phi = np.asarray(ball_angle_rad, dtype=float)
     if defect is None:
-        return np.zeros_like(phi)
-    center = defect_center(defect, bearing, cage_angle_rad)
-    psi = wrap_angle(phi - (np.expand_dims(center, -1) if np.ndim(center) else center))
+        return np.zeros_like(np.asarray(ball_angle_rad, dtype=float))
+    psi = relative_angle(defect, bearing, ball_angle_rad, cage_angle_rad)
     if isinstance(defect, TabulatedDefect):
         offs, deps = defect._offsets, defect._depths
         seg = np.clip(np.searchsorted(offs, psi, side="right") - 1, 0, offs.size - 2)

@@ -48,9 +48,14 @@ EFFECTIVE_POINTS = 8.0
 POOR_FIT = 0.5
 #: Timing within this many degrees of 0 or of the ball spacing: entry and exit overlap.
 DEGENERATE_DEG = 3.0
+#: Largest move of one timing-refinement round, deg.
+MAX_MOVE_DEG = 5.0
 #: Detected events closer than this (deg of cage travel, mod s): their envelope peaks
 #: merge, so they are timed by matching whole synchronous averages instead.
-CLOSE_DEG = 10.0
+CLOSE_DEG = 5.0
+#: ... and then the true ``mod(extent, s)`` is searched up to this far from 0 or s (the
+#: events are seen ~3 deg inside the edges, so a 5 deg gap can hide ~8 deg).
+CLOSE_WINDOW_DEG = 9.0
 
 
 @dataclass(frozen=True)
@@ -340,7 +345,11 @@ def _refine(syn, cands, families, s_deg, case, center, *, rounds):
             if r is None:
                 dropped.append(replace(c, feasible=False, note="simulation failed"))
                 continue
-            e_new = float(c.extent_deg + (families[c.family] - r[1]) * s_deg)
+            # the offset between events and edges is a few degrees; a larger step means the
+            # synthetic events were mistimed, so the move is clipped to stay in the branch
+            step = float(np.clip((families[c.family] - r[1]) * s_deg, -MAX_MOVE_DEG,
+                                 MAX_MOVE_DEG))
+            e_new = c.extent_deg + step
             note = _feasible(case, math.radians(e_new), c.depth_um * 1e-6,
                              math.radians(center))
             c = replace(c, extent_deg=e_new, order=int(e_new // s_deg), feasible=not note,
@@ -375,7 +384,7 @@ def _scan_close(syn, tsa, g, s_deg, case, center, fixed_depth, max_order) -> lis
     ``mod(extent, s)`` on both sides of 0 in every branch, match each synthetic synchronous
     envelope average to the measured one (:func:`~spallkit.synthesis.tsa_distance`), and
     keep the best of each branch and side, refined by a parabola through its neighbours."""
-    mods = np.arange(0.75, CLOSE_DEG + 4.0, 1.5)
+    mods = np.arange(0.75, CLOSE_WINDOW_DEG + 1.0, 1.5)
     k_max = max_order if max_order is not None else int(math.ceil(300.0 / s_deg))
     grid: dict[tuple[int, str], list[float]] = {}
     for k in range(k_max + 1):
@@ -420,7 +429,7 @@ def _fine_scan(syn, cands, meas, meas_mirror, case, center, s_deg, *, keep: int 
     with the full spectral score on short periodic records; keep the best of each."""
     cands = sorted([c for c in cands if c.feasible],
                    key=lambda c: c.predicted.get("tsa_distance", 1.0))[:keep]
-    mods = np.arange(0.5, CLOSE_DEG + 1.0 + 1e-9, step)
+    mods = np.arange(0.5, CLOSE_WINDOW_DEG + 1e-9, step)
     trials, owner = [], []
     for n, c in enumerate(cands):
         low = (c.extent_deg % s_deg) < 0.5 * s_deg

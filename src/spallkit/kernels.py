@@ -312,6 +312,19 @@ STATUS_MAX_STEPS = 3
 STATUS_DIVERGED = 4
 
 
+@njit(cache=True, nogil=True, inline="always")
+def _emit(t, y, par, dydt, q, row_y, row_acc, row_q):
+    """Write one output sample: the state, the accelerations and Q_j from Eq. (9) at it."""
+    equations_of_motion(t, y, par, dydt, q)
+    n = y.size
+    for i in range(n):
+        row_y[i] = y[i]
+    for i in range(n // 2):
+        row_acc[i] = dydt[n // 2 + i]
+    for j in range(q.size):
+        row_q[j] = q[j]
+
+
 @njit(cache=True, nogil=True)
 def integrate_dopri5(par, y0, y_ref, t_out, rtol, atol,
                      h0, h_max, max_steps, out_y, out_acc, out_q):
@@ -363,15 +376,8 @@ def integrate_dopri5(par, y0, y_ref, t_out, rtol, atol,
     while i_out < t_out.size:
         # outputs that lie at the current time (the first sample)
         while i_out < t_out.size and t_out[i_out] <= t:
-            equations_of_motion(t_out[i_out], y, par,
-                                dydt, q)
+            _emit(t_out[i_out], y, par, dydt, q, out_y[i_out], out_acc[i_out], out_q[i_out])
             nfev += 1
-            for i in range(n):
-                out_y[i_out, i] = y[i]
-            for i in range(n // 2):
-                out_acc[i_out, i] = dydt[n // 2 + i]
-            for j in range(nb):
-                out_q[i_out, j] = q[j]
             i_out += 1
         if i_out >= t_out.size:
             break
@@ -442,15 +448,9 @@ def integrate_dopri5(par, y0, y_ref, t_out, rtol, atol,
                 th1 = 1.0 - th
                 for i in range(n):
                     yt[i] = y[i] + th * (r2[i] + th1 * (r3[i] + th * (r4[i] + th1 * r5[i])))
-                equations_of_motion(t_out[i_out], yt, par,
-                                    dydt, q)
+                _emit(t_out[i_out], yt, par, dydt, q, out_y[i_out], out_acc[i_out],
+                      out_q[i_out])
                 nfev += 1
-                for i in range(n):
-                    out_y[i_out, i] = yt[i]
-                for i in range(n // 2):
-                    out_acc[i_out, i] = dydt[n // 2 + i]
-                for j in range(nb):
-                    out_q[i_out, j] = q[j]
                 i_out += 1
             t = t_new
             for i in range(n):
