@@ -7,7 +7,7 @@
 2. The overhead check: a 10,000-point ``modes`` sweep end to end with 2 workers, cluster
    start, validation, chunk files and ``sweep.nc`` included (target < 60 s).
 
-Run:  python benchmarks/bench_sweep.py [--modes-points 2000] [--simulate-points 160]
+Run:  python benchmarks/bench_sweep.py [--modes-points 2000] [--simulate-points 320]
       [--overhead-points 10000] [--overhead-cage-steps 360] [--skip-overhead]
 Numbers are noisy on a shared 2-core machine: the client and the scheduler share the cores
 with the workers, and so does anything else running. The overhead check therefore also
@@ -72,7 +72,7 @@ def _cpu() -> tuple[float, float]:
 def main() -> None:
     ap = argparse.ArgumentParser()
     ap.add_argument("--modes-points", type=int, default=2000)
-    ap.add_argument("--simulate-points", type=int, default=160)
+    ap.add_argument("--simulate-points", type=int, default=320)
     ap.add_argument("--duration", type=float, default=0.5)
     ap.add_argument("--overhead-points", type=int, default=10_000)
     ap.add_argument("--overhead-cage-steps", type=int, default=360)
