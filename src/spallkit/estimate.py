@@ -48,6 +48,9 @@ EFFECTIVE_POINTS = 8.0
 POOR_FIT = 0.5
 #: Timing within this many degrees of 0 or of the ball spacing: entry and exit overlap.
 DEGENERATE_DEG = 3.0
+#: Shallowest defect the depth search considers. Shallower floors let a large defect mimic
+#: a smaller one (its balls rest on the floor), and spalls are rarely that shallow.
+MIN_DEPTH_M = 30e-6
 #: Largest move of one timing-refinement round, deg.
 MAX_MOVE_DEG = 5.0
 #: Detected events closer than this (deg of cage travel, mod s): their envelope peaks
@@ -456,18 +459,18 @@ def _search_depth(syn, scored, families, s_deg, case, center, meas, meas_mirror,
                   refine=True):
     """Depth as a nuisance parameter. Where balls over the defect can reach its floor at
     plausible depths, the floor carries load and the modes depend on the depth: try a
-    geometric grid from 15 um up to the floor depth, then two parabolic steps in log-depth
+    geometric grid from ``MIN_DEPTH_M`` up to the floor depth, then two parabolic steps in log-depth
     around the best, and keep the best depth of each candidate; its timing is then refined
     once more at that depth."""
     tried: dict[int, list[Candidate]] = {}
     grid = []
     for i, c in enumerate(scored):
         floor = _floor_depth(case, c.extent_deg, center)
-        if floor <= 15e-6:
+        if floor <= MIN_DEPTH_M:
             continue
         tried[i] = [c]
         grid += [(i, replace(c, depth_um=float(d * 1e6)))
-                 for d in np.geomspace(15e-6, floor, 6)[:-1]]
+                 for d in np.geomspace(MIN_DEPTH_M, floor, 6)[:-1]]
 
     def evaluate(items):
         ok = [(i, t) for i, t in items if not _feasible(
@@ -507,7 +510,7 @@ def _search_depth(syn, scored, families, s_deg, case, center, meas, meas_mirror,
             changed.append(i)
     if changed and refine:
         refined, _ = _refine(syn, [best[i] for i in changed], families, s_deg, case, center,
-                             rounds=1)
+                             rounds=2)
         rescored = _score_all(syn, refined, meas, meas_mirror)
         for i, r in zip(changed, _match(refined, rescored, [best[i] for i in changed]),
                         strict=True):
