@@ -178,14 +178,26 @@ def estimate_defect(
         Bearing, assembly, damping and operating point (shaft speed, load); its ``defect``,
         if any, is ignored.
     center_deg : float, optional
-        Defect centre; default the centre of the load zone (opposite... i.e. in the direction
-        of the load on the inner ring, 270 deg for a downward load).
+        Defect centre; default the centre of the load zone, which lies in the direction of
+        the load on the inner ring (270 deg for a downward load).
     depth_um : float, optional
-        Defect depth; default deep enough that balls fully destress.
+        Defect depth; default deep enough that balls fully destress, except where balls
+        over a large defect reach its floor, where the depth is searched (>= 30 um).
+    synth_duration_s : float
+        Length of each synthesized candidate record, s.
+    max_order : int, optional
+        Largest branch ``k`` to consider; default as many as the bearing can carry.
 
     Returns
     -------
     EstimateResult
+        ``extent_deg`` is None when no outer-race fault is seen (``fault["detected"]``
+        False); ``candidates`` lists every hypothesis, scored or ruled out with a reason.
+
+    Raises
+    ------
+    SignalError
+        For records unfit for analysis (checked before any work).
     """
     fs = signal.sample_rate_hz
     freqs = characteristic_frequencies(case.bearing, case.operating.shaft_speed_hz)
