@@ -226,6 +226,17 @@ def estimate_defect(
 
     center = (math.degrees(case.operating.load_angle_rad) if center_deg is None
               else center_deg)
+    try:
+        return _stage_two(case, channels, fs, band, fc, fault, s_deg, freqs, skip, center,
+                          depth_um, synth_duration_s, max_order)
+    except NoEquilibriumError as exc:  # a physics dead end must not crash an analysis
+        return EstimateResult(success=False, fault=fault, message=(
+            f"an outer-race fault is present, but sizing stopped: {exc}"))
+
+
+def _stage_two(case, channels, fs, band, fc, fault, s_deg, freqs, skip, center, depth_um,
+               synth_duration_s, max_order) -> EstimateResult:
+    """Candidates, analysis by synthesis and the posterior (see the module docstring)."""
     meas = measure(channels, fs, band, fc.frequency_hz)
     meas_mirror = measure(channels, fs, band, fc.frequency_hz, entry_first=False,
                           timing=meas.timing, window_s=meas.window_s)
@@ -308,8 +319,11 @@ def _floor_depth(case: Case, extent_deg: float, center_deg: float) -> float:
     the largest deformation such a ball would have on an intact raceway."""
     d = SquareDefect(math.radians(extent_deg), 1e-3, math.radians(center_deg))
     phi = np.linspace(0.0, case.bearing.ball_spacing_rad, 24, endpoint=False)
-    s = load_distribution(case.bearing, load_x_N=case.operating.load_x_N,
-                          load_y_N=case.operating.load_y_N, cage_angle_rad=phi, defect=d)
+    try:
+        s = load_distribution(case.bearing, load_x_N=case.operating.load_x_N,
+                              load_y_N=case.operating.load_y_N, cage_angle_rad=phi, defect=d)
+    except NoEquilibriumError:  # only the floor can carry such a defect: it always matters
+        return 1e-3
     over = s.defect_depth_m >= 1e-3 * (1 - 1e-9)
     would = s.deformation_m + s.defect_depth_m
     return float(would[over].max()) if over.any() else 0.0
