@@ -120,23 +120,27 @@ class EstimateResult:
         }
 
 
-def mode_band(case: Case, sample_rate_hz: float) -> tuple[float, float]:
-    """Analysis band around the bearing rigid-body modes ``x2, y2`` of the defect-free
-    bearing (Section 3.4): a quarter of their lowest to twice their highest frequency, below
-    Nyquist and above ten ball passes."""
-    ds = modal_analysis(case.with_defect(None), cage_steps=36)
-    f = ds.natural_frequency_hz.sel(mode=["x2", "y2"]).values
+def bearing_mode_range(case: Case) -> tuple[float, float]:
+    """Lowest and highest frequency (Hz) of the bearing rigid-body modes ``x2, y2`` of the
+    defect-free bearing over a ball pass (Section 3.4)."""
+    f = modal_analysis(case.with_defect(None), cage_steps=36).natural_frequency_hz.sel(
+        mode=["x2", "y2"]).values
+    return float(f.min()), float(f.max())
+
+
+def mode_band(case: Case, sample_rate_hz: float, modes: tuple[float, float] | None = None
+              ) -> tuple[float, float]:
+    """Analysis band around the bearing modes (:func:`bearing_mode_range`): a quarter of
+    their lowest to twice their highest frequency, below Nyquist and above ten ball passes."""
+    f_min, f_max = bearing_mode_range(case) if modes is None else modes
     f_bpo = characteristic_frequencies(case.bearing, case.operating.shaft_speed_hz).bpfo_hz
-    lo = max(0.25 * float(f.min()), 10.0 * f_bpo)
-    hi = min(2.0 * float(f.max()), 0.45 * sample_rate_hz)
-    return lo, hi
+    return max(0.25 * f_min, 10.0 * f_bpo), min(2.0 * f_max, 0.45 * sample_rate_hz)
 
 
-def required_band_top(case: Case) -> float:
-    """Highest frequency the record must resolve: the defect-free bearing modes ``x2, y2``
-    with a 20 % margin (a defect only lowers the y modes; the x modes rise a little)."""
-    ds = modal_analysis(case.with_defect(None), cage_steps=36)
-    return 1.2 * float(ds.natural_frequency_hz.sel(mode=["x2", "y2"]).max())
+def required_band_top(case: Case, modes: tuple[float, float] | None = None) -> float:
+    """Highest frequency the record must resolve: the highest bearing mode with a 20 %
+    margin (a defect lowers the y modes; the x modes rise a little)."""
+    return 1.2 * (bearing_mode_range(case) if modes is None else modes)[1]
 
 
 def _deep_depth(case: Case) -> float:
@@ -202,8 +206,9 @@ def estimate_defect(
     fs = signal.sample_rate_hz
     freqs = characteristic_frequencies(case.bearing, case.operating.shaft_speed_hz)
     s_deg = 360.0 / case.bearing.n_balls
-    check_signal(signal, f_bpo_hz=freqs.bpfo_hz, band_top_hz=required_band_top(case))
-    band = mode_band(case, fs)
+    modes = bearing_mode_range(case)
+    check_signal(signal, f_bpo_hz=freqs.bpfo_hz, band_top_hz=required_band_top(case, modes))
+    band = mode_band(case, fs, modes)
     skip = int(min(0.05 * fs, 0.1 * signal.n_samples))  # start-up transient of simulators
     channels = [None if x is None else np.asarray(x, dtype=float)[skip:]
                 for x in signal.channels]
