@@ -455,7 +455,7 @@ def _scan_close(syn, tsa, g, s_deg, case, center, fixed_depth, max_order) -> lis
     return coarse
 
 
-def _fine_scan(syn, cands, meas, meas_mirror, case, center, s_deg, *, keep: int = 4,
+def _fine_scan(syn, cands, meas, meas_mirror, case, center, s_deg, *, keep: int = 6,
                step: float = 0.25) -> list[Candidate]:
     """Close events interfere: the ring-down of one overlaps the next, so the spectra change
     within a fraction of a degree. For the ``keep`` branches and sides that the coarse
@@ -474,15 +474,30 @@ def _fine_scan(syn, cands, meas, meas_mirror, case, center, s_deg, *, keep: int 
                 owner.append(n)
     if not trials:
         return cands
-    res = syn.run([t.extent_deg for t in trials], [t.depth_um * 1e-6 for t in trials],
-                  duration_s=max(0.05, 3.5 / syn.f_bpo), skip_s=0.02, rtol=1e-5)
     best: dict[int, tuple[float, Candidate]] = {}
-    for n, t, r in zip(owner, trials, res, strict=True):
-        if r is None:
-            continue
-        score, _ = compare(meas if t.family == "direct" else meas_mirror, r[0])
-        if n not in best or score < best[n][0]:
-            best[n] = (score, t)
+
+    def evaluate(items, owners):
+        res = syn.run([t.extent_deg for t in items], [t.depth_um * 1e-6 for t in items],
+                      duration_s=max(0.05, 3.5 / syn.f_bpo), skip_s=0.02, rtol=1e-5)
+        for n, t, r in zip(owners, items, res, strict=True):
+            if r is None:
+                continue
+            score, _ = compare(meas if t.family == "direct" else meas_mirror, r[0])
+            if n not in best or score < best[n][0]:
+                best[n] = (score, t)
+
+    evaluate(trials, owner)
+    # the minimum is a fraction of a degree wide: look again at a quarter of the step
+    fine, fine_owner = [], []
+    for n, (_, t) in best.items():
+        for o in (-0.75, -0.5, -0.25, 0.25, 0.5, 0.75):
+            e = t.extent_deg + o * step
+            if e > 0.5 and not _feasible(case, math.radians(e), t.depth_um * 1e-6,
+                                         math.radians(center)):
+                fine.append(replace(t, extent_deg=float(e), order=int(e // s_deg)))
+                fine_owner.append(n)
+    if fine:
+        evaluate(fine, fine_owner)
     return [t for _, t in best.values()]
 
 
