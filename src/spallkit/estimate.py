@@ -217,13 +217,13 @@ def estimate_defect(
     fault = {"detected": fc.detected, "frequency_hz": fc.frequency_hz,
              "expected_hz": freqs.bpfo_hz, "prominence_db": fc.prominence_db,
              "bpfi_prominence_db": fc.bpfi_prominence_db}
-    healthy_level = _healthy_band_rms(case, fs, band)
+    healthy_level = _healthy_band_rms(case, fs, band, tuple(x is not None for x in channels))
     level = max(float(np.std(f)) for f in filtered if f is not None)
     fault["band_rms_m_per_s2"] = level
     fault["healthy_band_rms_m_per_s2"] = healthy_level
     if fc.detected and level < 10.0 * healthy_level:
         fc = replace(fc, detected=False, message=(
-            f"no outer-race fault: the mode-band level {level:.3g} m/s^2 is within 20 dB of "
+            f"no outer-race fault: the mode-band level {level:.3g} m/s^2 is not 20 dB above "
             f"what the defect-free model predicts ({healthy_level:.3g} m/s^2)"))
         fault["detected"] = False
     if not fc.detected:
@@ -589,13 +589,16 @@ def posterior(scores: np.ndarray) -> np.ndarray:
 _HEALTHY_CACHE: dict = {}
 
 
-def _healthy_band_rms(case: Case, fs: float, band) -> float:
-    """Mode-band RMS the defect-free model predicts (for the healthy/faulty decision)."""
-    key = (case.bearing, case.assembly, case.operating, case.damping, fs, band)
+def _healthy_band_rms(case: Case, fs: float, band, present: tuple[bool, bool]) -> float:
+    """Mode-band RMS the defect-free model predicts in the channels the record has (for the
+    healthy/faulty decision)."""
+    key = (case.bearing, case.assembly, case.operating, case.damping, fs, band, present)
     if key not in _HEALTHY_CACHE:
+        # 0.15 s lets the start-up transient of the support modes (~0.03 s) die out
         res = simulate_batch([replace(case.with_defect(None), operating=replace(
-            case.operating, slip_percent=0.0))], duration_s=0.35, sample_rate_hz=fs)[0]
-        a = res.sensor_acceleration[int(0.05 * fs):]
-        filt, _ = ev.combined_envelope([a[:, 0], a[:, 1]], fs, band)
-        _HEALTHY_CACHE[key] = max(float(np.std(f)) for f in filt)
+            case.operating, slip_percent=0.0))], duration_s=0.45, sample_rate_hz=fs)[0]
+        a = res.sensor_acceleration[int(0.15 * fs):]
+        filt, _ = ev.combined_envelope([a[:, i] if present[i] else None for i in range(2)],
+                                       fs, band)
+        _HEALTHY_CACHE[key] = max(float(np.std(f)) for f in filt if f is not None)
     return _HEALTHY_CACHE[key]
