@@ -192,8 +192,8 @@ def _print_estimate(result) -> None:
               f"{result.delta_t_s * 1e3:.3f} +- {result.delta_t_std_s * 1e3:.3f} ms, "
               f"confidence {result.confidence:.2f}", highlight=False)
     out.print(result.message, highlight=False)
-    table = Table("extent [deg]", "k", "timing", "score", "probability", "peak x / y [Hz] "
-                  "pred.", "measured", "note")
+    table = Table("extent deg", "k", "entry", "score", "p", "peaks Hz", "measured", "note",
+                  title="candidates (peaks: x/y mode-band PSD maxima, predicted)")
     for c in result.candidates:
         p, m = c.predicted, c.measured
         pk = "/".join(f"{p[k]:.0f}" for k in ("peak_ax_hz", "peak_ay_hz") if k in p)
