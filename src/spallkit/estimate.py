@@ -23,6 +23,7 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass, field, replace
+from functools import lru_cache
 
 import numpy as np
 
@@ -150,15 +151,24 @@ def _deep_depth(case: Case) -> float:
                                          case.bearing.load_deflection_factor))
 
 
-def _feasible(case: Case, extent_rad: float, depth_m: float, center_rad: float) -> str:
-    if not 0.0 < extent_rad < 2 * math.pi:
-        return "outside (0, 360) deg"
+@lru_cache(maxsize=4096)  # candidates are probed repeatedly (feasibility, floor depth)
+def _static(case: Case, extent_rad: float, depth_m: float, center_rad: float):
+    """Quasi-static solution (Eq. 15) for a candidate at 24 cage angles, or None when no
+    equilibrium exists."""
     d = SquareDefect(extent_rad, depth_m, center_rad)
     phi = np.linspace(0.0, case.bearing.ball_spacing_rad, 24, endpoint=False)
     try:
-        load_distribution(case.bearing, load_x_N=case.operating.load_x_N,
-                          load_y_N=case.operating.load_y_N, cage_angle_rad=phi, defect=d)
+        return load_distribution(case.bearing, load_x_N=case.operating.load_x_N,
+                                 load_y_N=case.operating.load_y_N, cage_angle_rad=phi,
+                                 defect=d)
     except NoEquilibriumError:
+        return None
+
+
+def _feasible(case: Case, extent_rad: float, depth_m: float, center_rad: float) -> str:
+    if not 0.0 < extent_rad < 2 * math.pi:
+        return "outside (0, 360) deg"
+    if _static(case, extent_rad, depth_m, center_rad) is None:
         return "the balls outside such a defect cannot carry the load"
     return ""
 
@@ -243,8 +253,7 @@ def _stage_two(case, channels, fs, band, fc, fault, s_deg, freqs, skip, center, 
                synth_duration_s, max_order) -> EstimateResult:
     """Candidates, analysis by synthesis and the posterior (see the module docstring)."""
     meas = measure(channels, fs, band, fc.frequency_hz)
-    meas_mirror = measure(channels, fs, band, fc.frequency_hz, entry_first=False,
-                          timing=meas.timing, window_s=meas.window_s)
+    meas_mirror = meas.mirrored()
     tm = meas.timing
     g = tm.gap_fraction
     families = {"direct": g, "mirror": 1.0 - g}
@@ -322,12 +331,8 @@ def _stage_two(case, channels, fs, band, fc, fault, s_deg, freqs, skip, center, 
 def _floor_depth(case: Case, extent_deg: float, center_deg: float) -> float:
     """Depth below which balls over the defect touch its floor (quasi-static, Eq. 15):
     the largest deformation such a ball would have on an intact raceway."""
-    d = SquareDefect(math.radians(extent_deg), 1e-3, math.radians(center_deg))
-    phi = np.linspace(0.0, case.bearing.ball_spacing_rad, 24, endpoint=False)
-    try:
-        s = load_distribution(case.bearing, load_x_N=case.operating.load_x_N,
-                              load_y_N=case.operating.load_y_N, cage_angle_rad=phi, defect=d)
-    except NoEquilibriumError:  # only the floor can carry such a defect: it always matters
+    s = _static(case, math.radians(extent_deg), 1e-3, math.radians(center_deg))
+    if s is None:  # only the floor can carry such a defect: it always matters
         return 1e-3
     over = s.defect_depth_m >= 1e-3 * (1 - 1e-9)
     would = s.deformation_m + s.defect_depth_m
@@ -396,20 +401,20 @@ def _refine(syn, cands, families, s_deg, case, center, *, rounds):
 def _score_all(syn, cands, meas, meas_mirror) -> list[Candidate]:
     if not cands:
         return []
+    def peaks(f) -> dict:
+        return {f"peak_{n}_hz": band_peak(f.band_psd[i])
+                for i, n in ((0, "ax"), (1, "ay")) if f.band_psd[i] is not None}
+
     results = syn.run([c.extent_deg for c in cands], [c.depth_um * 1e-6 for c in cands])
+    measured = peaks(meas)
     out = []
     for c, r in zip(cands, results, strict=True):
         if r is None:
             continue
         features, _ = r
-        m = meas if c.family == "direct" else meas_mirror
-        score, parts = compare(m, features)
-        pred = {f"peak_{n}_hz": band_peak(features.band_psd[i])
-                for i, n in ((0, "ax"), (1, "ay")) if features.band_psd[i] is not None}
-        msd = {f"peak_{n}_hz": band_peak(meas.band_psd[i])
-               for i, n in ((0, "ax"), (1, "ay")) if meas.band_psd[i] is not None}
-        pred.update({k: round(v, 5) for k, v in parts.items()})
-        out.append(replace(c, score=score, predicted=pred, measured=msd))
+        score, parts = compare(meas if c.family == "direct" else meas_mirror, features)
+        pred = peaks(features) | {k: round(v, 5) for k, v in parts.items()}
+        out.append(replace(c, score=score, predicted=pred, measured=measured))
     return out
 
 

@@ -30,11 +30,15 @@ class Features:
     exit_spec: list
     window_s: float  # ring-down window length (the synthetic records reuse the measured one)
 
+    def mirrored(self) -> Features:
+        """The same features with the other detected event taken as the entry."""
+        return replace(self, entry_spec=self.exit_spec, exit_spec=self.entry_spec)
 
-def measure(channels, fs, band, timing_ref_hz, *, window_s=None, entry_first=True,
-              timing=None) -> Features:
+
+def measure(channels, fs, band, timing_ref_hz, *, window_s=None) -> Features:
+    """Features of a record; ``window_s`` (ring-down window) defaults from its timing."""
     filtered, env = ev.combined_envelope(channels, fs, band)
-    tm = timing if timing is not None else ev.time_events(env, fs, timing_ref_hz)
+    tm = ev.time_events(env, fs, timing_ref_hz)
     gap = tm.gap_fraction
     if window_s is None:
         window_s = min(2.0e-3, 0.8 * min(gap, 1.0 - gap) * tm.pass_period_s)
@@ -53,8 +57,8 @@ def measure(channels, fs, band, timing_ref_hz, *, window_s=None, entry_first=Tru
                             resolution_hz=max(128.0, 8.0 * fs / max(len(x), 1)))
         keep = (sp.frequency_hz >= band[0]) & (sp.frequency_hz <= band[1])
         psd.append((sp.frequency_hz[keep], sp.psd[keep]))
-    entry, exit_ = (spec_a, spec_b) if entry_first else (spec_b, spec_a)
-    return Features(tm, psd, entry, exit_, window_s)
+    # event A taken as the entry; Features.mirrored() gives the other assignment
+    return Features(tm, psd, spec_a, spec_b, window_s)
 
 
 def log_distance(measured: np.ndarray, model: np.ndarray) -> float:
@@ -114,22 +118,32 @@ class Synthesizer:
         self.duration_s, self.window_s = duration_s, window_s
         self.runs = 0
 
-    def tsa(self, extents_deg, depths_m, *, duration_s: float = 0.15) -> list:
-        """Synchronous envelope averages of short candidate records (``None`` on failure).
-        Without slip a record is periodic, so a few passes give a converged average."""
+    def _records(self, extents_deg, depths_m, *, duration_s: float, skip: int,
+                 rtol: float | None) -> list:
+        """Simulate the candidates; the record's channels of each (after ``skip`` samples),
+        or None where the simulation failed."""
         cases = [self.base.with_defect(SquareDefect(math.radians(e), d,
                                                     math.radians(self.center_deg)))
                  for e, d in zip(extents_deg, depths_m, strict=True)]
         self.runs += len(cases)
-        res = simulate_batch(cases, duration_s=duration_s + self.skip / self.fs,
-                             sample_rate_hz=self.fs, rtol=1e-5)
+        res = simulate_batch(cases, duration_s=duration_s + skip / self.fs,
+                             sample_rate_hz=self.fs, rtol=rtol)
         out = []
         for r in res:
-            if not r.success:
+            a = r.sensor_acceleration[skip:] if r.success else None
+            out.append(None if a is None else
+                       [a[:, i] if self.present[i] else None for i in range(2)])
+        return out
+
+    def tsa(self, extents_deg, depths_m, *, duration_s: float = 0.15) -> list:
+        """Synchronous envelope averages of short candidate records (``None`` on failure).
+        Without slip a record is periodic, so a few passes give a converged average."""
+        out = []
+        for chans in self._records(extents_deg, depths_m, duration_s=duration_s,
+                                   skip=self.skip, rtol=1e-5):
+            if chans is None:
                 out.append(None)
                 continue
-            a = r.sensor_acceleration[self.skip:]
-            chans = [a[:, i] if self.present[i] else None for i in range(2)]
             _, env = ev.combined_envelope(chans, self.fs, self.band)
             out.append(ev.time_events(env, self.fs, self.f_bpo).tsa)
         return out
@@ -142,28 +156,21 @@ class Synthesizer:
         record's; short scans use less: a record without slip is periodic."""
         duration = self.duration_s if duration_s is None else duration_s
         skip = self.skip if skip_s is None else int(round(skip_s * self.fs))
-        cases = [self.base.with_defect(SquareDefect(math.radians(e), d,
-                                                    math.radians(self.center_deg)))
-                 for e, d in zip(extents_deg, depths_m, strict=True)]
-        self.runs += len(cases)
-        res = simulate_batch(cases, duration_s=duration + skip / self.fs,
-                             sample_rate_hz=self.fs, rtol=rtol)
+        records = self._records(extents_deg, depths_m, duration_s=duration, skip=skip,
+                                rtol=rtol)
         out = []
         spacing = self.base.bearing.ball_spacing_rad
-        for e, r in zip(extents_deg, res, strict=True):
-            if not r.success:
+        for e, chans in zip(extents_deg, records, strict=True):
+            if chans is None:
                 out.append(None)
                 continue
-            a = r.sensor_acceleration[skip:]
-            chans = [a[:, i] if self.present[i] else None for i in range(2)]
             syn = measure(chans, self.fs, self.band, self.f_bpo, window_s=self.window_s)
             # a ball reaches the entry edge when w_c t = phi_f - extent / 2 (mod s)
             edge = math.radians(self.center_deg - 0.5 * e) % spacing
             t_edge = edge / (2 * math.pi * self.f_cage) - skip / self.fs
             entry_first = _entry_is_a(syn.timing, t_edge, 1.0 / self.f_bpo)
             if not entry_first:
-                syn = measure(chans, self.fs, self.band, self.f_bpo, entry_first=False,
-                              timing=syn.timing, window_s=self.window_s)
+                syn = syn.mirrored()
             gap = syn.timing.gap_fraction if entry_first else 1 - syn.timing.gap_fraction
             out.append((syn, gap))
         return out
