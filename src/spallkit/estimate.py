@@ -54,6 +54,15 @@ DEGENERATE_DEG = 3.0
 MIN_DEPTH_M = 30e-6
 #: Largest move of one timing-refinement round, deg.
 MAX_MOVE_DEG = 5.0
+#: Depth levels (geometric, from ``MIN_DEPTH_M`` to the floor depth) at which a proposal
+#: whose balls can reach the defect floor is refined.
+DEPTH_LEVELS = 4
+#: Final compass search: how many candidates, first extent step (deg), log-depth step
+#: that goes with it, and most iterations.
+POLISH_KEEP = 3
+POLISH_STEP_DEG = 0.5
+POLISH_LOG_DEPTH = 0.15
+POLISH_ITERATIONS = 14
 #: Detected events closer than this (deg of cage travel, mod s): their envelope peaks
 #: merge, so they are timed by matching whole synchronous averages instead.
 CLOSE_DEG = 5.0
@@ -77,6 +86,8 @@ class Candidate:
     depth_um: float = float("nan")
     predicted: dict = field(default_factory=dict)
     measured: dict = field(default_factory=dict)
+    #: the proposal this hypothesis grew from (branch and family before refinement)
+    group: tuple = field(default=(), compare=False, repr=False)
 
     def to_dict(self) -> dict:
         return {"extent_deg": self.extent_deg, "order": self.order, "family": self.family,
@@ -179,7 +190,6 @@ def estimate_defect(
     *,
     center_deg: float | None = None,
     depth_um: float | None = None,
-    synth_duration_s: float = 0.6,
     max_order: int | None = None,
 ) -> EstimateResult:
     """Estimate the extent of an outer-race defect from a housing acceleration record.
@@ -197,8 +207,6 @@ def estimate_defect(
     depth_um : float, optional
         Defect depth; default deep enough that balls fully destress, except where balls
         over a large defect reach its floor, where the depth is searched (>= 30 um).
-    synth_duration_s : float
-        Length of each synthesized candidate record, s.
     max_order : int, optional
         Largest branch ``k`` to consider; default as many as the bearing can carry.
 
@@ -243,14 +251,14 @@ def estimate_defect(
               else center_deg)
     try:
         return _stage_two(case, channels, fs, band, fc, fault, s_deg, freqs, skip, center,
-                          depth_um, synth_duration_s, max_order)
+                          depth_um, max_order)
     except NoEquilibriumError as exc:  # a physics dead end must not crash an analysis
         return EstimateResult(success=False, fault=fault, message=(
             f"an outer-race fault is present, but sizing stopped: {exc}"))
 
 
 def _stage_two(case, channels, fs, band, fc, fault, s_deg, freqs, skip, center, depth_um,
-               synth_duration_s, max_order) -> EstimateResult:
+               max_order) -> EstimateResult:
     """Candidates, analysis by synthesis and the posterior (see the module docstring)."""
     meas = measure(channels, fs, band, fc.frequency_hz)
     meas_mirror = meas.mirrored()
@@ -259,9 +267,9 @@ def _stage_two(case, channels, fs, band, fc, fault, s_deg, freqs, skip, center, 
     families = {"direct": g, "mirror": 1.0 - g}
     if abs(g - 0.5) * s_deg < 0.5:  # the two families coincide
         families = {"direct": g}
-    syn = Synthesizer(case, sample_rate_hz=fs, band=band, skip=skip, channels=channels,
+    syn = Synthesizer(case, sample_rate_hz=fs, band=band, channels=channels,
                       center_deg=center, f_bpo_hz=freqs.bpfo_hz, f_cage_hz=freqs.cage_hz,
-                      duration_s=synth_duration_s, window_s=meas.window_s)
+                      window_s=meas.window_s)
     fixed_depth = None if depth_um is None else depth_um * 1e-6
     close = min(g, 1.0 - g) * s_deg < CLOSE_DEG
     if close:  # peaks merge: time the events by matching the whole synchronous average
@@ -272,13 +280,15 @@ def _stage_two(case, channels, fs, band, fc, fault, s_deg, freqs, skip, center, 
     dropped = [c for c in proposals if not c.feasible]
     if close:
         live = _fine_scan(syn, live, meas, meas_mirror, case, center, s_deg)
+        scored = _score_all(syn, live, meas, meas_mirror)
+        if fixed_depth is None:  # where the defect floor can carry balls, depth matters
+            scored = _search_depth(syn, scored, case, center, meas, meas_mirror)
     else:
         live, out = _refine(syn, live, families, s_deg, case, center, rounds=2)
         dropped += out
-    scored = _score_all(syn, live, meas, meas_mirror)
-    if fixed_depth is None:  # where the defect floor can carry balls, depth matters too
-        scored = _search_depth(syn, scored, families, s_deg, case, center, meas, meas_mirror,
-                               refine=not close)
+        scored = _best_of_groups(_score_all(syn, live, meas, meas_mirror))
+    scored = _polish(syn, scored, meas, meas_mirror, case, center, s_deg,
+                     free_depth=fixed_depth is None)
     if not scored:
         return EstimateResult(success=False, fault=fault, timing=tm, message=(
             "an outer-race fault is present but no defect size the bearing can carry "
@@ -364,10 +374,20 @@ def _propose(case, families, s_deg, center, fixed_depth, max_order) -> list[Cand
             note = _feasible(case, math.radians(e0), depth, math.radians(center))
             if not note and fixed_depth is None:
                 depth = _deep(case, e0, center)
+            group = (fam, k)
             out.append(Candidate(extent_deg=e0, order=int(e0 // s_deg), family=fam,
-                                 depth_um=depth * 1e6, feasible=not note, note=note))
+                                 depth_um=depth * 1e6, feasible=not note, note=note,
+                                 group=group))
             if note:
                 break  # larger ones cannot be carried either
+            floor = _floor_depth(case, e0, center) if fixed_depth is None else 0.0
+            # balls over the defect can reach its floor: the depth shapes the events (and
+            # the detected timing), so each depth level is refined on its own
+            for d in np.geomspace(MIN_DEPTH_M, floor, DEPTH_LEVELS + 1)[:-1] \
+                    if floor > MIN_DEPTH_M else ():
+                if not _feasible(case, math.radians(e0), float(d), math.radians(center)):
+                    out.append(Candidate(extent_deg=e0, order=int(e0 // s_deg), family=fam,
+                                         depth_um=float(d) * 1e6, group=group))
     return out
 
 
@@ -399,6 +419,12 @@ def _refine(syn, cands, families, s_deg, case, center, *, rounds):
 
 
 def _score_all(syn, cands, meas, meas_mirror) -> list[Candidate]:
+    """Scored candidates; those whose simulation failed are left out."""
+    return [c for c in _score_each(syn, cands, meas, meas_mirror) if c is not None]
+
+
+def _score_each(syn, cands, meas, meas_mirror) -> list[Candidate | None]:
+    """Each candidate scored against the record (None where its simulation failed)."""
     if not cands:
         return []
     def peaks(f) -> dict:
@@ -410,6 +436,7 @@ def _score_all(syn, cands, meas, meas_mirror) -> list[Candidate]:
     out = []
     for c, r in zip(cands, results, strict=True):
         if r is None:
+            out.append(None)
             continue
         features, _ = r
         score, parts = compare(meas if c.family == "direct" else meas_mirror, features)
@@ -482,8 +509,7 @@ def _fine_scan(syn, cands, meas, meas_mirror, case, center, s_deg, *, keep: int 
     best: dict[int, tuple[float, Candidate]] = {}
 
     def evaluate(items, owners):
-        res = syn.run([t.extent_deg for t in items], [t.depth_um * 1e-6 for t in items],
-                      duration_s=max(0.05, 3.5 / syn.f_bpo), skip_s=0.02, rtol=1e-5)
+        res = syn.run([t.extent_deg for t in items], [t.depth_um * 1e-6 for t in items])
         for n, t, r in zip(owners, items, res, strict=True):
             if r is None:
                 continue
@@ -506,13 +532,11 @@ def _fine_scan(syn, cands, meas, meas_mirror, case, center, s_deg, *, keep: int 
     return [t for _, t in best.values()]
 
 
-def _search_depth(syn, scored, families, s_deg, case, center, meas, meas_mirror, *,
-                  refine=True):
+def _search_depth(syn, scored, case, center, meas, meas_mirror):
     """Depth as a nuisance parameter. Where balls over the defect can reach its floor at
     plausible depths, the floor carries load and the modes depend on the depth: try a
     geometric grid from ``MIN_DEPTH_M`` up to the floor depth, then two parabolic steps in log-depth
-    around the best, and keep the best depth of each candidate; its timing is then refined
-    once more at that depth."""
+    around the best, and keep the best depth of each candidate."""
     tried: dict[int, list[Candidate]] = {}
     grid = []
     for i, c in enumerate(scored):
@@ -553,27 +577,58 @@ def _search_depth(syn, scored, families, s_deg, case, center, meas, meas_mirror,
             break
         evaluate(steps)
     best = list(scored)
-    changed = []
     for i, pts in tried.items():
-        top = min(pts, key=lambda t: t.score)
-        if top is not scored[i]:
-            best[i] = top
-            changed.append(i)
-    if changed and refine:
-        refined, _ = _refine(syn, [best[i] for i in changed], families, s_deg, case, center,
-                             rounds=2)
-        rescored = _score_all(syn, refined, meas, meas_mirror)
-        for i, r in zip(changed, _match(refined, rescored, [best[i] for i in changed]),
-                        strict=True):
-            if r is not None and r.score < best[i].score:
-                best[i] = r
+        best[i] = min(pts, key=lambda t: t.score)
     return best
 
 
-def _match(refined, rescored, originals):
-    """Pair refined-and-rescored candidates with the originals by family and branch."""
-    keyed = {(c.family, round(c.depth_um, 6)): c for c in rescored}
-    return [keyed.get((o.family, round(o.depth_um, 6))) for o in originals]
+def _best_of_groups(scored: list[Candidate]) -> list[Candidate]:
+    """The best-scoring depth level of each proposal."""
+    best: dict[tuple, Candidate] = {}
+    for c in scored:
+        if c.group not in best or c.score < best[c.group].score:
+            best[c.group] = c
+    return list(best.values())
+
+
+def _polish(syn, cands, meas, meas_mirror, case, center, s_deg, *, free_depth: bool,
+            keep: int = POLISH_KEEP) -> list[Candidate]:
+    """Compass search of the score around the ``keep`` best candidates, in extent and,
+    where balls can reach the defect floor, in log-depth. Timing matching leaves ~1 deg of
+    detector bias where events are soft (balls on the floor), while the score's minimum is
+    a few tenths of a degree wide; branch and family stay as they are."""
+    order = sorted(range(len(cands)), key=lambda i: cands[i].score)[:keep]
+    state = {i: cands[i] for i in order}
+    free = {i: free_depth and _floor_depth(case, cands[i].extent_deg, center) > MIN_DEPTH_M
+            for i in order}
+    step = {i: POLISH_STEP_DEG for i in order}
+    for _ in range(POLISH_ITERATIONS):
+        trials = []
+        for i, c in state.items():
+            if step[i] < POLISH_STEP_DEG / 8:
+                continue
+            lo, hi = c.order * s_deg, (c.order + 1) * s_deg
+            moves = [(step[i], 1.0), (-step[i], 1.0)]
+            if free[i]:
+                f = math.exp(POLISH_LOG_DEPTH * step[i] / POLISH_STEP_DEG)
+                moves += [(0.0, f), (0.0, 1.0 / f)]
+            for de, fd in moves:
+                e, d = c.extent_deg + de, c.depth_um * 1e-6 * fd
+                if lo < e < hi and d >= MIN_DEPTH_M and not _feasible(
+                        case, math.radians(e), d, math.radians(center)):
+                    trials.append((i, replace(c, extent_deg=float(e), depth_um=d * 1e6)))
+        if not trials:
+            break
+        results = _score_each(syn, [t for _, t in trials], meas, meas_mirror)
+        improved = set()
+        for (i, _), r in zip(trials, results, strict=True):
+            if r is not None and r.score < state[i].score:
+                state[i] = r
+                improved.add(i)
+        for i in state:
+            if i not in improved:
+                step[i] *= 0.5
+    return [state.get(i, c) for i, c in enumerate(cands)]
 
 
 def _mode_bands(case: Case, extent_deg: float, depth_m: float, center_deg: float) -> dict:

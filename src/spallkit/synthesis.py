@@ -104,43 +104,65 @@ def _entry_is_a(tm: ev.EventTiming, phase_entry_s: float, pass_period_s: float) 
     return lag(tm.times_a_s) <= lag(tm.times_b_s)
 
 
-class Synthesizer:
-    """Simulates candidate defects like the record: same sample rate, channels, band and
-    start-up trim; no slip (its features are averages, which slip does not move)."""
+#: Settling time before a synthetic record's steady state is taken: the start-up transient
+#: of the support modes (~0.03 s) has died out by then.
+SETTLE_S = 0.04
+#: Length of the tiled synthetic records (rounded to a power of two samples, for the FFTs).
+TILE_S = 0.25
+#: Tolerance of the synthetic integrations (scores agree with rtol 5e-7 to ~1 %).
+SYNTH_RTOL = 1e-6
 
-    def __init__(self, case: Case, *, sample_rate_hz: float, band, skip: int, channels,
+
+class Synthesizer:
+    """Simulates candidate defects like the record: same sample rate, channels and band; no
+    slip (its features are averages, which slip does not move).
+
+    Without slip the steady response is periodic in the ball pass (ball ``j + 1`` takes the
+    place of ball ``j``), so each candidate is integrated for ``SETTLE_S`` plus one pass at
+    ``M`` samples per pass (``M = round(fs / f_bpo)``), and that pass is tiled into a
+    ``TILE_S`` record. This costs a tenth of simulating the whole record and gives the same
+    features. The tiled record is analysed as if sampled at ``fs``: a frequency scale error
+    of at most ``1 / (2 M)`` (0.1 % at 32 kHz), well inside the spectral resolution.
+    """
+
+    def __init__(self, case: Case, *, sample_rate_hz: float, band, channels,
                  center_deg: float, f_bpo_hz: float, f_cage_hz: float,
-                 duration_s: float, window_s: float) -> None:
+                 window_s: float) -> None:
         self.base = replace(case, operating=replace(case.operating, slip_percent=0.0))
-        self.fs, self.band, self.skip = sample_rate_hz, band, skip
+        self.fs, self.band = sample_rate_hz, band
         self.present = [x is not None for x in channels]
         self.center_deg, self.f_bpo, self.f_cage = center_deg, f_bpo_hz, f_cage_hz
-        self.duration_s, self.window_s = duration_s, window_s
+        self.window_s = window_s
+        self.samples_per_pass = max(8, int(round(sample_rate_hz / f_bpo_hz)))
+        self.settle_passes = int(math.ceil(SETTLE_S * f_bpo_hz))
+        self.n_tile = 1 << int(round(math.log2(TILE_S * sample_rate_hz)))
         self.runs = 0
 
-    def _records(self, extents_deg, depths_m, *, duration_s: float, skip: int,
-                 rtol: float | None) -> list:
-        """Simulate the candidates; the record's channels of each (after ``skip`` samples),
-        or None where the simulation failed."""
+    def _records(self, extents_deg, depths_m) -> list:
+        """The record's channels of each candidate's tiled steady pass, or None where the
+        simulation failed. Sample 0 is at a whole number of passes after t = 0."""
         cases = [self.base.with_defect(SquareDefect(math.radians(e), d,
                                                     math.radians(self.center_deg)))
                  for e, d in zip(extents_deg, depths_m, strict=True)]
         self.runs += len(cases)
-        res = simulate_batch(cases, duration_s=duration_s + skip / self.fs,
-                             sample_rate_hz=self.fs, rtol=rtol)
+        m, q = self.samples_per_pass, self.settle_passes
+        fs_sim = m * self.f_bpo
+        res = simulate_batch(cases, duration_s=(q + 1) / self.f_bpo + 0.5 / fs_sim,
+                             sample_rate_hz=fs_sim, rtol=SYNTH_RTOL)
         out = []
         for r in res:
-            a = r.sensor_acceleration[skip:] if r.success else None
-            out.append(None if a is None else
-                       [a[:, i] if self.present[i] else None for i in range(2)])
+            if not r.success or r.sensor_acceleration.shape[0] < (q + 1) * m:
+                out.append(None)
+                continue
+            one = r.sensor_acceleration[q * m:(q + 1) * m]
+            a = np.tile(one, (self.n_tile // m + 1, 1))[:self.n_tile]
+            out.append([a[:, i] if self.present[i] else None for i in range(2)])
         return out
 
-    def tsa(self, extents_deg, depths_m, *, duration_s: float = 0.15) -> list:
-        """Synchronous envelope averages of short candidate records (``None`` on failure).
-        Without slip a record is periodic, so a few passes give a converged average."""
+    def tsa(self, extents_deg, depths_m) -> list:
+        """Synchronous envelope averages of the candidates (``None`` on failure)."""
         out = []
-        for chans in self._records(extents_deg, depths_m, duration_s=duration_s,
-                                   skip=self.skip, rtol=1e-5):
+        for chans in self._records(extents_deg, depths_m):
             if chans is None:
                 out.append(None)
                 continue
@@ -148,16 +170,9 @@ class Synthesizer:
             out.append(ev.time_events(env, self.fs, self.f_bpo).tsa)
         return out
 
-    def run(self, extents_deg, depths_m, *, duration_s: float | None = None,
-            skip_s: float | None = None, rtol: float | None = None) -> list:
-        """``[(features, entry-exit gap fraction) or None]`` for each candidate.
-
-        ``duration_s`` and ``skip_s`` (the start-up transient dropped) default to the
-        record's; short scans use less: a record without slip is periodic."""
-        duration = self.duration_s if duration_s is None else duration_s
-        skip = self.skip if skip_s is None else int(round(skip_s * self.fs))
-        records = self._records(extents_deg, depths_m, duration_s=duration, skip=skip,
-                                rtol=rtol)
+    def run(self, extents_deg, depths_m) -> list:
+        """``[(features, entry-exit gap fraction) or None]`` for each candidate."""
+        records = self._records(extents_deg, depths_m)
         out = []
         spacing = self.base.bearing.ball_spacing_rad
         for e, chans in zip(extents_deg, records, strict=True):
@@ -167,7 +182,7 @@ class Synthesizer:
             syn = measure(chans, self.fs, self.band, self.f_bpo, window_s=self.window_s)
             # a ball reaches the entry edge when w_c t = phi_f - extent / 2 (mod s)
             edge = math.radians(self.center_deg - 0.5 * e) % spacing
-            t_edge = edge / (2 * math.pi * self.f_cage) - skip / self.fs
+            t_edge = edge / (2 * math.pi * self.f_cage)
             entry_first = _entry_is_a(syn.timing, t_edge, 1.0 / self.f_bpo)
             if not entry_first:
                 syn = syn.mirrored()
