@@ -134,7 +134,8 @@ def test_cli_estimate_plot_and_healthy_exit_code(records, paper, paper_file, tmp
                         str(case), "--plot", str(png)], capture_output=True, text=True,
                        timeout=300)
     assert r.returncode == 0, r.stderr
-    assert "20." in r.stdout and png.stat().st_size > 10_000
+    printed = float(r.stdout.split(" deg", 1)[0].split()[-1])  # the headline extent
+    assert printed == pytest.approx(20.0, abs=1.0) and png.stat().st_size > 10_000
     healthy = tmp_path / "healthy.npz"
     h = record(paper, None)
     np.savez(healthy, ax=h[:, 0], ay=h[:, 1], sample_rate_hz=np.array([FS]))

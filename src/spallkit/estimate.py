@@ -264,9 +264,9 @@ def _stage_two(case, channels, fs, band, fc, fault, s_deg, freqs, skip, center, 
     meas_mirror = meas.mirrored()
     tm = meas.timing
     g = tm.gap_fraction
+    # near g = 1/2 the two families have one extent but still differ in which event is the
+    # entry, so both are always kept
     families = {"direct": g, "mirror": 1.0 - g}
-    if abs(g - 0.5) * s_deg < 0.5:  # the two families coincide
-        families = {"direct": g}
     syn = Synthesizer(case, sample_rate_hz=fs, band=band, channels=channels,
                       center_deg=center, f_bpo_hz=freqs.bpfo_hz, f_cage_hz=freqs.cage_hz,
                       window_s=meas.window_s)
@@ -280,7 +280,8 @@ def _stage_two(case, channels, fs, band, fc, fault, s_deg, freqs, skip, center, 
     dropped = [c for c in proposals if not c.feasible]
     if close:
         live = _fine_scan(syn, live, meas, meas_mirror, case, center, s_deg)
-        scored = _score_all(syn, live, meas, meas_mirror)
+        scored = _best_of_groups(_score_all(syn, live, meas, meas_mirror),
+                                 key=lambda c: c.group[:2])
         if fixed_depth is None:  # where the defect floor can carry balls, depth matters
             scored = _search_depth(syn, scored, case, center, meas, meas_mirror)
     else:
@@ -449,26 +450,37 @@ def _scan_close(syn, tsa, g, s_deg, case, center, fixed_depth, max_order) -> lis
     """Candidates when entry and exit lie within ``CLOSE_DEG`` of each other (mod s): scan
     ``mod(extent, s)`` on both sides of 0 in every branch, match each synthetic synchronous
     envelope average to the measured one (:func:`~spallkit.synthesis.tsa_distance`), and
-    keep the best of each branch and side, refined by a parabola through its neighbours."""
+    keep the best of each branch and side, refined by a parabola through its neighbours.
+    Where balls can reach the defect floor, each depth level is a group of its own."""
     mods = np.arange(0.75, CLOSE_WINDOW_DEG + 1.0, 1.5)
     k_max = max_order if max_order is not None else int(math.ceil(300.0 / s_deg))
-    grid: dict[tuple[int, str], list[float]] = {}
+    grid: dict[tuple, list[tuple[float, float]]] = {}
     for k in range(k_max + 1):
         for side, ms in (("low", mods), ("high", s_deg - mods[::-1])):
             extents = [k * s_deg + m for m in ms if k * s_deg + m > 0.5]
-            grid[(k, side)] = [e for e in extents
-                               if not _feasible(case, math.radians(e), 1e-3,
-                                                math.radians(center))]
-    flat = [(key, e) for key, es in grid.items() for e in es]
-    depth = {e: (fixed_depth if fixed_depth is not None else _deep(case, e, center))
-             for _, e in flat}
-    tsas = syn.tsa([e for _, e in flat], [depth[e] for _, e in flat])
-    dist: dict[tuple[int, str], list[tuple[float, float]]] = {}
-    for (key, e), t in zip(flat, tsas, strict=True):
+            if not extents:
+                continue
+            mid = extents[len(extents) // 2]
+            if fixed_depth is not None:
+                levels = [fixed_depth]
+            else:
+                floor = _floor_depth(case, mid, center)
+                levels = [_deep(case, mid, center)] + (list(np.geomspace(
+                    MIN_DEPTH_M, floor, DEPTH_LEVELS + 1)[:-1]) if floor > MIN_DEPTH_M
+                    else [])
+            for d in levels:
+                pts = [(e, float(d)) for e in extents
+                       if not _feasible(case, math.radians(e), float(d), math.radians(center))]
+                if pts:
+                    grid[(k, side, float(d))] = pts
+    flat = [(key, e, d) for key, pts in grid.items() for e, d in pts]
+    tsas = syn.tsa([e for _, e, _ in flat], [d for _, _, d in flat])
+    dist: dict[tuple, list[tuple[float, float]]] = {}
+    for (key, e, _), t in zip(flat, tsas, strict=True):
         if t is not None:
             dist.setdefault(key, []).append((e, tsa_distance(tsa, t)))
     coarse = []
-    for pts in dist.values():
+    for key, pts in dist.items():
         pts.sort()
         i = int(np.argmin([d for _, d in pts]))
         e_best = pts[i][0]
@@ -479,20 +491,20 @@ def _scan_close(syn, tsa, g, s_deg, case, center, fixed_depth, max_order) -> lis
                 e_best = float(np.clip(x1 + 0.5 * (x1 - x0) * (y0 - y2) / den, x0, x2))
         mod = e_best % s_deg
         family = "direct" if abs(mod - g * s_deg) <= abs(mod - (1 - g) * s_deg) else "mirror"
-        d = fixed_depth if fixed_depth is not None else _deep(case, e_best, center)
+        d = key[2]
         note = _feasible(case, math.radians(e_best), d, math.radians(center))
         coarse.append(Candidate(extent_deg=e_best, order=int(e_best // s_deg), family=family,
-                                depth_um=d * 1e6, feasible=not note, note=note,
+                                depth_um=d * 1e6, feasible=not note, note=note, group=key,
                                 predicted={"tsa_distance": round(pts[i][1], 5)}))
     return coarse
 
 
-def _fine_scan(syn, cands, meas, meas_mirror, case, center, s_deg, *, keep: int = 6,
+def _fine_scan(syn, cands, meas, meas_mirror, case, center, s_deg, *, keep: int = 8,
                step: float = 0.25) -> list[Candidate]:
     """Close events interfere: the ring-down of one overlaps the next, so the spectra change
     within a fraction of a degree. For the ``keep`` branches and sides that the coarse
     synchronous-average match ranks best, scan the whole close window in ``step`` degrees
-    with the full spectral score on short periodic records; keep the best of each."""
+    with the full spectral score; keep the best of each."""
     cands = sorted([c for c in cands if c.feasible],
                    key=lambda c: c.predicted.get("tsa_distance", 1.0))[:keep]
     mods = np.arange(0.5, CLOSE_WINDOW_DEG + 1e-9, step)
@@ -582,12 +594,12 @@ def _search_depth(syn, scored, case, center, meas, meas_mirror):
     return best
 
 
-def _best_of_groups(scored: list[Candidate]) -> list[Candidate]:
-    """The best-scoring depth level of each proposal."""
+def _best_of_groups(scored: list[Candidate], *, key=lambda c: c.group) -> list[Candidate]:
+    """The best-scoring depth level of each proposal (``key`` names the proposal)."""
     best: dict[tuple, Candidate] = {}
     for c in scored:
-        if c.group not in best or c.score < best[c.group].score:
-            best[c.group] = c
+        if key(c) not in best or c.score < best[key(c)].score:
+            best[key(c)] = c
     return list(best.values())
 
 

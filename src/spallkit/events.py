@@ -13,6 +13,7 @@ sampled at ``sample_rate_hz``; ``None`` entries are absent channels.
 from __future__ import annotations
 
 from dataclasses import dataclass
+from functools import lru_cache
 
 import numpy as np
 import scipy.signal as ss
@@ -52,8 +53,12 @@ def bandpass(x: np.ndarray, sample_rate_hz: float, low_hz: float, high_hz: float
     """Zero-phase 4th-order Butterworth band-pass (no delay, so event times stay put)."""
     nyq = 0.5 * sample_rate_hz
     high = min(high_hz, 0.95 * nyq)
-    sos = ss.butter(4, [low_hz, high], btype="band", fs=sample_rate_hz, output="sos")
-    return ss.sosfiltfilt(sos, x)
+    return ss.sosfiltfilt(_butter_band(4, low_hz, high, sample_rate_hz), x)
+
+
+@lru_cache(maxsize=64)  # the estimator filters hundreds of synthetic records alike
+def _butter_band(order: int, low_hz: float, high_hz: float, sample_rate_hz: float):
+    return ss.butter(order, [low_hz, high_hz], btype="band", fs=sample_rate_hz, output="sos")
 
 
 def squared_envelope(x: np.ndarray) -> np.ndarray:
@@ -126,8 +131,7 @@ def track_passes(env: np.ndarray, sample_rate_hz: float, f_pass_hz: float) -> np
     fundamental at the measured pass frequency, in cycles. It follows slip because the
     band-pass (+-25 %) is wide enough to pass the pass-to-pass speed fluctuation."""
     lo, hi = 0.75 * f_pass_hz, 1.25 * f_pass_hz
-    sos = ss.butter(2, [lo, hi], btype="band", fs=sample_rate_hz, output="sos")
-    fund = ss.sosfiltfilt(sos, env - env.mean())
+    fund = ss.sosfiltfilt(_butter_band(2, lo, hi, sample_rate_hz), env - env.mean())
     return np.unwrap(np.angle(ss.hilbert(fund))) / (2 * np.pi)
 
 
@@ -242,12 +246,10 @@ def event_spectra(filtered, times_s: np.ndarray, sample_rate_hz: float, window_s
         if xf is None:
             out.append(None)
             continue
-        acc = np.zeros(freq.size)
-        k = 0
-        for s0 in starts:
-            if s0 < 0 or s0 + n_win > xf.size:
-                continue
-            acc += np.abs(np.fft.rfft(xf[s0:s0 + n_win] * w, n_fft)) ** 2
-            k += 1
-        out.append(acc / max(k, 1))
+        ok = starts[(starts >= 0) & (starts + n_win <= xf.size)]
+        if ok.size == 0:
+            out.append(np.zeros(freq.size))
+            continue
+        segments = xf[ok[:, None] + np.arange(n_win)] * w  # (events, n_win)
+        out.append(np.mean(np.abs(np.fft.rfft(segments, n_fft, axis=1)) ** 2, axis=0))
     return freq, out

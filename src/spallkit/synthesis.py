@@ -54,7 +54,8 @@ def measure(channels, fs, band, timing_ref_hz, *, window_s=None) -> Features:
             psd.append(None)
             continue
         sp = welch_spectrum(np.asarray(x) - np.mean(x), sample_rate_hz=fs,
-                            resolution_hz=max(128.0, 8.0 * fs / max(len(x), 1)))
+                            resolution_hz=max(128.0, 8.0 * fs / max(len(x), 1)),
+                            detrend=False)  # the band starts far above 128 Hz
         keep = (sp.frequency_hz >= band[0]) & (sp.frequency_hz <= band[1])
         psd.append((sp.frequency_hz[keep], sp.psd[keep]))
     # event A taken as the entry; Features.mirrored() gives the other assignment
@@ -134,6 +135,8 @@ class Synthesizer:
         self.center_deg, self.f_bpo, self.f_cage = center_deg, f_bpo_hz, f_cage_hz
         self.window_s = window_s
         self.samples_per_pass = max(8, int(round(sample_rate_hz / f_bpo_hz)))
+        # the tiled records are read at fs: their pass rate is then fs / M, not f_bpo
+        self.f_pass_read = sample_rate_hz / self.samples_per_pass
         self.settle_passes = int(math.ceil(SETTLE_S * f_bpo_hz))
         self.n_tile = 1 << int(round(math.log2(TILE_S * sample_rate_hz)))
         self.runs = 0
@@ -167,7 +170,7 @@ class Synthesizer:
                 out.append(None)
                 continue
             _, env = ev.combined_envelope(chans, self.fs, self.band)
-            out.append(ev.time_events(env, self.fs, self.f_bpo).tsa)
+            out.append(ev.time_events(env, self.fs, self.f_pass_read).tsa)
         return out
 
     def run(self, extents_deg, depths_m) -> list:
@@ -179,11 +182,13 @@ class Synthesizer:
             if chans is None:
                 out.append(None)
                 continue
-            syn = measure(chans, self.fs, self.band, self.f_bpo, window_s=self.window_s)
-            # a ball reaches the entry edge when w_c t = phi_f - extent / 2 (mod s)
+            syn = measure(chans, self.fs, self.band, self.f_pass_read,
+                          window_s=self.window_s)
+            # a ball reaches the entry edge when w_c t = phi_f - extent / 2 (mod s), here in
+            # the read time scale
             edge = math.radians(self.center_deg - 0.5 * e) % spacing
-            t_edge = edge / (2 * math.pi * self.f_cage)
-            entry_first = _entry_is_a(syn.timing, t_edge, 1.0 / self.f_bpo)
+            t_edge = edge / (2 * math.pi * self.f_cage) * self.f_bpo / self.f_pass_read
+            entry_first = _entry_is_a(syn.timing, t_edge, 1.0 / self.f_pass_read)
             if not entry_first:
                 syn = syn.mirrored()
             gap = syn.timing.gap_fraction if entry_first else 1 - syn.timing.gap_fraction
