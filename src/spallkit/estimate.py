@@ -57,18 +57,26 @@ MAX_MOVE_DEG = 5.0
 #: Depth levels (geometric, from ``MIN_DEPTH_M`` to the floor depth) at which a proposal
 #: whose balls can reach the defect floor is refined.
 DEPTH_LEVELS = 4
-#: Final compass search: how many candidates, first extent step (deg), log-depth step
-#: that goes with it, and most iterations.
+#: Final search: how many candidates, half-width of the line scan in extent (deg), its
+#: step and the compass search's first extent step (deg), the log-depth step that goes
+#: with it, and most iterations.
 POLISH_KEEP = 3
-POLISH_STEP_DEG = 0.5
+POLISH_SCAN_DEG = 2.0
+POLISH_STEP_DEG = 0.25
 POLISH_LOG_DEPTH = 0.15
 POLISH_ITERATIONS = 14
 #: Detected events closer than this (deg of cage travel, mod s): their envelope peaks
 #: merge, so they are timed by matching whole synchronous averages instead.
 CLOSE_DEG = 5.0
+#: Second synchronous-average peak below this fraction of the first (above the floor):
+#: the second event is lost (merged or in noise), so the timing is not trusted.
+WEAK_SEPARATION = 0.1
 #: ... and then the true ``mod(extent, s)`` is searched up to this far from 0 or s (the
-#: events are seen ~3 deg inside the edges, so a 5 deg gap can hide ~8 deg).
-CLOSE_WINDOW_DEG = 9.0
+#: events are seen inside the edges, by up to ~7 deg where balls over a large defect
+#: destress gradually, so a 5 deg gap can hide ~12 deg).
+CLOSE_WINDOW_DEG = 13.0
+#: Half-width of the fine spectral scan around the coarse best of a close-event group, deg.
+FINE_HALF_DEG = 3.5
 
 
 @dataclass(frozen=True)
@@ -261,8 +269,11 @@ def _stage_two(case, channels, fs, band, fc, fault, s_deg, freqs, skip, center, 
                max_order) -> EstimateResult:
     """Candidates, analysis by synthesis and the posterior (see the module docstring)."""
     meas = measure(channels, fs, band, fc.frequency_hz)
-    meas_mirror = meas.mirrored()
     tm = meas.timing
+    weak = tm.separation < WEAK_SEPARATION
+    if weak:  # the second event is not seen: its times, and spectra there, mean nothing
+        meas = replace(meas, entry_spec=[None, None], exit_spec=[None, None])
+    meas_mirror = meas.mirrored()
     g = tm.gap_fraction
     # near g = 1/2 the two families have one extent but still differ in which event is the
     # entry, so both are always kept
@@ -271,7 +282,7 @@ def _stage_two(case, channels, fs, band, fc, fault, s_deg, freqs, skip, center, 
                       center_deg=center, f_bpo_hz=freqs.bpfo_hz, f_cage_hz=freqs.cage_hz,
                       window_s=meas.window_s)
     fixed_depth = None if depth_um is None else depth_um * 1e-6
-    close = min(g, 1.0 - g) * s_deg < CLOSE_DEG
+    close = min(g, 1.0 - g) * s_deg < CLOSE_DEG or weak
     if close:  # peaks merge: time the events by matching the whole synchronous average
         proposals = _scan_close(syn, tm.tsa, g, s_deg, case, center, fixed_depth, max_order)
     else:
@@ -503,15 +514,17 @@ def _fine_scan(syn, cands, meas, meas_mirror, case, center, s_deg, *, keep: int 
                step: float = 0.25) -> list[Candidate]:
     """Close events interfere: the ring-down of one overlaps the next, so the spectra change
     within a fraction of a degree. For the ``keep`` branches and sides that the coarse
-    synchronous-average match ranks best, scan the whole close window in ``step`` degrees
-    with the full spectral score; keep the best of each."""
+    synchronous-average match ranks best, scan ``FINE_HALF_DEG`` around its best in ``step``
+    degrees with the full spectral score; keep the best of each."""
     cands = sorted([c for c in cands if c.feasible],
                    key=lambda c: c.predicted.get("tsa_distance", 1.0))[:keep]
     mods = np.arange(0.5, CLOSE_WINDOW_DEG + 1e-9, step)
     trials, owner = [], []
     for n, c in enumerate(cands):
-        low = (c.extent_deg % s_deg) < 0.5 * s_deg
-        for m in (mods if low else s_deg - mods):
+        m_c = c.extent_deg % s_deg
+        low = m_c < 0.5 * s_deg
+        near = mods[np.abs(mods - (m_c if low else s_deg - m_c)) <= FINE_HALF_DEG]
+        for m in (near if low else s_deg - near):
             e = c.order * s_deg + m
             if not _feasible(case, math.radians(e), c.depth_um * 1e-6, math.radians(center)):
                 trials.append(replace(c, extent_deg=float(e)))
@@ -605,14 +618,26 @@ def _best_of_groups(scored: list[Candidate], *, key=lambda c: c.group) -> list[C
 
 def _polish(syn, cands, meas, meas_mirror, case, center, s_deg, *, free_depth: bool,
             keep: int = POLISH_KEEP) -> list[Candidate]:
-    """Compass search of the score around the ``keep`` best candidates, in extent and,
-    where balls can reach the defect floor, in log-depth. Timing matching leaves ~1 deg of
-    detector bias where events are soft (balls on the floor), while the score's minimum is
-    a few tenths of a degree wide; branch and family stay as they are."""
+    """Line scan (``POLISH_SCAN_DEG`` either side) then compass search of the score around
+    the ``keep`` best candidates, in extent and, where balls can reach the defect floor, in
+    log-depth. Timing matching leaves ~1 deg of detector bias where events are soft (balls
+    on the floor), while the score's minimum is a few tenths of a degree wide; branch and
+    family stay as they are."""
     order = sorted(range(len(cands)), key=lambda i: cands[i].score)[:keep]
     state = {i: cands[i] for i in order}
     free = {i: free_depth and _floor_depth(case, cands[i].extent_deg, center) > MIN_DEPTH_M
             for i in order}
+    # the score has local minima a degree apart (event-timing flips): a line scan first
+    scan = [(i, replace(state[i], extent_deg=float(state[i].extent_deg + o)))
+            for i in order for o in np.arange(-POLISH_SCAN_DEG, POLISH_SCAN_DEG + 1e-9,
+                                              POLISH_STEP_DEG) if abs(o) > 1e-9]
+    scan = [(i, t) for i, t in scan if t.order * s_deg < t.extent_deg < (t.order + 1) * s_deg
+            and not _feasible(case, math.radians(t.extent_deg), t.depth_um * 1e-6,
+                              math.radians(center))]
+    for (i, _), r in zip(scan, _score_each(syn, [t for _, t in scan], meas, meas_mirror),
+                         strict=True):
+        if r is not None and r.score < state[i].score:
+            state[i] = r
     step = {i: POLISH_STEP_DEG for i in order}
     for _ in range(POLISH_ITERATIONS):
         trials = []

@@ -83,6 +83,8 @@ def compare(meas: Features, syn: Features) -> tuple[float, dict]:
         fm, pm = meas.band_psd[ch]
         fs_, ps = syn.band_psd[ch]
         parts[f"psd_{name}"] = log_distance(pm, np.interp(fm, fs_, ps))
+        if meas.entry_spec[ch] is None:  # events not timed reliably: spectra only
+            continue
         both_m = np.concatenate([meas.entry_spec[ch], meas.exit_spec[ch]])
         both_s = np.concatenate([syn.entry_spec[ch], syn.exit_spec[ch]])
         if both_m.size == both_s.size:
