@@ -144,3 +144,32 @@ def test_cli_estimate_plot_and_healthy_exit_code(records, paper, paper_file, tmp
     assert r.returncode == 0, r.stderr
     out = json.loads(r.stdout)
     assert out["fault"]["detected"] is False and out["extent_deg"] is None
+
+
+@pytest.mark.parametrize("extent", [20.0, 60.0, 100.0])
+def test_a_tiled_steady_pass_has_the_features_of_a_long_record(paper, unknown, extent):
+    # The synthesizer's premise: without slip the response is periodic in the ball pass, so
+    # one steady pass, tiled, gives the features of a whole simulated record. Tolerance: a
+    # score of 0.02 is an RMS log-spectral difference of 14 %; wrong branches score > 1
+    # (benchmark); the gap to 0.1 deg, a tenth of the timing error budget.
+    from spallkit.bearing import characteristic_frequencies
+    from spallkit.estimate import mode_band
+    from spallkit.synthesis import Synthesizer, compare, measure
+
+    freqs = characteristic_frequencies(paper.bearing, paper.operating.shaft_speed_hz)
+    band = mode_band(unknown, FS)
+    case = replace(paper, operating=replace(paper.operating, slip_percent=0.0))
+    a = simulate(case.with_defect(square(extent)), duration_s=0.65).sensor_acceleration
+    skip = int(0.05 * FS)
+    chans = [a[skip:, 0], a[skip:, 1]]
+    long = measure(chans, FS, band, freqs.bpfo_hz)
+    syn = Synthesizer(unknown, sample_rate_hz=FS, band=band, channels=chans, center_deg=270.0,
+                      f_bpo_hz=freqs.bpfo_hz, f_cage_hz=freqs.cage_hz, window_s=long.window_s)
+    (tiled, gap), = syn.run([extent], [50e-6])
+    # run() orders the synthetic events entry first; the long record is in detector order
+    score, parts = min(compare(long, tiled), compare(long.mirrored(), tiled),
+                       key=lambda sp: sp[0])
+    assert score < 0.02, parts
+    s = 360.0 / paper.bearing.n_balls
+    g_long = long.timing.gap_fraction
+    assert min(abs(gap - g_long), abs(gap - (1 - g_long))) * s < 0.1

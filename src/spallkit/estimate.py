@@ -54,6 +54,11 @@ DEGENERATE_DEG = 3.0
 MIN_DEPTH_M = 30e-6
 #: Largest move of one timing-refinement round, deg.
 MAX_MOVE_DEG = 5.0
+#: Weight (per deg^2) of the entry-exit timing residual added to a candidate's spectral
+#: score where Stage 1's timing is trusted: the spectra alone are flat within ~2 deg for
+#: some defects, while the timing pins the size to a fraction of a degree; 1 deg of
+#: mismatch adds 0.05, the score of a 22 % RMS log-spectral misfit.
+TIMING_WEIGHT = 0.05
 #: Depth levels (geometric, from ``MIN_DEPTH_M`` to the floor depth) at which a proposal
 #: whose balls can reach the defect floor is refined.
 DEPTH_LEVELS = 4
@@ -273,8 +278,11 @@ def _stage_two(case, channels, fs, band, fc, fault, s_deg, freqs, skip, center, 
     weak = tm.separation < WEAK_SEPARATION
     if weak:  # the second event is not seen: its times, and spectra there, mean nothing
         meas = replace(meas, entry_spec=[None, None], exit_spec=[None, None])
-    meas_mirror = meas.mirrored()
     g = tm.gap_fraction
+    close = min(g, 1.0 - g) * s_deg < CLOSE_DEG or weak
+    if close:  # merged peaks: the detected gap is no measure of the true one
+        meas = replace(meas, gap_target=None)
+    meas_mirror = meas.mirrored()
     # near g = 1/2 the two families have one extent but still differ in which event is the
     # entry, so both are always kept
     families = {"direct": g, "mirror": 1.0 - g}
@@ -282,7 +290,6 @@ def _stage_two(case, channels, fs, band, fc, fault, s_deg, freqs, skip, center, 
                       center_deg=center, f_bpo_hz=freqs.bpfo_hz, f_cage_hz=freqs.cage_hz,
                       window_s=meas.window_s)
     fixed_depth = None if depth_um is None else depth_um * 1e-6
-    close = min(g, 1.0 - g) * s_deg < CLOSE_DEG or weak
     if close:  # peaks merge: time the events by matching the whole synchronous average
         proposals = _scan_close(syn, tm.tsa, g, s_deg, case, center, fixed_depth, max_order)
     else:
@@ -445,13 +452,19 @@ def _score_each(syn, cands, meas, meas_mirror) -> list[Candidate | None]:
 
     results = syn.run([c.extent_deg for c in cands], [c.depth_um * 1e-6 for c in cands])
     measured = peaks(meas)
+    s_deg = 360.0 / syn.base.bearing.n_balls
     out = []
     for c, r in zip(cands, results, strict=True):
         if r is None:
             out.append(None)
             continue
-        features, _ = r
-        score, parts = compare(meas if c.family == "direct" else meas_mirror, features)
+        features, gap = r
+        target = meas if c.family == "direct" else meas_mirror
+        score, parts = compare(target, features)
+        if target.gap_target is not None:  # Stage 1's timing, where it can be trusted
+            miss = (target.gap_target - gap) * s_deg
+            parts["timing_deg"] = miss
+            score += TIMING_WEIGHT * miss ** 2
         pred = peaks(features) | {k: round(v, 5) for k, v in parts.items()}
         out.append(replace(c, score=score, predicted=pred, measured=measured))
     return out

@@ -29,10 +29,14 @@ class Features:
     entry_spec: list  # per channel: ring-down spectrum after the entry event
     exit_spec: list
     window_s: float  # ring-down window length (the synthetic records reuse the measured one)
+    #: entry-to-exit gap (fraction of a pass) under this assignment of the events, or None
+    #: where the timing is not to be trusted (merged or lost events)
+    gap_target: float | None = None
 
     def mirrored(self) -> Features:
         """The same features with the other detected event taken as the entry."""
-        return replace(self, entry_spec=self.exit_spec, exit_spec=self.entry_spec)
+        return replace(self, entry_spec=self.exit_spec, exit_spec=self.entry_spec,
+                       gap_target=None if self.gap_target is None else 1 - self.gap_target)
 
 
 def measure(channels, fs, band, timing_ref_hz, *, window_s=None) -> Features:
@@ -59,7 +63,7 @@ def measure(channels, fs, band, timing_ref_hz, *, window_s=None) -> Features:
         keep = (sp.frequency_hz >= band[0]) & (sp.frequency_hz <= band[1])
         psd.append((sp.frequency_hz[keep], sp.psd[keep]))
     # event A taken as the entry; Features.mirrored() gives the other assignment
-    return Features(tm, psd, spec_a, spec_b, window_s)
+    return Features(tm, psd, spec_a, spec_b, window_s, gap_target=gap)
 
 
 def log_distance(measured: np.ndarray, model: np.ndarray) -> float:
