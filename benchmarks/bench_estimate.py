@@ -1,9 +1,10 @@
 """Accuracy benchmark of the extended-defect size estimator on blind simulated cases.
 
 Draws random cases: extent 5-120 deg, depth 40-100 um, load 300-600 N (downward), shaft
-speed 15-30 Hz, slip 1 %, 1 s records at 32,768 Hz, white noise at SNR 10-30 dB per channel,
-random initial cage angle. To avoid grading the estimator on its own simulator's quirks,
-the records are generated with the other reading of the contact dashpot of Eq. (9)
+speed 15-30 Hz, slip 1 %, 1 s records at 32,768 Hz (``--rate``), white noise at SNR 10-30 dB
+per channel, random initial cage angle; both channels or one (``--channel``). To avoid
+grading the estimator on its own simulator's quirks, the records are generated with the
+other reading of the contact dashpot of Eq. (9)
 (ring velocities only, ``contact_damping_rate = "relative"``) and a tighter tolerance,
 while the estimator synthesises with its defaults.
 
@@ -13,7 +14,7 @@ never used for tuning. Prints the branch accuracy outside the degenerate zone (d
 within 3 deg of 0 or the spacing), the median and 95th percentile of the extent error, the
 calibration of the confidence, and the time per estimate.
 
-Run:  python benchmarks/bench_estimate.py [--cases 100] [--tune]
+Run:  python benchmarks/bench_estimate.py [--cases 100] [--tune] [--rate HZ] [--channel ay]
 """
 
 from __future__ import annotations
@@ -43,7 +44,7 @@ from spallkit.recording import Signal  # noqa: E402
 RATE = "relative"
 
 
-def draw(rng, base):
+def draw(rng, base, rate=32768.0):
     extent = rng.uniform(5.0, 120.0)
     depth = rng.uniform(40.0, 100.0)
     load = rng.uniform(300.0, 600.0)
@@ -53,7 +54,7 @@ def draw(rng, base):
                  slip_percent=1.0, seed=int(rng.integers(1 << 30)))
     truth = replace(base, operating=op,
                     damping=ContactDamping(ratio=1e-5, rate=RATE),
-                    simulation=SimulationSettings(duration_s=1.0, sample_rate_hz=32768.0,
+                    simulation=SimulationSettings(duration_s=1.0, sample_rate_hz=rate,
                                                   rtol=1e-7, initial_cage_angle_rad=float(
                                                       rng.uniform(0, 2 * math.pi))))
     truth = truth.with_defect(SquareDefect(math.radians(extent), depth * 1e-6,
@@ -67,6 +68,9 @@ def main() -> None:
     ap.add_argument("--cases", type=int, default=100)
     ap.add_argument("--tune", action="store_true", help="use the tuning stream")
     ap.add_argument("--only", type=int, nargs="*", help="run these case indices, verbosely")
+    ap.add_argument("--rate", type=float, default=32768.0, help="sample rate, Hz")
+    ap.add_argument("--channel", choices=["both", "ax", "ay"], default="both",
+                    help="channels given to the estimator")
     args = ap.parse_args()
     stream = 1 if args.tune else 20261213
     base = paper_case()
@@ -74,13 +78,15 @@ def main() -> None:
     rows = []
     for i in (args.only or range(args.cases)):
         rng = np.random.default_rng([stream, i])  # one generator per case: reproducible
-        truth, unknown, extent, snr = draw(rng, base)
+        truth, unknown, extent, snr = draw(rng, base, args.rate)
         a = simulate(truth).sensor_acceleration.copy()
         for ch in range(2):
             a[:, ch] += rng.normal(0.0, a[:, ch].std() / 10 ** (snr / 20), len(a))
         t0 = time.process_time()
         try:
-            res = estimate_defect(Signal(32768.0, a[:, 0], a[:, 1]), unknown)
+            ax = None if args.channel == "ay" else a[:, 0]
+            ay = None if args.channel == "ax" else a[:, 1]
+            res = estimate_defect(Signal(args.rate, ax, ay), unknown)
             est, conf, order = res.extent_deg, res.confidence, res.order
         except SpallkitError as exc:
             est, conf, order = None, 0.0, None
@@ -106,7 +112,8 @@ def main() -> None:
     acc = r[valid, 2].mean()
     errs = r[valid & (r[:, 2] == 1), 3]
     print(f"\nestimator benchmark ({'tuning' if args.tune else 'evaluation'} stream, "
-          f"{args.cases} cases, {int(valid.sum())} outside the degenerate zone)")
+          f"{len(rows)} cases, {int(valid.sum())} outside the degenerate zone, "
+          f"{args.rate:g} Hz, channels: {args.channel})")
     print(f"  correct branch k: {acc * 100:.1f} % (target >= 95 %)")
     if errs.size:
         print(f"  |extent error|, correct branch: median {np.median(errs):.3f} deg "

@@ -173,3 +173,16 @@ def test_a_tiled_steady_pass_has_the_features_of_a_long_record(paper, unknown, e
     s = 360.0 / paper.bearing.n_balls
     g_long = long.timing.gap_fraction
     assert min(abs(gap - g_long), abs(gap - (1 - g_long))) * s < 0.1
+
+
+def test_a_start_up_transient_is_skipped(records, unknown):
+    # An implementation that starts from rest rings at the bearing modes for a while: a
+    # decaying 3 kHz burst, ten times the record's level, for its first ~0.15 s.
+    a = records[60.0].copy()
+    t = np.arange(len(a)) / FS
+    burst = 10 * a[:, 1].std() * np.exp(-t / 0.06) * np.sin(2 * np.pi * 3000.0 * t)
+    a[:, 0] += burst
+    a[:, 1] += burst
+    res = estimate_defect(Signal(FS, a[:, 0], a[:, 1]), unknown)
+    assert res.analysis_start_s > 0.1  # burst power below the record's after ~0.12 s
+    assert res.order == 1 and res.extent_deg == pytest.approx(60.0, abs=1.0)

@@ -168,6 +168,22 @@ def required_band_top(case: Case, modes: tuple[float, float] | None = None) -> f
     return 1.2 * (bearing_mode_range(case) if modes is None else modes)[1]
 
 
+def settled_start(channels, fs: float, band, f_bpo_hz: float) -> int:
+    """First sample after any start-up transient (simulators that start from rest, a run-up).
+
+    At least 0.05 s (or a tenth of the record) is dropped; more while the mode-band level,
+    averaged over one ball pass, exceeds twice its median, up to a third of the record."""
+    minimum = int(min(0.05 * fs, 0.1 * len(next(x for x in channels if x is not None))))
+    _, env = ev.combined_envelope(channels, fs, band)
+    w = max(1, int(fs / f_bpo_hz))
+    n = env.size // w
+    if n < 6:
+        return minimum
+    level = env[:n * w].reshape(n, w).mean(axis=1)
+    high = np.flatnonzero(level[: n // 3] > 2.0 * np.median(level))
+    return max(minimum, int((high[-1] + 1) * w) if high.size else 0)
+
+
 def _deep_depth(case: Case) -> float:
     """A depth at which balls fully destress: ten Hertz deflections of the most loaded ball."""
     f = math.hypot(case.operating.load_x_N, case.operating.load_y_N)
@@ -240,9 +256,9 @@ def estimate_defect(
     modes = bearing_mode_range(case)
     check_signal(signal, f_bpo_hz=freqs.bpfo_hz, band_top_hz=required_band_top(case, modes))
     band = mode_band(case, fs, modes)
-    skip = int(min(0.05 * fs, 0.1 * signal.n_samples))  # start-up transient of simulators
-    channels = [None if x is None else np.asarray(x, dtype=float)[skip:]
-                for x in signal.channels]
+    raw = [None if x is None else np.asarray(x, dtype=float) for x in signal.channels]
+    skip = settled_start(raw, fs, band, freqs.bpfo_hz)
+    channels = [None if x is None else x[skip:] for x in raw]
     filtered, env = ev.combined_envelope(channels, fs, band)
     fc = ev.fault_check(env, fs, f_bpo_hz=freqs.bpfo_hz, f_bpi_hz=freqs.bpfi_hz)
     fault = {"detected": fc.detected, "frequency_hz": fc.frequency_hz,

@@ -100,26 +100,33 @@ def _line(freq, spec, f0, rel_width):
 
 def fault_check(env: np.ndarray, sample_rate_hz: float, *, f_bpo_hz: float, f_bpi_hz: float,
                 threshold_db: float = 10.0) -> FaultCheck:
-    """Is there an outer-race fault? A line at ``f_bpo`` (+-4 % for slip) and at its second
-    harmonic standing ``threshold_db`` above the median envelope-spectrum level, and stronger
-    than any line at the inner-race frequency ``f_bpi``."""
+    """Is there an outer-race fault? A line at ``f_bpo`` (+-4 % for slip) standing
+    ``threshold_db`` above the median envelope-spectrum level, one at its second or third
+    harmonic at least ``threshold_db - 3`` dB above it, and stronger than any line at the
+    inner-race frequency ``f_bpi``."""
     freq, spec = envelope_spectrum(env, sample_rate_hz)
     ref_band = (freq > 0.3 * f_bpo_hz) & (freq < 6.0 * max(f_bpo_hz, f_bpi_hz))
     floor = float(np.median(spec[ref_band])) if ref_band.any() else float(np.median(spec))
     floor = max(floor, 1e-300)
     f1, p1 = _line(freq, spec, f_bpo_hz, 0.04)
-    _, p2 = _line(freq, spec, 2 * f1, 0.02)
+    # two events per pass can cancel one harmonic (the 2nd when they are a quarter of a pass
+    # apart, the 3rd at a sixth or a half) but never both
+    p_harm = max(_line(freq, spec, n * f1, 0.02)[1] for n in (2, 3))
     _, pi = _line(freq, spec, f_bpi_hz, 0.04)
     prom = 10 * np.log10(max(p1, 1e-300) / floor)
-    prom2 = 10 * np.log10(max(p2, 1e-300) / floor)
+    prom_h = 10 * np.log10(max(p_harm, 1e-300) / floor)
     prom_i = 10 * np.log10(max(pi, 1e-300) / floor)
-    detected = bool(prom >= threshold_db and prom2 >= threshold_db - 3.0 and prom > prom_i)
+    detected = bool(prom >= threshold_db and prom_h >= threshold_db - 3.0 and prom > prom_i)
     if detected:
         msg = f"outer-race fault: envelope line at {f1:.2f} Hz, {prom:.1f} dB above the floor"
     elif prom_i > prom and prom_i >= threshold_db:
         msg = (f"no outer-race fault: the envelope line at f_bpi ({f_bpi_hz:.1f} Hz, "
                f"{prom_i:.1f} dB) is stronger than at f_bpo ({prom:.1f} dB); an inner-race "
                "fault?")
+    elif prom >= threshold_db:
+        msg = (f"no outer-race fault detected: the envelope line at f_bpo ({f1:.1f} Hz, "
+               f"{prom:.1f} dB) has no harmonic at 2 or 3 f_bpo above "
+               f"{threshold_db - 3.0:.0f} dB: a single line is not a fault signature")
     else:
         msg = (f"no outer-race fault detected: the envelope line at f_bpo ({f_bpo_hz:.1f} Hz) "
                f"is {prom:.1f} dB above the floor, below the {threshold_db:.0f} dB threshold")
