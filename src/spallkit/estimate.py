@@ -31,6 +31,7 @@ import math
 from dataclasses import dataclass, replace
 
 import numpy as np
+import scipy.signal as ss
 
 from . import events as ev
 from .bearing import characteristic_frequencies
@@ -63,6 +64,9 @@ EFFECTIVE_POINTS = 8.0
 #: A best score above this (RMS log residual ~0.7, a factor 2) means no candidate
 #: reproduces the record: the model does not describe it well.
 POOR_FIT = 0.5
+#: Records sampled faster than this multiple of the analysis band's top are decimated
+#: (zero-phase FIR) before analysis, so that the cost does not grow with the sample rate.
+ANALYSIS_OVERSAMPLING = 2.5
 #: Timing within this many degrees of 0 or of the ball spacing: entry and exit overlap.
 DEGENERATE_DEG = 3.0
 @dataclass(frozen=True)
@@ -183,6 +187,12 @@ def estimate_defect(
     check_signal(signal, f_bpo_hz=freqs.bpfo_hz, band_top_hz=required_band_top(case, modes))
     band = mode_band(case, fs, modes)
     raw = [None if x is None else np.asarray(x, dtype=float) for x in signal.channels]
+    q = int(fs // (ANALYSIS_OVERSAMPLING * band[1]))
+    if q >= 2:  # all analysis is in the mode band: a faster rate only costs time
+        raw = [None if x is None else ss.decimate(x, q, ftype="fir", zero_phase=True)
+               for x in raw]
+        fs /= q
+        band = mode_band(case, fs, modes)
     skip = settled_start(raw, fs, band, freqs.bpfo_hz)
     channels = [None if x is None else x[skip:] for x in raw]
     filtered, env = ev.combined_envelope(channels, fs, band)
