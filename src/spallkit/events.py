@@ -12,6 +12,7 @@ sampled at ``sample_rate_hz``; ``None`` entries are absent channels.
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
 from functools import lru_cache
 
@@ -91,45 +92,58 @@ def envelope_spectrum(env: np.ndarray, sample_rate_hz: float):
 
 
 def _line(freq, spec, f0, rel_width):
+    """Strongest bin within ``f0 (1 +- rel_width)``: ``(frequency, power, bins searched)``."""
     band = (freq >= f0 * (1 - rel_width)) & (freq <= f0 * (1 + rel_width))
     if not band.any():
-        return f0, 0.0
+        return f0, 0.0, 1
     i = np.argmax(spec[band])
-    return float(freq[band][i]), float(spec[band][i])
+    return float(freq[band][i]), float(spec[band][i]), int(band.sum())
+
+
+def _chance_db(bins: int, false_alarm: float) -> float:
+    """Level (dB over the median) that the largest of ``bins`` noise-only envelope-spectrum
+    bins exceeds with probability ``false_alarm``: the bins of a noise periodogram are
+    exponential, so ``P(max > T mean) = 1 - (1 - exp(-T))^bins``; the median is ``ln 2``
+    times the mean. A longer record has more bins in a window, so a higher bar."""
+    t = -math.log(1.0 - (1.0 - false_alarm) ** (1.0 / max(bins, 1)))
+    return 10.0 * math.log10(t / math.log(2.0))
 
 
 def fault_check(env: np.ndarray, sample_rate_hz: float, *, f_bpo_hz: float, f_bpi_hz: float,
                 threshold_db: float = 10.0) -> FaultCheck:
-    """Is there an outer-race fault? A line at ``f_bpo`` (+-4 % for slip) standing
-    ``threshold_db`` above the median envelope-spectrum level, one at its second or third
-    harmonic at least ``threshold_db - 3`` dB above it, and stronger than any line at the
-    inner-race frequency ``f_bpi``."""
+    """Is there an outer-race fault? A line at ``f_bpo`` (+-4 % for slip) above the median
+    envelope-spectrum level by ``threshold_db`` and by what noise reaches there once in a
+    thousand records, one at its second or third harmonic (+-1 %) above chance at 1 %, and
+    stronger than any line at the inner-race frequency ``f_bpi``."""
     freq, spec = envelope_spectrum(env, sample_rate_hz)
     ref_band = (freq > 0.3 * f_bpo_hz) & (freq < 6.0 * max(f_bpo_hz, f_bpi_hz))
     floor = float(np.median(spec[ref_band])) if ref_band.any() else float(np.median(spec))
     floor = max(floor, 1e-300)
-    f1, p1 = _line(freq, spec, f_bpo_hz, 0.04)
+    f1, p1, k1 = _line(freq, spec, f_bpo_hz, 0.04)
     # two events per pass can cancel one harmonic (the 2nd when they are a quarter of a pass
     # apart, the 3rd at a sixth or a half) but never both
-    p_harm = max(_line(freq, spec, n * f1, 0.02)[1] for n in (2, 3))
-    _, pi = _line(freq, spec, f_bpi_hz, 0.04)
+    harmonics = [_line(freq, spec, n * f1, 0.01) for n in (2, 3)]
+    p_harm = max(h[1] for h in harmonics)
+    _, pi, _ = _line(freq, spec, f_bpi_hz, 0.04)
+    need = max(threshold_db, _chance_db(k1, 1e-3))
+    need_h = max(threshold_db - 3.0, _chance_db(sum(h[2] for h in harmonics), 1e-2))
     prom = 10 * np.log10(max(p1, 1e-300) / floor)
     prom_h = 10 * np.log10(max(p_harm, 1e-300) / floor)
     prom_i = 10 * np.log10(max(pi, 1e-300) / floor)
-    detected = bool(prom >= threshold_db and prom_h >= threshold_db - 3.0 and prom > prom_i)
+    detected = bool(prom >= need and prom_h >= need_h and prom > prom_i)
     if detected:
         msg = f"outer-race fault: envelope line at {f1:.2f} Hz, {prom:.1f} dB above the floor"
-    elif prom_i > prom and prom_i >= threshold_db:
+    elif prom_i > prom and prom_i >= need:
         msg = (f"no outer-race fault: the envelope line at f_bpi ({f_bpi_hz:.1f} Hz, "
                f"{prom_i:.1f} dB) is stronger than at f_bpo ({prom:.1f} dB); an inner-race "
                "fault?")
-    elif prom >= threshold_db:
+    elif prom >= need:
         msg = (f"no outer-race fault detected: the envelope line at f_bpo ({f1:.1f} Hz, "
-               f"{prom:.1f} dB) has no harmonic at 2 or 3 f_bpo above "
-               f"{threshold_db - 3.0:.0f} dB: a single line is not a fault signature")
+               f"{prom:.1f} dB) has no harmonic at 2 or 3 f_bpo above {need_h:.1f} dB: a "
+               "single line is not a fault signature")
     else:
         msg = (f"no outer-race fault detected: the envelope line at f_bpo ({f_bpo_hz:.1f} Hz) "
-               f"is {prom:.1f} dB above the floor, below the {threshold_db:.0f} dB threshold")
+               f"is {prom:.1f} dB above the floor, below the {need:.1f} dB threshold")
     return FaultCheck(detected, f1, float(prom), float(prom_i), msg)
 
 
