@@ -111,18 +111,23 @@ def _chance_db(bins: int, false_alarm: float) -> float:
 
 def fault_check(env: np.ndarray, sample_rate_hz: float, *, f_bpo_hz: float, f_bpi_hz: float,
                 threshold_db: float = 10.0) -> FaultCheck:
-    """Is there an outer-race fault? A line at ``f_bpo`` (+-4 % for slip) above the median
-    envelope-spectrum level by ``threshold_db`` and by what noise reaches there once in a
-    thousand records, one at its second or third harmonic (+-1 %) above chance at 1 %, and
-    stronger than any line at the inner-race frequency ``f_bpi``."""
+    """Is there an outer-race fault? The envelope shows the harmonic series of ``f_bpo``:
+    its strongest line among the first two harmonics (+-4 % for slip) stands above the
+    median envelope-spectrum level by ``threshold_db`` and by what noise reaches there once
+    in a thousand records; another of the first four (+-1 %) stands above chance at 1 %;
+    and the series is stronger than any line at the inner-race frequency ``f_bpi``.
+
+    Two events per pass can cancel a harmonic (the fundamental when they are equal and half
+    a pass apart, the 2nd at a quarter, the 3rd at a sixth), never all of them."""
     freq, spec = envelope_spectrum(env, sample_rate_hz)
     ref_band = (freq > 0.3 * f_bpo_hz) & (freq < 6.0 * max(f_bpo_hz, f_bpi_hz))
     floor = float(np.median(spec[ref_band])) if ref_band.any() else float(np.median(spec))
     floor = max(floor, 1e-300)
-    f1, p1, k1 = _line(freq, spec, f_bpo_hz, 0.04)
-    # two events per pass can cancel one harmonic (the 2nd when they are a quarter of a pass
-    # apart, the 3rd at a sixth or a half) but never both
-    harmonics = [_line(freq, spec, n * f1, 0.01) for n in (2, 3)]
+    first = _line(freq, spec, f_bpo_hz, 0.04)
+    second = _line(freq, spec, 2 * f_bpo_hz, 0.04)
+    main_n, (fm, p1, k1) = (1, first) if first[1] >= second[1] else (2, second)
+    f1 = fm / main_n  # the fault frequency, from the stronger of the two
+    harmonics = [_line(freq, spec, n * f1, 0.01) for n in (1, 2, 3, 4) if n != main_n]
     p_harm = max(h[1] for h in harmonics)
     _, pi, _ = _line(freq, spec, f_bpi_hz, 0.04)
     need = max(threshold_db, _chance_db(k1, 1e-3))
@@ -132,18 +137,20 @@ def fault_check(env: np.ndarray, sample_rate_hz: float, *, f_bpo_hz: float, f_bp
     prom_i = 10 * np.log10(max(pi, 1e-300) / floor)
     detected = bool(prom >= need and prom_h >= need_h and prom > prom_i)
     if detected:
-        msg = f"outer-race fault: envelope line at {f1:.2f} Hz, {prom:.1f} dB above the floor"
+        msg = (f"outer-race fault: envelope line at {fm:.2f} Hz ({main_n} f_bpo), {prom:.1f} dB "
+               "above the floor")
     elif prom_i > prom and prom_i >= need:
         msg = (f"no outer-race fault: the envelope line at f_bpi ({f_bpi_hz:.1f} Hz, "
                f"{prom_i:.1f} dB) is stronger than at f_bpo ({prom:.1f} dB); an inner-race "
                "fault?")
     elif prom >= need:
-        msg = (f"no outer-race fault detected: the envelope line at f_bpo ({f1:.1f} Hz, "
-               f"{prom:.1f} dB) has no harmonic at 2 or 3 f_bpo above {need_h:.1f} dB: a "
-               "single line is not a fault signature")
+        msg = (f"no outer-race fault detected: the envelope line at {main_n} f_bpo "
+               f"({fm:.1f} Hz, {prom:.1f} dB) has no other harmonic above {need_h:.1f} dB: "
+               "a single line is not a fault signature")
     else:
-        msg = (f"no outer-race fault detected: the envelope line at f_bpo ({f_bpo_hz:.1f} Hz) "
-               f"is {prom:.1f} dB above the floor, below the {need:.1f} dB threshold")
+        msg = (f"no outer-race fault detected: the envelope line at {main_n} f_bpo "
+               f"({fm:.1f} Hz) is {prom:.1f} dB above the floor, below the {need:.1f} dB "
+               "threshold")
     return FaultCheck(detected, f1, float(prom), float(prom_i), msg)
 
 
