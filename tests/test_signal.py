@@ -25,3 +25,13 @@ def test_welch_of_a_sine_integrates_to_its_power():
     df = sp.frequency_hz[1] - sp.frequency_hz[0]
     # Hann window: the density integrates to the signal's power
     assert np.sum(sp.psd) * df == pytest.approx(4.5, rel=1e-3)
+
+
+@pytest.mark.parametrize("n", [9000, 40])
+def test_cached_filtfilt_equals_scipy(n):
+    from spallkit.events import _butter_band, _filtfilt
+
+    x = np.random.default_rng(n).normal(size=n)
+    design = _butter_band(4, 700.0, 6000.0, 32768.0)
+    np.testing.assert_allclose(_filtfilt(design, x),
+                               scipy.signal.sosfiltfilt(design[0], x), rtol=1e-9, atol=1e-12)

@@ -54,12 +54,28 @@ def bandpass(x: np.ndarray, sample_rate_hz: float, low_hz: float, high_hz: float
     """Zero-phase 4th-order Butterworth band-pass (no delay, so event times stay put)."""
     nyq = 0.5 * sample_rate_hz
     high = min(high_hz, 0.95 * nyq)
-    return ss.sosfiltfilt(_butter_band(4, low_hz, high, sample_rate_hz), x)
+    return _filtfilt(_butter_band(4, low_hz, high, sample_rate_hz), x)
 
 
 @lru_cache(maxsize=64)  # the estimator filters hundreds of synthetic records alike
 def _butter_band(order: int, low_hz: float, high_hz: float, sample_rate_hz: float):
-    return ss.butter(order, [low_hz, high_hz], btype="band", fs=sample_rate_hz, output="sos")
+    """Band-pass design and its steady-state initial conditions, computed once."""
+    sos = ss.butter(order, [low_hz, high_hz], btype="band", fs=sample_rate_hz, output="sos")
+    return sos, ss.sosfilt_zi(sos)
+
+
+def _filtfilt(design, x: np.ndarray) -> np.ndarray:
+    """``scipy.signal.sosfiltfilt(sos, x)`` (odd padding of three filter lengths) for 1-D
+    ``x``, with the initial conditions of the cached design: scipy recomputes them on
+    every call, a tenth of the estimator's time. Tested equal to scipy."""
+    sos, zi = design
+    ntaps = 2 * sos.shape[0] + 1 - min(int((sos[:, 2] == 0).sum()),
+                                       int((sos[:, 5] == 0).sum()))
+    edge = min(3 * ntaps, x.size - 1)
+    ext = np.concatenate([2 * x[0] - x[edge:0:-1], x, 2 * x[-1] - x[-2:-edge - 2:-1]])
+    y, _ = ss.sosfilt(sos, ext, zi=zi * ext[0])
+    y, _ = ss.sosfilt(sos, y[::-1], zi=zi * y[-1])
+    return y[::-1][edge:ext.size - edge]
 
 
 def squared_envelope(x: np.ndarray) -> np.ndarray:
@@ -159,7 +175,7 @@ def track_passes(env: np.ndarray, sample_rate_hz: float, f_pass_hz: float) -> np
     fundamental at the measured pass frequency, in cycles. It follows slip because the
     band-pass (+-25 %) is wide enough to pass the pass-to-pass speed fluctuation."""
     lo, hi = 0.75 * f_pass_hz, 1.25 * f_pass_hz
-    fund = ss.sosfiltfilt(_butter_band(2, lo, hi, sample_rate_hz), env - env.mean())
+    fund = _filtfilt(_butter_band(2, lo, hi, sample_rate_hz), env - env.mean())
     return np.unwrap(np.angle(ss.hilbert(fund))) / (2 * np.pi)
 
 

@@ -117,7 +117,7 @@ SETTLE_S = 0.04
 #: Length of the tiled synthetic records (rounded to a power of two samples, for the FFTs).
 TILE_S = 0.25
 #: Tolerance of the synthetic integrations (scores agree with rtol 5e-7 to ~1 %).
-SYNTH_RTOL = 1e-6
+SYNTH_RTOL = 1e-5
 
 
 class Synthesizer:
