@@ -55,8 +55,6 @@ WEAK_SEPARATION = 0.1
 #: events are seen inside the edges, by up to ~7 deg where balls over a large defect
 #: destress gradually, so a 5 deg gap can hide ~12 deg).
 CLOSE_WINDOW_DEG = 13.0
-#: Half-width of the fine spectral scan around the coarse best of a close-event group, deg.
-FINE_HALF_DEG = 3.5
 
 
 @dataclass(frozen=True)
@@ -281,20 +279,20 @@ def scan_close(syn, tsa, g, s_deg, case, center, fixed_depth, max_order) -> list
 
 
 def fine_scan(syn, cands, meas, meas_mirror, case, center, s_deg, *, keep: int = 8,
-               step: float = 0.25) -> list[Candidate]:
+               step: float = 0.5) -> list[Candidate]:
     """Close events interfere: the ring-down of one overlaps the next, so the spectra change
     within a fraction of a degree. For the ``keep`` branches and sides that the coarse
-    synchronous-average match ranks best, scan ``FINE_HALF_DEG`` around its best in ``step``
-    degrees with the full spectral score; keep the best of each."""
+    synchronous-average match ranks best, scan the whole close window in ``step`` degrees
+    with the full spectral score (the coarse match ranks groups well but places the size
+    within a group poorly, single channels worst), then a quarter step around the best;
+    keep the best of each."""
     cands = sorted([c for c in cands if c.feasible],
                    key=lambda c: c.predicted.get("tsa_distance", 1.0))[:keep]
     mods = np.arange(0.5, CLOSE_WINDOW_DEG + 1e-9, step)
     trials, owner = [], []
     for n, c in enumerate(cands):
-        m_c = c.extent_deg % s_deg
-        low = m_c < 0.5 * s_deg
-        near = mods[np.abs(mods - (m_c if low else s_deg - m_c)) <= FINE_HALF_DEG]
-        for m in (near if low else s_deg - near):
+        low = (c.extent_deg % s_deg) < 0.5 * s_deg
+        for m in (mods if low else s_deg - mods):
             e = c.order * s_deg + m
             if not _feasible(case, math.radians(e), c.depth_um * 1e-6, math.radians(center)):
                 trials.append(replace(c, extent_deg=float(e)))
