@@ -2,7 +2,8 @@
 
 Draws random cases: extent 5-120 deg, depth 40-100 um, load 300-600 N (downward), shaft
 speed 15-30 Hz, slip 1 %, 1 s records at 32,768 Hz (``--rate``), white noise at SNR 10-30 dB
-per channel, random initial cage angle; both channels or one (``--channel``). To avoid
+per channel, random initial cage angle; both channels or one (``--channel``); the paper's
+bearing or another (``--case``). To avoid
 grading the estimator on its own simulator's quirks, the records are generated with the
 other reading of the contact dashpot of Eq. (9)
 (ring velocities only, ``contact_damping_rate = "relative"``) and a tighter tolerance,
@@ -15,6 +16,7 @@ within 3 deg of 0 or the spacing), the median and 95th percentile of the extent 
 calibration of the confidence, and the time per estimate.
 
 Run:  python benchmarks/bench_estimate.py [--cases 100] [--tune] [--rate HZ] [--channel ay]
+      [--case CASE.toml]
 """
 
 from __future__ import annotations
@@ -33,7 +35,7 @@ pin_one_core()
 
 import numpy as np  # noqa: E402
 
-from spallkit.casefile import paper_case  # noqa: E402
+from spallkit.casefile import load_case, paper_case  # noqa: E402
 from spallkit.defect import SquareDefect  # noqa: E402
 from spallkit.dynamics import simulate  # noqa: E402
 from spallkit.errors import SpallkitError  # noqa: E402
@@ -71,9 +73,11 @@ def main() -> None:
     ap.add_argument("--rate", type=float, default=32768.0, help="sample rate, Hz")
     ap.add_argument("--channel", choices=["both", "ax", "ay"], default="both",
                     help="channels given to the estimator")
+    ap.add_argument("--case", help="bearing, assembly and damping from this case file "
+                    "(default the paper's)")
     args = ap.parse_args()
     stream = 1 if args.tune else 20261213
-    base = paper_case()
+    base = paper_case() if args.case is None else load_case(args.case)
     s = 360.0 / base.bearing.n_balls
     rows = []
     for i in (args.only or range(args.cases)):

@@ -150,8 +150,10 @@ def test_cli_estimate_plot_and_healthy_exit_code(records, paper, paper_file, tmp
 def test_a_tiled_steady_pass_has_the_features_of_a_long_record(paper, unknown, extent):
     # The synthesizer's premise: without slip the response is periodic in the ball pass, so
     # one steady pass, tiled, gives the features of a whole simulated record. Tolerance: a
-    # score of 0.02 is an RMS log-spectral difference of 14 %; wrong branches score > 1
-    # (benchmark); the gap to 0.1 deg, a tenth of the timing error budget.
+    # score of 0.03 is an RMS log-spectral difference of 17 % (the tiled record's events
+    # fall on one sub-sample phase every pass, a long record's do not, and the ring-down
+    # windows start at the steep onsets); wrong branches score > 1 (benchmark); the gap to
+    # 0.1 deg, a tenth of the timing error budget.
     from spallkit.bearing import characteristic_frequencies
     from spallkit.estimate import mode_band
     from spallkit.synthesis import Synthesizer, compare, measure
@@ -165,14 +167,12 @@ def test_a_tiled_steady_pass_has_the_features_of_a_long_record(paper, unknown, e
     long = measure(chans, FS, band, freqs.bpfo_hz)
     syn = Synthesizer(unknown, sample_rate_hz=FS, band=band, channels=chans, center_deg=270.0,
                       f_bpo_hz=freqs.bpfo_hz, f_cage_hz=freqs.cage_hz, window_s=long.window_s)
-    (tiled, gap), = syn.run([extent], [50e-6])
-    # run() orders the synthetic events entry first; the long record is in detector order
-    score, parts = min(compare(long, tiled), compare(long.mirrored(), tiled),
-                       key=lambda sp: sp[0])
-    assert score < 0.02, parts
+    (one,) = syn.records([extent], [50e-6])
+    tiled = measure(one, FS, band, syn.f_pass_read, window_s=long.window_s)
+    score, parts = compare(long, tiled)
+    assert score < 0.03, parts
     s = 360.0 / paper.bearing.n_balls
-    g_long = long.timing.gap_fraction
-    assert min(abs(gap - g_long), abs(gap - (1 - g_long))) * s < 0.1
+    assert abs(tiled.timing.gap_fraction - long.timing.gap_fraction) * s < 0.1
 
 
 def test_a_start_up_transient_is_skipped(records, unknown):

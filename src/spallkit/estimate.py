@@ -15,7 +15,9 @@ actually de- and restresses), and its spectra are compared with the measured one
 * the averaged spectrum of each channel in the rigid-body mode band (Fig. 5), and
 * the spectrum of the ring-down after each event, entry and exit separately: an event rings
   at the modes of the configuration it leaves behind (Fig. 3b, d), so the entry rings lower
-  in y than the exit, and both depend on the number of balls in the defect.
+  in y than the exit, and both depend on the number of balls in the defect. A candidate's
+  ring-downs are read where its synchronous average, aligned to the measured one, puts
+  the measured events.
 
 Where balls over the defect can reach its floor, the depth shapes the events, so several
 depths are tried, each timed on its own; the best candidates are then polished in extent
@@ -240,7 +242,7 @@ def _stage_two(case, channels, fs, band, fc, fault, s_deg, freqs, skip, center, 
     families = {"direct": g, "mirror": 1.0 - g}
     syn = Synthesizer(case, sample_rate_hz=fs, band=band, channels=channels,
                       center_deg=center, f_bpo_hz=freqs.bpfo_hz, f_cage_hz=freqs.cage_hz,
-                      window_s=meas.window_s)
+                      window_s=meas.window_s, reference=meas)
     fixed_depth = None if depth_um is None else depth_um * 1e-6
     if close:  # peaks merge: time the events by matching the whole synchronous average
         proposals = scan_close(syn, tm.tsa, g, s_deg, case, center, fixed_depth, max_order)

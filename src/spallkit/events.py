@@ -4,7 +4,8 @@ The tools of the field, on scipy.signal: band-pass filtering to the rigid-body m
 the squared envelope (Hilbert), the envelope spectrum to confirm an outer-race fault at
 ``f_bpo``, order tracking of the ball passes from the envelope's ``f_bpo`` component
 (robust to slip), synchronous averaging of the envelope over ball passes, and event
-timing pass by pass.
+onset detection pass by pass (the first crossing of half an event's height: a ringing
+event's highest beat can be any of its first few, its onset is where it starts).
 
 Array convention: ``channels`` is a list of 1-D float arrays (m/s^2) of equal length,
 sampled at ``sample_rate_hz``; ``None`` entries are absent channels.
@@ -47,6 +48,8 @@ class EventTiming:
     tsa: np.ndarray  # (TSA_BINS,) synchronous envelope average, pass phase 0..1
     peak_a: float  # TSA phase of A and B
     peak_b: float
+    phase_a: float  # mean pass phase of the timed events A and B (onsets), TSA reference
+    phase_b: float
     separation: float  # how clearly two events stand out (second peak / first), 0..1
 
 
@@ -205,23 +208,47 @@ def _refine(y: np.ndarray, i: int) -> float:
     return i + (0.5 * (a - c) / den if den < 0 else 0.0)
 
 
-def time_events(env: np.ndarray, sample_rate_hz: float, f_pass_hz: float) -> EventTiming:
+def _peak_in(tsa: np.ndarray, lo: float, hi: float) -> int:
+    """Bin of the synchronous-average maximum between phases ``lo`` and ``hi`` (circular)."""
+    idx = np.arange(int(np.floor(lo * TSA_BINS)), int(np.ceil(hi * TSA_BINS)) + 1) % TSA_BINS
+    return int(idx[np.argmax(tsa[idx])])
+
+
+def time_events(env: np.ndarray, sample_rate_hz: float, f_pass_hz: float, *,
+                cycles: np.ndarray | None = None,
+                edges_phase: tuple[float, float, float] | None = None) -> EventTiming:
     """Locate the two event families in the synchronous average, then time them pass by
-    pass: each event is the envelope maximum within a window around its expected phase."""
-    cycles = track_passes(env, sample_rate_hz, f_pass_hz)
+    pass: each event is the onset of the envelope maximum within a window around its
+    expected phase (the first crossing of half its height).
+    ``cycles`` (:func:`track_passes`) is computed unless given.
+
+    ``edges_phase = (entry, exit, reach)``, for a record whose geometry is known (a
+    synthetic one): the entry event is sought from just before the entry edge's pass phase
+    to ``reach`` passes after it, the exit event from ``reach`` before the exit edge's to
+    just after it (events are seen inside the edges); otherwise the two most prominent
+    peaks are taken, which can be another sub-peak of a ringing event."""
+    if cycles is None:
+        cycles = track_passes(env, sample_rate_hz, f_pass_hz)
     tsa = _circular_smooth(synchronous_average(env, cycles), 5)
-    peaks, props = ss.find_peaks(np.concatenate([tsa, tsa]), prominence=0.0)
-    peaks = peaks % TSA_BINS
-    prom = props["prominences"]
-    order = np.argsort(-prom)
-    first = peaks[order[0]]
-    second = None
-    min_sep = int(0.03 * TSA_BINS)
-    for k in order[1:]:
-        d = abs(int(peaks[k]) - int(first)) % TSA_BINS
-        if min(d, TSA_BINS - d) >= min_sep:
-            second = peaks[k]
-            break
+    if edges_phase is not None:
+        pe, px, reach = edges_phase
+        inside = min(reach, 0.5 * ((px - pe) % 1.0))
+        first = _peak_in(tsa, pe - 0.01, pe + inside)
+        second = _peak_in(tsa, px - inside, px + 0.01)
+        if first == second:
+            second = None
+    else:
+        peaks, props = ss.find_peaks(np.concatenate([tsa, tsa]), prominence=0.0)
+        peaks = peaks % TSA_BINS
+        order = np.argsort(-props["prominences"])
+        first = peaks[order[0]]
+        second = None
+        min_sep = int(0.03 * TSA_BINS)
+        for k in order[1:]:
+            d = abs(int(peaks[k]) - int(first)) % TSA_BINS
+            if min(d, TSA_BINS - d) >= min_sep:
+                second = peaks[k]
+                break
     p1 = _refine(tsa, int(first)) / TSA_BINS
     if second is None:
         p2 = (p1 + 0.5) % 1.0
@@ -229,7 +256,7 @@ def time_events(env: np.ndarray, sample_rate_hz: float, f_pass_hz: float) -> Eve
     else:
         p2 = _refine(tsa, int(second)) / TSA_BINS
         base = float(np.min(tsa))
-        separation = float((tsa[second] - base) / max(tsa[first] - base, 1e-300))
+        separation = min(1.0, float((tsa[second] - base) / max(tsa[first] - base, 1e-300)))
     # A is the event that B follows by less than... no such rule: A is simply the earlier
     # of the two in phase; the estimator considers both assignments (mirror families).
     pa, pb = sorted((p1 % 1.0, p2 % 1.0))
@@ -247,12 +274,16 @@ def time_events(env: np.ndarray, sample_rate_hz: float, f_pass_hz: float) -> Eve
             if i1 - i0 < 3:
                 out.append(np.nan)
                 continue
-            j = i0 + int(np.argmax(env[i0:i1]))
-            j = min(max(j, 1), env.size - 2)
-            a, b, c = env[j - 1], env[j], env[j + 1]
-            den = a - 2 * b + c
-            frac = 0.5 * (a - c) / den if den < 0 else 0.0
-            out.append(t[j] + frac / sample_rate_hz)
+            seg = env[i0:i1]
+            j = int(np.argmax(seg))
+            # onset: first crossing of half the event's height above the window's floor
+            thr = 0.5 * (seg[j] + float(np.min(seg[:j + 1])))
+            k = int(np.argmax(seg[:j + 1] >= thr))
+            if k == 0:
+                out.append(t[i0])
+                continue
+            frac = (thr - seg[k - 1]) / max(seg[k] - seg[k - 1], 1e-300)
+            out.append(t[i0 + k] - (1.0 - frac) / sample_rate_hz)
         ta.append(out[0])
         tb.append(out[1])
     ta, tb = np.array(ta), np.array(tb)
@@ -273,7 +304,17 @@ def time_events(env: np.ndarray, sample_rate_hz: float, f_pass_hz: float) -> Eve
         err = float("inf")
     return EventTiming(gap_fraction=gap, gap_std_error=err, pass_period_s=float(period),
                        n_passes=int(ok.sum()), times_a_s=ta, times_b_s=tb, tsa=tsa,
-                       peak_a=pa, peak_b=pb, separation=separation)
+                       peak_a=pa, peak_b=pb, phase_a=_mean_phase(ta, t, cycles, pa),
+                       phase_b=_mean_phase(tb, t, cycles, pb), separation=separation)
+
+
+def _mean_phase(times, t, cycles, default: float) -> float:
+    """Circular mean pass phase of event times (``default`` when none was timed)."""
+    ok = np.isfinite(times)
+    if not ok.any():
+        return default
+    z = np.mean(np.exp(2j * np.pi * np.interp(times[ok], t, cycles)))
+    return float(np.angle(z) / (2 * np.pi)) % 1.0
 
 
 def event_spectra(filtered, times_s: np.ndarray, sample_rate_hz: float, window_s: float,

@@ -178,11 +178,15 @@ def refine(syn, cands, families, s_deg, case, center, *, rounds):
             if r is None:
                 dropped.append(replace(c, feasible=False, note="simulation failed"))
                 continue
-            # the offset between events and edges is a few degrees; a larger step means the
-            # synthetic events were mistimed, so the move is clipped to stay in the branch
-            step = float(np.clip((families[c.family] - r[1]) * s_deg, -MAX_MOVE_DEG,
-                                 MAX_MOVE_DEG))
-            e_new = c.extent_deg + step
+            # the offset between events and edges is a few degrees; a much larger step means
+            # the synthetic events were mistimed (peak picking took another sub-peak), so
+            # the candidate stays; moves are clipped, and kept inside the proposal's branch
+            raw = (families[c.family] - r[1]) * s_deg
+            step = 0.0 if abs(raw) > 2 * MAX_MOVE_DEG else float(
+                np.clip(raw, -MAX_MOVE_DEG, MAX_MOVE_DEG))
+            k = c.group[1] if c.group else c.order
+            e_new = float(np.clip(c.extent_deg + step, k * s_deg + 0.25,
+                                  (k + 1) * s_deg - 0.25))
             note = _feasible(case, math.radians(e_new), c.depth_um * 1e-6,
                              math.radians(center))
             c = replace(c, extent_deg=e_new, order=int(e_new // s_deg), feasible=not note,
@@ -215,7 +219,7 @@ def _score_each(syn, cands, meas, meas_mirror) -> list[Candidate | None]:
             continue
         features, gap = r
         target = meas if c.family == "direct" else meas_mirror
-        score, parts = compare(target, features)
+        score, parts = compare(meas if syn.reference is not None else target, features)
         if target.gap_target is not None:  # Stage 1's timing, where it can be trusted
             miss = (target.gap_target - gap) * s_deg
             parts["timing_deg"] = miss
@@ -306,7 +310,8 @@ def fine_scan(syn, cands, meas, meas_mirror, case, center, s_deg, *, keep: int =
         for n, t, r in zip(owners, items, res, strict=True):
             if r is None:
                 continue
-            score, _ = compare(meas if t.family == "direct" else meas_mirror, r[0])
+            score, _ = compare(meas if t.family == "direct" or syn.reference is not None
+                               else meas_mirror, r[0])
             if n not in best or score < best[n][0]:
                 best[n] = (score, t)
 

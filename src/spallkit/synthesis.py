@@ -39,16 +39,43 @@ class Features:
                        gap_target=None if self.gap_target is None else 1 - self.gap_target)
 
 
-def measure(channels, fs, band, timing_ref_hz, *, window_s=None) -> Features:
-    """Features of a record; ``window_s`` (ring-down window) defaults from its timing."""
+def measure(channels, fs, band, timing_ref_hz, *, window_s=None,
+            align_to: Features | None = None,
+            edges: tuple[float, float, float] | None = None) -> Features:
+    """Features of a record; ``window_s`` (ring-down window) defaults from its timing.
+
+    ``edges = (t_entry_s, extent_passes, reach_passes)`` gives a synthetic record's
+    geometry: a ball at the entry edge at ``t_entry_s`` (mod a pass), the exit edge
+    ``extent_passes`` later; each event is then sought within ``reach_passes`` inside its
+    edge (:func:`~spallkit.events.time_events`).
+
+    With ``align_to`` (the measured features), the ring-down spectra are taken where this
+    record's synchronous average puts the measured events A and B, after the circular shift
+    that best matches the two averages (:func:`tsa_shift`), instead of at this record's own
+    envelope peaks: peak picking flips between sub-peaks as a candidate changes by a
+    fraction of a degree, which made the scores jump."""
     filtered, env = ev.combined_envelope(channels, fs, band)
-    tm = ev.time_events(env, fs, timing_ref_hz)
+    cycles = ev.track_passes(env, fs, timing_ref_hz)
+    edges_phase = None
+    if edges is not None:
+        t_entry, extent_passes, reach = edges
+        t_mid = t_entry + np.floor(0.5 * env.size / fs * timing_ref_hz) / timing_ref_hz
+        pe = float(np.interp(t_mid, np.arange(env.size) / fs, cycles)) % 1.0
+        edges_phase = (pe, (pe + extent_passes) % 1.0, reach)
+    tm = ev.time_events(env, fs, timing_ref_hz, cycles=cycles, edges_phase=edges_phase)
     gap = tm.gap_fraction
     if window_s is None:
         window_s = min(2.0e-3, 0.8 * min(gap, 1.0 - gap) * tm.pass_period_s)
     n_fft = 1 << int(math.ceil(math.log2(max(64, 4 * window_s * fs))))
-    freq, spec_a = ev.event_spectra(filtered, tm.times_a_s, fs, window_s, n_fft)
-    _, spec_b = ev.event_spectra(filtered, tm.times_b_s, fs, window_s, n_fft)
+    times_a, times_b = tm.times_a_s, tm.times_b_s
+    if align_to is not None:
+        _, shift = tsa_shift(align_to.timing.tsa, tm.tsa)
+        t = np.arange(env.size) / fs
+        passes = np.arange(np.ceil(cycles[0]), np.floor(cycles[-1]) - 1.0)
+        times_a, times_b = (np.interp(passes + (ph - shift) % 1.0, cycles, t)
+                            for ph in (align_to.timing.phase_a, align_to.timing.phase_b))
+    freq, spec_a = ev.event_spectra(filtered, times_a, fs, window_s, n_fft)
+    _, spec_b = ev.event_spectra(filtered, times_b, fs, window_s, n_fft)
     inband = (freq >= band[0]) & (freq <= band[1])
     spec_a = [None if s is None else s[inband] for s in spec_a]
     spec_b = [None if s is None else s[inband] for s in spec_b]
@@ -106,8 +133,9 @@ def _entry_is_a(tm: ev.EventTiming, phase_entry_s: float, pass_period_s: float) 
     The entry is the event that follows a ball's arrival at the entry edge most closely."""
     def lag(times):
         t = times[np.isfinite(times)]
-        d = np.mod(t - phase_entry_s, pass_period_s)
-        return float(np.median(d))
+        if t.size == 0:  # no event timed (they merged): no evidence either way
+            return math.inf
+        return float(np.median(np.mod(t - phase_entry_s, pass_period_s)))
     return lag(tm.times_a_s) <= lag(tm.times_b_s)
 
 
@@ -116,6 +144,10 @@ def _entry_is_a(tm: ev.EventTiming, phase_entry_s: float, pass_period_s: float) 
 SETTLE_S = 0.04
 #: Length of the tiled synthetic records (rounded to a power of two samples, for the FFTs).
 TILE_S = 0.25
+#: How far inside its geometric edge a synthetic event is sought, deg of cage travel:
+#: balls de- and restress a few degrees inside the edges, up to ~7 deg where they sink
+#: gradually into a large defect.
+EVENT_REACH_DEG = 10.0
 #: Tolerance of the synthetic integrations (scores agree with rtol 5e-7 to ~1 %).
 SYNTH_RTOL = 1e-5
 
@@ -134,12 +166,15 @@ class Synthesizer:
 
     def __init__(self, case: Case, *, sample_rate_hz: float, band, channels,
                  center_deg: float, f_bpo_hz: float, f_cage_hz: float,
-                 window_s: float) -> None:
+                 window_s: float, reference: Features | None = None) -> None:
         self.base = replace(case, operating=replace(case.operating, slip_percent=0.0))
         self.fs, self.band = sample_rate_hz, band
         self.present = [x is not None for x in channels]
         self.center_deg, self.f_bpo, self.f_cage = center_deg, f_bpo_hz, f_cage_hz
         self.window_s = window_s
+        #: the measured features: ring-down spectra are then read at its event phases
+        #: (aligned mode, see :func:`measure`) and compared with it as they stand
+        self.reference = reference
         self.samples_per_pass = max(8, int(round(sample_rate_hz / f_bpo_hz)))
         # the tiled records are read at fs: their pass rate is then fs / M, not f_bpo
         self.f_pass_read = sample_rate_hz / self.samples_per_pass
@@ -147,7 +182,7 @@ class Synthesizer:
         self.n_tile = 1 << int(round(math.log2(TILE_S * sample_rate_hz)))
         self.runs = 0
 
-    def _records(self, extents_deg, depths_m) -> list:
+    def records(self, extents_deg, depths_m) -> list:
         """The record's channels of each candidate's tiled steady pass, or None where the
         simulation failed. Sample 0 is at a whole number of passes after t = 0."""
         cases = [self.base.with_defect(SquareDefect(math.radians(e), d,
@@ -171,7 +206,7 @@ class Synthesizer:
     def tsa(self, extents_deg, depths_m) -> list:
         """Synchronous envelope averages of the candidates (``None`` on failure)."""
         out = []
-        for chans in self._records(extents_deg, depths_m):
+        for chans in self.records(extents_deg, depths_m):
             if chans is None:
                 out.append(None)
                 continue
@@ -180,30 +215,35 @@ class Synthesizer:
         return out
 
     def run(self, extents_deg, depths_m) -> list:
-        """``[(features, entry-exit gap fraction) or None]`` for each candidate."""
-        records = self._records(extents_deg, depths_m)
+        """``[(features, entry-exit gap fraction) or None]`` for each candidate: features
+        with the entry first, or in aligned mode in the reference's order."""
+        records = self.records(extents_deg, depths_m)
         out = []
         spacing = self.base.bearing.ball_spacing_rad
         for e, chans in zip(extents_deg, records, strict=True):
             if chans is None:
                 out.append(None)
                 continue
-            syn = measure(chans, self.fs, self.band, self.f_pass_read,
-                          window_s=self.window_s)
             # a ball reaches the entry edge when w_c t = phi_f - extent / 2 (mod s), here in
             # the read time scale
             edge = math.radians(self.center_deg - 0.5 * e) % spacing
             t_edge = edge / (2 * math.pi * self.f_cage) * self.f_bpo / self.f_pass_read
+            s_deg = math.degrees(spacing)
+            syn = measure(chans, self.fs, self.band, self.f_pass_read,
+                          window_s=self.window_s, align_to=self.reference,
+                          edges=(t_edge, e / s_deg, EVENT_REACH_DEG / s_deg))
             entry_first = _entry_is_a(syn.timing, t_edge, 1.0 / self.f_pass_read)
-            if not entry_first:
+            if not entry_first and self.reference is None:
                 syn = syn.mirrored()
             gap = syn.timing.gap_fraction if entry_first else 1 - syn.timing.gap_fraction
             out.append((syn, gap))
         return out
 
 
-def tsa_distance(measured: np.ndarray, synthetic: np.ndarray, *, blur: float = 0.008) -> float:
-    """``1 - max`` circular correlation of two synchronous envelope averages (log scale).
+def tsa_shift(measured: np.ndarray, synthetic: np.ndarray, *, blur: float = 0.008
+              ) -> tuple[float, float]:
+    """``(1 - max circular correlation, shift)`` of two synchronous envelope averages (log
+    scale); ``measured(phase + shift) ~ synthetic(phase)``, shift in passes, sub-bin.
 
     The synthetic one (no slip) is blurred by a Gaussian of ``blur`` of a pass, the smear
     that slip and tracking jitter give the measured one; the best circular shift absorbs the
@@ -221,4 +261,14 @@ def tsa_distance(measured: np.ndarray, synthetic: np.ndarray, *, blur: float = 0
 
     a, b = norm(measured), norm(blurred)
     corr = np.fft.irfft(np.fft.rfft(a) * np.conj(np.fft.rfft(b)), n)
-    return float(1.0 - corr.max())
+    i = int(np.argmax(corr))
+    y0, y1, y2 = corr[(i - 1) % n], corr[i], corr[(i + 1) % n]
+    den = y0 - 2 * y1 + y2
+    frac = 0.5 * (y0 - y2) / den if den < 0 else 0.0
+    return float(1.0 - y1), float(((i + frac) / n) % 1.0)
+
+
+def tsa_distance(measured: np.ndarray, synthetic: np.ndarray, *, blur: float = 0.008) -> float:
+    """``1 - max`` circular correlation of two synchronous envelope averages
+    (:func:`tsa_shift`)."""
+    return tsa_shift(measured, synthetic, blur=blur)[0]
