@@ -192,16 +192,18 @@ def _print_estimate(result) -> None:
               f"{result.delta_t_s * 1e3:.3f} +- {result.delta_t_std_s * 1e3:.3f} ms, "
               f"confidence {result.confidence:.2f}", highlight=False)
     out.print(result.message, highlight=False)
-    table = Table("extent deg", "k", "entry", "score", "p", "peaks Hz", "measured", "note",
+    table = Table("extent deg", "k", "entry", "depth um", "score", "p", "peaks Hz",
+                  "measured", "note",
                   title="candidates (peaks: x/y mode-band PSD maxima, predicted)")
     for c in result.candidates:
         p, m = c.predicted, c.measured
         pk = "/".join(f"{p[k]:.0f}" for k in ("peak_ax_hz", "peak_ay_hz") if k in p)
         mk = "/".join(f"{m[k]:.0f}" for k in ("peak_ax_hz", "peak_ay_hz") if k in m)
-        table.add_row(f"{c.extent_deg:.2f}", str(c.order), c.family,
+        table.add_row(f"{c.extent_deg:.2f}", str(c.order), c.family, f"{c.depth_um:.0f}",
                       "-" if not c.feasible else f"{c.score:.4f}", f"{c.probability:.3f}",
                       pk, mk, c.note or ("ruled out" if c.probability < 0.01 else ""))
-    out.print(table)
+    # a pipe or file gets the whole table, not one wrapped to 80 columns
+    (out if out.is_terminal else Console(width=160)).print(table)
 
 
 def _with_provenance(ds, case_file: Path):
