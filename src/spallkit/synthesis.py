@@ -52,8 +52,8 @@ def measure(channels, fs, band, timing_ref_hz, *, window_s=None,
     With ``align_to`` (the measured features), the ring-down spectra are taken where this
     record's synchronous average puts the measured events A and B, after the circular shift
     that best matches the two averages (:func:`tsa_shift`), instead of at this record's own
-    envelope peaks: peak picking flips between sub-peaks as a candidate changes by a
-    fraction of a degree, which made the scores jump."""
+    detected events: detection can pick another beat of a ringing event as a candidate
+    changes by a fraction of a degree, which made the scores jump."""
     filtered, env = ev.combined_envelope(channels, fs, band)
     cycles = ev.track_passes(env, fs, timing_ref_hz)
     edges_phase = None
