@@ -251,9 +251,8 @@ def _stage_two(case, channels, fs, band, fc, fault, s_deg, freqs, skip, center, 
     live = [c for c in proposals if c.feasible]
     dropped = [c for c in proposals if not c.feasible]
     if close:
-        live = fine_scan(syn, live, meas, meas_mirror, case, center, s_deg)
-        scored = best_of_groups(score_all(syn, live, meas, meas_mirror),
-                                 key=lambda c: c.group[:2])
+        scored = best_of_groups(fine_scan(syn, live, meas, meas_mirror, case, center, s_deg),
+                                key=lambda c: c.group[:2])
         if fixed_depth is None:  # where the defect floor can carry balls, depth matters
             scored = search_depth(syn, scored, case, center, meas, meas_mirror)
     else:

@@ -289,7 +289,7 @@ def fine_scan(syn, cands, meas, meas_mirror, case, center, s_deg, *, keep: int =
     synchronous-average match ranks best, scan the whole close window in ``step`` degrees
     with the full spectral score (the coarse match ranks groups well but places the size
     within a group poorly, single channels worst), then a quarter step around the best;
-    keep the best of each."""
+    the best of each, scored."""
     cands = sorted([c for c in cands if c.feasible],
                    key=lambda c: c.predicted.get("tsa_distance", 1.0))[:keep]
     mods = np.arange(0.5, CLOSE_WINDOW_DEG + 1e-9, step)
@@ -302,23 +302,18 @@ def fine_scan(syn, cands, meas, meas_mirror, case, center, s_deg, *, keep: int =
                 trials.append(replace(c, extent_deg=float(e)))
                 owner.append(n)
     if not trials:
-        return cands
-    best: dict[int, tuple[float, Candidate]] = {}
+        return score_all(syn, cands, meas, meas_mirror)
+    best: dict[int, Candidate] = {}
 
     def evaluate(items, owners):
-        res = syn.run([t.extent_deg for t in items], [t.depth_um * 1e-6 for t in items])
-        for n, t, r in zip(owners, items, res, strict=True):
-            if r is None:
-                continue
-            score, _ = compare(meas if t.family == "direct" or syn.reference is not None
-                               else meas_mirror, r[0])
-            if n not in best or score < best[n][0]:
-                best[n] = (score, t)
+        for n, r in zip(owners, _score_each(syn, items, meas, meas_mirror), strict=True):
+            if r is not None and (n not in best or r.score < best[n].score):
+                best[n] = r
 
     evaluate(trials, owner)
     # the minimum is a fraction of a degree wide: look again at a quarter of the step
     fine, fine_owner = [], []
-    for n, (_, t) in best.items():
+    for n, t in best.items():
         for o in (-0.75, -0.5, -0.25, 0.25, 0.5, 0.75):
             e = t.extent_deg + o * step
             if e > 0.5 and not _feasible(case, math.radians(e), t.depth_um * 1e-6,
@@ -327,7 +322,7 @@ def fine_scan(syn, cands, meas, meas_mirror, case, center, s_deg, *, keep: int =
                 fine_owner.append(n)
     if fine:
         evaluate(fine, fine_owner)
-    return [t for _, t in best.values()]
+    return list(best.values())
 
 
 def search_depth(syn, scored, case, center, meas, meas_mirror):
@@ -348,11 +343,10 @@ def search_depth(syn, scored, case, center, meas, meas_mirror):
     def evaluate(items):
         ok = [(i, t) for i, t in items if not _feasible(
             case, math.radians(t.extent_deg), t.depth_um * 1e-6, math.radians(center))]
-        res = score_all(syn, [t for _, t in ok], meas, meas_mirror)
-        by_key = {(t.extent_deg, t.depth_um): t for t in res}
-        for i, t in ok:
-            if (t.extent_deg, t.depth_um) in by_key:
-                tried[i].append(by_key[(t.extent_deg, t.depth_um)])
+        for (i, _), r in zip(ok, _score_each(syn, [t for _, t in ok], meas, meas_mirror),
+                             strict=True):
+            if r is not None:
+                tried[i].append(r)
 
     evaluate(grid)
     for _ in range(2):
