@@ -10,7 +10,7 @@ other reading of the contact dashpot of Eq. (9)
 while the estimator synthesises with its defaults.
 
 Two streams: ``--tune`` (seed 1) is the only one used to calibrate
-``spallkit.estimate.EFFECTIVE_POINTS``; the default evaluation stream (seed 20261213) is
+``spallkit.estimator.estimate.EFFECTIVE_POINTS``; the default evaluation stream (seed 20261213) is
 never used for tuning. Prints the branch accuracy outside the degenerate zone (dphi_mod
 within 3 deg of 0 or the spacing), the median and 95th percentile of the extent error, the
 calibration of the confidence, and the time per estimate.
@@ -36,12 +36,12 @@ pin_one_core()
 import numpy as np  # noqa: E402
 
 from spallkit.casefile import load_case, paper_case  # noqa: E402
-from spallkit.defect import SquareDefect  # noqa: E402
-from spallkit.dynamics import simulate  # noqa: E402
 from spallkit.errors import SpallkitError  # noqa: E402
-from spallkit.estimate import DEGENERATE_DEG, estimate_defect  # noqa: E402
-from spallkit.params import ContactDamping, SimulationSettings  # noqa: E402
-from spallkit.recording import Signal  # noqa: E402
+from spallkit.estimator.estimate import DEGENERATE_DEG, estimate_defect  # noqa: E402
+from spallkit.estimator.recording import Signal  # noqa: E402
+from spallkit.model.defect import SquareDefect  # noqa: E402
+from spallkit.model.dynamics import simulate  # noqa: E402
+from spallkit.model.params import ContactDamping, SimulationSettings  # noqa: E402
 
 RATE = "relative"
 

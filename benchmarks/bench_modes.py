@@ -21,16 +21,16 @@ import numpy as np  # noqa: E402
 import scipy.linalg  # noqa: E402
 import scipy.optimize  # noqa: E402
 
-from spallkit.bearing import ball_angles  # noqa: E402
 from spallkit.casefile import paper_case  # noqa: E402
-from spallkit.defect import SquareDefect, depth_profile  # noqa: E402
-from spallkit.modes import (  # noqa: E402
+from spallkit.model.bearing import ball_angles  # noqa: E402
+from spallkit.model.defect import SquareDefect, depth_profile  # noqa: E402
+from spallkit.model.modes import (  # noqa: E402
     linearised_damping,
     linearised_stiffness,
     mass_matrix,
     modal_analysis,
 )
-from spallkit.stiffness import contact_damping_constant  # noqa: E402
+from spallkit.model.stiffness import contact_damping_constant  # noqa: E402
 
 
 def baseline(case, phi_c, c_contact):

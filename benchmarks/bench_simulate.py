@@ -28,9 +28,9 @@ pin_one_core()
 import numpy as np  # noqa: E402
 
 from spallkit.casefile import paper_case  # noqa: E402
-from spallkit.defect import SquareDefect  # noqa: E402
-from spallkit.dynamics import simulate, simulate_batch  # noqa: E402
-from spallkit.dynamics.reference import reference_accelerations  # noqa: E402
+from spallkit.model.defect import SquareDefect  # noqa: E402
+from spallkit.model.dynamics import simulate, simulate_batch  # noqa: E402
+from spallkit.model.dynamics.reference import reference_accelerations  # noqa: E402
 
 
 def rel_rms(a: np.ndarray, ref: np.ndarray) -> np.ndarray:

@@ -31,7 +31,7 @@ for _var in ("OMP_NUM_THREADS", "OPENBLAS_NUM_THREADS", "MKL_NUM_THREADS"):
 sys.path.insert(0, str(Path(__file__).parent))
 
 from spallkit.casefile import paper_case, paper_case_text  # noqa: E402
-from spallkit.modes import modal_analysis, modes_summary  # noqa: E402
+from spallkit.model.modes import modal_analysis, modes_summary  # noqa: E402
 from spallkit.sweep import run_sweep  # noqa: E402
 
 

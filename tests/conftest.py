@@ -10,7 +10,7 @@ from pathlib import Path
 import pytest
 
 from spallkit.casefile import paper_case, paper_case_text
-from spallkit.defect import SquareDefect
+from spallkit.model.defect import SquareDefect
 
 DEG = math.pi / 180.0
 

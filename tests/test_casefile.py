@@ -15,8 +15,8 @@ from spallkit.casefile import (
     parse_case,
     read_case_file,
 )
-from spallkit.defect import SquareDefect, TabulatedDefect
 from spallkit.errors import CaseFileError
+from spallkit.model.defect import SquareDefect, TabulatedDefect
 
 SHARED = Path(__file__).resolve().parents[2] / "shared" / "cases" / "paper.toml"
 

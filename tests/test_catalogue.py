@@ -115,7 +115,7 @@ def _write_csv(path, t, cols, header):
 @pytest.fixture(scope="module")
 def good_signal():
     from spallkit.casefile import paper_case
-    from spallkit.dynamics import simulate
+    from spallkit.model.dynamics import simulate
 
     return simulate(paper_case(), duration_s=0.5).sensor_acceleration
 
@@ -198,14 +198,14 @@ def test_diverging_simulation_writes_nothing(tmp_path, capsys, paper_text):
 
 
 def test_internal_error_exit_1_and_debug_traceback(monkeypatch, capsys, tmp_path, paper_text):
-    import spallkit.modes
+    import spallkit.model.modes
 
     case = _case(tmp_path, paper_text)
 
     def boom(*a, **k):
         raise RuntimeError("kaboom")
 
-    monkeypatch.setattr(spallkit.modes, "modal_analysis", boom)
+    monkeypatch.setattr(spallkit.model.modes, "modal_analysis", boom)
     code, _, err = run(["modes", str(case)], capsys)
     assert code == 1 and "internal error" in err and "report" in err
     assert "Traceback" not in err

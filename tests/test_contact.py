@@ -3,7 +3,12 @@
 import numpy as np
 import pytest
 
-from spallkit.contact import contact_deformation, contact_force, contact_stiffness, hertz_deflection
+from spallkit.model.contact import (
+    contact_deformation,
+    contact_force,
+    contact_stiffness,
+    hertz_deflection,
+)
 
 K = 7.93e9
 

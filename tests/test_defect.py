@@ -5,7 +5,7 @@ import math
 import numpy as np
 import pytest
 
-from spallkit.defect import TabulatedDefect, actual_square_profile, depth_profile
+from spallkit.model.defect import TabulatedDefect, actual_square_profile, depth_profile
 
 from .conftest import DEG, square
 
@@ -75,7 +75,7 @@ def test_actual_profile_is_the_rectangle():
 @pytest.mark.parametrize("kwargs", [dict(extent_rad=0.0), dict(extent_rad=7.0),
                                     dict(depth_m=0.0)])
 def test_square_defect_rejects_impossible_values(kwargs):
-    from spallkit.defect import SquareDefect
+    from spallkit.model.defect import SquareDefect
 
     base = dict(extent_rad=0.3, depth_m=5e-5, center_rad=0.0)
     with pytest.raises(ValueError):

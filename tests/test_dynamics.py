@@ -6,13 +6,13 @@ from dataclasses import replace
 import numpy as np
 import pytest
 
-from spallkit import kernels as kn
-from spallkit.defect import TabulatedDefect
-from spallkit.dynamics import build_system, simulate, simulate_batch
-from spallkit.dynamics.equations import equations_of_motion
-from spallkit.dynamics.simulate import _initial_state
 from spallkit.errors import SimulationError
-from spallkit.params import ContactDamping, OperatingPoint, Resonator
+from spallkit.model._numba import kernels as kn
+from spallkit.model.defect import TabulatedDefect
+from spallkit.model.dynamics import build_system, simulate, simulate_batch
+from spallkit.model.dynamics.equations import equations_of_motion
+from spallkit.model.dynamics.simulate import _initial_state
+from spallkit.model.params import ContactDamping, OperatingPoint, Resonator
 
 from .conftest import square
 
@@ -159,7 +159,7 @@ def test_dataset_labels_and_static_solution(paper):
 def test_spectral_peaks_move_as_in_section_4_5(paper):
     # Fig. 5: from 20 to 60 deg the 1-5 kHz peak rises in x and falls in y. 0.5 s gives
     # 127 averaged 256-sample segments, plenty for a stable peak at 128 Hz resolution.
-    from spallkit.signal import welch_spectrum
+    from spallkit.dsp import welch_spectrum
 
     peaks = {}
     for extent in (20.0, 60.0):
@@ -176,7 +176,7 @@ def test_spectral_peaks_move_as_in_section_4_5(paper):
 def test_accelerations_match_tight_scipy_reference(paper, extent):
     # Issue 3: against solve_ivp(DOP853, rtol=1e-10) on the numpy twin, the RMS of the
     # difference must stay within 1e-3 of the RMS of the signal over 0.2 s.
-    from spallkit.dynamics.reference import reference_accelerations
+    from spallkit.model.dynamics.reference import reference_accelerations
 
     case = paper.with_defect(square(extent))
     ours = simulate(case, duration_s=0.2).sensor_acceleration

@@ -9,9 +9,9 @@ from dataclasses import replace
 import numpy as np
 import pytest
 
-from spallkit.dynamics import simulate
-from spallkit.estimate import estimate_defect
-from spallkit.recording import Signal, SignalError
+from spallkit.estimator.estimate import estimate_defect
+from spallkit.estimator.recording import Signal, SignalError
+from spallkit.model.dynamics import simulate
 
 from .conftest import square
 
@@ -154,9 +154,9 @@ def test_a_tiled_steady_pass_has_the_features_of_a_long_record(paper, unknown, e
     # fall on one sub-sample phase every pass, a long record's do not, and the ring-down
     # windows start at the steep onsets); wrong branches score > 1 (benchmark); the gap to
     # 0.1 deg, a tenth of the timing error budget.
-    from spallkit.bearing import characteristic_frequencies
-    from spallkit.estimate import mode_band
-    from spallkit.synthesis import Synthesizer, compare, measure
+    from spallkit.estimator.estimate import mode_band
+    from spallkit.estimator.synthesis import Synthesizer, compare, measure
+    from spallkit.model.bearing import characteristic_frequencies
 
     freqs = characteristic_frequencies(paper.bearing, paper.operating.shaft_speed_hz)
     band = mode_band(unknown, FS)

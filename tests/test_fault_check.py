@@ -8,10 +8,10 @@ import math
 import numpy as np
 import pytest
 
-from spallkit import events as ev
-from spallkit.bearing import characteristic_frequencies
-from spallkit.estimate import estimate_defect
-from spallkit.recording import Signal
+from spallkit.estimator import events as ev
+from spallkit.estimator.estimate import estimate_defect
+from spallkit.estimator.recording import Signal
+from spallkit.model.bearing import characteristic_frequencies
 
 
 def impulse_record(fs, f_fault, f_shaft, *, seconds=2.0, f_res=3000.0, zeta=0.05,

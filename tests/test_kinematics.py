@@ -4,7 +4,7 @@ import math
 
 import numpy as np
 
-from spallkit.bearing import ball_angles, characteristic_frequencies, slip_model
+from spallkit.model.bearing import ball_angles, characteristic_frequencies, slip_model
 
 
 def test_paper_cage_and_ball_pass_frequencies(paper):

@@ -7,8 +7,8 @@ import numpy as np
 import pytest
 import scipy.linalg
 
-from spallkit.bearing import Bearing
-from spallkit.modes import (
+from spallkit.model.bearing import Bearing
+from spallkit.model.modes import (
     eigen_modes,
     linearised_damping,
     linearised_stiffness,

@@ -20,7 +20,7 @@ from typer.testing import CliRunner
 
 from spallkit.casefile import paper_case
 from spallkit.errors import SpallkitError
-from spallkit.paper import (
+from spallkit.paper.app import (
     MARKER,
     OUTPUT_FILES,
     PAPER_DELTA_T_S,
@@ -226,8 +226,8 @@ def test_progress_and_estimator_hooks(run):
 
 
 def test_report_estimator_section(run):
-    from spallkit import paper
-    from spallkit.report import render_report
+    from spallkit.paper import app as paper
+    from spallkit.paper.report import render_report
 
     out, summary = run
     pngs = {f: (out / f"{f}.png").read_bytes() for f in ("fig2", "fig3", "fig4", "fig5")}

@@ -10,15 +10,15 @@ import numpy as np
 from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 
-from spallkit.bearing import Bearing
 from spallkit.casefile import case_to_toml, read_case_file
-from spallkit.defect import SquareDefect, depth_profile
 from spallkit.errors import SpallkitError
-from spallkit.modes import eigen_modes, linearised_damping, linearised_stiffness, mass_matrix
-from spallkit.params import Assembly
-from spallkit.quasistatic import load_distribution
-from spallkit.recording import read_signal
-from spallkit.stiffness import bearing_damping, bearing_stiffness
+from spallkit.estimator.recording import read_signal
+from spallkit.model.bearing import Bearing
+from spallkit.model.defect import SquareDefect, depth_profile
+from spallkit.model.modes import eigen_modes, linearised_damping, linearised_stiffness, mass_matrix
+from spallkit.model.params import Assembly
+from spallkit.model.quasistatic import load_distribution
+from spallkit.model.stiffness import bearing_damping, bearing_stiffness
 
 SETTINGS = settings(max_examples=60, deadline=None,
                     suppress_health_check=[HealthCheck.function_scoped_fixture])

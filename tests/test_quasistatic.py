@@ -5,9 +5,9 @@ import math
 import numpy as np
 import pytest
 
-from spallkit.bearing import Bearing
 from spallkit.errors import NoEquilibriumError
-from spallkit.quasistatic import load_distribution
+from spallkit.model.bearing import Bearing
+from spallkit.model.quasistatic import load_distribution
 
 from .conftest import DEG, square
 

@@ -5,7 +5,7 @@ import pytest
 import scipy.io
 import scipy.io.wavfile
 
-from spallkit.recording import SignalError, check_signal, parse_channel_map, read_signal
+from spallkit.estimator.recording import SignalError, check_signal, parse_channel_map, read_signal
 
 FS = 20000.0
 N = 4000
@@ -82,8 +82,8 @@ def test_npy_and_npz(tmp_path, xy):
 
 
 def test_spallkit_netcdf(tmp_path, paper):
-    from spallkit.dynamics import simulate
-    from spallkit.io import write_netcdf
+    from spallkit.files import write_netcdf
+    from spallkit.model.dynamics import simulate
 
     p = tmp_path / "a.nc"
     res = simulate(paper, duration_s=0.02)
@@ -129,7 +129,7 @@ def test_reader_errors(tmp_path):
 
 
 def test_check_signal_messages(xy):
-    from spallkit.recording import Signal
+    from spallkit.estimator.recording import Signal
 
     ok = Signal(FS, ay=np.sin(np.arange(N)) + 0.01 * xy[1])
     check_signal(ok, f_bpo_hz=100.0, band_top_hz=5000.0)

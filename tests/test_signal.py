@@ -4,7 +4,7 @@ import numpy as np
 import pytest
 import scipy.signal
 
-from spallkit.signal import welch_spectrum
+from spallkit.dsp import welch_spectrum
 
 
 @pytest.mark.parametrize("n, nperseg", [(8192, 256), (5000, 256), (3001, 101)])
@@ -29,7 +29,7 @@ def test_welch_of_a_sine_integrates_to_its_power():
 
 @pytest.mark.parametrize("n", [9000, 40])
 def test_cached_filtfilt_equals_scipy(n):
-    from spallkit.events import _butter_band, _filtfilt
+    from spallkit.estimator.events import _butter_band, _filtfilt
 
     x = np.random.default_rng(n).normal(size=n)
     design = _butter_band(4, 700.0, 6000.0, 32768.0)

@@ -3,17 +3,17 @@
 import numpy as np
 import pytest
 
-from spallkit.params import ContactDamping
-from spallkit.quasistatic import load_distribution
-from spallkit.stiffness import bearing_damping, bearing_stiffness, contact_damping_constant
+from spallkit.model.params import ContactDamping
+from spallkit.model.quasistatic import load_distribution
+from spallkit.model.stiffness import bearing_damping, bearing_stiffness, contact_damping_constant
 
 from .conftest import DEG, square
 
 
 def _forces(bearing, defect, phi_c, dx, dy):
-    from spallkit.bearing import ball_angles
-    from spallkit.contact import contact_deformation, contact_force
-    from spallkit.defect import depth_profile
+    from spallkit.model.bearing import ball_angles
+    from spallkit.model.contact import contact_deformation, contact_force
+    from spallkit.model.defect import depth_profile
 
     phi = ball_angles(bearing, phi_c)
     d = contact_deformation(dx, dy, phi, bearing.clearance_m, depth_profile(defect, bearing, phi))

@@ -16,10 +16,9 @@ from typer.testing import CliRunner
 
 from spallkit import __version__
 from spallkit.casefile import case_hash, paper_case_text, parse_case
-from spallkit.dynamics import simulate_batch
 from spallkit.errors import SpallkitError
-from spallkit.features import simulation_features
-from spallkit.modes import modal_analysis, modes_summary
+from spallkit.model.dynamics import simulate_batch
+from spallkit.model.modes import modal_analysis, modes_summary
 from spallkit.sweep import (
     SYNCHRONOUS,
     SweepError,
@@ -29,6 +28,7 @@ from spallkit.sweep import (
     run_sweep,
     sweep_command,
 )
+from spallkit.sweep.features import simulation_features
 
 pytestmark = pytest.mark.timeout(300)
 

@@ -22,10 +22,10 @@ from typing import Annotated, Any, Literal
 from annotated_types import Ge, Gt, Le, Lt
 from pydantic import BaseModel, ConfigDict, Field, ValidationError, model_validator
 
-from .bearing import Bearing
-from .defect import Defect, SquareDefect, TabulatedDefect
 from .errors import CaseFileError
-from .params import (
+from .model.bearing import Bearing
+from .model.defect import Defect, SquareDefect, TabulatedDefect
+from .model.params import (
     Assembly,
     Case,
     ContactDamping,

@@ -54,7 +54,7 @@ def modes(
 ) -> None:
     """Load distribution, stiffness and rigid-body modes (Eqs. 15 to 22) of a case."""
     from .casefile import load_case
-    from .modes import modal_analysis, modes_summary
+    from .model.modes import modal_analysis, modes_summary
 
     case = load_case(case_file)
     summary = modes_summary(case, modal_analysis(case, cage_steps=cage_steps))
@@ -85,8 +85,8 @@ def simulate(
     import numpy as np
 
     from .casefile import load_case
-    from .dynamics import simulate as run_simulation
-    from .io import write_csv, write_netcdf
+    from .files import write_csv, write_netcdf
+    from .model.dynamics import simulate as run_simulation
 
     if out_file is not None:
         if out_file.suffix not in (".csv", ".nc"):
@@ -158,8 +158,8 @@ def estimate(
 ) -> None:
     """Estimate the size of an outer-race defect from a housing vibration record."""
     from .casefile import load_case
-    from .estimate import estimate_defect
-    from .recording import read_signal
+    from .estimator.estimate import estimate_defect
+    from .estimator.recording import read_signal
 
     if plot_file is not None:
         if plot_file.suffix.lower() not in (".png", ".svg", ".pdf"):
@@ -171,8 +171,8 @@ def estimate(
                          calibration=calibration)
     result = estimate_defect(signal, case, center_deg=center_deg, depth_um=depth_um)
     if plot_file is not None and result.extent_deg is not None:
-        from .io import atomic_write
-        from .plotting import estimate_plot
+        from .files import atomic_write
+        from .paper.figures import estimate_plot
 
         fig = estimate_plot(result, signal)
         with atomic_write(plot_file) as tmp:
@@ -264,7 +264,7 @@ def _register_lazy(name: str, module: str, attr: str) -> None:
     app.command(name=name)(getattr(importlib.import_module(module), attr))
 
 
-_register_lazy("paper", "spallkit.paper", "paper_command")
+_register_lazy("paper", "spallkit.paper.app", "paper_command")
 _register_lazy("sweep", "spallkit.sweep.command", "sweep_command")
 
 

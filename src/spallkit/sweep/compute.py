@@ -77,7 +77,7 @@ def run_chunk(task: ChunkTask) -> dict[str, Any]:
 
 
 def _modes_point(row: dict[str, Any], cage_steps: int) -> tuple[dict[str, float], int, str]:
-    from ..modes import modal_analysis, modes_summary
+    from ..model.modes import modal_analysis, modes_summary
 
     try:
         case = parse_case(row, source="sweep point")
@@ -90,8 +90,8 @@ def _modes_point(row: dict[str, Any], cage_steps: int) -> tuple[dict[str, float]
 
 
 def _simulate_points(rows: list[dict[str, Any]], task: ChunkTask):
-    from ..dynamics import simulate_batch
-    from ..features import simulation_features
+    from ..model.dynamics import simulate_batch
+    from .features import simulation_features
 
     cases = [parse_case(row, source="sweep point") for row in rows]
     kw = {"duration_s": task.duration_s, "sample_rate_hz": task.sample_rate_hz}

@@ -27,7 +27,7 @@ import numpy as np
 import xarray as xr
 
 from ..casefile import case_hash
-from ..io import atomic_write
+from ..files import atomic_write
 from .compute import STATUS_MEANINGS, ChunkTask, run_chunk, units_of
 from .spec import FORMAT_VERSION, SweepError, SweepPlan, SweepSpec, load_sweep, plan_sweep
 
@@ -419,7 +419,7 @@ def _local_io():
 
 
 def _write_dataset(path: Path, ds: xr.Dataset, *, compress: bool = True) -> None:
-    # Not spallkit.io.write_netcdf: it refuses NaN, and failed points are NaN by design.
+    # Not spallkit.files.write_netcdf: it refuses NaN, and failed points are NaN by design.
     encoding = {name: {"zlib": True, "complevel": 1} for name in ds.data_vars
                 if compress and ds[name].dtype.kind in "fiu"}
     with atomic_write(path) as tmp, _local_io():
@@ -494,7 +494,7 @@ def _dataset_attrs(plan: SweepPlan) -> dict[str, Any]:
         "n_points": plan.n_points,
         "statistics": "modes: spallkit modes --json flattened with '_' over one cage period "
                       "(e.g. k_xx_N_per_m_mean, modes_x1_f_mean_hz); simulate: "
-                      "spallkit.features.simulation_features",
+                      "spallkit.sweep.features.simulation_features",
     }
     if spec.compute == "modes":
         attrs["cage_steps"] = spec.cage_steps or 360

@@ -477,7 +477,7 @@ def plan_sweep(spec: SweepSpec) -> SweepPlan:
         case = parse_case(point_dict(base_data, keys, kinds, points[0]))
         duration = spec.duration_s or case.simulation.duration_s
         fs = spec.sample_rate_hz or case.simulation.sample_rate_hz
-        n_samples = int(math.ceil(duration * fs - 1e-9))  # as spallkit.dynamics.simulate
+        n_samples = int(math.ceil(duration * fs - 1e-9))  # as spallkit.model.dynamics.simulate
     canonical = spec.canonical()
     canonical.update(chunk_size=chunk, format=FORMAT_VERSION)
     digest = hashlib.sha256(json.dumps(canonical, sort_keys=True).encode())

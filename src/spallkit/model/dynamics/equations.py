@@ -15,7 +15,9 @@ from .system import DynamicSystem
 
 
 def equations_of_motion(t: float, y: np.ndarray, system: DynamicSystem):
-    """Return ``(dy/dt, Q_j)`` for the state ``y`` (layout in :mod:`spallkit.kernels`)."""
+    """Return ``(dy/dt, Q_j)`` for the state ``y``.
+
+The state layout is that of :mod:`spallkit.model._numba.kernels`."""
     case = system.case
     b, a, op = case.bearing, case.assembly, case.operating
     phi_c = float(system.slip.cage_angle(t))

@@ -4,7 +4,7 @@ Why they exist: the quasi-static solve runs at hundreds of cage angles per analy
 thousands of times per sweep; the equations of motion are evaluated hundreds of thousands
 of times per simulated second. Interpreted numpy spends most of that time on dispatch
 overhead for arrays of only ``N_b`` elements. Each kernel here has a plain-numpy twin in the
-module that owns its equation (e.g. :func:`spallkit.quasistatic._newton`), and the tests
+module that owns its equation (e.g. :func:`spallkit.model.quasistatic._newton`), and the tests
 check that both give the same numbers. All kernels use ``cache=True`` and no fastmath, so
 results are bit-reproducible across runs.
 """
@@ -55,7 +55,7 @@ def _potential(cos, sin, gap, K, qx, qy, fx, fy):
 def quasi_static_newton(cos, sin, gap, K, fx, fy, q0x, q0y, rtol, max_iter):
     """Damped Newton solve of Eq. (15) at each row (cage angle), warm-started row to row.
 
-    Twin of :func:`spallkit.quasistatic._newton`. Returns ``q (n, 2)``, the largest iteration
+    Twin of :func:`spallkit.model.quasistatic._newton`. Returns ``q (n, 2)``, the largest iteration
     count over rows, and a per-row convergence flag.
     """
     n = cos.shape[0]
@@ -105,7 +105,7 @@ def quasi_static_newton(cos, sin, gap, K, fx, fy, q0x, q0y, rtol, max_iter):
 # Equations of motion (Eqs. 7 to 14) and the Dormand-Prince 5(4) integrator.
 #
 # All constants travel in one float64 vector ``par`` (built by
-# spallkit.dynamics.system.build_system): the scalars at the indices below, then the arrays
+# spallkit.model.dynamics.system.build_system): the scalars at the indices below, then the arrays
 # (ball offsets, slip knots, tabulated profile) at the offsets stored in it. One array, not
 # eight: every array argument of a non-inlined numba call is passed as a seven-word struct,
 # and with eight of them the call overhead was larger than the physics.
@@ -195,7 +195,7 @@ def _table_depth(psi, par, to, n):
 def equations_of_motion(t, y, par, dydt, q_out):
     """Right-hand side of Eq. (9) in first-order form; also writes ``Q_j`` (Eq. 8) to q_out.
 
-    Twin of :func:`spallkit.dynamics.equations.equations_of_motion`. Ball angles advance
+    Twin of :func:`spallkit.model.dynamics.equations.equations_of_motion`. Ball angles advance
     together (Eq. 3): ``cos phi_j, sin phi_j`` are the cage angle's rotated by the fixed
     offsets, so only one sine and one cosine are evaluated per call; the defect profile
     (Eq. 5) is only evaluated for balls over the defect.

@@ -1,6 +1,6 @@
 """The ``spallkit paper`` report: one self-contained HTML page (no network, images inline).
 
-:func:`render_report` only formats what :mod:`spallkit.paper` computed: the summary
+:func:`render_report` only formats what :mod:`spallkit.paper.app` computed: the summary
 numbers, the claims with their verdicts, the figures as PNG bytes and the case parameters.
 """
 
@@ -203,7 +203,7 @@ def render_report(
     Parameters
     ----------
     summary : dict
-        :func:`spallkit.paper.summarise` plus ``provenance`` and ``timing_s``.
+        :func:`spallkit.paper.app.summarise` plus ``provenance`` and ``timing_s``.
     figures_png : dict
         PNG bytes of ``fig2`` to ``fig5`` (embedded as base64 data URIs).
     case_rows : list of (group, parameter, value, unit)

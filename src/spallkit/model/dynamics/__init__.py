@@ -2,7 +2,8 @@
 
 :func:`simulate` integrates one case; :func:`simulate_batch` integrates many (different
 extents, loads or speeds) in one call. The compiled right-hand side and integrator live in
-:mod:`spallkit.kernels`; :mod:`spallkit.dynamics.equations` is their plain-numpy twin.
+:mod:`spallkit.model._numba.kernels`; :mod:`spallkit.model.dynamics.equations` is their
+plain-numpy twin.
 """
 
 from .simulate import SimulationResult, simulate, simulate_batch

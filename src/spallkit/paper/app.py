@@ -12,7 +12,7 @@ and square outer-race defects of 20 and 60 deg (depth and centre from the case f
 
 checks the paper's qualitative claims (ERRATA, last section) against those numbers, and
 writes ``report.html``, the figures (PNG and SVG), ``results.nc`` and ``summary.json``.
-All computation is here; :mod:`spallkit.plotting` only draws and :mod:`spallkit.report`
+All computation is here; :mod:`spallkit.paper.figures` only draws and :mod:`spallkit.paper.report`
 only formats.
 """
 
@@ -31,7 +31,7 @@ import numpy as np
 import typer
 import xarray as xr
 
-from .errors import SpallkitError
+from ..errors import SpallkitError
 
 #: What the paper prints (Sections 4.1, 4.2, 4.4) and what the claims are checked against.
 PAPER_EXTENTS_DEG = (20.0, 60.0)
@@ -104,8 +104,8 @@ class _Stages:
 def prepare_out_dir(out_dir: Path, *, force: bool) -> None:
     """Create ``out_dir``, or accept it if empty or written by an earlier ``spallkit paper``;
     refuse a foreign non-empty folder unless ``force``. Then leave the marker file."""
-    from . import __version__
-    from .io import atomic_write
+    from .. import __version__
+    from ..files import atomic_write
 
     out_dir = Path(out_dir)
     if out_dir.exists() and not out_dir.is_dir():
@@ -128,7 +128,7 @@ def prepare_out_dir(out_dir: Path, *, force: bool) -> None:
 
 def _defects(case):
     """The paper's two square defects, with the depth, centre and race of the case's."""
-    from .defect import SquareDefect, TabulatedDefect
+    from ..model.defect import SquareDefect, TabulatedDefect
 
     base = case.defect
     if isinstance(base, TabulatedDefect):
@@ -163,7 +163,7 @@ def fundamental_period_steps(values: np.ndarray, rtol: float = 1e-6) -> int | No
 
 def _modal(case, defects: dict, settings: PaperSettings) -> xr.Dataset:
     """Eqs. (15) to (22) on a full revolution of the cage for the three bearings (Figs. 2, 3)."""
-    from .modes import modal_analysis
+    from ..model.modes import modal_analysis
 
     n_b = case.bearing.n_balls
     phi_c = np.linspace(0.0, 2.0 * math.pi, n_b * settings.steps_per_spacing, endpoint=False)
@@ -194,7 +194,7 @@ def _modal(case, defects: dict, settings: PaperSettings) -> xr.Dataset:
                           ds["load_N"].values.reshape(ds.sizes["bearing"], -1)[:, order],
                           {"units": "N", "long_name": "Q_j against ball angle (Eq. 15)"})
     # ... and the balls at one instant: the cage angle that puts a ball on the defect centre.
-    from .defect import wrap_angle
+    from ..model.defect import wrap_angle
 
     centre = next(iter(defects.values())).center_rad
     miss = np.abs(wrap_angle(ds["ball_angle_rad"].values - centre)).min(axis=1)
@@ -208,7 +208,7 @@ def _modal(case, defects: dict, settings: PaperSettings) -> xr.Dataset:
 
 def _profiles(case, defects: dict) -> xr.Dataset:
     """Modelled (Eq. 5) and actual depth profiles across the defects (Fig. 3f)."""
-    from .defect import actual_square_profile, depth_profile
+    from ..model.defect import actual_square_profile, depth_profile
 
     d0 = next(iter(defects.values()))
     half = 0.5 * max(d.extent_rad for d in defects.values()) + math.radians(10.0)
@@ -225,7 +225,7 @@ def _profiles(case, defects: dict) -> xr.Dataset:
 
 def _simulate(case, defects: dict, settings: PaperSettings, stage: _Stages) -> tuple:
     """Eq. (9) for each defect; the static solution along the record (Section 3.1)."""
-    from .dynamics import simulate
+    from ..model.dynamics import simulate
 
     parts, info = [], {}
     for k, (name, d) in enumerate(defects.items()):
@@ -389,7 +389,7 @@ def _segments(case, defects: dict, ts: xr.Dataset, ev: xr.Dataset,
 
 def _spectra(ts: xr.Dataset, settings: PaperSettings) -> xr.Dataset:
     """Welch spectra of the housing acceleration (Section 4.1, ERRATA note 12; Fig. 5)."""
-    from .signal import welch_spectrum
+    from ..dsp import welch_spectrum
 
     out = {}
     for ch in ("ax", "ay"):
@@ -453,7 +453,7 @@ def _stats(v: np.ndarray) -> dict[str, float]:
 
 def summarise(case, ds: xr.Dataset) -> dict[str, Any]:
     """Headline numbers of :func:`compute` (the ``summary.json`` body, without provenance)."""
-    from .bearing import characteristic_frequencies
+    from ..model.bearing import characteristic_frequencies
 
     freqs = characteristic_frequencies(case.bearing, case.operating.shaft_speed_hz)
     n_cage = ds.sizes["cage_angle_rad"]
@@ -694,9 +694,9 @@ def run_paper(
         The content of ``summary.json``: headline numbers, claims, provenance, timings and
         the files written.
     """
-    from . import __version__
-    from .casefile import case_hash, load_case, paper_case, paper_case_text
-    from .io import atomic_write, write_netcdf
+    from .. import __version__
+    from ..casefile import case_hash, load_case, paper_case, paper_case_text
+    from ..files import atomic_write, write_netcdf
 
     start = time.perf_counter()
     out_dir = Path(out_dir)
@@ -729,11 +729,11 @@ def run_paper(
             est["true_extent_deg"] = float(ds["defect_extent_deg"].sel(defect=name))
             estimates.append(est)
 
-    from . import plotting
+    from . import figures
     from .report import render_report
 
-    draw = {"fig2": plotting.plot_load_distribution, "fig3": plotting.plot_stiffness_and_modes,
-            "fig4": plotting.plot_time_response, "fig5": plotting.plot_spectra}
+    draw = {"fig2": figures.plot_load_distribution, "fig3": figures.plot_stiffness_and_modes,
+            "fig4": figures.plot_time_response, "fig5": figures.plot_spectra}
     pngs: dict[str, bytes] = {}
     t0 = time.perf_counter()
     for k, (name, fn) in enumerate(draw.items()):
@@ -782,11 +782,11 @@ def run_paper(
 # --------------------------------------------------------------------------- command
 
 def paper_estimator(case, signals: xr.Dataset) -> dict:
-    """Apply :func:`spallkit.estimate.estimate_defect` to a simulated record of the report:
+    """Apply :func:`spallkit.estimator.estimate.estimate_defect` to a simulated record:
     the size estimate from the signal alone, with the case minus its defect."""
-    from .errors import SpallkitError
-    from .estimate import estimate_defect
-    from .recording import Signal
+    from ..errors import SpallkitError
+    from ..estimator.estimate import estimate_defect
+    from ..estimator.recording import Signal
 
     sig = Signal(float(signals.attrs["sample_rate_hz"]), ax=signals["ax_m_per_s2"].values,
                  ay=signals["ay_m_per_s2"].values)

@@ -1,4 +1,4 @@
-"""Figures 2 to 5 of the paper, drawn from the dataset of :func:`spallkit.paper.compute`.
+"""Figures 2 to 5 of the paper, drawn from the dataset of :func:`spallkit.paper.app.compute`.
 
 Each function takes that dataset (SI units, labelled with ``bearing`` = defect-free and the
 defects, and ``defect``), optionally the axes to draw on, and returns the matplotlib
@@ -268,7 +268,7 @@ __all__ = ["plot_load_distribution", "plot_spectra", "plot_stiffness_and_modes",
 
 
 def estimate_plot(result, signal, *, axes=None, passes: int = 3) -> Figure:
-    """What :func:`spallkit.estimate.estimate_defect` saw and decided.
+    """What :func:`spallkit.estimator.estimate.estimate_defect` saw and decided.
 
     (a, b) measured mode-band PSD of each channel against the range of the bearing modes
     ``x2`` (a) and ``y2`` (b) that each plausible candidate predicts (Fig. 3b, d; the chosen

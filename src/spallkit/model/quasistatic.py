@@ -16,11 +16,11 @@ from dataclasses import dataclass
 import numpy as np
 import xarray as xr
 
+from ..errors import NoEquilibriumError
+from ._numba.kernels import quasi_static_newton
 from .bearing import Bearing, ball_angles
 from .contact import contact_force, hertz_deflection
 from .defect import Defect, depth_profile
-from .errors import NoEquilibriumError
-from .kernels import quasi_static_newton
 
 #: Convergence: the force residual must fall below this fraction of the applied load.
 FORCE_RTOL = 1e-12

@@ -1,7 +1,7 @@
 """Stage 2 of the estimator: the search over candidate defects (analysis by synthesis).
 
-The strategies of :func:`spallkit.estimate.estimate_defect`, each on a
-:class:`~spallkit.synthesis.Synthesizer` and the measured features (``meas`` and its
+The strategies of :func:`spallkit.estimator.estimate.estimate_defect`, each on a
+:class:`~spallkit.estimator.synthesis.Synthesizer` and the measured features (``meas`` and its
 mirrored assignment ``meas_mirror``): proposals from the measured timing and their
 refinement (:func:`propose`, :func:`refine`), the close-event scan (:func:`scan_close`,
 :func:`fine_scan`), depth as a nuisance parameter (:func:`search_depth`) and the final
@@ -16,12 +16,12 @@ from functools import lru_cache
 
 import numpy as np
 
-from .contact import hertz_deflection
-from .defect import SquareDefect
-from .errors import NoEquilibriumError
-from .modes import modal_analysis
-from .params import Case
-from .quasistatic import load_distribution
+from ..errors import NoEquilibriumError
+from ..model.contact import hertz_deflection
+from ..model.defect import SquareDefect
+from ..model.modes import modal_analysis
+from ..model.params import Case
+from ..model.quasistatic import load_distribution
 from .synthesis import band_peak, compare, tsa_distance
 
 #: Shallowest defect the depth search considers. Shallower floors let a large defect mimic
@@ -232,7 +232,7 @@ def _score_each(syn, cands, meas, meas_mirror) -> list[Candidate | None]:
 def scan_close(syn, tsa, g, s_deg, case, center, fixed_depth, max_order) -> list[Candidate]:
     """Candidates when entry and exit lie within ``CLOSE_DEG`` of each other (mod s): scan
     ``mod(extent, s)`` on both sides of 0 in every branch, match each synthetic synchronous
-    envelope average to the measured one (:func:`~spallkit.synthesis.tsa_distance`), and
+    envelope average to the measured one (:func:`~spallkit.estimator.synthesis.tsa_distance`), and
     keep the best of each branch and side, refined by a parabola through its neighbours.
     Where balls can reach the defect floor, each depth level is a group of its own."""
     mods = np.arange(0.75, CLOSE_WINDOW_DEG + 1.0, 1.5)

@@ -17,7 +17,7 @@ from pathlib import Path
 
 import numpy as np
 
-from .errors import SpallkitError
+from ..errors import SpallkitError
 
 
 class SignalError(SpallkitError, ValueError):

@@ -11,10 +11,10 @@ from dataclasses import dataclass, replace
 import numpy as np
 import xarray as xr
 
-from .. import kernels as kn
+from ...errors import SimulationError, SpallkitError
+from .._numba import kernels as kn
 from ..bearing import ball_angles
 from ..contact import hertz_deflection
-from ..errors import SimulationError, SpallkitError
 from ..params import Case
 from ..quasistatic import load_distribution
 from .system import DynamicSystem, build_system

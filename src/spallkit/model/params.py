@@ -1,7 +1,7 @@
 """SI parameter objects, grouped by lifetime (frozen dataclasses).
 
-``Bearing`` (geometry, :mod:`spallkit.bearing`) and ``Assembly`` are built once per machine;
-``OperatingPoint`` changes per measurement; a defect (:mod:`spallkit.defect`) is what is
+``Bearing`` (geometry, :mod:`spallkit.model.bearing`) and ``Assembly`` are built once per machine;
+``OperatingPoint`` changes per measurement; a defect (:mod:`spallkit.model.defect`) is what is
 estimated. ``Case`` bundles them. Case files (:mod:`spallkit.casefile`) are converted into
 these objects at the edge; nothing inside spallkit sees millimetres or degrees.
 """
@@ -47,7 +47,7 @@ class ContactDamping:
 
     Give either ``constant_Ns_per_m`` or ``ratio``: the defect-free ``c_yy`` (N s/m) as a
     fraction of the defect-free mean ``k_yy`` (N/m); see
-    :func:`spallkit.stiffness.contact_damping_constant`.
+    :func:`spallkit.model.stiffness.contact_damping_constant`.
 
     ``rate`` says which ``d(delta_j)/dt`` the dashpot of Eq. (9) sees: ``"total"`` (default)
     is the time derivative of Eq. (7), including the ball's travel over the defect profile

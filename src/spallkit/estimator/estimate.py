@@ -1,13 +1,13 @@
 """The extended-defect size estimator (goes beyond the paper: Sections 1, 4.5 and 5).
 
-Stage 1 (previous techniques, refs. 1 and 2; :mod:`spallkit.events`) confirms an outer-race
-fault and measures the entry-exit timing as a fraction ``g`` of a ball pass, which fixes the
-size modulo the ball spacing ``s``. Timing alone also leaves the mirror ambiguity (which of
+Stage 1 (previous techniques, refs. 1 and 2; :mod:`spallkit.estimator.events`) confirms an
+outer-race fault and measures the entry-exit timing as a fraction ``g`` of a ball pass, which fixes
+the size modulo the ball spacing ``s``. Timing alone also leaves the mirror ambiguity (which of
 the two events is the entry), so the candidates are ``g s + k s`` and ``(1 - g) s + k s``.
 
 Stage 2 (the third feature, Sections 3.4 and 4.5) resolves both ambiguities by analysis by
 synthesis: every candidate the bearing can carry is simulated with the batch simulator at
-the measured operating point (one steady ball pass, tiled: :class:`~spallkit.synthesis.
+the measured operating point (one steady ball pass, tiled: :class:`~spallkit.estimator.synthesis.
 Synthesizer`), its timing is matched to the measured one (which also removes the
 detector's bias: events are seen a little inside the geometric edges, where the ball
 actually de- and restresses), and its spectra are compared with the measured ones:
@@ -35,12 +35,12 @@ from dataclasses import dataclass, replace
 import numpy as np
 import scipy.signal as ss
 
+from ..errors import NoEquilibriumError
+from ..model.bearing import characteristic_frequencies
+from ..model.dynamics import simulate_batch
+from ..model.modes import modal_analysis
+from ..model.params import Case
 from . import events as ev
-from .bearing import characteristic_frequencies
-from .dynamics import simulate_batch
-from .errors import NoEquilibriumError
-from .modes import modal_analysis
-from .params import Case
 from .recording import Signal, check_signal
 from .search import (
     CLOSE_DEG,

@@ -13,11 +13,11 @@ from dataclasses import dataclass, replace
 
 import numpy as np
 
+from ..dsp import welch_spectrum
+from ..model.defect import SquareDefect
+from ..model.dynamics import simulate_batch
+from ..model.params import Case
 from . import events as ev
-from .defect import SquareDefect
-from .dynamics import simulate_batch
-from .params import Case
-from .signal import welch_spectrum
 
 
 @dataclass(frozen=True)
@@ -47,7 +47,7 @@ def measure(channels, fs, band, timing_ref_hz, *, window_s=None,
     ``edges = (t_entry_s, extent_passes, reach_passes)`` gives a synthetic record's
     geometry: a ball at the entry edge at ``t_entry_s`` (mod a pass), the exit edge
     ``extent_passes`` later; each event is then sought within ``reach_passes`` inside its
-    edge (:func:`~spallkit.events.time_events`).
+    edge (:func:`~spallkit.estimator.events.time_events`).
 
     With ``align_to`` (the measured features), the ring-down spectra are taken where this
     record's synchronous average puts the measured events A and B, after the circular shift

@@ -9,7 +9,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from .signal import welch_spectrum
+from ..dsp import welch_spectrum
 
 #: Default analysis band for the bearing rigid-body modes, Hz.
 MODE_BAND_HZ = (1000.0, 5000.0)
@@ -44,7 +44,7 @@ def spectral_features(
 
 
 def simulation_features(result, *, resolution_hz: float = 128.0) -> dict[str, float]:
-    """:func:`spectral_features` of a :class:`~spallkit.dynamics.SimulationResult`."""
+    """:func:`spectral_features` of a :class:`~spallkit.model.dynamics.SimulationResult`."""
     a = result.sensor_acceleration
     fs = 1.0 / float(result.time_s[1] - result.time_s[0])
     return spectral_features(a[:, 0], a[:, 1], sample_rate_hz=fs, resolution_hz=resolution_hz)

@@ -1,4 +1,4 @@
-"""Pack a :class:`~spallkit.params.Case` into the arrays the compiled kernels read."""
+"""Pack a :class:`~spallkit.model.params.Case` into the arrays the compiled kernels read."""
 
 from __future__ import annotations
 
@@ -7,7 +7,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from .. import kernels as kn
+from .._numba import kernels as kn
 from ..bearing import SlipModel, slip_model
 from ..defect import SquareDefect, TabulatedDefect, race_radius
 from ..params import Case

@@ -1,0 +1,1 @@
+"""The inverse problem: size an extended outer-race defect from a recording."""
