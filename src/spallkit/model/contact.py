@@ -43,3 +43,22 @@ def contact_stiffness(deformation_m: np.ndarray, load_deflection_factor: float) 
 def hertz_deflection(force_N: np.ndarray | float, load_deflection_factor: float) -> np.ndarray:
     """Inverse of Eq. (8): the deformation that carries ``force_N``, ``(Q / K)^(2/3)``."""
     return (np.asarray(force_N, dtype=float) / load_deflection_factor) ** (2.0 / 3.0)
+
+
+def reference_deflection(
+    load_N: float, n_balls: int, load_deflection_factor: float, *, stribeck: float = 5.0
+) -> float:
+    """Hertz deflection (m) of the most loaded ball by Stribeck's estimate.
+
+    Stribeck's estimate of the largest ball load is ``Q_max = S F / N_b`` with ``S = 4.37``
+    for zero clearance and ``S ~ 5`` for a typical clearance (Harris and Kotzalas, *Rolling
+    Bearing Analysis*, 5th ed., Sec. 7.2). spallkit uses it as a scale, never as a result:
+    for Newton starts, tolerances and depth bounds. The deflection is the inverse of
+    Eq. (8).
+
+    Examples
+    --------
+    >>> round(reference_deflection(500.0, 9, 7.93e9) * 1e6, 2)  # micrometres, 500 N, 9 balls
+    10.73
+    """
+    return float(hertz_deflection(stribeck * abs(load_N) / n_balls, load_deflection_factor))
