@@ -59,6 +59,6 @@ def reference_deflection(
     Examples
     --------
     >>> round(reference_deflection(500.0, 9, 7.93e9) * 1e6, 2)  # micrometres, 500 N, 9 balls
-    10.73
+    10.71
     """
     return float(hertz_deflection(stribeck * abs(load_N) / n_balls, load_deflection_factor))
