@@ -171,8 +171,8 @@ def estimate(
                          calibration=calibration)
     result = estimate_defect(signal, case, center_deg=center_deg, depth_um=depth_um)
     if plot_file is not None and result.extent_deg is not None:
+        from .estimator.plot import estimate_plot
         from .files import atomic_write
-        from .paper.figures import estimate_plot
 
         fig = estimate_plot(result, signal)
         with atomic_write(plot_file) as tmp:

@@ -15,29 +15,16 @@ import numpy as np
 import xarray as xr
 from matplotlib.figure import Figure
 
+from ..figure_grid import PANEL, new_axes, panel_title
+
 FREE_COLOR = "tab:green"
 DEFECT_COLORS = ("tab:blue", "tab:red", "tab:purple", "tab:brown")
 SHADE = dict(color="0.5", alpha=0.25, lw=0)
-PANEL = "abcdef"
-
-
-def _axes(axes, nrows: int, ncols: int, figsize: tuple[float, float], **kw):
-    """The figure and an ``(nrows, ncols)`` array of axes: given ones, or a new figure."""
-    if axes is not None:
-        grid = np.asarray(axes, dtype=object).reshape(nrows, ncols)
-        return grid.flat[0].figure, grid
-    fig = Figure(figsize=figsize, layout="constrained")
-    grid = np.asarray(fig.subplots(nrows, ncols, squeeze=False, **kw), dtype=object)
-    return fig, grid
 
 
 def _color(ds: xr.Dataset, bearing: str) -> str:
     defects = [str(v) for v in ds["defect"].values]
     return FREE_COLOR if bearing not in defects else DEFECT_COLORS[defects.index(bearing)]
-
-
-def _title(ax, letter: str, text: str) -> None:
-    ax.set_title(f"({letter}) {text}", loc="left", fontsize="medium")
 
 
 def _shade_defect(ax, start_rad: float, end_rad: float) -> None:
@@ -62,7 +49,7 @@ def plot_load_distribution(ds: xr.Dataset, *, axes=None) -> Figure:
     instant (``instant_*`` variables: a ball on the defect centre).
     """
     names = [str(v) for v in ds["defect"].values]
-    fig, grid = _axes(axes, 1, len(names), (5.0 * len(names), 3.6), sharey=True)
+    fig, grid = new_axes(axes, 1, len(names), (5.0 * len(names), 3.6), sharey=True)
     ang = np.degrees(ds["load_curve_angle_rad"].values)
     inst = np.degrees(ds["instant_ball_angle_rad"].values)
     free = ds["bearing"].values[0]
@@ -81,7 +68,7 @@ def plot_load_distribution(ds: xr.Dataset, *, axes=None) -> Figure:
         ax.set_xlim(0.0, 360.0)
         ax.set_xticks(np.arange(0.0, 361.0, 45.0))
         ax.set_xlabel(r"ball angle $\phi_j$ [deg]")
-        _title(ax, PANEL[k], _extent_text(ds, name))
+        panel_title(ax, PANEL[k], _extent_text(ds, name))
         ax.grid(alpha=0.3)
         ax.legend(loc="upper left", fontsize="small")
     grid[0, 0].set_ylabel(r"static contact load $\bar{Q}_j$ [N]")
@@ -133,7 +120,7 @@ def plot_stiffness_and_modes(ds: xr.Dataset, *, axes=None, periods: int = 3) -> 
             ax.plot(phi, ds[var].sel(bearing=name).values / 1e6, color=_color(ds, name),
                     lw=1.2, label=name)
         ax.set_ylabel(ylabel)
-        _title(ax, letter, title)
+        panel_title(ax, letter, title)
         cage_axes.append(ax)
     for item, (m1, m2), what, letter in ((flat[1], ("x1", "x2"), "x", "b"),
                                          (flat[3], ("y1", "y2"), "y", "d")):
@@ -145,7 +132,7 @@ def plot_stiffness_and_modes(ds: xr.Dataset, *, axes=None, periods: int = 3) -> 
             # mode 1 in Hz on its own axes (about 176 Hz); in kHz when sharing with mode 2
             bottom.plot(phi, f.sel(mode=m1).values / (1.0 if split else 1e3),
                         color=_color(ds, name), lw=1.2, ls="-" if split else ":")
-        _title(top, letter, f"natural frequencies, modes with dominant {what} motion")
+        panel_title(top, letter, f"natural frequencies, modes with dominant {what} motion")
         cage_axes += [top, bottom] if split else [top]
         if not split:
             top.set_ylabel(rf"$\omega_{{{m1}}}$ (dotted), $\omega_{{{m2}}}$ [kHz]")
@@ -181,7 +168,7 @@ def plot_stiffness_and_modes(ds: xr.Dataset, *, axes=None, periods: int = 3) -> 
     ax.set_ylabel(r"depth $d(\phi)$ [µm]")
     ax.grid(alpha=0.3)
     ax.legend(fontsize="x-small", loc="upper center", bbox_to_anchor=(0.5, -0.25), ncol=2)
-    _title(ax, "f", "defect depth profiles")
+    panel_title(ax, "f", "defect depth profiles")
     return fig
 
 
@@ -193,7 +180,7 @@ def plot_time_response(ds: xr.Dataset, *, axes=None) -> Figure:
     restressing end; their distance is ``Delta t`` (Section 4.4).
     """
     names = [str(v) for v in ds["defect"].values]
-    fig, grid = _axes(axes, 3, len(names), (5.0 * len(names), 8.5))
+    fig, grid = new_axes(axes, 3, len(names), (5.0 * len(names), 8.5))
     for k, name in enumerate(names):
         one = ds.sel(defect=name)
         t_ms = one["seg_time_s"].values * 1e3
@@ -204,7 +191,7 @@ def plot_time_response(ds: xr.Dataset, *, axes=None) -> Figure:
             ax = grid[row, k]
             ax.plot(t_ms, one[var].values, color=c, lw=1.0)
             ax.set_ylabel(f"{what} acceleration [m/s²]")
-            _title(ax, PANEL[row * len(names) + k], f"{what}, {_extent_text(ds, name)}")
+            panel_title(ax, PANEL[row * len(names) + k], f"{what}, {_extent_text(ds, name)}")
         ax = grid[2, k]
         j_in, j_out = int(one["fig4_entering_ball"]), int(one["fig4_exiting_ball"])
         ax.plot(t_ms, one["seg_Q_entering_N"].values, color=c, lw=2.2,
@@ -218,7 +205,7 @@ def plot_time_response(ds: xr.Dataset, *, axes=None) -> Figure:
                     ls="-", label=f"$\\bar{{Q}}_{{{j_out}}}$ static")
         ax.set_ylabel("contact force [N]")
         dt_ms = float(one["fig4_delta_t_s"]) * 1e3
-        _title(ax, PANEL[2 * len(names) + k],
+        panel_title(ax, PANEL[2 * len(names) + k],
                f"contact forces, {_extent_text(ds, name)}, $\\Delta t$ = {dt_ms:.2f} ms")
         ax.legend(fontsize="x-small", loc="center right")
         for row in range(3):
@@ -239,7 +226,7 @@ def plot_spectra(ds: xr.Dataset, *, axes=None, f_max_hz: float = 6000.0) -> Figu
     """Fig. 5: Welch PSD of the (a) horizontal and (b) vertical acceleration for each
     defect, dashed lines at the minimum and maximum natural frequency of the (a) x modes and
     (b) y modes over the cage angle (Eq. 22, Fig. 3b, d), in the defect's colour."""
-    fig, grid = _axes(axes, 1, 2, (11.0, 4.0))
+    fig, grid = new_axes(axes, 1, 2, (11.0, 4.0))
     ds = ds.sel(frequency_hz=slice(0.0, f_max_hz))
     f_khz = ds["frequency_hz"].values / 1e3
     for col, (var, modes, what) in enumerate((("psd_ax", ("x1", "x2"), "horizontal"),
@@ -257,7 +244,7 @@ def plot_spectra(ds: xr.Dataset, *, axes=None, f_max_hz: float = 6000.0) -> Figu
         ax.set_xlabel("frequency [kHz]")
         ax.set_ylabel("PSD [(m/s²)²/Hz]")
         names = ", ".join(f"$\\omega_{{{m}}}$" for m in modes)
-        _title(ax, PANEL[col], f"{what} response; dashed: min and max of {names}")
+        panel_title(ax, PANEL[col], f"{what} response; dashed: min and max of {names}")
         ax.grid(alpha=0.3, which="both")
         ax.legend(fontsize="small")
     return fig
@@ -265,57 +252,3 @@ def plot_spectra(ds: xr.Dataset, *, axes=None, f_max_hz: float = 6000.0) -> Figu
 
 __all__ = ["plot_load_distribution", "plot_spectra", "plot_stiffness_and_modes",
            "plot_time_response"]
-
-
-def estimate_plot(result, signal, *, axes=None, passes: int = 3) -> Figure:
-    """What :func:`spallkit.estimator.estimate.estimate_defect` saw and decided.
-
-    (a, b) measured mode-band PSD of each channel against the range of the bearing modes
-    ``x2`` (a) and ``y2`` (b) that each plausible candidate predicts (Fig. 3b, d; the chosen
-    candidate dark, the others light); (c) the record over a few ball passes with the two
-    detected event families marked (A solid, B dashed).
-    """
-    fig, grid = _axes(axes, 3, 1, (8.0, 8.5))
-    for row, (mode, label) in enumerate((("x2", "horizontal"), ("y2", "vertical"))):
-        ax = grid[row, 0]
-        spec = result.spectra[row] if len(result.spectra) > row else None
-        if spec is None:
-            ax.text(0.5, 0.5, f"no {label} channel", ha="center", transform=ax.transAxes)
-            ax.set_axis_off()
-            continue
-        f, p = spec
-        ax.semilogy(f / 1e3, p, color="k", lw=1.2, label="measured")
-        for c in result.candidates:
-            band = c.predicted.get(f"band_{mode}_hz")
-            if band is None:
-                continue
-            best = c.extent_deg == result.extent_deg
-            ax.axvspan(band[0] / 1e3, band[1] / 1e3, color="tab:red" if best else "tab:blue",
-                       alpha=0.3 if best else 0.1, lw=0,
-                       label=f"{c.extent_deg:.1f} deg (p = {c.probability:.2f})")
-        ax.set_xlabel("frequency [kHz]")
-        ax.set_ylabel(f"{label} PSD [(m/s²)²/Hz]")
-        _title(ax, PANEL[row], f"{label} spectrum against the predicted {mode} mode bands")
-        ax.legend(fontsize="small", loc="upper right")
-    ax = grid[2, 0]
-    x = signal.ay if signal.ay is not None else signal.ax
-    fs = signal.sample_rate_hz
-    tm = result.timing
-    t0 = result.analysis_start_s
-    span = passes * tm.pass_period_s
-    n = min(x.size, int((t0 + span) * fs))
-    t = np.arange(n) / fs
-    ax.plot(t * 1e3, x[:n], color="0.3", lw=0.8)
-    for times, style, name in ((tm.times_a_s, "-", "A"), (tm.times_b_s, "--", "B")):
-        shown = times[np.isfinite(times)] + t0
-        shown = shown[shown < t0 + span]
-        for k, ti in enumerate(shown):
-            ax.axvline(ti * 1e3, color="tab:red" if name == "A" else "tab:blue", ls=style,
-                       lw=1, label=f"event {name}" if k == 0 else None)
-    ax.set_xlim(t0 * 1e3, (t0 + span) * 1e3)
-    ax.set_xlabel("time t [ms]")
-    ax.set_ylabel("acceleration [m/s²]")
-    _title(ax, PANEL[2], f"detected events; entry = {'A' if result.family == 'direct' else 'B'}"
-           f", Delta t = {result.delta_t_s * 1e3:.2f} ms")
-    ax.legend(fontsize="small", loc="upper right")
-    return fig
