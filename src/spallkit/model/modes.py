@@ -116,6 +116,10 @@ def eigen_modes(mass: np.ndarray, stiffness: np.ndarray, damping: np.ndarray):
             np.take_along_axis(x_fraction, pick, 1))
 
 
+# One degree of cage rotation per step over a period: the paper's Fig. 3 resolution.
+DEFAULT_CAGE_STEPS = 360
+
+
 def cage_angle_grid(case: Case, cage_steps: int) -> np.ndarray:
     """Cage angles covering one period of the stiffness variation.
 
@@ -133,7 +137,7 @@ def modal_analysis(
     case: Case,
     *,
     cage_angle_rad: np.ndarray | None = None,
-    cage_steps: int = 360,
+    cage_steps: int = DEFAULT_CAGE_STEPS,
 ) -> xr.Dataset:
     """Load distribution, stiffness and rigid-body modes against cage angle.
 
