@@ -10,8 +10,8 @@ other reading of the contact dashpot of Eq. (9)
 while the estimator synthesises with its defaults.
 
 Two streams: ``--tune`` (seed 1) is the only one used to calibrate
-``spallkit.estimator.estimate.EFFECTIVE_POINTS``; the default evaluation stream (seed 20261213) is
-never used for tuning. Prints the branch accuracy outside the degenerate zone (dphi_mod
+the ``tuned`` fields of ``spallkit.estimator.settings``; the default evaluation stream (seed
+20261213) is never used for tuning. Prints the branch accuracy outside the degenerate zone (dphi_mod
 within 3 deg of 0 or the spacing), the median and 95th percentile of the extent error, the
 calibration of the confidence, and the time per estimate.
 
@@ -37,8 +37,9 @@ import numpy as np  # noqa: E402
 
 from spallkit.casefile import load_case, paper_case  # noqa: E402
 from spallkit.errors import SpallkitError  # noqa: E402
-from spallkit.estimator.estimate import DEGENERATE_DEG, estimate_defect  # noqa: E402
+from spallkit.estimator.estimate import estimate_defect  # noqa: E402
 from spallkit.estimator.recording import Signal  # noqa: E402
+from spallkit.estimator.settings import DEFAULT_SETTINGS  # noqa: E402
 from spallkit.model.defect import SquareDefect  # noqa: E402
 from spallkit.model.dynamics import simulate  # noqa: E402
 from spallkit.model.params import ContactDamping, SimulationSettings  # noqa: E402
@@ -102,7 +103,7 @@ def main() -> None:
                 print(f"    {c.extent_deg:7.2f} k={c.order} {c.family:6s} score {c.score:.4f} "
                       f"p {c.probability:.3f} {c.note} {c.predicted}")
         mod = extent % s
-        degenerate = min(mod, s - mod) < DEGENERATE_DEG
+        degenerate = min(mod, s - mod) < math.degrees(DEFAULT_SETTINGS.degenerate_rad)
         true_k = int(extent // s)
         order = None if est is None else int(est // s)
         ok = est is not None and order == true_k

@@ -154,20 +154,20 @@ def test_a_tiled_steady_pass_has_the_features_of_a_long_record(paper, unknown, e
     # fall on one sub-sample phase every pass, a long record's do not, and the ring-down
     # windows start at the steep onsets); wrong branches score > 1 (benchmark); the gap to
     # 0.1 deg, a tenth of the timing error budget.
-    from spallkit.estimator.estimate import mode_band
-    from spallkit.estimator.synthesis import Synthesizer, compare, measure
-    from spallkit.model.bearing import characteristic_frequencies
+    from spallkit.estimator.compare import compare, measure
+    from spallkit.estimator.forward import ForwardModel
 
-    freqs = characteristic_frequencies(paper.bearing, paper.operating.shaft_speed_hz)
-    band = mode_band(unknown, FS)
+    model = ForwardModel(unknown)
+    freqs = model.frequencies
+    band = model.analysis_band(FS)
     case = replace(paper, operating=replace(paper.operating, slip_percent=0.0))
     a = simulate(case.with_defect(square(extent)), duration_s=0.65).sensor_acceleration
     skip = int(0.05 * FS)
     chans = [a[skip:, 0], a[skip:, 1]]
     long = measure(chans, FS, band, freqs.bpfo_hz)
-    syn = Synthesizer(unknown, sample_rate_hz=FS, band=band, channels=chans, center_deg=270.0,
-                      f_bpo_hz=freqs.bpfo_hz, f_cage_hz=freqs.cage_hz, window_s=long.window_s)
-    (one,) = syn.records([extent], [50e-6])
+    syn = model.synthesizer(sample_rate_hz=FS, band=band, channels=chans,
+                            window_s=long.window_s)
+    (one,) = syn.records([math.radians(extent)], [50e-6])
     tiled = measure(one, FS, band, syn.f_pass_read, window_s=long.window_s)
     score, parts = compare(long, tiled)
     assert score < 0.03, parts

@@ -8,9 +8,10 @@ import math
 import numpy as np
 import pytest
 
-from spallkit.estimator import events as ev
+from spallkit.dsp import combined_envelope
 from spallkit.estimator.estimate import estimate_defect
 from spallkit.estimator.recording import Signal
+from spallkit.estimator.stage1 import fault_check
 from spallkit.model.bearing import characteristic_frequencies
 
 
@@ -62,7 +63,7 @@ def test_noise_alone_does_not_make_a_fault(seconds):
     rng = np.random.default_rng(11)
     hits = 0
     for _ in range(40):
-        _, env = ev.combined_envelope([rng.normal(size=int(seconds * fs)), None], fs,
+        _, env = combined_envelope([rng.normal(size=int(seconds * fs)), None], fs,
                                       (700.0, 6000.0))
-        hits += ev.fault_check(env, fs, f_bpo_hz=71.8, f_bpi_hz=108.2).detected
+        hits += fault_check(env, fs, f_bpo_hz=71.8, f_bpi_hz=108.2).detected
     assert hits == 0

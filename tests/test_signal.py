@@ -29,9 +29,9 @@ def test_welch_of_a_sine_integrates_to_its_power():
 
 @pytest.mark.parametrize("n", [9000, 40])
 def test_cached_filtfilt_equals_scipy(n):
-    from spallkit.estimator.events import _butter_band, _filtfilt
+    from spallkit.dsp import butter_band, filtfilt
 
     x = np.random.default_rng(n).normal(size=n)
-    design = _butter_band(4, 700.0, 6000.0, 32768.0)
-    np.testing.assert_allclose(_filtfilt(design, x),
+    design = butter_band(4, 700.0, 6000.0, 32768.0)
+    np.testing.assert_allclose(filtfilt(design, x),
                                scipy.signal.sosfiltfilt(design[0], x), rtol=1e-9, atol=1e-12)

@@ -169,7 +169,9 @@ def estimate(
     case = load_case(case_file)
     signal = read_signal(signal_file, sample_rate_hz=sample_rate, channel=channel,
                          calibration=calibration)
-    result = estimate_defect(signal, case, center_deg=center_deg, depth_um=depth_um)
+    center = None if center_deg is None else math.radians(center_deg)
+    depth = None if depth_um is None else depth_um * 1e-6
+    result = estimate_defect(signal, case, center_rad=center, depth_m=depth)
     if plot_file is not None and result.extent_deg is not None:
         from .estimator.plot import estimate_plot
         from .files import atomic_write

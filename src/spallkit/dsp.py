@@ -1,11 +1,17 @@
-"""Signal analysis: averaged spectra (ERRATA note 12) and envelope tools.
+"""Signal tools with no bearing knowledge, on scipy.signal.
 
-Array convention: signals are 1-D arrays in m/s^2 sampled uniformly at ``sample_rate_hz``.
+Averaged spectra (Welch; ERRATA note 12), zero-phase band-pass filters with cached
+designs, squared envelopes (Hilbert) and their spectrum, synchronous averaging against a
+tracked cycle count, circular smoothing and the parabolic vertex of three samples.
+
+Array convention: signals are 1-D float arrays (m/s^2) sampled uniformly at
+``sample_rate_hz``; a list of ``channels`` may hold ``None`` for an absent channel.
 """
 
 from __future__ import annotations
 
 from dataclasses import dataclass
+from functools import lru_cache
 
 import numpy as np
 import scipy.signal
@@ -72,3 +78,152 @@ def _welch_frames(x: np.ndarray, fs: float, window: str, nperseg: int):
     p = np.mean(np.abs(np.fft.rfft(frames * w, axis=1)) ** 2, axis=0) / (fs * np.sum(w * w))
     p[1:-1 if nperseg % 2 == 0 else None] *= 2.0  # one-sided: all but DC (and Nyquist)
     return np.fft.rfftfreq(nperseg, 1.0 / fs), p
+
+
+def bandpass(x: np.ndarray, sample_rate_hz: float, low_hz: float, high_hz: float, *,
+             order: int = 4) -> np.ndarray:
+    """Zero-phase Butterworth band-pass of a 1-D signal (no delay, so event times stay put).
+
+    Parameters
+    ----------
+    x : ndarray, shape (n,)
+    sample_rate_hz : float
+    low_hz, high_hz : float
+        Pass band; ``high_hz`` is capped at 95 % of Nyquist.
+    order : int
+        Order of the Butterworth prototype (the forward-backward pass doubles it).
+
+    Returns
+    -------
+    ndarray, shape (n,)
+        ``scipy.signal.sosfiltfilt`` of the design, with its initial conditions cached.
+
+    Examples
+    --------
+    >>> fs = 8192.0
+    >>> t = np.arange(8192) / fs
+    >>> y = bandpass(np.sin(2 * np.pi * 50 * t) + np.sin(2 * np.pi * 1000 * t), fs, 500, 2000)
+    >>> bool(np.allclose(y[1000:-1000], np.sin(2 * np.pi * 1000 * t)[1000:-1000], atol=0.01))
+    True
+    """
+    high = min(high_hz, 0.95 * 0.5 * sample_rate_hz)
+    return filtfilt(butter_band(order, low_hz, high, sample_rate_hz), x)
+
+
+@lru_cache(maxsize=64)  # an estimate filters hundreds of synthetic records alike
+def butter_band(order: int, low_hz: float, high_hz: float, sample_rate_hz: float):
+    """Butterworth band-pass ``(sos, zi)``: the design and its steady-state initial
+    conditions (``scipy.signal.sosfilt_zi``), computed once per band and rate."""
+    sos = scipy.signal.butter(order, [low_hz, high_hz], btype="band", fs=sample_rate_hz,
+                              output="sos")
+    return sos, scipy.signal.sosfilt_zi(sos)
+
+
+def filtfilt(design, x: np.ndarray) -> np.ndarray:
+    """``scipy.signal.sosfiltfilt(sos, x)`` (odd padding of three filter lengths) for 1-D
+    ``x`` and a :func:`butter_band` design.
+
+    Why not scipy itself: it recomputes the initial conditions on every call, a tenth of
+    an estimate's time. Tested equal to scipy."""
+    sos, zi = design
+    ntaps = 2 * sos.shape[0] + 1 - min(int((sos[:, 2] == 0).sum()),
+                                       int((sos[:, 5] == 0).sum()))
+    edge = min(3 * ntaps, x.size - 1)
+    ext = np.concatenate([2 * x[0] - x[edge:0:-1], x, 2 * x[-1] - x[-2:-edge - 2:-1]])
+    y, _ = scipy.signal.sosfilt(sos, ext, zi=zi * ext[0])
+    y, _ = scipy.signal.sosfilt(sos, y[::-1], zi=zi * y[-1])
+    return y[::-1][edge:ext.size - edge]
+
+
+def squared_envelope(x: np.ndarray) -> np.ndarray:
+    """``|hilbert(x)|^2``: the squared envelope of a band-passed signal."""
+    return np.abs(scipy.signal.hilbert(x)) ** 2
+
+
+def combined_envelope(channels, sample_rate_hz: float, band_hz: tuple[float, float]):
+    """Band-passed channels and the sum of their squared envelopes, each normalised by its
+    mean, so that a weak channel counts as much as a strong one.
+
+    Returns
+    -------
+    filtered : list of ndarray or None
+        Each channel de-meaned and band-passed (:func:`bandpass`), None where absent.
+    envelope : ndarray, shape (n,)
+        Sum over the present channels of ``squared_envelope / mean``.
+    """
+    filtered = []
+    env = None
+    for x in channels:
+        if x is None:
+            filtered.append(None)
+            continue
+        xf = bandpass(np.asarray(x, dtype=float) - np.mean(x), sample_rate_hz, *band_hz)
+        e = squared_envelope(xf)
+        e = e / max(float(e.mean()), 1e-300)
+        env = e if env is None else env + e
+        filtered.append(xf)
+    return filtered, env
+
+
+def envelope_spectrum(env: np.ndarray, sample_rate_hz: float):
+    """``(frequency_hz, power)``: magnitude-squared spectrum of the de-meaned envelope,
+    Hann-windowed (the envelope analysis of rolling-element diagnostics)."""
+    e = env - env.mean()
+    spec = np.abs(np.fft.rfft(e * np.hanning(e.size))) ** 2
+    return np.fft.rfftfreq(e.size, 1.0 / sample_rate_hz), spec
+
+
+def synchronous_average(x: np.ndarray, cycles: np.ndarray, bins: int) -> np.ndarray:
+    """Mean of ``x`` against cycle phase (angular resampling by binning).
+
+    ``cycles`` is the tracked cycle count at each sample (fractional); the result has
+    ``bins`` values over one cycle, phase 0 to 1."""
+    frac = np.mod(cycles, 1.0)
+    idx = np.minimum((frac * bins).astype(int), bins - 1)
+    total = np.bincount(idx, weights=x, minlength=bins)
+    count = np.bincount(idx, minlength=bins)
+    return total / np.maximum(count, 1)
+
+
+def circular_smooth(x: np.ndarray, width: int) -> np.ndarray:
+    """Hann-weighted moving average of a periodic sequence over ``width`` samples."""
+    if width <= 1:
+        return x
+    k = np.hanning(width + 2)[1:-1]
+    k /= k.sum()
+    pad = np.concatenate([x[-width:], x, x[:width]])
+    return np.convolve(pad, k, mode="same")[width:-width]
+
+
+def parabolic_vertex(x, y) -> tuple[float, float]:
+    """Vertex of the parabola through three points: ``(x_vertex, curvature)``.
+
+    ``curvature`` is the second derivative: negative at a maximum, positive at a minimum;
+    callers refuse the vertex when it has the wrong sign (or is zero, when ``x_vertex`` is
+    NaN). The points need not be evenly spaced (Lagrange form).
+
+    Examples
+    --------
+    >>> parabolic_vertex([0.0, 1.0, 2.0], [1.0, 0.0, 1.0])
+    (1.0, 2.0)
+    >>> xv, c = parabolic_vertex([-1.0, 0.0, 1.0], [0.0, 1.0, 0.5])  # a peak
+    >>> round(xv, 4), c < 0
+    (0.1667, True)
+    """
+    x0, x1, x2 = (float(v) for v in x)
+    y0, y1, y2 = (float(v) for v in y)
+    d01, d02, d12 = x0 - x1, x0 - x2, x1 - x2
+    a = (y0 / (d01 * d02) - y1 / (d01 * d12) + y2 / (d02 * d12))
+    b = (-y0 * (x1 + x2) / (d01 * d02) + y1 * (x0 + x2) / (d01 * d12)
+         - y2 * (x0 + x1) / (d02 * d12))
+    if a == 0.0:
+        return float("nan"), 0.0
+    return -b / (2.0 * a), 2.0 * a
+
+
+def circular_peak(y: np.ndarray, i: int) -> float:
+    """Sub-sample position of a maximum at index ``i`` of a periodic sequence, from the
+    parabola through it and its neighbours (``i`` itself where they are not concave)."""
+    n = y.size
+    xv, curv = parabolic_vertex((-1.0, 0.0, 1.0), (y[(i - 1) % n], y[i], y[(i + 1) % n]))
+    return i + xv if curv < 0 else float(i)

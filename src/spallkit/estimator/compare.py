@@ -1,0 +1,223 @@
+"""Features of a record, measured or synthetic, and the score of one against the other.
+
+The features (Section 3.4 and Fig. 5 of the paper; the third feature of the estimator):
+
+* the event timing of Stage 1 (:class:`~spallkit.estimator.stage1.EventTiming`);
+* the averaged spectrum of each channel in the rigid-body mode band (Fig. 5);
+* the spectrum of the ring-down after each event, entry and exit separately: an event rings
+  at the modes of the configuration it leaves behind (Fig. 3b, d), so the entry rings lower
+  in y than the exit, and both depend on the number of balls in the defect.
+
+The score is a mean squared log-spectral residual after fitting the unknown level and a
+white-noise floor (:func:`log_distance`).
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, replace
+
+import numpy as np
+from scipy.optimize import nnls
+
+from ..dsp import circular_peak, combined_envelope, welch_spectrum
+from .settings import DEFAULT_SETTINGS, EstimatorSettings
+from .stage1 import EventTiming, Stage1Result, time_events, track_passes
+
+
+@dataclass(frozen=True)
+class Features:
+    """Measured or synthesized features, on the common analysis grid."""
+
+    timing: EventTiming
+    band_psd: list  # per channel: (frequency_hz, PSD) in the band, or None
+    entry_spec: list  # per channel: ring-down spectrum after the entry event, or None
+    exit_spec: list
+    window_s: float  # ring-down window length (the synthetic records reuse the measured one)
+    #: entry-to-exit gap (fraction of a pass) under this assignment of the events, or None
+    #: where the timing is not to be trusted (merged or lost events)
+    gap_target: float | None = None
+
+    def mirrored(self) -> Features:
+        """The same features with the other detected event taken as the entry."""
+        return replace(self, entry_spec=self.exit_spec, exit_spec=self.entry_spec,
+                       gap_target=None if self.gap_target is None else 1 - self.gap_target)
+
+    def band_peaks(self) -> dict:
+        """Frequency of the mode-band PSD maximum of each present channel, Hz."""
+        return {f"peak_{n}_hz": band_peak(self.band_psd[i])
+                for i, n in ((0, "ax"), (1, "ay")) if self.band_psd[i] is not None}
+
+
+def event_spectra(filtered, times_s: np.ndarray, sample_rate_hz: float, window_s: float,
+                  n_fft: int):
+    """Mean power spectrum of the band-passed signal in a window starting at each event,
+    per channel: what each event rings at (the modes of the configuration the event
+    leaves behind, Section 3.4). Returns ``(freq, [spectrum or None per channel])``."""
+    n_win = max(16, int(round(window_s * sample_rate_hz)))
+    w = np.hanning(n_win)
+    freq = np.fft.rfftfreq(n_fft, 1.0 / sample_rate_hz)
+    out = []
+    starts = np.round(np.asarray(times_s)[np.isfinite(times_s)] * sample_rate_hz).astype(int)
+    for xf in filtered:
+        if xf is None:
+            out.append(None)
+            continue
+        ok = starts[(starts >= 0) & (starts + n_win <= xf.size)]
+        if ok.size == 0:
+            out.append(np.zeros(freq.size))
+            continue
+        segments = xf[ok[:, None] + np.arange(n_win)] * w  # (events, n_win)
+        out.append(np.mean(np.abs(np.fft.rfft(segments, n_fft, axis=1)) ** 2, axis=0))
+    return freq, out
+
+
+def _features(channels, filtered, env, cycles, tm: EventTiming, fs, band, window_s,
+              align_to: Features | None, settings: EstimatorSettings) -> Features:
+    gap = tm.gap_fraction
+    if window_s is None:
+        window_s = min(settings.ring_window_max_s,
+                       settings.ring_window_fraction * min(gap, 1.0 - gap) * tm.pass_period_s)
+    n_fft = 1 << int(math.ceil(math.log2(max(64, 4 * window_s * fs))))
+    times_a, times_b = tm.times_a_s, tm.times_b_s
+    if align_to is not None:
+        _, shift = tsa_shift(align_to.timing.tsa, tm.tsa, blur=settings.tsa_blur)
+        t = np.arange(env.size) / fs
+        passes = np.arange(np.ceil(cycles[0]), np.floor(cycles[-1]) - 1.0)
+        times_a, times_b = (np.interp(passes + (ph - shift) % 1.0, cycles, t)
+                            for ph in (align_to.timing.phase_a, align_to.timing.phase_b))
+    freq, spec_a = event_spectra(filtered, times_a, fs, window_s, n_fft)
+    _, spec_b = event_spectra(filtered, times_b, fs, window_s, n_fft)
+    inband = (freq >= band[0]) & (freq <= band[1])
+    spec_a = [None if s is None else s[inband] for s in spec_a]
+    spec_b = [None if s is None else s[inband] for s in spec_b]
+    psd = []
+    for x in channels:
+        if x is None:
+            psd.append(None)
+            continue
+        sp = welch_spectrum(np.asarray(x) - np.mean(x), sample_rate_hz=fs,
+                            resolution_hz=max(settings.psd_resolution_hz,
+                                              8.0 * fs / max(len(x), 1)),
+                            detrend=False)  # the band starts far above the segment rate
+        keep = (sp.frequency_hz >= band[0]) & (sp.frequency_hz <= band[1])
+        psd.append((sp.frequency_hz[keep], sp.psd[keep]))
+    # event A taken as the entry; Features.mirrored() gives the other assignment
+    return Features(tm, psd, spec_a, spec_b, window_s, gap_target=gap)
+
+
+def measure_record(stage1: Stage1Result, *,
+                   settings: EstimatorSettings = DEFAULT_SETTINGS) -> Features:
+    """Features of the measured record, from what Stage 1 already computed (its band-passed
+    channels, envelope, pass tracking and timing)."""
+    return _features(stage1.channels, stage1.filtered, stage1.envelope, stage1.cycles,
+                     stage1.timing, stage1.sample_rate_hz, stage1.band_hz, None, None,
+                     settings)
+
+
+def measure(channels, fs, band, timing_ref_hz, *, window_s=None,
+            align_to: Features | None = None,
+            edges: tuple[float, float, float] | None = None,
+            settings: EstimatorSettings = DEFAULT_SETTINGS) -> Features:
+    """Features of a record given as channels; ``window_s`` (ring-down window) defaults
+    from its timing.
+
+    ``edges = (t_entry_s, extent_passes, reach_passes)`` gives a synthetic record's
+    geometry: a ball at the entry edge at ``t_entry_s`` (mod a pass), the exit edge
+    ``extent_passes`` later; each event is then sought within ``reach_passes`` inside its
+    edge (:func:`~spallkit.estimator.stage1.time_events`).
+
+    With ``align_to`` (the measured features), the ring-down spectra are taken where this
+    record's synchronous average puts the measured events A and B, after the circular
+    shift that best matches the two averages (:func:`tsa_shift`), instead of at this
+    record's own detected events: detection can pick another beat of a ringing event as a
+    candidate changes by a fraction of a degree, which made the scores jump."""
+    filtered, env = combined_envelope(channels, fs, band)
+    cycles = track_passes(env, fs, timing_ref_hz, settings=settings)
+    edges_phase = None
+    if edges is not None:
+        t_entry, extent_passes, reach = edges
+        t_mid = t_entry + np.floor(0.5 * env.size / fs * timing_ref_hz) / timing_ref_hz
+        pe = float(np.interp(t_mid, np.arange(env.size) / fs, cycles)) % 1.0
+        edges_phase = (pe, (pe + extent_passes) % 1.0, reach)
+    tm = time_events(env, fs, timing_ref_hz, cycles=cycles, edges_phase=edges_phase,
+                     settings=settings)
+    return _features(channels, filtered, env, cycles, tm, fs, band, window_s, align_to,
+                     settings)
+
+
+def log_distance(measured: np.ndarray, model: np.ndarray) -> float:
+    """Mean squared natural-log difference after the best fit ``a model + b`` (a, b >= 0):
+    the scale absorbs the unknown level, ``b`` a white-noise floor (non-negative least
+    squares, Lawson and Hanson 1974, ``scipy.optimize.nnls``), on relative residuals.
+
+    Examples
+    --------
+    >>> m = np.array([1.0, 4.0, 2.0])
+    >>> log_distance(m, 3.0 * m) < 1e-12  # a scale is free
+    True
+    """
+    m = np.maximum(measured, 1e-300)
+    w = 1.0 / m
+    design = np.column_stack([model * w, w])
+    coef, _ = nnls(design, np.ones_like(m))
+    fit = np.maximum(design @ coef / w, 1e-300)
+    return float(np.mean(np.log(m / fit) ** 2))
+
+
+def compare(meas: Features, syn: Features) -> tuple[float, dict]:
+    """``(score, parts)``: the mean of the log distances of the mode-band PSD and of the
+    ring-down spectra (entry and exit together) of each channel the record has. Ring-downs
+    are left out where the record's events were not timed reliably."""
+    parts = {}
+    for ch, name in ((0, "x"), (1, "y")):
+        if meas.band_psd[ch] is None:
+            continue
+        fm, pm = meas.band_psd[ch]
+        fs_, ps = syn.band_psd[ch]
+        parts[f"psd_{name}"] = log_distance(pm, np.interp(fm, fs_, ps))
+        if meas.entry_spec[ch] is None:
+            continue
+        both_m = np.concatenate([meas.entry_spec[ch], meas.exit_spec[ch]])
+        both_s = np.concatenate([syn.entry_spec[ch], syn.exit_spec[ch]])
+        if both_m.size == both_s.size:
+            parts[f"events_{name}"] = log_distance(both_m, both_s)
+    return float(np.mean(list(parts.values()))), parts
+
+
+def band_peak(freq_psd) -> float:
+    """Frequency of the maximum of a ``(frequency_hz, psd)`` pair."""
+    f, p = freq_psd
+    return float(f[np.argmax(p)])
+
+
+def tsa_shift(measured: np.ndarray, synthetic: np.ndarray, *,
+              blur: float = DEFAULT_SETTINGS.tsa_blur) -> tuple[float, float]:
+    """``(1 - max circular correlation, shift)`` of two synchronous envelope averages (log
+    scale); ``measured(phase + shift) ~ synthetic(phase)``, shift in passes, sub-bin.
+
+    The synthetic one (no slip) is blurred by a Gaussian of ``blur`` of a pass, the smear
+    that slip and tracking jitter give the measured one; the best circular shift absorbs
+    the arbitrary phase reference of each track.
+    """
+    n = measured.size
+    k = np.fft.rfftfreq(n, 1.0 / n)
+    blurred = np.fft.irfft(np.fft.rfft(synthetic) * np.exp(-0.5 * (2 * np.pi * k * blur) ** 2),
+                           n)
+
+    def norm(x):
+        y = np.log1p(np.maximum(x, 0.0) / max(float(np.mean(x)), 1e-300))
+        y = y - y.mean()
+        return y / max(float(np.linalg.norm(y)), 1e-300)
+
+    a, b = norm(measured), norm(blurred)
+    corr = np.fft.irfft(np.fft.rfft(a) * np.conj(np.fft.rfft(b)), n)
+    i = int(np.argmax(corr))
+    return float(1.0 - corr[i]), float((circular_peak(corr, i) / n) % 1.0)
+
+
+def tsa_distance(measured: np.ndarray, synthetic: np.ndarray, *,
+                 blur: float = DEFAULT_SETTINGS.tsa_blur) -> float:
+    """``1 - max`` circular correlation of two synchronous envelope averages
+    (:func:`tsa_shift`)."""
+    return tsa_shift(measured, synthetic, blur=blur)[0]

@@ -1,0 +1,286 @@
+"""The estimator's single door to the physics of :mod:`spallkit.model`.
+
+Everything the inverse problem asks of the paper's model goes through a
+:class:`ForwardModel` of the machine (the case without its defect):
+
+* the characteristic frequencies (Section 2.2) and the defect-free bearing modes ``x2, y2``
+  (Section 3.4, Eq. 22), hence the analysis band;
+* the mode-band level the defect-free machine gives (the healthy/faulty check);
+* whether the bearing can carry a candidate defect, the depth at which balls over it reach
+  its floor, and the de-/restressing offset of a ball at an edge (quasi-static, Eq. 15;
+  profile of Eq. 5);
+* the mode bands of a candidate over a ball pass (Fig. 3b, d);
+* synthetic records of candidates (:class:`Synthesizer`, the batch simulator of
+  Section 2.5).
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import replace
+
+import numpy as np
+
+from ..dsp import combined_envelope
+from ..errors import NoEquilibriumError
+from ..model.bearing import characteristic_frequencies
+from ..model.contact import reference_deflection
+from ..model.defect import SquareDefect
+from ..model.dynamics import simulate_batch
+from ..model.modes import modal_analysis
+from ..model.params import Case
+from ..model.quasistatic import load_distribution
+from .compare import Features, measure
+from .settings import DEFAULT_SETTINGS, EstimatorSettings
+from .stage1 import EventTiming, time_events
+
+_HEALTHY_CACHE: dict = {}
+_MODE_RANGE_CACHE: dict = {}
+
+
+class ForwardModel:
+    """The machine of a case file, as the estimator needs it (see the module docstring).
+
+    Parameters
+    ----------
+    case : Case
+        Bearing, assembly, damping and operating point; its defect is ignored.
+    center_rad : float, optional
+        Centre of the candidate defects; default the centre of the load zone, which lies in
+        the direction of the load on the inner ring (270 deg for a downward load).
+    settings : EstimatorSettings, optional
+    """
+
+    def __init__(self, case: Case, *, center_rad: float | None = None,
+                 settings: EstimatorSettings = DEFAULT_SETTINGS) -> None:
+        self.case = case.with_defect(None)
+        self.settings = settings
+        self.center_rad = (case.operating.load_angle_rad if center_rad is None
+                           else float(center_rad))
+        self.frequencies = characteristic_frequencies(case.bearing,
+                                                      case.operating.shaft_speed_hz)
+        self.spacing_rad = case.bearing.ball_spacing_rad
+        self._static_cache: dict = {}
+
+    # --- frequencies and bands ----------------------------------------------------------
+    def bearing_mode_range(self) -> tuple[float, float]:
+        """Lowest and highest frequency (Hz) of the defect-free bearing modes ``x2, y2``
+        over a ball pass (Section 3.4)."""
+        c = self.case
+        key = (c.bearing, c.assembly, c.operating, c.damping, self.settings.band_cage_steps)
+        if key not in _MODE_RANGE_CACHE:
+            f = modal_analysis(c, cage_steps=self.settings.band_cage_steps
+                               ).natural_frequency_hz.sel(mode=["x2", "y2"]).values
+            _MODE_RANGE_CACHE[key] = (float(f.min()), float(f.max()))
+        return _MODE_RANGE_CACHE[key]
+
+    def analysis_band(self, sample_rate_hz: float) -> tuple[float, float]:
+        """Analysis band around the bearing modes: ``band_low_factor`` of their lowest to
+        ``band_high_factor`` of their highest frequency, below Nyquist and above the
+        defect's own low envelope lines."""
+        st = self.settings
+        f_min, f_max = self.bearing_mode_range()
+        return (max(st.band_low_factor * f_min, st.band_min_bpo_harmonics
+                    * self.frequencies.bpfo_hz),
+                min(st.band_high_factor * f_max, st.band_nyquist_fraction * sample_rate_hz))
+
+    def required_band_top(self) -> float:
+        """Highest frequency a record must resolve: the highest bearing mode with a margin
+        (a defect lowers the y modes; the x modes rise a little)."""
+        return self.settings.required_band_margin * self.bearing_mode_range()[1]
+
+    def healthy_band_rms(self, sample_rate_hz: float, band, present: tuple[bool, bool]
+                         ) -> float:
+        """Mode-band RMS (m/s^2) that the defect-free model predicts in the channels the
+        record has (``present``), for the healthy/faulty decision."""
+        c, st = self.case, self.settings
+        key = (c.bearing, c.assembly, c.operating, c.damping, sample_rate_hz, band, present,
+               st.settle_s, st.healthy_duration_s)
+        if key not in _HEALTHY_CACHE:
+            steady = replace(c, operating=replace(c.operating, slip_percent=0.0))
+            res = simulate_batch([steady], duration_s=st.settle_s + st.healthy_duration_s,
+                                 sample_rate_hz=sample_rate_hz)[0]
+            a = res.sensor_acceleration[int(st.settle_s * sample_rate_hz):]
+            filt, _ = combined_envelope([a[:, i] if present[i] else None for i in range(2)],
+                                        sample_rate_hz, band)
+            _HEALTHY_CACHE[key] = max(float(np.std(f)) for f in filt if f is not None)
+        return _HEALTHY_CACHE[key]
+
+    # --- what the bearing can carry -----------------------------------------------------
+    def defect(self, extent_rad: float, depth_m: float) -> SquareDefect:
+        """The square defect (Eq. 5) of a candidate, at the candidate centre."""
+        return SquareDefect(extent_rad, depth_m, self.center_rad)
+
+    def _static(self, extent_rad: float, depth_m: float):
+        """Quasi-static solution (Eq. 15) at ``probe_cage_steps`` cage angles over a ball
+        spacing, or None when no equilibrium exists; cached (candidates are probed again
+        and again)."""
+        key = (extent_rad, depth_m)
+        if key not in self._static_cache:
+            op = self.case.operating
+            phi = np.linspace(0.0, self.spacing_rad, self.settings.probe_cage_steps,
+                              endpoint=False)
+            try:
+                self._static_cache[key] = load_distribution(
+                    self.case.bearing, load_x_N=op.load_x_N, load_y_N=op.load_y_N,
+                    cage_angle_rad=phi, defect=self.defect(extent_rad, depth_m))
+            except NoEquilibriumError:
+                self._static_cache[key] = None
+        return self._static_cache[key]
+
+    def infeasible(self, extent_rad: float, depth_m: float) -> str:
+        """Why the bearing cannot carry this candidate, or ``""`` when it can."""
+        if not 0.0 < extent_rad < 2 * math.pi:
+            return "outside (0, 360) deg"
+        if self._static(extent_rad, depth_m) is None:
+            return "the balls outside such a defect cannot carry the load"
+        return ""
+
+    def floor_depth(self, extent_rad: float) -> float:
+        """Depth (m) below which balls over the defect touch its floor (Eq. 15): the
+        largest deformation such a ball would have on an intact raceway."""
+        probe = self.settings.probe_depth_m
+        s = self._static(extent_rad, probe)
+        if s is None:  # only the floor can carry such a defect: it always matters
+            return probe
+        over = s.defect_depth_m >= probe * (1 - 1e-9)
+        would = s.deformation_m + s.defect_depth_m
+        return float(would[over].max()) if over.any() else 0.0
+
+    def deep_depth(self, extent_rad: float) -> float:
+        """A depth (m) at which balls fully destress (the default assumption): a few Hertz
+        deflections of the most loaded ball, and deeper than the floor depth."""
+        st, op, b = self.settings, self.case.operating, self.case.bearing
+        load = math.hypot(op.load_x_N, op.load_y_N)
+        deep = st.deep_deflections * reference_deflection(load, b.n_balls,
+                                                          b.load_deflection_factor)
+        return max(deep, st.floor_margin * self.floor_depth(extent_rad))
+
+    def destress_offset_rad(self) -> float:
+        """How far inside an edge a ball de- or restresses, rad of cage travel: where the
+        profile of Eq. (5) (a ball of radius ``r`` entering a step) has sunk by the Hertz
+        deflection of the most loaded ball."""
+        st, op, b = self.settings, self.case.operating, self.case.bearing
+        d_ref = reference_deflection(math.hypot(op.load_x_N, op.load_y_N), b.n_balls,
+                                     b.load_deflection_factor, stribeck=st.offset_stribeck)
+        return 2 * math.sqrt(2 * b.ball_radius_m * d_ref) / b.outer_race_radius_m
+
+    def mode_bands(self, extent_rad: float, depth_m: float) -> dict:
+        """Range (Hz) of the bearing modes x2 and y2 over a ball pass for a candidate
+        (Fig. 3b, d)."""
+        f = modal_analysis(self.case.with_defect(self.defect(extent_rad, depth_m)),
+                           cage_steps=self.settings.shown_cage_steps).natural_frequency_hz
+        return {f"band_{m}_hz": [float(f.sel(mode=m).min()), float(f.sel(mode=m).max())]
+                for m in ("x2", "y2")}
+
+    def arc_length_m(self, extent_rad: float) -> float:
+        """Length of an outer-raceway arc, m."""
+        return extent_rad * self.case.bearing.outer_race_radius_m
+
+    def synthesizer(self, *, sample_rate_hz: float, band, channels, window_s: float,
+                    reference: Features | None = None) -> Synthesizer:
+        """A :class:`Synthesizer` of records like the given one."""
+        return Synthesizer(self, sample_rate_hz=sample_rate_hz, band=band, channels=channels,
+                           window_s=window_s, reference=reference)
+
+
+def _entry_is_a(tm: EventTiming, phase_entry_s: float, pass_period_s: float) -> bool:
+    """In a synthetic record (no slip, ball 1 at 0 at t = 0), is event family A the entry?
+    The entry is the event that follows a ball's arrival at the entry edge most closely."""
+    def lag(times):
+        t = times[np.isfinite(times)]
+        if t.size == 0:  # no event timed (they merged): no evidence either way
+            return math.inf
+        return float(np.median(np.mod(t - phase_entry_s, pass_period_s)))
+    return lag(tm.times_a_s) <= lag(tm.times_b_s)
+
+
+class Synthesizer:
+    """Simulates candidate defects like the record: same sample rate, channels and band; no
+    slip (its features are averages, which slip does not move).
+
+    Without slip the steady response is periodic in the ball pass (ball ``j + 1`` takes
+    the place of ball ``j``), so each candidate is integrated for ``settle_s`` plus one pass
+    at ``M`` samples per pass (``M = round(fs / f_bpo)``), and that pass is tiled into a
+    ``tile_s`` record. This costs a tenth of simulating the whole record and gives the same
+    features (tested). The tiled record is analysed as if sampled at ``fs``: a frequency
+    scale error of at most ``1 / (2 M)`` (0.1 % at 32 kHz), well inside the resolution.
+    """
+
+    def __init__(self, model: ForwardModel, *, sample_rate_hz: float, band, channels,
+                 window_s: float, reference: Features | None = None) -> None:
+        st = model.settings
+        self.model = model
+        self.base = replace(model.case, operating=replace(model.case.operating,
+                                                          slip_percent=0.0))
+        self.settings = st
+        self.fs, self.band = sample_rate_hz, band
+        self.present = [x is not None for x in channels]
+        self.f_bpo = model.frequencies.bpfo_hz
+        self.f_cage = model.frequencies.cage_hz
+        self.window_s = window_s
+        #: the measured features: ring-down spectra are then read at its event phases
+        #: (aligned mode, see :func:`~spallkit.estimator.compare.measure`)
+        self.reference = reference
+        self.samples_per_pass = max(8, int(round(sample_rate_hz / self.f_bpo)))
+        # the tiled records are read at fs: their pass rate is then fs / M, not f_bpo
+        self.f_pass_read = sample_rate_hz / self.samples_per_pass
+        self.settle_passes = int(math.ceil(st.settle_s * self.f_bpo))
+        self.n_tile = 1 << int(round(math.log2(st.tile_s * sample_rate_hz)))
+        self.runs = 0
+
+    def records(self, extents_rad, depths_m) -> list:
+        """The record's channels of each candidate's tiled steady pass, or None where the
+        simulation failed. Sample 0 is at a whole number of passes after t = 0."""
+        cases = [self.base.with_defect(self.model.defect(e, d))
+                 for e, d in zip(extents_rad, depths_m, strict=True)]
+        self.runs += len(cases)
+        m, q = self.samples_per_pass, self.settle_passes
+        fs_sim = m * self.f_bpo
+        res = simulate_batch(cases, duration_s=(q + 1) / self.f_bpo + 0.5 / fs_sim,
+                             sample_rate_hz=fs_sim, rtol=self.settings.synth_rtol)
+        out = []
+        for r in res:
+            if not r.success or r.sensor_acceleration.shape[0] < (q + 1) * m:
+                out.append(None)
+                continue
+            one = r.sensor_acceleration[q * m:(q + 1) * m]
+            a = np.tile(one, (self.n_tile // m + 1, 1))[:self.n_tile]
+            out.append([a[:, i] if self.present[i] else None for i in range(2)])
+        return out
+
+    def tsa(self, extents_rad, depths_m) -> list:
+        """Synchronous envelope averages of the candidates (``None`` on failure)."""
+        out = []
+        for chans in self.records(extents_rad, depths_m):
+            if chans is None:
+                out.append(None)
+                continue
+            _, env = combined_envelope(chans, self.fs, self.band)
+            out.append(time_events(env, self.fs, self.f_pass_read, settings=self.settings).tsa)
+        return out
+
+    def run(self, extents_rad, depths_m) -> list:
+        """``[(features, entry-exit gap fraction) or None]`` for each candidate: features
+        with the entry first, or in aligned mode in the reference's order."""
+        records = self.records(extents_rad, depths_m)
+        out = []
+        spacing = self.model.spacing_rad
+        reach = self.settings.event_reach_rad / spacing
+        for e, chans in zip(extents_rad, records, strict=True):
+            if chans is None:
+                out.append(None)
+                continue
+            # a ball reaches the entry edge when w_c t = phi_f - extent / 2 (mod s), here in
+            # the read time scale
+            edge = (self.model.center_rad - 0.5 * e) % spacing
+            t_edge = edge / (2 * math.pi * self.f_cage) * self.f_bpo / self.f_pass_read
+            syn = measure(chans, self.fs, self.band, self.f_pass_read,
+                          window_s=self.window_s, align_to=self.reference,
+                          edges=(t_edge, e / spacing, reach), settings=self.settings)
+            entry_first = _entry_is_a(syn.timing, t_edge, 1.0 / self.f_pass_read)
+            if not entry_first and self.reference is None:
+                syn = syn.mirrored()
+            gap = syn.timing.gap_fraction if entry_first else 1 - syn.timing.gap_fraction
+            out.append((syn, gap))
+        return out

@@ -1,0 +1,208 @@
+"""Every threshold of the estimator, named, with its reason and how it was set.
+
+The estimator is an analysis-by-synthesis search (:mod:`spallkit.estimator.search`) on
+features of classical envelope analysis (:mod:`spallkit.estimator.stage1`). Its numbers
+are of three kinds, marked on each field:
+
+* **physics**: follows from the model or the paper (a scale, a margin on a mode band);
+* **signal**: a standard choice of the field's signal processing (filter orders, false-alarm
+  rates, resolution);
+* **tuned**: set on the tuning stream of ``benchmarks/bench_estimate.py --tune`` (seed 1)
+  and never on the evaluation stream, which is kept apart to report accuracy.
+
+Angles are in radians (cage travel), depths in metres, times in seconds; the comment gives
+the value in the unit it was thought in.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+_DEG = math.pi / 180.0
+
+
+@dataclass(frozen=True)
+class EstimatorSettings:
+    """The estimator's thresholds (see the module docstring for the three kinds)."""
+
+    # --- Stage 1: record preparation -----------------------------------------------------
+    #: signal: records sampled faster than this multiple of the analysis band's top are
+    #: decimated (zero-phase FIR) first, so that the cost does not grow with the rate.
+    analysis_oversampling: float = 2.5
+    #: physics: the analysis band spans this fraction of the lowest bearing mode ...
+    band_low_factor: float = 0.25
+    #: ... to this multiple of the highest (a defect lowers the y modes: Fig. 3b, d) ...
+    band_high_factor: float = 2.0
+    #: ... and starts above this many ball-pass harmonics (the defect's own low lines).
+    band_min_bpo_harmonics: float = 10.0
+    #: signal: the band's top stays below this fraction of the sample rate (Nyquist margin).
+    band_nyquist_fraction: float = 0.45
+    #: physics: the record must resolve the highest bearing mode with this margin.
+    required_band_margin: float = 1.2
+    #: signal: cage-angle resolution of the defect-free modal analysis behind the band.
+    band_cage_steps: int = 36
+    #: signal: fewest ball passes a record must hold.
+    min_passes: int = 20
+    #: signal: the start-up skip drops at least this long ...
+    min_skip_s: float = 0.05
+    #: ... or this fraction of the record if it is shorter, ...
+    min_skip_fraction: float = 0.1
+    #: ... and more while the pass-averaged band level is above this multiple of its
+    #: median, ...
+    transient_level: float = 2.0
+    #: ... searched over at most this fraction of the record.
+    max_skip_fraction: float = 1.0 / 3.0
+
+    # --- Stage 1: fault detection -------------------------------------------------------
+    #: signal: envelope line prominence (dB over the median) an outer-race fault needs.
+    fault_threshold_db: float = 10.0
+    #: signal: relative search width of the first two f_bpo lines (covers slip of a few %).
+    fault_line_width: float = 0.04
+    #: signal: relative search width of the other harmonics, given the fault frequency.
+    harmonic_line_width: float = 0.01
+    #: signal: false alarms per record allowed for the main line and for its harmonic.
+    fault_false_alarm: float = 1e-3
+    harmonic_false_alarm: float = 1e-2
+    #: signal: the harmonic may be this many dB weaker than the main line's threshold.
+    harmonic_relief_db: float = 3.0
+    #: physics: a fault record's band level is at least this multiple (20 dB) of what the
+    #: defect-free model predicts in the same channels.
+    healthy_margin: float = 10.0
+    #: physics: the defect-free prediction is simulated this long after settling.
+    healthy_duration_s: float = 0.41
+
+    # --- Stage 1: event timing ----------------------------------------------------------
+    #: signal: synchronous-average resolution, bins per ball pass.
+    tsa_bins: int = 400
+    #: signal: circular smoothing of the synchronous average, bins.
+    tsa_smooth_bins: int = 5
+    #: signal: two event peaks must be this far apart, in passes.
+    min_event_separation: float = 0.03
+    #: signal: each event is timed in a window of this fraction of the shorter gap.
+    event_window_fraction: float = 0.8
+    #: signal: an event's onset is its first crossing of this fraction of its height.
+    onset_level: float = 0.5
+    #: signal: ball-pass tracking band, relative half-width around the pass frequency
+    #: (wide enough to follow the pass-to-pass speed fluctuation of slip).
+    tracking_width: float = 0.25
+
+    # --- Features -----------------------------------------------------------------------
+    #: signal: longest ring-down window after an event, ...
+    ring_window_max_s: float = 2.0e-3
+    #: ... and at most this fraction of the shorter gap between the events.
+    ring_window_fraction: float = 0.8
+    #: signal: Welch resolution of the mode-band spectra (the paper's 128 Hz, Section 4.5).
+    psd_resolution_hz: float = 128.0
+    #: signal: the synthetic synchronous average is blurred by a Gaussian of this fraction
+    #: of a pass before matching: the smear of slip and tracking jitter in a record.
+    tsa_blur: float = 0.008
+
+    # --- Synthesis (forward model) ------------------------------------------------------
+    #: physics: settling time of a simulation started at the static equilibrium: the
+    #: support modes' start-up transient (~0.03 s) has died out by then.
+    settle_s: float = 0.04
+    #: signal: length of the tiled synthetic records (rounded to a power of two samples).
+    tile_s: float = 0.25
+    #: physics: a synthetic event is sought this far inside its geometric edge: balls de-
+    #: and restress a few degrees inside the edges, up to ~7 deg where they sink gradually
+    #: into a large defect (10 deg).
+    event_reach_rad: float = 10.0 * _DEG
+    #: tuned: tolerance of the synthetic integrations (scores agree with rtol 5e-7 to ~1 %).
+    synth_rtol: float = 1e-5
+    #: signal: cage angles of the quasi-static feasibility probe over one ball spacing.
+    probe_cage_steps: int = 24
+    #: signal: cage angles over one period of the mode bands shown for candidates.
+    shown_cage_steps: int = 72
+
+    # --- Search: proposals and refinement -----------------------------------------------
+    #: physics: Stribeck's factor for the most loaded ball of the de-/restressing offset
+    #: (zero clearance, Harris and Kotzalas Sec. 7.2).
+    offset_stribeck: float = 4.37
+    #: physics: a depth at which balls fully destress: this many Hertz deflections of the
+    #: most loaded ball ...
+    deep_deflections: float = 10.0
+    #: ... or this multiple of the floor depth, whichever is larger.
+    floor_margin: float = 1.3
+    #: physics: the probe depth of the floor search (deeper than any ball sinks).
+    probe_depth_m: float = 1e-3
+    #: tuned: shallowest defect considered; shallower floors let a large defect mimic a
+    #: smaller one (its balls rest on the floor), and spalls are rarely that shallow.
+    min_depth_m: float = 30e-6
+    #: tuned: depth levels (geometric, min_depth_m to the floor) at which a proposal whose
+    #: balls can reach the floor is refined.
+    depth_levels: int = 4
+    #: physics: no proposal beyond this extent ...
+    max_extent_rad: float = 359.0 * _DEG
+    #: ... and branches up to this extent when no max_order is given (300 deg).
+    branch_span_rad: float = 300.0 * _DEG
+    #: tuned: rounds of timing refinement and the largest move of one round (5 deg); a
+    #: step over twice that means the synthetic events were mistimed, and it is ignored.
+    refine_rounds: int = 2
+    max_move_rad: float = 5.0 * _DEG
+    #: physics: refinement keeps this far inside its branch (0.25 deg).
+    branch_margin_rad: float = 0.25 * _DEG
+    #: tuned: weight of the entry-exit timing residual added to the spectral score where
+    #: Stage 1's timing is trusted: 0.05 per deg^2, the score of a 22 % RMS log-spectral
+    #: misfit for 1 deg; the spectra alone are flat within ~2 deg for some defects.
+    timing_weight_per_rad2: float = 0.05 / _DEG**2
+
+    # --- Search: close events -----------------------------------------------------------
+    #: tuned: detected events closer than this (5 deg of cage travel, mod s) merge: they
+    #: are timed by matching whole synchronous averages instead.
+    close_rad: float = 5.0 * _DEG
+    #: tuned: a second synchronous-average peak below this fraction of the first is lost.
+    weak_separation: float = 0.1
+    #: physics: ... and then the true mod(extent, s) is searched up to this far from 0 or s
+    #: (events are seen up to ~7 deg inside the edges, so a 5 deg gap can hide ~12 deg).
+    close_window_rad: float = 13.0 * _DEG
+    #: tuned: the coarse synchronous-average scan of the close window: first point, step.
+    close_coarse_start_rad: float = 0.75 * _DEG
+    close_coarse_step_rad: float = 1.5 * _DEG
+    #: tuned: smallest extent scanned (0.5 deg).
+    min_extent_rad: float = 0.5 * _DEG
+    #: tuned: the fine spectral scan keeps this many branches and sides, steps this far
+    #: (0.5 deg), then looks again at quarter steps around each best.
+    fine_keep: int = 8
+    fine_step_rad: float = 0.5 * _DEG
+    #: tuned: depth grid of the close path (levels below the floor) and parabolic steps.
+    depth_grid_levels: int = 5
+    depth_parabola_steps: int = 2
+
+    # --- Search: polish -----------------------------------------------------------------
+    #: tuned: candidates polished, half-width of the line scan (2 deg), its step and the
+    #: compass search's first extent step (0.25 deg), the log-depth step that goes with
+    #: it, and most iterations.
+    polish_keep: int = 3
+    polish_scan_rad: float = 2.0 * _DEG
+    polish_step_rad: float = 0.25 * _DEG
+    polish_log_depth: float = 0.15
+    polish_iterations: int = 14
+
+    # --- Posterior and verdict ----------------------------------------------------------
+    #: tuned: effective number of independent spectral values behind a score. A score S is
+    #: a mean squared log-spectral residual, a variance estimate, so the profile
+    #: likelihood of a candidate is S^(-n/2).
+    effective_points: float = 8.0
+    #: tuned: a best score above this (RMS log residual ~0.7, a factor 2) means no
+    #: candidate reproduces the record: the model does not describe it well.
+    poor_fit: float = 0.5
+    #: physics: timing within this of 0 or of the ball spacing (3 deg): entry and exit
+    #: overlap, the degenerate zone.
+    degenerate_rad: float = 3.0 * _DEG
+    #: tuned: a degenerate candidate this probable makes the branch uncertain ...
+    degenerate_probability: float = 0.05
+    #: ... as does a second event weaker than this fraction of the first.
+    overlap_separation: float = 0.05
+    #: signal: fewer timed passes than this make the timing weak.
+    trusted_passes: int = 10
+    #: tuned: confidence cap when the answer carries a caveat.
+    caveat_confidence: float = 0.5
+    #: signal: candidates shown with their predicted mode bands: the best few, and any
+    #: more probable than this.
+    shown_candidates: int = 3
+    shown_probability: float = 1e-3
+
+
+#: The settings every estimate uses unless given others.
+DEFAULT_SETTINGS = EstimatorSettings()

@@ -1,0 +1,388 @@
+"""Stage 1 of the estimator: the previous techniques (refs. 1, 2 of the paper).
+
+From a record to what classical envelope analysis can say: decimate to the mode band,
+skip any start-up transient, band-pass to the rigid-body mode band and take the squared
+envelope, confirm an outer-race fault in the envelope spectrum (the harmonic series of
+``f_bpo``, against chance and against ``f_bpi``), check the band level against the
+defect-free model, and time the two event families (entry and exit of a ball into the
+defect) pass by pass: order tracking of the ball passes from the envelope's ``f_bpo``
+component (robust to slip), the synchronous average of the envelope over ball passes, and
+each event's onset (the first crossing of half its height: a ringing event's highest beat
+can be any of its first few, its onset is where it starts).
+
+The timing fixes the size modulo the ball spacing; :mod:`spallkit.estimator.search`
+resolves the rest. The record's physics enters only through
+:mod:`spallkit.estimator.forward` (mode band, healthy level).
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+from typing import TYPE_CHECKING
+
+import numpy as np
+import scipy.signal as ss
+
+from ..dsp import (
+    butter_band,
+    circular_peak,
+    circular_smooth,
+    combined_envelope,
+    envelope_spectrum,
+    filtfilt,
+    synchronous_average,
+)
+from .recording import Signal, check_signal
+from .settings import DEFAULT_SETTINGS, EstimatorSettings
+
+if TYPE_CHECKING:  # the forward model measures synthetic records with this module's tools
+    from .forward import ForwardModel
+
+
+@dataclass(frozen=True)
+class FaultCheck:
+    """Envelope-spectrum evidence for an outer-race fault (line at ``f_bpo``)."""
+
+    detected: bool
+    frequency_hz: float  # measured fault frequency (from the stronger of the 1st/2nd line)
+    prominence_db: float  # line power over the median envelope-spectrum level
+    bpfi_prominence_db: float
+    message: str
+
+
+@dataclass(frozen=True)
+class EventTiming:
+    """Two event families per ball pass, ``A`` then ``B`` after ``gap`` of a pass."""
+
+    gap_fraction: float  # (t_B - t_A) / T_pass, median over passes, in (0, 1)
+    gap_std_error: float  # its standard error
+    pass_period_s: float  # mean measured ball-pass period
+    n_passes: int
+    times_a_s: np.ndarray  # event A time in each pass
+    times_b_s: np.ndarray
+    tsa: np.ndarray  # (tsa_bins,) synchronous envelope average, pass phase 0..1
+    peak_a: float  # TSA phase of A and B
+    peak_b: float
+    phase_a: float  # mean pass phase of the timed events A and B (onsets), TSA reference
+    phase_b: float
+    separation: float  # how clearly two events stand out (second peak / first), 0..1
+
+
+@dataclass(frozen=True)
+class Stage1Result:
+    """A record prepared for analysis and what envelope analysis found in it.
+
+    ``channels`` are the settled (and possibly decimated) channels at ``sample_rate_hz``;
+    ``filtered`` and ``envelope`` are their band-passed versions and combined squared
+    envelope (:func:`spallkit.dsp.combined_envelope`), ``cycles`` the tracked ball-pass
+    count (only where a fault was detected, else None, as is ``timing``).
+    """
+
+    sample_rate_hz: float
+    band_hz: tuple[float, float]
+    skip_s: float  # start of the analysed part in the original record
+    channels: list
+    filtered: list
+    envelope: np.ndarray
+    fault: FaultCheck
+    fault_info: dict  # the fault evidence for the result's to_dict()
+    cycles: np.ndarray | None = None
+    timing: EventTiming | None = None
+
+    @property
+    def detected(self) -> bool:
+        return self.fault.detected
+
+
+def _line(freq, spec, f0, rel_width):
+    """Strongest bin within ``f0 (1 +- rel_width)``: ``(frequency, power, bins searched)``."""
+    band = (freq >= f0 * (1 - rel_width)) & (freq <= f0 * (1 + rel_width))
+    if not band.any():
+        return f0, 0.0, 1
+    i = np.argmax(spec[band])
+    return float(freq[band][i]), float(spec[band][i]), int(band.sum())
+
+
+def chance_db(bins: int, false_alarm: float) -> float:
+    """Level (dB over the median) that the largest of ``bins`` noise-only envelope-spectrum
+    bins exceeds with probability ``false_alarm``.
+
+    The bins of a noise periodogram are exponential, so
+    ``P(max > T mean) = 1 - (1 - exp(-T))^bins``; the median is ``ln 2`` times the mean. A
+    longer record has more bins in a window, so a higher bar.
+
+    Examples
+    --------
+    >>> round(chance_db(1, 0.5), 2)  # one bin exceeds its median half the time
+    0.0
+    """
+    t = -math.log(1.0 - (1.0 - false_alarm) ** (1.0 / max(bins, 1)))
+    return 10.0 * math.log10(t / math.log(2.0))
+
+
+def fault_check(env: np.ndarray, sample_rate_hz: float, *, f_bpo_hz: float, f_bpi_hz: float,
+                settings: EstimatorSettings = DEFAULT_SETTINGS) -> FaultCheck:
+    """Is there an outer-race fault?
+
+    The envelope shows the harmonic series of ``f_bpo``: its strongest line among the
+    first two harmonics (within ``fault_line_width`` for slip) stands above the median
+    envelope-spectrum level by ``fault_threshold_db`` and by what noise reaches there once
+    in ``1 / fault_false_alarm`` records; another of the first four stands above chance;
+    and the series is stronger than any line at the inner-race frequency ``f_bpi``.
+
+    Two events per pass can cancel a harmonic (the fundamental when they are equal and
+    half a pass apart, the 2nd at a quarter, the 3rd at a sixth), never all of them.
+    """
+    st = settings
+    freq, spec = envelope_spectrum(env, sample_rate_hz)
+    ref_band = (freq > 0.3 * f_bpo_hz) & (freq < 6.0 * max(f_bpo_hz, f_bpi_hz))
+    floor = float(np.median(spec[ref_band])) if ref_band.any() else float(np.median(spec))
+    floor = max(floor, 1e-300)
+    first = _line(freq, spec, f_bpo_hz, st.fault_line_width)
+    second = _line(freq, spec, 2 * f_bpo_hz, st.fault_line_width)
+    main_n, (fm, p1, k1) = (1, first) if first[1] >= second[1] else (2, second)
+    f1 = fm / main_n
+    harmonics = [_line(freq, spec, n * f1, st.harmonic_line_width) for n in (1, 2, 3, 4)
+                 if n != main_n]
+    p_harm = max(h[1] for h in harmonics)
+    _, pi, _ = _line(freq, spec, f_bpi_hz, st.fault_line_width)
+    need = max(st.fault_threshold_db, chance_db(k1, st.fault_false_alarm))
+    need_h = max(st.fault_threshold_db - st.harmonic_relief_db,
+                 chance_db(sum(h[2] for h in harmonics), st.harmonic_false_alarm))
+    prom = 10 * np.log10(max(p1, 1e-300) / floor)
+    prom_h = 10 * np.log10(max(p_harm, 1e-300) / floor)
+    prom_i = 10 * np.log10(max(pi, 1e-300) / floor)
+    detected = bool(prom >= need and prom_h >= need_h and prom > prom_i)
+    if detected:
+        msg = (f"outer-race fault: envelope line at {fm:.2f} Hz ({main_n} f_bpo), {prom:.1f} dB "
+               "above the floor")
+    elif prom_i > prom and prom_i >= need:
+        msg = (f"no outer-race fault: the envelope line at f_bpi ({f_bpi_hz:.1f} Hz, "
+               f"{prom_i:.1f} dB) is stronger than at f_bpo ({prom:.1f} dB); an inner-race "
+               "fault?")
+    elif prom >= need:
+        msg = (f"no outer-race fault detected: the envelope line at {main_n} f_bpo "
+               f"({fm:.1f} Hz, {prom:.1f} dB) has no other harmonic above {need_h:.1f} dB: "
+               "a single line is not a fault signature")
+    else:
+        msg = (f"no outer-race fault detected: the envelope line at {main_n} f_bpo "
+               f"({fm:.1f} Hz) is {prom:.1f} dB above the floor, below the {need:.1f} dB "
+               "threshold")
+    return FaultCheck(detected, f1, float(prom), float(prom_i), msg)
+
+
+def track_passes(env: np.ndarray, sample_rate_hz: float, f_pass_hz: float, *,
+                 settings: EstimatorSettings = DEFAULT_SETTINGS) -> np.ndarray:
+    """Ball-pass count against time (order tracking): the unwrapped phase of the envelope's
+    fundamental at the measured pass frequency, in cycles."""
+    w = settings.tracking_width
+    fund = filtfilt(butter_band(2, (1 - w) * f_pass_hz, (1 + w) * f_pass_hz, sample_rate_hz),
+                    env - env.mean())
+    return np.unwrap(np.angle(ss.hilbert(fund))) / (2 * np.pi)
+
+
+def _peak_in(tsa: np.ndarray, lo: float, hi: float) -> int:
+    """Bin of the synchronous-average maximum between phases ``lo`` and ``hi`` (circular)."""
+    n = tsa.size
+    idx = np.arange(int(np.floor(lo * n)), int(np.ceil(hi * n)) + 1) % n
+    return int(idx[np.argmax(tsa[idx])])
+
+
+def time_events(env: np.ndarray, sample_rate_hz: float, f_pass_hz: float, *,
+                cycles: np.ndarray | None = None,
+                edges_phase: tuple[float, float, float] | None = None,
+                settings: EstimatorSettings = DEFAULT_SETTINGS) -> EventTiming:
+    """Locate the two event families in the synchronous average, then time them pass by
+    pass: each event is the onset of the envelope maximum within a window around its
+    expected phase (the first crossing of ``onset_level`` of its height).
+
+    Parameters
+    ----------
+    env : ndarray, shape (n,)
+        Squared envelope in the mode band.
+    sample_rate_hz, f_pass_hz : float
+        Sample rate and ball-pass frequency (the measured fault frequency).
+    cycles : ndarray, shape (n,), optional
+        Tracked ball-pass count (:func:`track_passes`); computed unless given.
+    edges_phase : (entry, exit, reach), optional
+        For a record whose geometry is known (a synthetic one), in passes: the entry event
+        is sought from just before the entry edge's pass phase to ``reach`` after it, the
+        exit event from ``reach`` before the exit edge's to just after it (events are seen
+        inside the edges); otherwise the two most prominent peaks are taken.
+    """
+    st = settings
+    bins = st.tsa_bins
+    if cycles is None:
+        cycles = track_passes(env, sample_rate_hz, f_pass_hz, settings=st)
+    tsa = circular_smooth(synchronous_average(env, cycles, bins), st.tsa_smooth_bins)
+    if edges_phase is not None:
+        pe, px, reach = edges_phase
+        inside = min(reach, 0.5 * ((px - pe) % 1.0))
+        first = _peak_in(tsa, pe - 0.01, pe + inside)
+        second = _peak_in(tsa, px - inside, px + 0.01)
+        if first == second:
+            second = None
+    else:
+        peaks, props = ss.find_peaks(np.concatenate([tsa, tsa]), prominence=0.0)
+        peaks = peaks % bins
+        order = np.argsort(-props["prominences"])
+        first = peaks[order[0]]
+        second = None
+        min_sep = int(st.min_event_separation * bins)
+        for k in order[1:]:
+            d = abs(int(peaks[k]) - int(first)) % bins
+            if min(d, bins - d) >= min_sep:
+                second = peaks[k]
+                break
+    p1 = circular_peak(tsa, int(first)) / bins
+    if second is None:
+        p2 = (p1 + 0.5) % 1.0
+        separation = 0.0
+    else:
+        p2 = circular_peak(tsa, int(second)) / bins
+        base = float(np.min(tsa))
+        separation = min(1.0, float((tsa[second] - base) / max(tsa[first] - base, 1e-300)))
+    # A is the earlier of the two in phase; the search considers both assignments
+    pa, pb = sorted((p1 % 1.0, p2 % 1.0))
+    t = np.arange(env.size) / sample_rate_hz
+    n_full = int(np.floor(cycles[-1] - cycles[0]))
+    start = np.ceil(cycles[0])
+    half_win = 0.5 * min(pb - pa, 1.0 - (pb - pa)) * st.event_window_fraction
+    ta, tb, periods = [], [], []
+    for n in range(n_full - 1):
+        base_c = start + n
+        out = []
+        for p in (pa, pb):
+            lo, hi = base_c + p - half_win, base_c + p + half_win
+            i0, i1 = np.searchsorted(cycles, [lo, hi])
+            if i1 - i0 < 3:
+                out.append(np.nan)
+                continue
+            seg = env[i0:i1]
+            j = int(np.argmax(seg))
+            thr = st.onset_level * (seg[j] + float(np.min(seg[:j + 1])))
+            k = int(np.argmax(seg[:j + 1] >= thr))
+            if k == 0:
+                out.append(t[i0])
+                continue
+            frac = (thr - seg[k - 1]) / max(seg[k] - seg[k - 1], 1e-300)
+            out.append(t[i0 + k] - (1.0 - frac) / sample_rate_hz)
+        ta.append(out[0])
+        tb.append(out[1])
+    ta, tb = np.array(ta), np.array(tb)
+    ok = np.isfinite(ta) & np.isfinite(tb)
+    period = np.median(np.diff(ta[np.isfinite(ta)])) if np.isfinite(ta).sum() > 2 else (
+        1.0 / f_pass_hz)
+    for i in range(ta.size - 1):
+        if np.isfinite(ta[i]) and np.isfinite(ta[i + 1]):
+            periods.append(ta[i + 1] - ta[i])
+    if ok.sum() >= 3 and len(periods) >= 2:
+        local = np.interp(np.flatnonzero(ok), np.arange(len(periods)), periods)
+        g = (tb[ok] - ta[ok]) / local
+        gap = float(np.median(g))
+        mad = float(np.median(np.abs(g - gap))) * 1.4826
+        err = mad / np.sqrt(g.size) * 1.2533  # standard error of a median
+    else:
+        gap = pb - pa
+        err = float("inf")
+    return EventTiming(gap_fraction=gap, gap_std_error=err, pass_period_s=float(period),
+                       n_passes=int(ok.sum()), times_a_s=ta, times_b_s=tb, tsa=tsa,
+                       peak_a=pa, peak_b=pb, phase_a=_mean_phase(ta, t, cycles, pa),
+                       phase_b=_mean_phase(tb, t, cycles, pb), separation=separation)
+
+
+def _mean_phase(times, t, cycles, default: float) -> float:
+    """Circular mean pass phase of event times (``default`` when none was timed)."""
+    ok = np.isfinite(times)
+    if not ok.any():
+        return default
+    z = np.mean(np.exp(2j * np.pi * np.interp(times[ok], t, cycles)))
+    return float(np.angle(z) / (2 * np.pi)) % 1.0
+
+
+def settled_start(channels, fs: float, band, f_bpo_hz: float, *,
+                  settings: EstimatorSettings = DEFAULT_SETTINGS) -> int:
+    """First sample after any start-up transient (a simulator that starts from rest, a
+    run-up).
+
+    At least ``min_skip_s`` (or ``min_skip_fraction`` of a short record) is dropped; more
+    while the mode-band level, averaged over one ball pass, exceeds ``transient_level``
+    times its median, within ``max_skip_fraction`` of the record. The envelope here is of
+    the whole record, transient included; the analysis filters the settled part afresh,
+    so that no filter edge of the cut reaches into it."""
+    st = settings
+    n_total = len(next(x for x in channels if x is not None))
+    minimum = int(min(st.min_skip_s * fs, st.min_skip_fraction * n_total))
+    _, env = combined_envelope(channels, fs, band)
+    w = max(1, int(fs / f_bpo_hz))
+    n = env.size // w
+    if n < 6:
+        return minimum
+    level = env[:n * w].reshape(n, w).mean(axis=1)
+    searched = math.floor(n * st.max_skip_fraction + 1e-9)  # n // 3 for the default
+    high = np.flatnonzero(level[:searched]
+                          > st.transient_level * np.median(level))
+    return max(minimum, int((high[-1] + 1) * w) if high.size else 0)
+
+
+def run_stage1(signal: Signal, model: ForwardModel, *,
+               settings: EstimatorSettings = DEFAULT_SETTINGS) -> Stage1Result:
+    """Prepare a record and apply envelope analysis to it (see the module docstring).
+
+    Parameters
+    ----------
+    signal : Signal
+        The record, one or both channels.
+    model : ForwardModel
+        The machine (:class:`spallkit.estimator.forward.ForwardModel`).
+
+    Returns
+    -------
+    Stage1Result
+        With ``timing`` where an outer-race fault was detected.
+
+    Raises
+    ------
+    SignalError
+        For records unfit for analysis (checked before any work).
+    """
+    st = settings
+    fs = signal.sample_rate_hz
+    freqs = model.frequencies
+    check_signal(signal, f_bpo_hz=freqs.bpfo_hz, band_top_hz=model.required_band_top(),
+                 min_passes=st.min_passes)
+    band = model.analysis_band(fs)
+    raw = [None if x is None else np.asarray(x, dtype=float) for x in signal.channels]
+    q = int(fs // (st.analysis_oversampling * band[1]))
+    if q >= 2:  # all analysis is in the mode band: a faster rate only costs time
+        raw = [None if x is None else ss.decimate(x, q, ftype="fir", zero_phase=True)
+               for x in raw]
+        fs /= q
+        band = model.analysis_band(fs)
+    skip = settled_start(raw, fs, band, freqs.bpfo_hz, settings=st)
+    channels = [None if x is None else x[skip:] for x in raw]
+    filtered, env = combined_envelope(channels, fs, band)
+    fc = fault_check(env, fs, f_bpo_hz=freqs.bpfo_hz, f_bpi_hz=freqs.bpfi_hz, settings=st)
+    info = {"detected": fc.detected, "frequency_hz": fc.frequency_hz,
+            "expected_hz": freqs.bpfo_hz, "prominence_db": fc.prominence_db,
+            "bpfi_prominence_db": fc.bpfi_prominence_db}
+    healthy = model.healthy_band_rms(fs, band, tuple(x is not None for x in channels))
+    level = max(float(np.std(f)) for f in filtered if f is not None)
+    info["band_rms_m_per_s2"] = level
+    info["healthy_band_rms_m_per_s2"] = healthy
+    if fc.detected and level < st.healthy_margin * healthy:
+        margin_db = 20 * math.log10(st.healthy_margin)
+        fc = FaultCheck(False, fc.frequency_hz, fc.prominence_db, fc.bpfi_prominence_db, (
+            f"no outer-race fault: the mode-band level {level:.3g} m/s^2 is not "
+            f"{margin_db:.0f} dB above what the defect-free model predicts "
+            f"({healthy:.3g} m/s^2)"))
+        info["detected"] = False
+    result = Stage1Result(sample_rate_hz=fs, band_hz=band, skip_s=skip / fs,
+                          channels=channels, filtered=filtered, envelope=env, fault=fc,
+                          fault_info=info)
+    if not fc.detected:
+        return result
+    cycles = track_passes(env, fs, fc.frequency_hz, settings=st)
+    timing = time_events(env, fs, fc.frequency_hz, cycles=cycles, settings=st)
+    return Stage1Result(**{**result.__dict__, "cycles": cycles, "timing": timing})
