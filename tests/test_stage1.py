@@ -1,0 +1,112 @@
+"""Stage 1 of the estimator on signals whose answer is known by construction."""
+
+import math
+
+import numpy as np
+import pytest
+
+from spallkit import Signal, paper_case
+from spallkit.estimator.forward import ForwardModel
+from spallkit.estimator.stage1 import (
+    chance_db,
+    fault_check,
+    run_stage1,
+    settled_start,
+    time_events,
+    track_passes,
+)
+
+FS = 32768.0
+F_PASS = 71.8
+
+
+def pulse_envelope(gap: float, *, seconds: float = 1.0, phase: float = 0.1, tau_s=4e-4,
+                   ratio_b: float = 0.7, jitter: float = 0.0, seed: int = 0):
+    """A squared envelope of two event trains per pass: a sharp rise then an exponential
+    decay, the second ``gap`` of a pass after the first; a small noise floor."""
+    rng = np.random.default_rng(seed)
+    t = np.arange(int(seconds * FS)) / FS
+    env = 0.01 + 0.001 * rng.random(t.size)
+    period = 1.0 / F_PASS
+    for n in range(int(seconds * F_PASS) + 1):
+        for offset, height in ((phase, 1.0), (phase + gap, ratio_b)):
+            t0 = (n + offset) * period + jitter * rng.normal() * period
+            on = t >= t0
+            env[on] += height * np.exp(-(t[on] - t0) / tau_s)
+    return env
+
+
+@pytest.mark.parametrize("gap", [0.2, 0.45, 0.7])
+def test_time_events_recovers_the_gap_of_two_pulse_trains(gap):
+    # Tolerance: onsets are interpolated between samples; 456 samples per pass, so a
+    # sample is 0.0022 of a pass; the median over ~70 passes is better than one sample.
+    # A is the earlier event in the tracked phase, whose zero is arbitrary: g or 1 - g.
+    env = pulse_envelope(gap)
+    tm = time_events(env, FS, F_PASS)
+    assert min(abs(tm.gap_fraction - gap), abs(tm.gap_fraction - (1 - gap))) < 0.0025
+    assert tm.pass_period_s == pytest.approx(1 / F_PASS, rel=1e-3)
+    assert tm.n_passes >= 65
+    assert 0.6 < tm.separation <= 1.0  # the second train is 0.7 of the first
+
+
+def test_time_events_with_jitter_reports_a_standard_error():
+    # Timing jitter of 0.5 % of a pass per event: the gap's spread is 0.7 %, its median's
+    # standard error ~ 1.25 * 0.007 / sqrt(70) ~ 0.001; allow a factor of 3 either way.
+    env = pulse_envelope(0.3, jitter=0.005, seed=3)
+    tm = time_events(env, FS, F_PASS)
+    assert min(abs(tm.gap_fraction - 0.3), abs(tm.gap_fraction - 0.7)) < 0.004
+    assert 0.0003 < tm.gap_std_error < 0.003
+
+
+def test_track_passes_counts_one_cycle_per_pass():
+    env = pulse_envelope(0.4)
+    cycles = track_passes(env, FS, F_PASS)
+    # away from the filter's edges, the count grows at the pass rate
+    mid = slice(int(0.2 * FS), int(0.8 * FS))
+    rate = np.polyfit(np.arange(env.size)[mid] / FS, cycles[mid], 1)[0]
+    assert rate == pytest.approx(F_PASS, rel=2e-3)
+
+
+def test_fault_check_sees_a_pulse_train_and_not_noise():
+    env = pulse_envelope(0.3)
+    fc = fault_check(env, FS, f_bpo_hz=F_PASS, f_bpi_hz=108.2)
+    assert fc.detected and fc.frequency_hz == pytest.approx(F_PASS, rel=0.01)
+    noise = np.random.default_rng(1).exponential(size=env.size)
+    assert not fault_check(noise, FS, f_bpo_hz=F_PASS, f_bpi_hz=108.2).detected
+
+
+def test_chance_level_rises_with_the_bins_searched():
+    # P(max of n exponential bins > T mean) = 1 - (1 - e^-T)^n: more bins, higher bar
+    assert chance_db(10, 1e-3) < chance_db(100, 1e-3)
+    t = 10 ** (chance_db(1, 0.01) / 10) * math.log(2.0)
+    assert math.exp(-t) == pytest.approx(0.01, rel=1e-9)
+
+
+def test_settled_start_skips_a_start_up_burst():
+    rng = np.random.default_rng(2)
+    t = np.arange(int(FS)) / FS
+    x = rng.normal(size=t.size) + 30 * np.exp(-t / 0.05) * np.sin(2 * np.pi * 3000 * t)
+    band = (1000.0, 6000.0)
+    skip = settled_start([x, None], FS, band, F_PASS)
+    # the burst's pass-averaged power falls below twice the median after ~0.17 s
+    assert 0.12 < skip / FS < 0.25
+    quiet = settled_start([rng.normal(size=t.size), None], FS, band, F_PASS)
+    assert quiet == int(0.05 * FS)  # the minimum skip only
+
+
+def test_run_stage1_on_noise_detects_nothing_and_times_nothing():
+    model = ForwardModel(paper_case())
+    rec = Signal(FS, None, np.random.default_rng(4).normal(size=int(FS)))
+    s1 = run_stage1(rec, model)
+    assert not s1.detected and s1.timing is None
+    assert s1.band_hz == model.analysis_band(FS)
+    assert s1.fault_info["expected_hz"] == pytest.approx(model.frequencies.bpfo_hz)
+
+
+def test_run_stage1_decimates_fast_records():
+    model = ForwardModel(paper_case())
+    fs = 4 * FS
+    rec = Signal(fs, None, np.random.default_rng(5).normal(size=int(fs)))
+    s1 = run_stage1(rec, model)
+    assert s1.sample_rate_hz < fs / 2  # analysed at a rate set by the band, not the file
+    assert s1.band_hz[1] <= 0.45 * s1.sample_rate_hz
