@@ -20,17 +20,16 @@ from typer.testing import CliRunner
 
 from spallkit.casefile import paper_case
 from spallkit.errors import SpallkitError
-from spallkit.paper.app import (
-    MARKER,
-    OUTPUT_FILES,
+from spallkit.paper import run_paper
+from spallkit.paper.claims import (
     PAPER_DELTA_T_S,
     PEAK_BAND_HZ,
     evaluate_claims,
     fundamental_period_steps,
-    paper_command,
-    prepare_out_dir,
-    run_paper,
 )
+from spallkit.paper.command import paper_command
+from spallkit.paper.report import case_rows, render_report
+from spallkit.paper.run import MARKER, OUTPUT_FILES, prepare_out_dir
 
 _RUNS: dict[str, tuple[Path, dict]] = {}
 _CALLS: dict[str, list] = {"progress": [], "estimator": []}
@@ -47,7 +46,7 @@ def quick_run(tmp_path_factory) -> tuple[Path, dict]:
     if "quick" not in _RUNS:
         out = tmp_path_factory.mktemp("paper") / "quick"
         summary = run_paper(out, quick=True, estimator=_estimator,
-                            progress=lambda text, f: _CALLS["progress"].append((text, f)))
+                            progress=lambda f, text: _CALLS["progress"].append((f, text)))
         _RUNS["quick"] = (out, summary)
     return _RUNS["quick"]
 
@@ -211,7 +210,7 @@ def test_report_is_self_contained(run):
 
 
 def test_progress_and_estimator_hooks(run):
-    fractions = [f for _, f in _CALLS["progress"]]
+    fractions = [f for f, _ in _CALLS["progress"]]
     assert len(fractions) > 10 and fractions[-1] == 1.0
     assert all(b >= a for a, b in zip(fractions, fractions[1:], strict=False))
     assert len(_CALLS["estimator"]) == 2
@@ -226,14 +225,11 @@ def test_progress_and_estimator_hooks(run):
 
 
 def test_report_estimator_section(run):
-    from spallkit.paper import app as paper
-    from spallkit.paper.report import render_report
-
     out, summary = run
     pngs = {f: (out / f"{f}.png").read_bytes() for f in ("fig2", "fig3", "fig4", "fig5")}
     est = [{"true_extent_deg": 20.0, "extent_deg": 21.5, "confidence": 0.9},
            {"true_extent_deg": 60.0, "extent_deg": 57.0, "confidence": 0.7}]
-    html = render_report(summary, pngs, paper.case_rows(paper_case()), estimates=est)
+    html = render_report(summary, pngs, case_rows(paper_case()), estimates=est)
     section = html[html.index('id="estimator"'):]
     assert "21.5" in section and "57" in section and "confidence" in section
     assert "Not run" not in section

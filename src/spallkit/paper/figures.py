@@ -1,4 +1,4 @@
-"""Figures 2 to 5 of the paper, drawn from the dataset of :func:`spallkit.paper.app.compute`.
+"""Figures 2 to 5 of the paper, drawn from the dataset of :func:`spallkit.paper.compute.compute`.
 
 Each function takes that dataset (SI units, labelled with ``bearing`` = defect-free and the
 defects, and ``defect``), optionally the axes to draw on, and returns the matplotlib

@@ -1,7 +1,8 @@
 """The ``spallkit paper`` report: one self-contained HTML page (no network, images inline).
 
-:func:`render_report` only formats what :mod:`spallkit.paper.app` computed: the summary
-numbers, the claims with their verdicts, the figures as PNG bytes and the case parameters.
+:func:`render_report` only formats what :mod:`spallkit.paper.compute` and
+:mod:`spallkit.paper.claims` computed: the summary numbers, the claims with their verdicts,
+the figures as PNG bytes and the case parameters (:func:`case_rows`).
 """
 
 from __future__ import annotations
@@ -10,6 +11,8 @@ import base64
 import html
 import math
 from typing import Any
+
+from .claims import PAPER_F_BPO_HZ, PAPER_F_CAGE_HZ
 
 _CSS = """
 body { font-family: system-ui, -apple-system, "Segoe UI", sans-serif; margin: 2em auto;
@@ -109,9 +112,10 @@ def _captions(s: dict[str, Any]) -> dict[str, tuple[str, str]]:
 def _numbers(s: dict[str, Any]) -> str:
     b, d = s["bearings"], s["defects"]
     names = list(d)
-    rows = [["cage frequency f_c (Eq. 2)", f"{s['f_cage_hz']:.4f} Hz", "7.98 Hz"],
+    rows = [["cage frequency f_c (Eq. 2)", f"{s['f_cage_hz']:.4f} Hz",
+             f"{PAPER_F_CAGE_HZ:g} Hz"],
             ["outer-race ball pass frequency f_bpo (Eq. 4)", f"{s['f_bpo_hz']:.3f} Hz",
-             "71.8 Hz"]]
+             f"{PAPER_F_BPO_HZ:g} Hz"]]
     out = ["<h3>Frequencies</h3>", _table(["quantity", "computed", "paper"], rows)]
 
     rows = []
@@ -191,6 +195,33 @@ def _estimates(estimates: list[dict] | None) -> str:
     return head + _table([_e(k) for k in keys], rows, numeric_from=0)
 
 
+def case_rows(case) -> list[tuple[str, str, str, str]]:
+    """Table 1 and Section 4.1 parameters as ``(group, name, value, unit)`` for display."""
+    b, a, op, dmp = case.bearing, case.assembly, case.operating, case.damping
+    rows = [
+        ("bearing", "number of balls N_b", f"{b.n_balls}", ""),
+        ("bearing", "ball radius R_b", f"{b.ball_radius_m * 1e3:g}", "mm"),
+        ("bearing", "pitch radius R_p", f"{b.pitch_radius_m * 1e3:g}", "mm"),
+        ("bearing", "radial clearance c", f"{b.clearance_m * 1e6:g}", "um"),
+        ("bearing", "contact angle alpha_0", f"{math.degrees(b.contact_angle_rad):g}", "deg"),
+        ("Hertzian contacts", "load-deflection factor K",
+         f"{b.load_deflection_factor / 1e9:g}", "GN/m^1.5"),
+        ("mass", "inner ring and shaft m_i", f"{a.inner_mass_kg:g}", "kg"),
+        ("mass", "outer ring and support m_o", f"{a.outer_mass_kg:g}", "kg"),
+        ("stiffness", "support k_ox", f"{a.support_stiffness_x_N_per_m / 1e3:g}", "kN/m"),
+        ("stiffness", "support k_oy", f"{a.support_stiffness_y_N_per_m / 1e3:g}", "kN/m"),
+        ("damping", "support c_ox", f"{a.support_damping_x_Ns_per_m:g}", "N s/m"),
+        ("damping", "support c_oy", f"{a.support_damping_y_Ns_per_m:g}", "N s/m"),
+        ("damping", "contact damping c (Eq. 9)",
+         f"ratio {dmp.ratio:g} of mean k_yy" if dmp.ratio is not None
+         else f"{dmp.constant_Ns_per_m:g}", "" if dmp.ratio is not None else "N s/m"),
+        ("operating", "shaft speed f_s", f"{op.shaft_speed_hz:g}", "Hz"),
+        ("operating", "load F_x, F_y", f"{op.load_x_N:g}, {op.load_y_N:g}", "N"),
+        ("operating", "cage slip", f"{op.slip_percent:g}", "%"),
+    ]
+    return rows
+
+
 def render_report(
     summary: dict[str, Any],
     figures_png: dict[str, bytes],
@@ -203,11 +234,11 @@ def render_report(
     Parameters
     ----------
     summary : dict
-        :func:`spallkit.paper.app.summarise` plus ``provenance`` and ``timing_s``.
+        :func:`spallkit.paper.claims.summarise` plus ``provenance`` and ``timing_s``.
     figures_png : dict
         PNG bytes of ``fig2`` to ``fig5`` (embedded as base64 data URIs).
     case_rows : list of (group, parameter, value, unit)
-        Table 1 and the operating point, already in display units.
+        Table 1 and the operating point, already in display units (:func:`case_rows`).
     estimates : list of dict, optional
         Estimator results (keys such as ``extent_deg``, ``confidence``,
         ``true_extent_deg``); without them the "Estimator" section says it was not run.
@@ -277,4 +308,4 @@ def render_report(
     return "\n".join(parts) + "\n"
 
 
-__all__ = ["render_report"]
+__all__ = ["case_rows", "render_report"]
