@@ -27,7 +27,6 @@ from spallkit.paper.claims import (
     evaluate_claims,
     fundamental_period_steps,
 )
-from spallkit.paper.command import paper_command
 from spallkit.paper.report import case_rows, render_report
 from spallkit.paper.run import MARKER, OUTPUT_FILES, prepare_out_dir
 
@@ -253,13 +252,8 @@ def test_refuses_a_foreign_non_empty_folder(tmp_path):
 
 
 def _app() -> typer.Typer:
-    app = typer.Typer(add_completion=False)
+    from spallkit.cli import app
 
-    @app.callback()
-    def _root() -> None:
-        """Test app."""
-
-    app.command(name="paper")(paper_command)
     return app
 
 

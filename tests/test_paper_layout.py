@@ -42,10 +42,9 @@ def test_no_private_names_across_modules():
         assert private == [], f"{path.name} imports {private}"
 
 
-def test_terminal_output_only_in_the_command():
+def test_no_terminal_output_in_the_paper_package():
+    # the command, with its progress bar and table, lives in spallkit.cli
     for path in MODULES:
-        if path.name in ("command.py", "app.py"):
-            continue
         ui = [m for m, _ in _imports(path) if m.split(".")[0] in ("rich", "typer")]
         assert ui == [], f"{path.name} imports {ui}"
 

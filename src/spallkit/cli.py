@@ -208,6 +208,56 @@ def _print_estimate(result) -> None:
     (out if out.is_terminal else Console(width=160)).print(table)
 
 
+@app.command()
+def paper(
+    out_dir: Annotated[Path, typer.Option(
+        "--out", help="Folder for report.html, figures, results.nc and summary.json.")]
+    = Path("spallkit-paper"),
+    case_file: Annotated[Path | None, typer.Option(
+        "--case", help="Case file (TOML); default: the packaged paper.toml.",
+        show_default=False)] = None,
+    quick: Annotated[bool, typer.Option(
+        "--quick", help="Short run (0.3 s signals) that still writes every file.")] = False,
+    force: Annotated[bool, typer.Option(
+        "--force", help="Write into a non-empty folder that spallkit paper did not write.")]
+    = False,
+) -> None:
+    """Reproduce the paper's case study (Figures 2 to 5) as a self-contained HTML report."""
+    from rich.markup import escape
+
+    from .paper.run import paper_estimator, run_paper
+
+    with _progress("spallkit paper", 1.0, elapsed=True) as advance:
+        summary = run_paper(out_dir, case_file=case_file, quick=quick, force=force,
+                            estimator=paper_estimator,
+                            progress=lambda f, label: advance(f, label))
+    table = Table(title=escape(f"spallkit paper -> {out_dir}"), title_justify="left")
+    table.add_column("quantity")
+    for name in summary["defects"]:
+        table.add_column(name, justify="right")
+    d = summary["defects"].values()
+    table.add_row(escape("Delta t [ms] (paper 7)"),
+                  *(f"{x['delta_t_s']['dynamic']['median'] * 1e3:.2f}" for x in d))
+    table.add_row("balls in defect", *(
+        "{min} to {max}".format(**summary["bearings"][n]["balls_in_defect"])
+        for n in summary["defects"]))
+    table.add_row(escape("PSD peak x [Hz]"), *(f"{x['spectrum']['peak_ax_hz']:.0f}" for x in d))
+    table.add_row(escape("PSD peak y [Hz]"), *(f"{x['spectrum']['peak_ay_hz']:.0f}" for x in d))
+    for m in ("x2", "y2"):
+        table.add_row(escape(f"mean f_{m} [Hz]"), *(
+            f"{summary['bearings'][n]['modes'][m]['f_mean_hz']:.0f}"
+            for n in summary["defects"]))
+    out.print(table)
+    claims = summary["claims"]
+    ok = sum(c["reproduced"] for c in claims)
+    out.print(f"f_c = {summary['f_cage_hz']:.3f} Hz, f_bpo = {summary['f_bpo_hz']:.2f} Hz; "
+              f"claims reproduced: {ok} of {len(claims)}"
+              + "".join(f"\n  not reproduced: {c['claim']}" for c in claims
+                        if not c["reproduced"])
+              + f"\nwrote {out_dir / 'report.html'} in {summary['timing_s']['total']:.1f} s",
+              highlight=False, markup=False)
+
+
 def _with_provenance(ds, case_file: Path):
     from . import __version__
     from .casefile import case_hash
@@ -219,20 +269,38 @@ def _with_provenance(ds, case_file: Path):
 
 
 class _progress:
-    """A rich progress bar on a terminal (stderr), silent otherwise."""
+    """The one progress bar of the command line: rich, on stderr, on a terminal only.
 
-    def __init__(self, label: str, total: float) -> None:
-        from rich.progress import BarColumn, Progress, TextColumn, TimeRemainingColumn
+    ``with _progress(label, total) as advance:`` yields ``advance(done, label=None)``,
+    which moves the bar to ``done`` of ``total`` and optionally renames the stage.
+    """
 
-        self._bar = Progress(TextColumn("{task.description}"), BarColumn(),
-                             TextColumn("{task.percentage:>5.1f}%"), TimeRemainingColumn(),
+    def __init__(self, label: str, total: float, *, elapsed: bool = False) -> None:
+        from rich.progress import (
+            BarColumn,
+            Progress,
+            TextColumn,
+            TimeElapsedColumn,
+            TimeRemainingColumn,
+        )
+
+        clock = TimeElapsedColumn() if elapsed else TimeRemainingColumn()
+        self._bar = Progress(TextColumn("{task.description:<32}"), BarColumn(),
+                             TextColumn("{task.percentage:>5.1f}%"), clock,
                              console=err, transient=True, disable=not err.is_terminal)
         self._label, self._total = label, total
 
     def __enter__(self):
         self._bar.start()
         task = self._bar.add_task(self._label, total=self._total)
-        return lambda done: self._bar.update(task, completed=done)
+
+        def advance(done: float, label: str | None = None) -> None:
+            if label is None:
+                self._bar.update(task, completed=done)
+            else:
+                self._bar.update(task, completed=done, description=label)
+
+        return advance
 
     def __exit__(self, *exc) -> None:
         self._bar.stop()
@@ -266,7 +334,6 @@ def _register_lazy(name: str, module: str, attr: str) -> None:
     app.command(name=name)(getattr(importlib.import_module(module), attr))
 
 
-_register_lazy("paper", "spallkit.paper.app", "paper_command")
 _register_lazy("sweep", "spallkit.sweep.command", "sweep_command")
 
 
