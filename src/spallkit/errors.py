@@ -21,3 +21,11 @@ class NoEquilibriumError(SpallkitError):
 
 class SimulationError(SpallkitError):
     """The time integration of Eq. 9 failed (step-size underflow, non-finite state)."""
+
+
+class SignalError(SpallkitError, ValueError):
+    """A recording is unreadable or unfit for analysis."""
+
+
+class CalibrationError(SpallkitError, ValueError):
+    """The records or the calibration settings cannot give a calibration."""

@@ -17,11 +17,9 @@ from pathlib import Path
 
 import numpy as np
 
-from ..errors import SpallkitError
+from ..errors import SignalError
 
-
-class SignalError(SpallkitError, ValueError):
-    """A recording that cannot be read or is unfit for analysis."""
+__all__ = ["Signal", "SignalError", "check_signal", "parse_channel_map", "read_signal"]
 
 
 @dataclass(frozen=True)

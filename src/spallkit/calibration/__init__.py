@@ -1,0 +1,1 @@
+"""Calibration of the model from a machine's own records (beyond the paper)."""

@@ -1,0 +1,319 @@
+"""Fit the assembly of a case to the modes that a machine's records show.
+
+Bayesian model updating (J. L. Beck and L. S. Katafygiotis, "Updating models and their
+uncertainties. I: Bayesian statistical framework", J. Eng. Mech. 124, 1998; the
+sensitivity-based, regularised form of M. I. Friswell and J. E. Mottershead, *Finite
+Element Model Updating in Structural Dynamics*, Kluwer, 1995, ch. 6): the free parameters'
+log scale factors ``s`` get the maximum a posteriori estimate of
+
+    sum_data ((log S_meas - log S_model(s)) / sigma)^2 + sum_params ((s - mu) / sigma_p)^2,
+
+where ``S_model`` is the linearised assembly's spectrum under roughness
+(:func:`spallkit.model.response.roughness_response_psd`), scaled and lifted by a free level
+and white floor in each mode window (non-negative least squares), and ``sigma`` is the
+scatter of a Welch log PSD (:mod:`spallkit.calibration.identify`). It is solved in two
+stages with ``scipy.optimize.least_squares``: first the identified mode frequencies and
+damping ratios against the model's Eq. (22) (smooth, gives the start), then the spectra.
+
+The posterior covariance is the inverse of the Gauss-Newton Hessian, with the data term
+inflated by the reduced chi-square where the model does not fit to within the noise (the
+Birge ratio), so that a poor fit widens the uncertainties instead of hiding. A parameter
+is *determined by the records* when its posterior standard deviation is well below its
+prior's; masses and stiffnesses trade off (the modes fix ratios such as ``k / m``, not
+their common scale), which the verdict states.
+"""
+
+from __future__ import annotations
+
+import datetime as _dt
+import math
+from collections.abc import Mapping, Sequence
+from dataclasses import dataclass, field
+
+import numpy as np
+from scipy.optimize import least_squares, nnls
+
+from ..errors import CalibrationError
+from ..estimator.recording import Signal
+from ..model.modes import MODE_LABELS, modal_analysis
+from ..model.params import Case
+from ..model.response import roughness_response_psd
+from .identify import IdentifiedMode, ModeIdentification, identify_modes
+from .parameters import apply_factors, plan_fit
+
+#: Search bands reach this factor either side of the nominal model's mode range: each
+#: parameter may be off by a factor of two, so a frequency by about that much.
+SEARCH_FACTOR = 2.5
+#: The spectral fit uses a window of this many half-power bandwidths either side of a
+#: visible mode (f_n (1 +- WINDOW_BANDWIDTHS zeta)).
+WINDOW_BANDWIDTHS = 4.0
+#: Stage one weighs log frequencies and log damping ratios with at least these scatters:
+#: the mean over a ball pass of Eq. (22) is not what a spectrum's peak shows when the
+#: stiffness varies with the cage angle, so stage one only has to land near the answer.
+STAGE1_LOG_F_SIGMA = 0.03
+STAGE1_LOG_ZETA_SIGMA = 0.2
+#: Verdict thresholds on posterior / prior standard deviation of a log factor.
+DETERMINED = 0.5
+PARTLY = 0.9
+#: Cage angles of the modal analysis in stage one.
+STAGE1_CAGE_STEPS = 12
+
+
+@dataclass(frozen=True)
+class ParameterEstimate:
+    """One parameter after calibration, in its case-file unit."""
+
+    key: str
+    table: str
+    unit: str
+    nominal: float
+    value: float
+    std: float  # standard uncertainty (0 where fixed)
+    fitted: bool
+    verdict: str  # "determined", "partly determined", "not determined (prior)", "fixed"
+
+    def to_dict(self) -> dict:
+        return {"key": self.key, "table": self.table, "unit": self.unit,
+                "nominal": self.nominal, "value": self.value, "std": self.std,
+                "fitted": self.fitted, "verdict": self.verdict}
+
+
+@dataclass(frozen=True)
+class CalibrationResult:
+    """What :func:`calibrate` found: the calibrated case and how sure it is."""
+
+    success: bool
+    message: str
+    case: Case
+    parameters: tuple[ParameterEstimate, ...]
+    measured: tuple[IdentifiedMode, ...]
+    model_modes: dict  # label -> {"frequency_hz", "damping_ratio"} of the calibrated model
+    nominal_modes: dict
+    residual_rms: float  # RMS of the weighted log-spectral residual (1: at the noise)
+    verdict: str
+    records: tuple[str, ...] = ()
+    created_utc: str = ""
+    identifications: tuple[ModeIdentification, ...] = field(default=(), repr=False)
+    #: per window: (label, channel, frequency_hz, measured, nominal model, fitted model)
+    windows: tuple = field(default=(), repr=False)
+
+    def uncertainty(self) -> dict[str, float]:
+        """Standard uncertainty of each fitted parameter, case-file key -> value."""
+        return {p.key: p.std for p in self.parameters if p.fitted}
+
+    def to_dict(self) -> dict:
+        return {"success": self.success, "message": self.message,
+                "parameters": [p.to_dict() for p in self.parameters],
+                "measured_modes": [m.to_dict() for m in self.measured],
+                "model_modes": self.model_modes, "nominal_modes": self.nominal_modes,
+                "residual_rms": self.residual_rms, "identifiability": self.verdict,
+                "records": list(self.records), "created_utc": self.created_utc}
+
+
+def mean_modes(case: Case, cage_steps: int = STAGE1_CAGE_STEPS) -> dict:
+    """Mean over a ball pass of each mode's frequency and damping ratio (Eq. 22), and its
+    range: ``label -> {"frequency_hz", "damping_ratio", "f_min_hz", "f_max_hz"}``."""
+    ds = modal_analysis(case.with_defect(None), cage_steps=cage_steps)
+    f, z = ds.natural_frequency_hz, ds.damping_ratio
+    return {m: {"frequency_hz": float(f.sel(mode=m).mean()),
+                "damping_ratio": float(z.sel(mode=m).mean()),
+                "f_min_hz": float(f.sel(mode=m).min()),
+                "f_max_hz": float(f.sel(mode=m).max())} for m in MODE_LABELS}
+
+
+def search_bands(case: Case, sample_rate_hz: float) -> dict[str, tuple[float, float]]:
+    """Where each mode is sought: the nominal model's range, widened by SEARCH_FACTOR."""
+    out = {}
+    for label, m in mean_modes(case).items():
+        lo = m["f_min_hz"] / SEARCH_FACTOR
+        hi = min(m["f_max_hz"] * SEARCH_FACTOR, 0.45 * sample_rate_hz)
+        if hi > 1.2 * lo:
+            out[label] = (lo, hi)
+    return out
+
+
+def _window(mode: IdentifiedMode, spectrum) -> tuple[np.ndarray, np.ndarray, int]:
+    f, p, n_avg = spectrum
+    half = WINDOW_BANDWIDTHS * max(mode.damping_ratio, 0.01)
+    keep = (f >= mode.frequency_hz / (1 + half)) & (f <= mode.frequency_hz * (1 + half)) \
+        & (p > 0)
+    return f[keep], p[keep], n_avg
+
+
+def _scaled(measured: np.ndarray, model: np.ndarray) -> np.ndarray:
+    """``a model + b`` with ``a, b >= 0`` closest to ``measured`` in relative terms."""
+    w = 1.0 / measured
+    design = np.column_stack([model * w, w])
+    coef, _ = nnls(design, np.ones_like(measured))
+    return np.maximum(design @ coef / w, 1e-300)
+
+
+def calibrate(records: Sequence[Signal], case: Case, *, fixed: Sequence[str] = (),
+              priors: Mapping[str, Sequence[float]] | None = None,
+              names: Sequence[str] | None = None) -> CalibrationResult:
+    """Calibrate the assembly of ``case`` on records of the machine.
+
+    Parameters
+    ----------
+    records : sequence of Signal
+        Housing acceleration records at the case's operating point; a healthy baseline is
+        best (a fault shifts the modes it excites).
+    case : Case
+        The nominal machine; its defect is ignored.
+    fixed : sequence of str
+        Case-file keys of parameters that are known (e.g. ``"inner_mass_kg"``).
+    priors : mapping, optional
+        Case-file key -> ``[low, high]``, a 90 % range; ``load_N`` makes the load a
+        fitted parameter.
+    names : sequence of str, optional
+        Names of the records for the provenance.
+
+    Returns
+    -------
+    CalibrationResult
+
+    Raises
+    ------
+    CalibrationError
+        When no record shows a rigid-body mode, or the settings are inconsistent.
+    """
+    case = case.with_defect(None)
+    plan = plan_fit(case, fixed=fixed, priors=priors)
+    names = tuple(names) if names is not None else tuple(f"record {i + 1}"
+                                                         for i in range(len(records)))
+    idents, windows = [], []
+    for rec in records:
+        ident = identify_modes(rec.channels, rec.sample_rate_hz,
+                               search_bands(case, rec.sample_rate_hz))
+        idents.append(ident)
+        for m in ident.visible:
+            f, p, n_avg = _window(m, ident.spectra[(m.label, m.channel)])
+            if f.size >= 8:
+                windows.append((m, f, p, n_avg))
+    visible = [m for ident in idents for m in ident.visible]
+    if not windows:
+        why = "; ".join(sorted({f"{m.label}: {m.note}" for i in idents for m in i.modes}))
+        raise CalibrationError("no rigid-body mode is visible in the records (" + why
+                               + "); record the machine running, with the sensor on the "
+                               "bearing housing, for at least 1 s")
+    free = plan.free_parameters
+    mu = np.array([p.mean for p, f in zip(plan.priors, plan.free, strict=True) if f])
+    sig = np.array([p.sigma for p, f in zip(plan.priors, plan.free, strict=True) if f])
+    nominal_modes = mean_modes(case)
+
+    # stage one: identified modes against the mean modes of Eq. (22)
+    def stage1(s):
+        c = apply_factors(case, plan, s)
+        mm = mean_modes(c)
+        r = []
+        for m in visible:
+            s_f = max(m.frequency_std_hz / m.frequency_hz, STAGE1_LOG_F_SIGMA)
+            s_z = max(m.damping_ratio_std / m.damping_ratio, STAGE1_LOG_ZETA_SIGMA)
+            r.append(math.log(m.frequency_hz / mm[m.label]["frequency_hz"]) / s_f)
+            r.append(math.log(m.damping_ratio / mm[m.label]["damping_ratio"]) / s_z)
+        return np.concatenate([r, (s - mu) / sig])
+
+    lower, upper = mu - 4 * sig, mu + 4 * sig
+    if free:
+        start = least_squares(stage1, mu, bounds=(lower, upper), x_scale=sig,
+                              diff_step=1e-4).x
+    else:
+        start = mu
+
+    freqs = [f for _, f, _, _ in windows]
+    chans = [0 if m.channel == "ax" else 1 for m, _, _, _ in windows]
+    weights = [math.sqrt(n_avg) for _, _, _, n_avg in windows]
+    all_f = np.concatenate(freqs)
+    cuts = np.cumsum([0] + [f.size for f in freqs])
+
+    def model_windows(s):
+        psd = roughness_response_psd(apply_factors(case, plan, s), all_f)
+        return [_scaled(p, psd[cuts[i]:cuts[i + 1], chans[i]])
+                for i, (_, _, p, _) in enumerate(windows)]
+
+    def data_residual(s):
+        return np.concatenate([(np.log(p) - np.log(m)) * w for (_, _, p, _), m, w
+                               in zip(windows, model_windows(s), weights, strict=True)])
+
+    def stage2(s):
+        return np.concatenate([data_residual(s), (s - mu) / sig])
+
+    n_data = int(all_f.size)
+    if free:
+        sol = least_squares(stage2, np.clip(start, lower, upper), bounds=(lower, upper),
+                            x_scale=sig, diff_step=1e-4)
+        s_hat, jac = sol.x, sol.jac
+        r_data = data_residual(s_hat)
+        chi2 = float(np.sum(r_data ** 2))
+        birge = max(1.0, chi2 / max(1, n_data - len(free)))
+        j_data = jac[:n_data]
+        info = j_data.T @ j_data / birge + np.diag(1.0 / sig ** 2)
+        cov = np.linalg.inv(info)
+        post = np.sqrt(np.diag(cov))
+    else:
+        s_hat, post = start, np.array([])
+        r_data = data_residual(s_hat)
+        chi2 = float(np.sum(r_data ** 2))
+        j_data = np.zeros((n_data, 0))
+    calibrated = apply_factors(case, plan, s_hat)
+    estimates, k = [], 0
+    for p, nom, is_free in zip(plan.parameters, plan.nominal, plan.free, strict=True):
+        if is_free:
+            value = nom * math.exp(s_hat[k])
+            ratio = post[k] / sig[k]
+            verdict = ("determined" if ratio < DETERMINED else "partly determined"
+                       if ratio < PARTLY else "not determined (prior)")
+            # a log-normal's standard deviation, for the case file
+            std = value * math.sqrt(math.exp(post[k] ** 2) - 1.0)
+            estimates.append(ParameterEstimate(p.key, p.table, p.unit, nom, value, std,
+                                               True, verdict))
+            k += 1
+        else:
+            estimates.append(ParameterEstimate(p.key, p.table, p.unit, nom, p.get(case),
+                                               0.0, False, "fixed"))
+    verdict = _verdict(estimates, j_data, sig, free)
+    fitted_modes = mean_modes(calibrated)
+    nominal_windows = model_windows(np.zeros_like(s_hat)) if free else model_windows(s_hat)
+    final_windows = model_windows(s_hat)
+    shown = tuple((m.label, m.channel, f, p, nom_w, fin_w) for (m, f, p, _), nom_w, fin_w
+                  in zip(windows, nominal_windows, final_windows, strict=True))
+    rms = math.sqrt(chi2 / max(1, n_data))
+    labels = sorted({m.label for m in visible})
+    message = (f"calibrated on {', '.join(labels)} of {len(records)} record(s); residual "
+               f"{rms:.2f} of the spectral noise")
+    return CalibrationResult(
+        success=True, message=message, case=calibrated, parameters=tuple(estimates),
+        measured=tuple(m for i in idents for m in i.modes), model_modes=fitted_modes,
+        nominal_modes=nominal_modes, residual_rms=rms, verdict=verdict, records=names,
+        created_utc=_dt.datetime.now(_dt.UTC).isoformat(timespec="seconds"),
+        identifications=tuple(idents), windows=shown)
+
+
+def _verdict(estimates, j_data: np.ndarray, sig: np.ndarray, free) -> str:
+    """The identifiability verdict in words."""
+    fitted = [e for e in estimates if e.fitted]
+    if not fitted:
+        return "every parameter is fixed: nothing was fitted"
+    det = [e.key for e in fitted if e.verdict == "determined"]
+    part = [e.key for e in fitted if e.verdict == "partly determined"]
+    prior = [e.key for e in fitted if e.verdict.startswith("not determined")]
+    words = []
+    if det:
+        words.append("determined by the records: " + ", ".join(det))
+    if part:
+        words.append("partly determined: " + ", ".join(part))
+    if prior:
+        words.append("not determined by the records (they keep their prior): "
+                     + ", ".join(prior))
+    # the common scale of masses and stiffnesses (and damping, and K^(3/2)) leaves every
+    # frequency and damping ratio unchanged: is it informed at all?
+    scale = np.array([1.5 if p.key == "load_deflection_factor" else
+                      0.0 if p.key in ("load_N", "contact_damping_ratio") else 1.0
+                      for p in free])
+    if scale.any():
+        u = scale / np.linalg.norm(scale)
+        along = float(np.linalg.norm(j_data @ (u * sig))) if j_data.size else 0.0
+        if along < 1.0:
+            words.append("masses and stiffnesses trade off: the records fix their ratios "
+                         "(the mode frequencies), not their common scale")
+    return "; ".join(words)
