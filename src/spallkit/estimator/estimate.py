@@ -36,7 +36,7 @@ model), :mod:`~spallkit.estimator.search` (the strategies) and
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass, replace
+from dataclasses import dataclass, field, replace
 
 import numpy as np
 
@@ -58,6 +58,7 @@ from .search import (
 )
 from .settings import DEFAULT_SETTINGS, EstimatorSettings
 from .stage1 import EventTiming, Stage1Result, run_stage1
+from .verdict import BELOW_RESOLUTION, judge, posterior
 
 
 @dataclass(frozen=True)
@@ -83,6 +84,16 @@ class EstimateResult:
     #: measured mode-band PSD per channel ``(frequency_hz, psd)`` or None, for plots
     spectra: tuple = ()
     analysis_start_s: float = 0.0
+    #: 90 % interval of the extent (rad), calibration uncertainty included
+    extent_interval_rad: tuple[float, float] | None = None
+    branch_probabilities: dict = field(default_factory=dict)  # k -> probability
+    #: "sized", "branch uncertain", "below resolution", "near a multiple of the ball spacing"
+    size_class: str | None = None
+    bound_rad: tuple[float, float] | None = None  # the bound of a bound-only answer
+    answer: str = ""  # the answer in words (text line and figure headline)
+    assembly: str = ""  # which assembly was used, and whether it was calibrated
+    calibrated: bool = False
+    mm_per_rad: float = float("nan")  # arc length of a radian on the outer raceway, mm
 
     @property
     def extent_deg(self) -> float | None:
@@ -100,9 +111,25 @@ class EstimateResult:
         return None if self.depth_m is None else self.depth_m * 1e6
 
     def to_dict(self) -> dict:
+        def deg(pair):
+            return None if pair is None else [math.degrees(v) for v in pair]
+
+        def mm(pair):
+            return None if pair is None else [v * self.mm_per_rad for v in pair]
+
+        below = self.size_class == BELOW_RESOLUTION and self.bound_rad is not None
         return {
-            "success": self.success, "message": self.message, "extent_deg": self.extent_deg,
-            "extent_mm": self.extent_mm, "order": self.order, "family": self.family,
+            "success": self.success, "message": self.message, "answer": self.answer,
+            "size_class": self.size_class, "extent_deg": self.extent_deg,
+            "extent_mm": self.extent_mm,
+            "extent_interval_deg": deg(self.extent_interval_rad),
+            "extent_interval_mm": mm(self.extent_interval_rad),
+            "upper_bound_mm": self.bound_rad[1] * self.mm_per_rad if below else None,
+            "bound_deg": deg(self.bound_rad), "bound_mm": mm(self.bound_rad),
+            "branch_probabilities": {str(k): v for k, v in
+                                     self.branch_probabilities.items()},
+            "assembly": self.assembly, "calibrated": self.calibrated,
+            "order": self.order, "family": self.family,
             "depth_um": self.depth_um,
             "delta_t_s": self.delta_t_s, "delta_t_std_s": self.delta_t_std_s,
             "delta_t_events_s": self.delta_t_events_s,
@@ -163,13 +190,18 @@ def estimate_defect(
     """
     model = ForwardModel(case, center_rad=center_rad, settings=settings)
     s1 = run_stage1(signal, model, settings=settings)
+    cal = model.case.calibration
+    which = {"assembly": model.assembly_description(),
+             "calibrated": cal is not None and cal.calibrated,
+             "mm_per_rad": model.arc_length_m(1.0) * 1e3}
     if not s1.detected:
-        return EstimateResult(success=True, message=s1.fault.message, fault=s1.fault_info)
+        return EstimateResult(success=True, message=s1.fault.message, fault=s1.fault_info,
+                              **which)
     try:
         return _stage_two(model, s1, depth_m, max_order)
     except NoEquilibriumError as exc:  # a physics dead end must not crash an analysis
         return EstimateResult(success=False, fault=s1.fault_info, message=(
-            f"an outer-race fault is present, but sizing stopped: {exc}"))
+            f"an outer-race fault is present, but sizing stopped: {exc}"), **which)
 
 
 def _stage_two(model: ForwardModel, s1: Stage1Result, depth_m: float | None,
@@ -208,7 +240,8 @@ def _stage_two(model: ForwardModel, s1: Stage1Result, depth_m: float | None,
     if not scored:
         return EstimateResult(success=False, fault=s1.fault_info, timing=tm, message=(
             "an outer-race fault is present but no defect size the bearing can carry "
-            "reproduces it; check the load and speed in the case file"))
+            "reproduces it; check the load and speed in the case file"),
+            assembly=model.assembly_description(), mm_per_rad=model.arc_length_m(1.0) * 1e3)
     prob = posterior(np.array([c.score for c in scored]), settings=st)
     scored = [replace(c, probability=float(p)) for c, p in zip(scored, prob, strict=True)]
     best = scored[int(np.argmax(prob))]
@@ -242,30 +275,26 @@ def _stage_two(model: ForwardModel, s1: Stage1Result, depth_m: float | None,
     dt_std = tm.gap_std_error * tm.pass_period_s
     others = sorted(scored, key=lambda c: -c.probability) + dropped
     extent_m = model.arc_length_m(best.extent_rad)
-    msg = (f"outer-race defect of {best.extent_deg:.1f} deg ({extent_m * 1e3:.2f} mm), "
-           f"branch k = {best.order}, confidence {conf:.2f}")
+    verdict = judge(np.array([c.extent_rad for c in scored]),
+                    np.array([c.probability for c in scored]), spacing_rad=s,
+                    timing_std_rad=None if close else tm.gap_std_error * s,
+                    calibration_std_rad=model.offset_std_rad(), events_merged=close,
+                    arc_m_per_rad=model.arc_length_m(1.0), best_extent_rad=best.extent_rad,
+                    settings=st)
+    msg = (f"outer-race defect: {verdict.words}; branch "
+           f"k = {best.order}, confidence {conf:.2f}; {model.assembly_description()}")
     if notes:
         msg += "; " + "; ".join(notes)
+    cal = model.case.calibration
     return EstimateResult(
         success=True, message=msg, fault=s1.fault_info, extent_rad=float(best.extent_rad),
         extent_m=float(extent_m), order=best.order, family=best.family,
         depth_m=best.depth_m, delta_t_s=float(dt), delta_t_std_s=float(dt_std),
         delta_t_events_s=float(dt_events), confidence=conf, ambiguous=bool(notes),
         candidates=tuple(others), timing=tm, spectra=tuple(meas.band_psd),
-        analysis_start_s=s1.skip_s)
-
-
-def posterior(scores: np.ndarray, *, settings: EstimatorSettings = DEFAULT_SETTINGS
-              ) -> np.ndarray:
-    """Posterior over candidates from their scores: the profile likelihood
-    ``S^(-n/2)`` with ``n = effective_points``, normalised (flat prior).
-
-    Examples
-    --------
-    >>> p = posterior(np.array([0.01, 0.02]))
-    >>> round(float(p[0]), 3)  # 2^4 : 1
-    0.941
-    """
-    logl = -0.5 * settings.effective_points * np.log(np.maximum(scores, 1e-12))
-    w = np.exp(logl - logl.max())
-    return w / w.sum()
+        analysis_start_s=s1.skip_s, extent_interval_rad=verdict.interval_rad,
+        branch_probabilities=verdict.branch_probabilities, size_class=verdict.size_class,
+        bound_rad=verdict.bound_rad, answer=verdict.words,
+        assembly=model.assembly_description(),
+        calibrated=cal is not None and cal.calibrated,
+        mm_per_rad=model.arc_length_m(1.0) * 1e3)

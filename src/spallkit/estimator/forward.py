@@ -165,6 +165,30 @@ class ForwardModel:
                                      b.load_deflection_factor, stribeck=st.offset_stribeck)
         return 2 * math.sqrt(2 * b.ball_radius_m * d_ref) / b.outer_race_radius_m
 
+    def offset_std_rad(self) -> float:
+        """Standard uncertainty of the de-/restressing offsets' share (``2 u``) of an
+        estimated extent, from the uncertainty of the load-deflection factor and the load:
+        ``u`` goes as ``(F / K)^(1/3)`` (Eqs. 5 and 8), so its relative uncertainty is a
+        third of theirs combined."""
+        st, cal = self.settings, self.case.calibration
+        if cal is None or not cal.calibrated:
+            s_k, s_f = st.uncalibrated_log_std, 0.0
+        else:
+            s_k, s_f = cal.log_std_of("load_deflection_factor", 0.0), cal.log_std_of(
+                "load_N", 0.0)
+        return 2 * self.destress_offset_rad() * math.hypot(s_k, s_f) / 3.0
+
+    def assembly_description(self) -> str:
+        """Which assembly the estimate used, in words."""
+        cal = self.case.calibration
+        if cal is None:
+            return "nominal assembly from the case file (not calibrated)"
+        if not cal.calibrated:
+            return "assembly not calibrated"
+        on = ", ".join(cal.records) if cal.records else "records of the machine"
+        return f"assembly calibrated on {on}" + (f" ({cal.created_utc})" if cal.created_utc
+                                                  else "")
+
     def mode_bands(self, extent_rad: float, depth_m: float) -> dict:
         """Range (Hz) of the bearing modes x2 and y2 over a ball pass for a candidate
         (Fig. 3b, d)."""

@@ -203,6 +203,21 @@ class EstimatorSettings:
     shown_candidates: int = 3
     shown_probability: float = 1e-3
 
+    # --- Intervals and size classes -----------------------------------------------------
+    #: signal: coverage of the reported extent interval.
+    interval_level: float = 0.9
+    #: tuned: standard deviation of the estimator's own error within the right branch
+    #: (model and search), added to the timing and calibration terms; set on the tuning
+    #: stream so that the intervals cover as stated (0.4 deg).
+    extent_floor_std_rad: float = 0.4 * _DEG
+    #: tuned: the same where the events merge and the timing is not used (1 deg).
+    close_extent_std_rad: float = 1.0 * _DEG
+    #: physics: relative uncertainty of the load-deflection factor in a case that was not
+    #: calibrated: a factor of two at 90 % (the brief's "known to a factor of two").
+    uncalibrated_log_std: float = math.log(2.0) / 1.6448536269514722
+    #: signal: the best branch must hold this much probability for a "sized" answer.
+    sized_probability: float = 0.9
+
 
 #: The settings every estimate uses unless given others.
 DEFAULT_SETTINGS = EstimatorSettings()

@@ -155,6 +155,27 @@ class SpectrumSettings:
 
 
 @dataclass(frozen=True)
+class Calibration:
+    """How well the assembly of a case is known: the outcome of calibrating it on records
+    of the machine (:mod:`spallkit.calibration`), or ``None`` on a :class:`Case` whose
+    values are nominal.
+
+    ``log_std`` maps a calibrated parameter's case-file key (e.g. ``"outer_mass_kg"``) to
+    the standard deviation of its natural log: the relative standard uncertainty.
+    """
+
+    calibrated: bool = True
+    log_std: tuple[tuple[str, float], ...] = ()
+    records: tuple[str, ...] = ()
+    created_utc: str = ""
+    residual_rms: float = float("nan")
+
+    def log_std_of(self, key: str, default: float) -> float:
+        """The relative uncertainty of ``key``; ``default`` where it was not fitted."""
+        return dict(self.log_std).get(key, default)
+
+
+@dataclass(frozen=True)
 class Case:
     """Everything one analysis needs, in SI units."""
 
@@ -166,6 +187,7 @@ class Case:
     simulation: SimulationSettings = field(default_factory=SimulationSettings)
     spectrum: SpectrumSettings = field(default_factory=SpectrumSettings)
     resonator: Resonator | None = None
+    calibration: Calibration | None = None
 
     def with_defect(self, defect: Defect | None) -> Case:
         return replace(self, defect=defect)
