@@ -11,7 +11,6 @@ table, the key, the value and what is allowed.
 
 from __future__ import annotations
 
-import difflib
 import hashlib
 import math
 import tomllib
@@ -34,6 +33,7 @@ from .model.params import (
     SimulationSettings,
     SpectrumSettings,
 )
+from .validation import Wording, describe_error
 
 MM, UM, DEG = 1e-3, 1e-6, math.pi / 180.0
 
@@ -232,69 +232,9 @@ class CaseFile(_Table):
         )
 
 
-def _allowed(model: type[BaseModel], key: str) -> str:
-    """Describe a field's allowed range from its constraints, e.g. ``(0, 360)``."""
-    info = model.model_fields.get(key)
-    if info is None:
-        return ""
-    lo = hi = None
-    lo_open = hi_open = True
-    metadata = list(info.metadata)
-    for arg in getattr(info.annotation, "__args__", ()):  # Optional[Annotated[...]]
-        metadata += list(getattr(arg, "__metadata__", ()))
-    for m in metadata:
-        if isinstance(m, Gt):
-            lo = m.gt
-        elif isinstance(m, Ge):
-            lo, lo_open = m.ge, False
-        elif isinstance(m, Lt):
-            hi = m.lt
-        elif isinstance(m, Le):
-            hi, hi_open = m.le, False
-    if lo is None and hi is None:
-        return ""
-    left = "(" if lo_open or lo is None else "["
-    right = ")" if hi_open or hi is None else "]"
-    return (f"; allowed range {left}{'-inf' if lo is None else lo}, "
-            f"{'inf' if hi is None else hi}{right}")
-
-
-_TABLES: dict[str, type[_Table]] = {
-    "bearing": BearingTable, "assembly": AssemblyTable, "operating": OperatingTable,
-    "damping": DampingTable, "defect": DefectTable, "simulation": SimulationTable,
-    "spectrum": SpectrumTable, "resonator": ResonatorTable,
-}
-
-
-def _describe(error: dict[str, Any]) -> str:
-    loc = [str(p) for p in error["loc"]]
-    kind = error["type"]
-    table = loc[0] if loc else ""
-    key = loc[1] if len(loc) > 1 and not loc[1].isdigit() else ""
-    # pydantic adds union-branch names (e.g. "function-after[...]") to the location
-    key = "" if key.startswith(("function", "constrained", "list", "float", "int")) else key
-    if kind == "extra_forbidden":
-        if len(loc) == 1:
-            close = difflib.get_close_matches(table, list(CaseFile.model_fields), n=1)
-            hint = f"; did you mean [{close[0]}]?" if close else ""
-            return (f"unknown table [{table}]{hint}; allowed tables: "
-                    + ", ".join(f"[{t}]" for t in CaseFile.model_fields))
-        model = _TABLES.get(table)
-        names = list(model.model_fields) if model else []
-        close = difflib.get_close_matches(loc[-1], names, n=1, cutoff=0.6)
-        hint = f"; did you mean '{close[0]}'? (units are part of the key)" if close else ""
-        return f"[{table}] unknown key '{loc[-1]}'{hint}; allowed keys: {', '.join(names)}"
-    if kind == "missing":
-        if len(loc) == 1:
-            return f"missing table [{table}]"
-        return f"[{table}] missing key '{loc[-1]}'"
-    msg = error["msg"].removeprefix("Value error, ")
-    if kind == "value_error" and not key:
-        return f"[{table}] {msg}"
-    where = f"[{table}] {key}" if key else f"[{table}]"
-    value = error.get("input")
-    rng = _allowed(_TABLES[table], key) if key and table in _TABLES else ""
-    return f"{where} = {value!r}: {msg[0].lower() + msg[1:]}{rng}"
+# Units are part of every key name (ball_radius_mm), the likeliest cause of an unknown key.
+_WORDING = Wording(note=lambda model: "" if model is CaseFile else
+                   " (units are part of the key names)")
 
 
 def parse_case(data: dict[str, Any], *, source: str = "case") -> Case:
@@ -306,12 +246,8 @@ def read_case_file(data: dict[str, Any], *, source: str = "case") -> CaseFile:
     try:
         return CaseFile.model_validate(data)
     except ValidationError as exc:
-        errors = exc.errors()
-        # a misspelt name shows up as unknown *and* missing: the unknown one explains it
-        first = next((e for e in errors if e["type"] == "extra_forbidden"), errors[0])
-        # one line, whatever the user's key names contain
-        message = _describe(first).replace("\r", "\\r").replace("\n", "\\n")
-        raise CaseFileError(f"{source}: {message}") from None
+        raise CaseFileError(describe_error(exc, model=CaseFile, source=source,
+                                           wording=_WORDING)) from None
     except ValueError as exc:  # raised by a parameter object's own checks
         raise CaseFileError(f"{source}: {exc}") from None
 
