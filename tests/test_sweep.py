@@ -26,8 +26,8 @@ from spallkit.sweep import (
     load_sweep,
     plan_sweep,
     run_sweep,
-    sweep_command,
 )
+from spallkit.sweep.command import sweep_command
 from spallkit.sweep.features import simulation_features
 
 pytestmark = pytest.mark.timeout(300)
@@ -292,3 +292,15 @@ def test_cli_bad_file_and_resume_of_a_finished_sweep(folder):
     r = CliRunner().invoke(_app(), ["sweep", str(good), "--out", str(out), "--resume"])
     assert r.exit_code == 0, r.output
     assert "0 of 2 chunks computed" in r.stdout
+
+
+def test_importing_the_package_loads_no_dask_and_no_terminal_ui():
+    import subprocess
+    import sys
+
+    # workers import the package to unpickle their tasks; the terminal UI is command.py's
+    code = ("import sys, spallkit.sweep; print(sorted(m for m in "
+            "('dask', 'distributed', 'rich', 'typer') if m in sys.modules))")
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True,
+                         check=True, env={**os.environ, "PYTHONPATH": os.pathsep.join(sys.path)})
+    assert out.stdout.strip() == "[]"

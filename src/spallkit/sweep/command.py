@@ -8,7 +8,7 @@ from __future__ import annotations
 
 import time
 from pathlib import Path
-from typing import Annotated
+from typing import TYPE_CHECKING, Annotated
 
 import typer
 from rich.console import Console
@@ -22,6 +22,9 @@ from rich.progress import (
     TimeRemainingColumn,
 )
 from rich.text import Text
+
+if TYPE_CHECKING:
+    from .runner import SweepProgress
 
 _out = Console()
 _err = Console(stderr=True)
@@ -46,7 +49,7 @@ class _Bar:
         self._task = None
         self.last = None
 
-    def __call__(self, state) -> None:
+    def __call__(self, state: SweepProgress) -> None:
         self.last = state
         if self._task is None:
             if state.dashboard:
@@ -81,15 +84,15 @@ def sweep_command(
         "missing ones.")] = False,
 ) -> None:
     """Run a parameter sweep (modes or simulation) on Dask; write labelled netCDF."""
+    from .plan import load_sweep
     from .runner import run_sweep
-    from .spec import load_sweep, plan_sweep
 
-    spec = load_sweep(sweep_file)  # validates every point before a cluster starts
+    plan = load_sweep(sweep_file)  # validates every point before a cluster starts
     out_dir = Path(sweep_file.stem) if out is None else out
     bar = _Bar()
     start = time.perf_counter()
     try:
-        ds = run_sweep(spec, out_dir=out_dir, scheduler=scheduler, workers=workers,
+        ds = run_sweep(plan, out_dir=out_dir, scheduler=scheduler, workers=workers,
                        resume=resume, progress=bar)
     finally:
         bar.stop()
@@ -97,6 +100,6 @@ def sweep_command(
     state = bar.last
     computed = state.computed_chunks if state is not None else 0
     n, failed = int(ds.attrs["n_points"]), int(ds.attrs["n_failed"])
-    _out.print(f"{n} points ({failed} failed), {computed} of {plan_sweep(spec).n_chunks} chunks "
+    _out.print(f"{n} points ({failed} failed), {computed} of {plan.n_chunks} chunks "
                f"computed in {wall:.3g} s; wrote {out_dir / 'sweep.nc'}",
                highlight=False, markup=False, soft_wrap=True)

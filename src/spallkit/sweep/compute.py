@@ -14,7 +14,6 @@ import numpy as np
 
 from ..casefile import parse_case
 from ..errors import NoEquilibriumError, SpallkitError
-from .spec import point_dict
 
 #: Values of the ``status`` variable (CF ``flag_values`` / ``flag_meanings``).
 STATUS_OK, STATUS_NO_EQUILIBRIUM, STATUS_SIMULATION_FAILED, STATUS_ERROR = 0, 1, 2, 3
@@ -39,6 +38,22 @@ class ChunkTask:
     n_samples: int
 
 
+def point_dict(base: dict[str, Any], keys: tuple[str, ...], kinds: tuple[type, ...],
+               values: np.ndarray) -> dict[str, Any]:
+    """The base case-file dictionary with the axis keys set (copies only what changes).
+
+    ``keys`` are ``"table.key"`` names, ``kinds`` ``int`` or ``float`` for each, ``values``
+    one point, shape ``(n_axes,)``.
+    """
+    data = dict(base)
+    for key, kind, value in zip(keys, kinds, values, strict=True):
+        table, name = key.split(".", 1)
+        section = dict(data.get(table) or {})
+        section[name] = int(value) if kind is int else float(value)
+        data[table] = section
+    return data
+
+
 def flatten(summary: dict[str, Any], prefix: str = "") -> dict[str, float]:
     """Nested ``modes --json`` statistics to flat names: ``{"k_xx_N_per_m": {"mean": v}}``
     becomes ``k_xx_N_per_m_mean`` and ``modes.x1.f_mean_hz`` becomes ``modes_x1_f_mean_hz``."""
@@ -53,8 +68,19 @@ def flatten(summary: dict[str, Any], prefix: str = "") -> dict[str, float]:
 
 
 def run_chunk(task: ChunkTask) -> dict[str, Any]:
-    """Compute one chunk; a point that fails with a :class:`SpallkitError` becomes NaN with
-    a status code and message, any other exception is a bug and propagates."""
+    """Compute one chunk (this is the Dask task).
+
+    A point that fails with a :class:`SpallkitError` becomes NaN with a status code and a
+    message; any other exception is a bug and propagates.
+
+    Returns
+    -------
+    dict
+        ``index``, ``start`` (first point); ``stats``: statistic name -> array ``(m,)``
+        (units in the name, see :func:`units_of`); ``status``: int8 ``(m,)``;
+        ``message``: list of m str; ``signals``: None, or ``time_s`` ``(n_samples,)`` in s
+        and ``ax``, ``ay`` ``(m, n_samples)`` in m/s^2 when the task stores signals.
+    """
     rows = [point_dict(task.base_data, task.keys, task.kinds, v) for v in task.values]
     if task.compute == "modes":
         records = [_modes_point(row, task.cage_steps) for row in rows]

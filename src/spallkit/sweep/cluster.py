@@ -1,0 +1,142 @@
+"""The Dask side of a sweep: start a LocalCluster or reach a running scheduler, check its
+workers, and shut down what was started.
+
+dask.distributed is imported only here and only when a sweep connects, so validating a
+sweep file or reading its results does not pay for it.
+"""
+
+from __future__ import annotations
+
+import asyncio
+import contextlib
+import importlib.util
+import json
+import os
+from collections.abc import Iterator
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
+
+from .spec import SweepError
+
+
+@dataclass(frozen=True)
+class Connection:
+    """A connected ``distributed.Client`` and the dashboard address worth showing, if any."""
+
+    client: Any
+    dashboard: str | None
+
+
+@contextlib.contextmanager
+def connect(scheduler: str | None, workers: int | None) -> Iterator[Connection]:
+    """Connect to Dask for the length of a ``with`` block.
+
+    Parameters
+    ----------
+    scheduler : str or None
+        None: start a ``LocalCluster`` of ``workers`` processes (default one per core), one
+        thread each, and close it on exit. An address (``tcp://host:8786``) or a scheduler
+        file (``*.json``, as written by ``dask scheduler --scheduler-file``): use that
+        cluster, whose workers must run this spallkit version.
+    workers : int or None
+        With a ``scheduler``, wait until this many workers are connected.
+
+    Raises
+    ------
+    SweepError
+        The scheduler cannot be reached, or its workers lack spallkit or run another
+        version of it.
+    """
+    client, cluster = _open(scheduler, workers)
+    try:
+        # without bokeh a local dashboard page only says "install bokeh": do not advertise it
+        dashboard = _dashboard(client) if cluster is None or _has_bokeh() else None
+        yield Connection(client, dashboard)
+    finally:
+        client.close()
+        if cluster is not None:
+            cluster.close()
+
+
+def _open(scheduler: str | None, workers: int | None):
+    from dask.distributed import Client, LocalCluster
+
+    if scheduler is None:
+        n = workers or _cpu_count()
+        # processes, one thread each: the work is numpy/numba and a chunk runs serially.
+        cluster = LocalCluster(n_workers=n, threads_per_worker=1, processes=True,
+                               dashboard_address=":0")
+        return Client(cluster, set_as_default=False), cluster
+    address = _address(scheduler)
+    try:
+        # Probe first: a Client that fails in its constructor hangs the interpreter's exit
+        # for a minute trying to close itself.
+        asyncio.run(_probe(address))
+    except (OSError, TimeoutError, ValueError) as exc:
+        raise SweepError(f"--scheduler {scheduler}: cannot connect ({exc})") from None
+    client = Client(address, timeout="30s", set_as_default=False)
+    try:
+        if workers:
+            client.wait_for_workers(workers)
+        _check_workers(client)
+    except BaseException:
+        client.close()
+        raise
+    return client, None
+
+
+def _address(scheduler: str) -> str:
+    if not scheduler.endswith(".json"):
+        return scheduler
+    try:  # a scheduler file, as written by `dask scheduler --scheduler-file`
+        return json.loads(Path(scheduler).read_text(encoding="utf-8"))["address"]
+    except (OSError, ValueError, KeyError, TypeError) as exc:
+        raise SweepError(f"--scheduler {scheduler}: not a readable scheduler file ({exc})"
+                         ) from None
+
+
+async def _probe(address: str) -> None:
+    from distributed.comm import connect as comm_connect
+
+    comm = await comm_connect(address, timeout=10)
+    await comm.close()
+
+
+def _check_workers(client) -> None:
+    """Workers of an external cluster must run the same spallkit (same numbers)."""
+    from .. import __version__
+
+    def version() -> str:
+        import spallkit
+
+        return spallkit.__version__
+
+    try:
+        found = client.run(version)
+    except ModuleNotFoundError:
+        raise SweepError("the Dask workers cannot import spallkit; install it on them") from None
+    other = {w: v for w, v in found.items() if v != __version__}
+    if other:
+        worker, v = next(iter(other.items()))
+        raise SweepError(f"worker {worker} runs spallkit {v}, this client {__version__}; "
+                         "install the same version everywhere")
+
+
+def _cpu_count() -> int:
+    """Cores this process may run on (its affinity mask where the OS has one)."""
+    if hasattr(os, "sched_getaffinity"):
+        return max(1, len(os.sched_getaffinity(0)))
+    return max(1, os.cpu_count() or 1)
+
+
+def _has_bokeh() -> bool:
+    return importlib.util.find_spec("bokeh") is not None
+
+
+def _dashboard(client) -> str | None:
+    try:
+        services = client.scheduler_info().get("services", {})
+    except Exception:  # noqa: BLE001 - informational only
+        return None
+    return client.dashboard_link if "dashboard" in services else None
