@@ -27,7 +27,6 @@ from spallkit.sweep import (
     plan_sweep,
     run_sweep,
 )
-from spallkit.sweep.command import sweep_command
 from spallkit.sweep.features import simulation_features
 
 pytestmark = pytest.mark.timeout(300)
@@ -254,9 +253,8 @@ def test_missing_base_file(folder):
 
 
 def _app() -> typer.Typer:
-    app = typer.Typer(add_completion=False, pretty_exceptions_enable=False)
-    app.callback()(lambda: None)  # keep "sweep" a subcommand, as in spallkit's CLI
-    app.command(name="sweep")(sweep_command)
+    from spallkit.cli import app
+
     return app
 
 

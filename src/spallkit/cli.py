@@ -258,6 +258,53 @@ def paper(
               highlight=False, markup=False)
 
 
+@app.command()
+def sweep(
+    sweep_file: Annotated[Path, typer.Argument(
+        help="Sweep file (TOML), e.g. examples/sweep_extent_load.toml.", show_default=False)],
+    scheduler: Annotated[str | None, typer.Option(
+        "--scheduler", help="Dask scheduler address (tcp://host:8786) or scheduler file "
+        "(.json) [default: start a local cluster].", show_default=False)] = None,
+    workers: Annotated[int | None, typer.Option(
+        "--workers", min=1, max=100_000, help="Local worker processes [default: one per "
+        "core]; with --scheduler, wait until this many workers are connected.",
+        show_default=False)] = None,
+    out_dir: Annotated[Path | None, typer.Option(
+        "--out", help="Output folder: chunks/, sweep.json, sweep.nc [default: the sweep "
+        "file's name, in the current folder].", show_default=False)] = None,
+    resume: Annotated[bool, typer.Option(
+        "--resume", help="Keep the chunks of this sweep already in --out; compute only the "
+        "missing ones.")] = False,
+) -> None:
+    """Run a parameter sweep (modes or simulation) on Dask; write labelled netCDF."""
+    import time
+
+    from .sweep.plan import load_sweep
+    from .sweep.runner import run_sweep
+
+    plan = load_sweep(sweep_file)  # validates every point before a cluster starts
+    out_dir = Path(sweep_file.stem) if out_dir is None else out_dir
+    last = {}
+    start = time.perf_counter()
+    with _progress("sweep", None, unit="pt") as advance:
+        def progress(state) -> None:
+            if not last and state.dashboard:
+                err.print(f"dask dashboard: {state.dashboard}", markup=False,
+                          highlight=False, soft_wrap=True)
+            last["state"] = state
+            advance(state.done_points, total=state.total_points)
+
+        ds = run_sweep(plan, out_dir=out_dir, scheduler=scheduler, workers=workers,
+                       resume=resume, progress=progress)
+    wall = time.perf_counter() - start
+    state = last.get("state")
+    computed = state.computed_chunks if state is not None else 0
+    n, failed = int(ds.attrs["n_points"]), int(ds.attrs["n_failed"])
+    out.print(f"{n} points ({failed} failed), {computed} of {plan.n_chunks} chunks "
+              f"computed in {wall:.3g} s; wrote {out_dir / 'sweep.nc'}",
+              highlight=False, markup=False, soft_wrap=True)
+
+
 def _with_provenance(ds, case_file: Path):
     from . import __version__
     from .casefile import case_hash
@@ -271,34 +318,51 @@ def _with_provenance(ds, case_file: Path):
 class _progress:
     """The one progress bar of the command line: rich, on stderr, on a terminal only.
 
-    ``with _progress(label, total) as advance:`` yields ``advance(done, label=None)``,
-    which moves the bar to ``done`` of ``total`` and optionally renames the stage.
+    ``with _progress(label, total) as advance:`` yields ``advance(done, label=None,
+    total=None)``, which moves the bar to ``done`` (and optionally renames the stage or
+    resets the total). With ``unit`` (e.g. ``"pt"``) it counts items: done of total, the
+    rate per second and the time left.
     """
 
-    def __init__(self, label: str, total: float, *, elapsed: bool = False) -> None:
+    def __init__(self, label: str, total: float, *, elapsed: bool = False,
+                 unit: str | None = None) -> None:
         from rich.progress import (
             BarColumn,
+            MofNCompleteColumn,
             Progress,
+            ProgressColumn,
             TextColumn,
             TimeElapsedColumn,
             TimeRemainingColumn,
         )
+        from rich.text import Text
 
-        clock = TimeElapsedColumn() if elapsed else TimeRemainingColumn()
-        self._bar = Progress(TextColumn("{task.description:<32}"), BarColumn(),
-                             TextColumn("{task.percentage:>5.1f}%"), clock,
-                             console=err, transient=True, disable=not err.is_terminal)
+        class Rate(ProgressColumn):
+            def render(self, task) -> Text:
+                speed = task.finished_speed or task.speed
+                return Text(f"-- {unit}/s" if speed is None else f"{speed:.3g} {unit}/s")
+
+        if unit is None:
+            columns = [TextColumn("{task.description:<32}"), BarColumn(),
+                       TextColumn("{task.percentage:>5.1f}%"),
+                       TimeElapsedColumn() if elapsed else TimeRemainingColumn()]
+        else:
+            columns = [TextColumn("{task.description}"), BarColumn(), MofNCompleteColumn(),
+                       Rate(), TimeElapsedColumn(), TextColumn("eta"), TimeRemainingColumn()]
+        self._bar = Progress(*columns, console=err, transient=True,
+                             disable=not err.is_terminal)
         self._label, self._total = label, total
 
     def __enter__(self):
         self._bar.start()
         task = self._bar.add_task(self._label, total=self._total)
 
-        def advance(done: float, label: str | None = None) -> None:
-            if label is None:
-                self._bar.update(task, completed=done)
-            else:
-                self._bar.update(task, completed=done, description=label)
+        def advance(done: float, label: str | None = None, total: float | None = None
+                    ) -> None:
+            extra = {} if label is None else {"description": label}
+            if total is not None:
+                extra["total"] = total
+            self._bar.update(task, completed=done, **extra)
 
         return advance
 
@@ -324,17 +388,6 @@ def _print_modes(case, summary: dict) -> None:
         table.add_row(label, f"{m['f_min_hz']:.1f}", f"{m['f_max_hz']:.1f}",
                       f"{m['f_mean_hz']:.1f}", f"{m['zeta_mean']:.4f}")
     out.print(table)
-
-
-def _register_lazy(name: str, module: str, attr: str) -> None:
-    """Register a command whose implementation lives in its own module (imported on use,
-    so `spallkit --help` stays fast)."""
-    import importlib
-
-    app.command(name=name)(getattr(importlib.import_module(module), attr))
-
-
-_register_lazy("sweep", "spallkit.sweep.command", "sweep_command")
 
 
 def main() -> None:

@@ -65,7 +65,7 @@ def roughness_response_psd(case: Case, frequency_hz: np.ndarray, *,
     >>> from spallkit import paper_case
     >>> f = np.linspace(1000.0, 6000.0, 501)
     >>> p = roughness_response_psd(paper_case().with_defect(None), f)
-    >>> 2800 < f[np.argmax(p[:, 1])] < 3800  # the bearing mode y2 of Fig. 3(d)
+    >>> bool(2800 < f[np.argmax(p[:, 1])] < 3800)  # the bearing mode y2 of Fig. 3(d)
     True
     """
     f = np.asarray(frequency_hz, dtype=float)

@@ -3,8 +3,7 @@
 :func:`load_sweep` reads a sweep file and validates it, every point included, before any
 work; :func:`run_sweep` computes it in chunks, one Dask task each, writes every finished
 chunk to disk at once and combines them into ``out_dir/sweep.nc``. Dask itself is imported
-only when a sweep runs. The command line (``spallkit sweep``) is in
-:mod:`spallkit.sweep.command`.
+only when a sweep runs. The command line (``spallkit sweep``) is in :mod:`spallkit.cli`.
 
 Modules: :mod:`~spallkit.sweep.spec` (the sweep file format), :mod:`~spallkit.sweep.plan`
 (points, checks, chunk layout), :mod:`~spallkit.sweep.compute` (one chunk, on a worker),
