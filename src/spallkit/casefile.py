@@ -14,6 +14,7 @@ from __future__ import annotations
 import hashlib
 import math
 import tomllib
+from dataclasses import replace
 from importlib import resources
 from pathlib import Path
 from typing import Annotated, Any, Literal
@@ -26,6 +27,7 @@ from .model.bearing import Bearing
 from .model.defect import Defect, SquareDefect, TabulatedDefect
 from .model.params import (
     Assembly,
+    Calibration,
     Case,
     ContactDamping,
     OperatingPoint,
@@ -207,6 +209,55 @@ class SpectrumTable(_Table):
         return SpectrumSettings(**self.model_dump())
 
 
+class CalibrationTable(_Table):
+    """``[calibration]``: what is known before calibrating, and what a calibration found.
+
+    Before: ``fixed`` lists parameters that are known, ``[calibration.priors]`` gives a
+    90 % range ``[low, high]`` for others (``load_N`` makes the load unknown). After
+    ``spallkit calibrate``: ``calibrated = true``, the ``records`` it used, when, the fit's
+    ``residual_rms`` (1 = at the spectral noise), the ``fitted`` parameters and their
+    standard ``[calibration.uncertainty]`` in the unit of each key.
+    """
+
+    model_config = ConfigDict(extra="forbid", frozen=True, strict=False)
+
+    fixed: list[str] = []
+    priors: dict[str, list[Annotated[float, Finite]]] = {}
+    calibrated: bool = False
+    records: list[str] = []
+    created_utc: str = ""
+    residual_rms: Annotated[float, Ge(0)] | None = None
+    fitted: list[str] = []
+    uncertainty: dict[str, Annotated[float, Ge(0), Finite]] = {}
+
+    @model_validator(mode="after")
+    def _keys(self) -> CalibrationTable:
+        from .calibration.parameters import CALIBRATABLE
+
+        for where, keys in (("fixed", self.fixed), ("priors", self.priors),
+                            ("fitted", self.fitted), ("uncertainty", self.uncertainty)):
+            for key in keys:
+                if key not in CALIBRATABLE:
+                    raise ValueError(f"{where}: '{key}' is not a calibratable parameter; "
+                                     f"those are: {', '.join(CALIBRATABLE)}")
+        for key, rng in self.priors.items():
+            if len(rng) != 2 or not 0 < rng[0] < rng[1]:
+                raise ValueError(f"priors: {key} = {rng}: give a 90 % range [low, high] "
+                                 "with 0 < low < high (for load_N, the load magnitude in N)")
+        return self
+
+    def to_si(self, case: Case) -> Calibration | None:
+        if not self.calibrated:
+            return None
+        from .calibration.parameters import parameters_of
+
+        values = {p.key: p.get(case) for p in parameters_of(case)}
+        log_std = tuple((k, math.log1p((u / values[k]) ** 2) ** 0.5)
+                        for k, u in self.uncertainty.items() if values.get(k))
+        return Calibration(True, log_std, tuple(self.records), self.created_utc,
+                           float("nan") if self.residual_rms is None else self.residual_rms)
+
+
 class CaseFile(_Table):
     """The whole case file; table names as in ``paper.toml``."""
 
@@ -218,9 +269,10 @@ class CaseFile(_Table):
     simulation: SimulationTable = SimulationTable()
     spectrum: SpectrumTable = SpectrumTable()
     resonator: ResonatorTable | None = None
+    calibration: CalibrationTable = CalibrationTable()
 
     def to_case(self) -> Case:
-        return Case(
+        case = Case(
             bearing=self.bearing.to_si(),
             assembly=self.assembly.to_si(),
             operating=self.operating.to_si(),
@@ -230,6 +282,7 @@ class CaseFile(_Table):
             spectrum=self.spectrum.to_si(),
             resonator=None if self.resonator is None else self.resonator.to_si(),
         )
+        return replace(case, calibration=self.calibration.to_si(case))
 
 
 # Units are part of every key name (ball_radius_mm), the likeliest cause of an unknown key.
@@ -288,14 +341,34 @@ def case_hash(text_or_data: str | bytes) -> str:
     return hashlib.sha256(data).hexdigest()
 
 
-def case_to_toml(case_file: CaseFile) -> str:
-    """Write a validated case file back as TOML (the inverse of :func:`read_case_file`)."""
-    lines: list[str] = []
-    for table, value in case_file.model_dump(exclude_none=True).items():
-        lines.append(f"[{table}]")
-        for key, item in value.items():
-            lines.append(f"{key} = {_toml_value(item)}")
+def case_to_toml(case_file: CaseFile, *, header: str = "") -> str:
+    """Write a validated case file back as TOML (the inverse of :func:`read_case_file`).
+
+    Tables left at their defaults are omitted when empty (an unused ``[calibration]``);
+    ``header`` becomes leading ``#`` comment lines (provenance)."""
+    return toml_text(case_file.model_dump(exclude_none=True, exclude_defaults=False,
+                                          exclude={"calibration"}
+                                          if case_file.calibration == CalibrationTable()
+                                          else None), header=header)
+
+
+def toml_text(data: dict[str, Any], *, header: str = "") -> str:
+    """TOML for a dictionary of tables of scalars, lists and one level of sub-tables."""
+    lines = [f"# {line}".rstrip() for line in header.splitlines()]
+    if lines:
         lines.append("")
+    for table, value in data.items():
+        lines.append(f"[{table}]")
+        subs = {k: v for k, v in value.items() if isinstance(v, dict)}
+        for key, item in value.items():
+            if key not in subs:
+                lines.append(f"{key} = {_toml_value(item)}")
+        lines.append("")
+        for key, sub in subs.items():
+            if sub:
+                lines.append(f"[{table}.{key}]")
+                lines.extend(f"{k} = {_toml_value(v)}" for k, v in sub.items())
+                lines.append("")
     return "\n".join(lines)
 
 

@@ -19,6 +19,13 @@ from dataclasses import dataclass, replace
 from ..errors import CalibrationError
 from ..model.params import Case
 
+#: Case-file keys of the calibratable parameters (the contact damping under the name the
+#: case gives it: a ratio or a constant).
+CALIBRATABLE = ("load_deflection_factor", "inner_mass_kg", "outer_mass_kg",
+                "support_stiffness_x_N_per_m", "support_stiffness_y_N_per_m",
+                "support_damping_x_Ns_per_m", "support_damping_y_Ns_per_m",
+                "contact_damping_ratio", "contact_damping_Ns_per_m", "load_N")
+
 #: z of a two-sided 90 % normal interval: a "90 % range" spans +-1.645 sigma.
 Z90 = 1.6448536269514722
 #: Default prior: 90 % within a factor of two of the nominal value.
