@@ -7,11 +7,17 @@ import numpy as np
 import pytest
 
 from spallkit.errors import SimulationError
-from spallkit.model._numba import kernels as kn
 from spallkit.model.defect import TabulatedDefect
-from spallkit.model.dynamics import build_system, simulate, simulate_batch
-from spallkit.model.dynamics.equations import equations_of_motion
-from spallkit.model.dynamics.simulate import _initial_state
+from spallkit.model.dynamics import (
+    STATUS_OK,
+    build_system,
+    compiled_equations_of_motion,
+    equations_of_motion,
+    initial_state,
+    integrate_dopri5,
+    simulate,
+    simulate_batch,
+)
 from spallkit.model.params import ContactDamping, OperatingPoint, Resonator
 
 from .conftest import square
@@ -37,34 +43,47 @@ def _variants(paper):
 def test_kernel_matches_numpy_twin(paper, name):
     case = _variants(paper)[name]
     system = build_system(case, duration_s=0.5)
-    y0 = _initial_state(system)
+    y0 = initial_state(system)
     rng = np.random.default_rng(1)
     n = system.n_state
-    dydt = np.empty(n)
-    q = np.empty(case.bearing.n_balls)
     for t in np.linspace(0.0, 0.45, 400):
         y = y0.copy()
         y[:4] += rng.normal(0, 2e-6, 4)
         y[n // 2:n // 2 + 4] += rng.normal(0, 1e-3, 4)
         if n == 12:
             y[8:10] += rng.normal(0, 1e-7, 2)
-        kn.equations_of_motion(t, y, system.par, dydt, q)
+        dydt, q = compiled_equations_of_motion(t, y, system)
         ref, q_ref = equations_of_motion(t, y, system)
         scale = np.abs(ref).max()
         assert np.allclose(dydt, ref, rtol=1e-9, atol=1e-9 * scale), (t, dydt - ref)
         assert np.allclose(q, q_ref, rtol=1e-9, atol=1e-9)
 
 
+def test_integrator_outputs_are_the_right_hand_side_at_its_states(paper):
+    # The integrator writes accelerations and Q_j from the right-hand side at each output
+    # state. It compiles that right-hand side into itself, and numba does not invalidate a
+    # cached function when a function it calls changes in another file: this catches an
+    # integrator cached against an older motion.py.
+    table = _variants(paper)["table"]
+    for case in (paper, table, replace(paper, resonator=Resonator())):
+        res = simulate(case, duration_s=0.01)
+        half = res.system.n_state // 2
+        for k in (0, res.time_s.size // 2, res.time_s.size - 1):
+            dydt, q = compiled_equations_of_motion(res.time_s[k], res.state[k], res.system)
+            assert np.allclose(dydt[half:], res.acceleration[k], rtol=1e-13, atol=0)
+            assert np.allclose(q, res.contact_force_N[k], rtol=1e-13, atol=0)
+
+
 def test_initial_state_is_static_equilibrium(paper):
     # With the dashpot on ring velocities only, the quasi-static state is an exact rest point.
     case = replace(paper, damping=ContactDamping(ratio=1e-5, rate="relative"))
     system = build_system(case, duration_s=0.1)
-    dydt, _ = equations_of_motion(0.0, _initial_state(system), system)
+    dydt, _ = equations_of_motion(0.0, initial_state(system), system)
     assert np.abs(dydt[4:8]).max() < 1e-6  # m/s^2, against ~1e3 from any one ball
     # With the total rate, the balls' travel through the load zone loads the dashpot:
     # at most c w_c delta_max per ball.
     system = build_system(paper, duration_s=0.1)
-    dydt, q = equations_of_motion(0.0, _initial_state(system), system)
+    dydt, q = equations_of_motion(0.0, initial_state(system), system)
     delta_max = (q.max() / paper.bearing.load_deflection_factor) ** (2 / 3)
     w_c = 2 * math.pi * 7.98
     bound = system.contact_damping_Ns_per_m * w_c * delta_max * 9 / 0.3
@@ -83,10 +102,10 @@ def _free_oscillator(paper, *, h, t_end):
     y0[2], y0[3], y0[7] = 1e-6, -2e-6, 3e-3
     t_out = np.arange(0.0, t_end + h / 2, h)
     out_y = np.empty((t_out.size, 8))
-    stats = kn.integrate_dopri5(system.par, y0, y0, t_out, 1e-2, np.full(8, 1e10), h, h,
+    stats = integrate_dopri5(system.par, y0, y0, t_out, 1e-2, np.full(8, 1e10), h, h,
                                 10**7, out_y, np.empty((t_out.size, 4)),
                                 np.empty((t_out.size, 9)))
-    assert stats[3] == kn.STATUS_OK
+    assert stats[3] == STATUS_OK
     a = case.assembly
     exact = []
     for x0, v0, k, c in ((y0[2], y0[6], a.support_stiffness_x_N_per_m,

@@ -17,7 +17,7 @@ import numpy as np
 import xarray as xr
 
 from ..errors import NoEquilibriumError
-from ._numba.kernels import quasi_static_newton
+from ._numba.newton import quasi_static_newton
 from .bearing import Bearing, ball_angles
 from .contact import contact_force, hertz_deflection
 from .defect import Defect, depth_profile

@@ -1,12 +1,41 @@
 """Nonlinear time-domain simulation of the defective bearing (paper Section 2.5, Eqs. 9-14).
 
 :func:`simulate` integrates one case; :func:`simulate_batch` integrates many (different
-extents, loads or speeds) in one call. The compiled right-hand side and integrator live in
-:mod:`spallkit.model._numba.kernels`; :mod:`spallkit.model.dynamics.equations` is their
-plain-numpy twin.
+extents, loads or speeds) in one call. :func:`build_system` packs a case for the compiled
+kernels and :func:`initial_state` gives the quasi-static start.
+
+The right-hand side of Eq. (9) exists twice: :func:`equations_of_motion` (plain numpy,
+straight from the paper) and :func:`compiled_equations_of_motion` (the numba kernel of
+:mod:`spallkit.model._numba.motion`); the tests hold them equal. :func:`integrate_dopri5`
+is the compiled Dormand-Prince 5(4) integrator itself (:mod:`spallkit.model._numba.dopri5`),
+for callers that drive it directly; it reports one of the ``STATUS_*`` codes.
 """
 
+from .._numba.dopri5 import (
+    STATUS_DIVERGED,
+    STATUS_MAX_STEPS,
+    STATUS_NONFINITE,
+    STATUS_OK,
+    STATUS_STEP_UNDERFLOW,
+    integrate_dopri5,
+)
+from .equations import compiled_equations_of_motion, equations_of_motion
 from .simulate import SimulationResult, simulate, simulate_batch
-from .system import DynamicSystem, build_system
+from .system import DynamicSystem, build_system, initial_state
 
-__all__ = ["DynamicSystem", "SimulationResult", "build_system", "simulate", "simulate_batch"]
+__all__ = [
+    "STATUS_DIVERGED",
+    "STATUS_MAX_STEPS",
+    "STATUS_NONFINITE",
+    "STATUS_OK",
+    "STATUS_STEP_UNDERFLOW",
+    "DynamicSystem",
+    "SimulationResult",
+    "build_system",
+    "compiled_equations_of_motion",
+    "equations_of_motion",
+    "initial_state",
+    "integrate_dopri5",
+    "simulate",
+    "simulate_batch",
+]

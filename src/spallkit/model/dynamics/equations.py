@@ -1,13 +1,16 @@
-"""Plain-numpy equations of motion (Eqs. 7 to 14): the reference twin of the compiled kernel.
+"""Equations of motion (Eqs. 7 to 14): the plain-numpy reference and the compiled kernel.
 
-Slow but written straight from the paper with spallkit's library functions, so that the
-tests can check the kernel against it and the benchmarks can hand it to ``solve_ivp``.
+:func:`equations_of_motion` is slow but written straight from the paper with spallkit's
+library functions, so that the tests can check the compiled kernel
+(:func:`compiled_equations_of_motion`, the one the integrator uses) against it and the
+benchmarks can hand it to ``solve_ivp``. Both take the same arguments and return the same.
 """
 
 from __future__ import annotations
 
 import numpy as np
 
+from .._numba import motion as mo
 from ..bearing import ball_angles
 from ..contact import contact_deformation, contact_force
 from ..defect import depth_profile, depth_slope
@@ -15,9 +18,25 @@ from .system import DynamicSystem
 
 
 def equations_of_motion(t: float, y: np.ndarray, system: DynamicSystem):
-    """Return ``(dy/dt, Q_j)`` for the state ``y``.
+    """Right-hand side of Eq. (9) in first-order form, in plain numpy.
 
-The state layout is that of :mod:`spallkit.model._numba.kernels`."""
+    Parameters
+    ----------
+    t : float
+        Time in s.
+    y : numpy.ndarray, shape (8,) or (12,)
+        State in m and m/s, layout of :mod:`spallkit.model._numba.motion` (Eq. 10, then
+        velocities; the resonator last).
+    system : DynamicSystem
+        From :func:`~spallkit.model.dynamics.build_system`.
+
+    Returns
+    -------
+    dydt : numpy.ndarray, shape like ``y``
+        Velocities in m/s, then accelerations in m/s^2.
+    q : numpy.ndarray, shape (N_b,)
+        Contact forces ``Q_j`` of Eq. (8) in N (zero for balls out of contact).
+    """
     case = system.case
     b, a, op = case.bearing, case.assembly, case.operating
     phi_c = float(system.slip.cage_angle(t))
@@ -57,3 +76,12 @@ The state layout is that of :mod:`spallkit.model._numba.kernels`."""
     out[7] = (fy - a.support_stiffness_y_N_per_m * y[3] - a.support_damping_y_Ns_per_m * y[7]
               + ry) / a.outer_mass_kg
     return out, q
+
+
+def compiled_equations_of_motion(t: float, y: np.ndarray, system: DynamicSystem):
+    """The compiled right-hand side that the integrator uses, called like
+    :func:`equations_of_motion` (same arguments, same ``(dydt, q)``) for checks against it."""
+    dydt = np.empty(np.shape(y))
+    q = np.empty(system.case.bearing.n_balls)
+    mo.equations_of_motion(float(t), np.asarray(y, dtype=float), system.par, dydt, q)
+    return dydt, q

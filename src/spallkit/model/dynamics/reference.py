@@ -11,8 +11,7 @@ from scipy.integrate import solve_ivp
 
 from ..params import Case
 from .equations import equations_of_motion
-from .simulate import _initial_state
-from .system import build_system
+from .system import build_system, initial_state
 
 
 def reference_accelerations(
@@ -27,7 +26,7 @@ def reference_accelerations(
 ) -> tuple[np.ndarray, np.ndarray, int]:
     """Return ``(t, sensor_acceleration (n, 2), rhs_evaluations)`` from ``solve_ivp``."""
     system = build_system(case, duration_s=duration_s)
-    y0 = _initial_state(system)
+    y0 = initial_state(system)
     n = int(np.ceil(duration_s * sample_rate_hz - 1e-9))
     t_out = np.arange(n) / sample_rate_hz
 

@@ -12,18 +12,18 @@ import numpy as np
 import xarray as xr
 
 from ...errors import SimulationError, SpallkitError
-from .._numba import kernels as kn
+from .._numba import dopri5 as dp
 from ..bearing import ball_angles
 from ..contact import hertz_deflection
 from ..params import Case
 from ..quasistatic import load_distribution
-from .system import DynamicSystem, build_system
+from .system import DynamicSystem, build_system, initial_state
 
 _CAUSES = {
-    kn.STATUS_NONFINITE: "the state became non-finite (NaN or inf)",
-    kn.STATUS_STEP_UNDERFLOW: "the step size fell below the floating-point resolution of t",
-    kn.STATUS_MAX_STEPS: "the step limit was reached (the system is too stiff or diverging)",
-    kn.STATUS_DIVERGED: "the rings moved apart by more than a ball radius (diverged)",
+    dp.STATUS_NONFINITE: "the state became non-finite (NaN or inf)",
+    dp.STATUS_STEP_UNDERFLOW: "the step size fell below the floating-point resolution of t",
+    dp.STATUS_MAX_STEPS: "the step limit was reached (the system is too stiff or diverging)",
+    dp.STATUS_DIVERGED: "the rings moved apart by more than a ball radius (diverged)",
 }
 
 
@@ -54,24 +54,6 @@ class SimulationResult:
         return _to_dataset(self, static=static)
 
 
-def _initial_state(system: DynamicSystem) -> np.ndarray:
-    """Quasi-static solution at ``phi_c(0)`` (Section 4.1), at rest."""
-    case = system.case
-    op, a = case.operating, case.assembly
-    phi0 = case.simulation.initial_cage_angle_rad
-    defect = case.defect
-    if defect is not None and defect.race == "inner":  # phi_f(0) is the given centre
-        defect = replace(defect, center_rad=defect.center_rad - phi0 / case.bearing.cage_ratio)
-    sol = load_distribution(case.bearing, load_x_N=op.load_x_N, load_y_N=op.load_y_N,
-                            cage_angle_rad=[phi0], defect=defect)
-    xo = op.load_x_N / a.support_stiffness_x_N_per_m  # Section 3.3
-    yo = op.load_y_N / a.support_stiffness_y_N_per_m
-    pos = [xo + sol.delta_x_m[0], yo + sol.delta_y_m[0], xo, yo]
-    if case.resonator is not None:
-        return np.array(pos + [0.0] * 4 + [xo, yo, 0.0, 0.0])
-    return np.array(pos + [0.0] * 4)
-
-
 def _tolerances(system: DynamicSystem, rtol: float) -> np.ndarray:
     """Absolute tolerances scaled to the physics: ``rtol`` times 1e-3 of the Hertz deflection
     of the most loaded ball for positions, and that times the bearing mode's angular
@@ -97,14 +79,14 @@ def _run(system: DynamicSystem, t_out: np.ndarray, rtol: float, max_steps: int,
     start = time.perf_counter()
     n, nb = t_out.size, system.case.bearing.n_balls
     ns = system.n_state
-    y0 = _initial_state(system)
+    y0 = initial_state(system)
     atol = _tolerances(system, rtol)
     out_y = np.empty((n, ns))
     out_acc = np.empty((n, ns // 2))
     out_q = np.empty((n, nb))
     h, h_max = 1e-6, system.max_step_s()
     steps = rejected = nfev = 0
-    status, t_status = kn.STATUS_OK, t_out[-1]
+    status, t_status = dp.STATUS_OK, t_out[-1]
     per_chunk = max(2, int(round(chunk_s / max(t_out[1] - t_out[0], 1e-12)))) if n > 1 else n
     i = 0
     y = y0
@@ -112,20 +94,20 @@ def _run(system: DynamicSystem, t_out: np.ndarray, rtol: float, max_steps: int,
         j = min(n, i + per_chunk)
         lo = max(i - 1, 0)  # chunks overlap by one sample: the restart point
         sl = slice(lo, j)
-        stats = kn.integrate_dopri5(system.par, y, y0, t_out[sl], rtol, atol, h, h_max,
+        stats = dp.integrate_dopri5(system.par, y, y0, t_out[sl], rtol, atol, h, h_max,
                                     max_steps - steps, out_y[sl], out_acc[sl], out_q[sl])
         steps += int(stats[0])
         rejected += int(stats[1])
         nfev += int(stats[2])
         h = stats[5]
-        if int(stats[3]) != kn.STATUS_OK:
+        if int(stats[3]) != dp.STATUS_OK:
             status, t_status = int(stats[3]), float(stats[4])
             break
         y = out_y[j - 1].copy()
         i = j
         if progress is not None:
             progress(float(t_out[j - 1]))
-    ok = status == kn.STATUS_OK
+    ok = status == dp.STATUS_OK
     if ok:
         message = f"integrated {t_out[-1] - t_out[0]:.6g} s in {steps} steps"
     else:

@@ -1,16 +1,22 @@
-"""Pack a :class:`~spallkit.model.params.Case` into the arrays the compiled kernels read."""
+"""Pack a :class:`~spallkit.model.params.Case` into what the compiled integrator reads.
+
+The parameter vector's layout (the ``P_*`` indices and :func:`layout`) is defined in
+:mod:`spallkit.model._numba.motion`, next to the kernel that reads it; this module only
+writes it through those names.
+"""
 
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 
 import numpy as np
 
-from .._numba import kernels as kn
+from .._numba import motion as mo
 from ..bearing import SlipModel, slip_model
 from ..defect import SquareDefect, TabulatedDefect, race_radius
 from ..params import Case
+from ..quasistatic import load_distribution
 from ..stiffness import contact_damping_constant
 
 
@@ -19,13 +25,14 @@ class DynamicSystem:
     """Everything Eq. (9) needs for one record, in SI units (built once per simulation)."""
 
     case: Case
-    par: np.ndarray  # packed constants, layout P_* and kernels.layout()
+    par: np.ndarray  # packed constants, layout of spallkit.model._numba.motion
     slip: SlipModel
     table_offset_rad: np.ndarray  # tabulated profile (empty otherwise)
     contact_damping_Ns_per_m: float
 
     @property
     def n_state(self) -> int:
+        """Length of the state vector: 8 (Eq. 10 plus velocities), 12 with the resonator."""
         return 12 if self.case.resonator is not None else 8
 
     def max_step_s(self) -> float:
@@ -37,7 +44,7 @@ class DynamicSystem:
         b = self.case.bearing
         w_rel = abs(self.slip.speed_rad_s).max()
         if d.race == "inner":
-            w_rel = abs(w_rel - self.par[kn.P_WSHAFT])
+            w_rel = abs(w_rel - self.par[mo.P_WSHAFT])
         if isinstance(d, SquareDefect):
             # Eq. (5): the drop reaches h where R u / 2 = sqrt(2 R_b h - h^2)
             h = min(d.depth_m, b.ball_radius_m)
@@ -49,59 +56,98 @@ class DynamicSystem:
 
 
 def build_system(case: Case, *, duration_s: float) -> DynamicSystem:
+    """Pack ``case`` for a record of ``duration_s`` seconds (the slip knots cover it)."""
     b, a, op = case.bearing, case.assembly, case.operating
     c_contact = contact_damping_constant(b, case.damping, load_x_N=op.load_x_N,
                                          load_y_N=op.load_y_N)
     slip = slip_model(b, shaft_speed_hz=op.shaft_speed_hz, duration_s=duration_s,
                       slip_percent=op.slip_percent, seed=op.seed,
                       initial_cage_angle_rad=case.simulation.initial_cage_angle_rad)
-    par = np.zeros(kn.N_PAR)
-    par[kn.P_INV_KNOT_DT] = 1.0 / slip.knot_interval_s
-    par[kn.P_K] = b.load_deflection_factor
-    par[kn.P_CLEAR] = b.clearance_m
-    par[kn.P_CDAMP] = c_contact
-    par[kn.P_MI] = a.inner_mass_kg
-    par[kn.P_MO] = a.outer_mass_kg
-    par[kn.P_KOX] = a.support_stiffness_x_N_per_m
-    par[kn.P_KOY] = a.support_stiffness_y_N_per_m
-    par[kn.P_COX] = a.support_damping_x_Ns_per_m
-    par[kn.P_COY] = a.support_damping_y_Ns_per_m
-    par[kn.P_FX] = op.load_x_N
-    par[kn.P_FY] = op.load_y_N
-    par[kn.P_SPACING] = b.ball_spacing_rad
-    par[kn.P_KNOT_DT] = slip.knot_interval_s
-    par[kn.P_RBALL] = b.ball_radius_m
-    par[kn.P_WSHAFT] = op.shaft_speed_rad_s
-    par[kn.P_TOTAL_RATE] = 1.0 if case.damping.rate == "total" else 0.0
-    # a relative displacement of a ball radius means the model has left its validity
-    par[kn.P_DIVERGE] = b.ball_radius_m
-    toff = np.zeros(0)
-    tdep = np.zeros(0)
     d = case.defect
+    toff = tdep = np.zeros(0)
+    if isinstance(d, TabulatedDefect):
+        toff = np.asarray(d.offset_rad, dtype=float)
+        tdep = np.asarray(d.depth_m, dtype=float)
+    n_knots = slip.speed_rad_s.size
+    cb, sb, ks, ka, to, td, end = mo.layout(b.n_balls, n_knots, toff.size)
+    par = np.zeros(end)
+    par[mo.P_NB] = b.n_balls
+    par[mo.P_NK] = n_knots
+    par[mo.P_NT] = toff.size
+    offsets = b.ball_spacing_rad * np.arange(b.n_balls)
+    par[cb:sb] = np.cos(offsets)
+    par[sb:ks] = np.sin(offsets)
+    par[ks:ka] = slip.speed_rad_s
+    par[ka:to] = slip.angle_rad
+    par[to:td] = toff
+    par[td:end] = tdep
+    par[mo.P_INV_KNOT_DT] = 1.0 / slip.knot_interval_s
+    par[mo.P_K] = b.load_deflection_factor
+    par[mo.P_CLEAR] = b.clearance_m
+    par[mo.P_CDAMP] = c_contact
+    par[mo.P_MI] = a.inner_mass_kg
+    par[mo.P_MO] = a.outer_mass_kg
+    par[mo.P_KOX] = a.support_stiffness_x_N_per_m
+    par[mo.P_KOY] = a.support_stiffness_y_N_per_m
+    par[mo.P_COX] = a.support_damping_x_Ns_per_m
+    par[mo.P_COY] = a.support_damping_y_Ns_per_m
+    par[mo.P_FX] = op.load_x_N
+    par[mo.P_FY] = op.load_y_N
+    par[mo.P_SPACING] = b.ball_spacing_rad
+    par[mo.P_KNOT_DT] = slip.knot_interval_s
+    par[mo.P_RBALL] = b.ball_radius_m
+    par[mo.P_WSHAFT] = op.shaft_speed_rad_s
+    par[mo.P_TOTAL_RATE] = 1.0 if case.damping.rate == "total" else 0.0
+    # a relative displacement of a ball radius means the model has left its validity
+    par[mo.P_DIVERGE] = b.ball_radius_m
     if d is not None:
-        par[kn.P_INNER] = 1.0 if d.race == "inner" else 0.0
-        par[kn.P_CENTER] = d.center_rad
-        par[kn.P_RRACE] = race_radius(b, d.race)
+        par[mo.P_INNER] = 1.0 if d.race == "inner" else 0.0
+        par[mo.P_CENTER] = d.center_rad
+        par[mo.P_RRACE] = race_radius(b, d.race)
         if isinstance(d, SquareDefect):
-            par[kn.P_DEFECT] = 1.0
-            par[kn.P_HALF] = 0.5 * d.extent_rad
-            par[kn.P_DEPTH] = d.depth_m
+            par[mo.P_DEFECT] = 1.0
+            par[mo.P_HALF] = 0.5 * d.extent_rad
+            par[mo.P_DEPTH] = d.depth_m
         elif isinstance(d, TabulatedDefect):
-            par[kn.P_DEFECT] = 2.0
-            toff = np.asarray(d.offset_rad, dtype=float)
-            tdep = np.asarray(d.depth_m, dtype=float)
+            par[mo.P_DEFECT] = 2.0
     r = case.resonator
     if r is not None:
-        par[kn.P_RES] = 1.0
-        par[kn.P_MR] = r.mass_kg
-        par[kn.P_KR] = r.stiffness_N_per_m
-        par[kn.P_CR] = r.damping_Ns_per_m
-    offsets = b.ball_spacing_rad * np.arange(b.n_balls)
-    par[kn.P_NB] = b.n_balls
-    par[kn.P_NK] = slip.speed_rad_s.size
-    par[kn.P_NT] = toff.size
-    packed = np.concatenate([par, np.cos(offsets), np.sin(offsets), slip.speed_rad_s,
-                             slip.angle_rad, toff, tdep])
-    assert packed.size == kn.layout(b.n_balls, slip.speed_rad_s.size, toff.size)[-1]
-    return DynamicSystem(case=case, par=packed, slip=slip, table_offset_rad=toff,
+        par[mo.P_RES] = 1.0
+        par[mo.P_MR] = r.mass_kg
+        par[mo.P_KR] = r.stiffness_N_per_m
+        par[mo.P_CR] = r.damping_Ns_per_m
+    return DynamicSystem(case=case, par=par, slip=slip, table_offset_rad=toff,
                          contact_damping_Ns_per_m=c_contact)
+
+
+def initial_state(system: DynamicSystem) -> np.ndarray:
+    """State at ``t = 0``: the quasi-static solution at ``phi_c(0)``, at rest (Section 4.1).
+
+    Parameters
+    ----------
+    system : DynamicSystem
+        From :func:`build_system`; ``phi_c(0)`` is
+        ``system.case.simulation.initial_cage_angle_rad``.
+
+    Returns
+    -------
+    numpy.ndarray, shape (8,) or (12,)
+        ``[x_i, y_i, x_o, y_o, vx_i, vy_i, vx_o, vy_o]`` in m and m/s (Eq. 10), then
+        ``[x_r, y_r, vx_r, vy_r]`` with the resonator. The outer ring sits at
+        ``F / k_o`` on its support (Section 3.3), the inner ring at that plus the
+        relative displacement of Eq. (16); all velocities are zero.
+    """
+    case = system.case
+    op, a = case.operating, case.assembly
+    phi0 = case.simulation.initial_cage_angle_rad
+    defect = case.defect
+    if defect is not None and defect.race == "inner":  # phi_f(0) is the given centre
+        defect = replace(defect, center_rad=defect.center_rad - phi0 / case.bearing.cage_ratio)
+    sol = load_distribution(case.bearing, load_x_N=op.load_x_N, load_y_N=op.load_y_N,
+                            cage_angle_rad=[phi0], defect=defect)
+    xo = op.load_x_N / a.support_stiffness_x_N_per_m  # Section 3.3
+    yo = op.load_y_N / a.support_stiffness_y_N_per_m
+    pos = [xo + sol.delta_x_m[0], yo + sol.delta_y_m[0], xo, yo]
+    if case.resonator is not None:
+        return np.array(pos + [0.0] * 4 + [xo, yo, 0.0, 0.0])
+    return np.array(pos + [0.0] * 4)

@@ -1,0 +1,99 @@
+"""Compiled quasi-static Newton solve of Eq. (15) (paper Section 3.1).
+
+It runs at hundreds of cage angles per analysis and thousands of times per sweep, on arrays
+of only ``N_b`` elements, where interpreted numpy spends its time on dispatch. The
+plain-numpy twin is :func:`spallkit.model.quasistatic._newton` (selected by
+``load_distribution(..., compiled=False)``); the tests hold the two equal. ``cache=True`` and
+no fastmath, so results are bit-reproducible across runs.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+from numba import njit
+
+
+@njit(cache=True)
+def _balance(cos, sin, gap, K, qx, qy, fx, fy):
+    """Residual of Eq. (15), tangent stiffness (Eq. 17) and potential at one cage angle."""
+    rx = -fx
+    ry = -fy
+    kxx = 0.0
+    kxy = 0.0
+    kyy = 0.0
+    pot = -fx * qx - fy * qy
+    for j in range(cos.size):
+        d = qx * cos[j] + qy * sin[j] - gap[j]
+        if d > 0.0:
+            s = math.sqrt(d)
+            Q = K * d * s
+            rx += Q * cos[j]
+            ry += Q * sin[j]
+            k = 1.5 * K * s
+            kxx += k * cos[j] * cos[j]
+            kxy += k * cos[j] * sin[j]
+            kyy += k * sin[j] * sin[j]
+            pot += (K / 2.5) * d * d * s
+    return rx, ry, kxx, kxy, kyy, pot
+
+
+@njit(cache=True)
+def _potential(cos, sin, gap, K, qx, qy, fx, fy):
+    pot = -fx * qx - fy * qy
+    for j in range(cos.size):
+        d = qx * cos[j] + qy * sin[j] - gap[j]
+        if d > 0.0:
+            pot += (K / 2.5) * d * d * math.sqrt(d)
+    return pot
+
+
+@njit(cache=True)
+def quasi_static_newton(cos, sin, gap, K, fx, fy, q0x, q0y, rtol, max_iter):
+    """Damped Newton solve of Eq. (15) at each row (cage angle), warm-started row to row.
+
+    Twin of :func:`spallkit.model.quasistatic._newton`. Returns ``q (n, 2)``, the largest
+    iteration count over rows, and a per-row convergence flag.
+    """
+    n = cos.shape[0]
+    q = np.empty((n, 2))
+    ok = np.zeros(n, dtype=np.bool_)
+    scale = max(math.hypot(fx, fy), 1e-300)
+    d_ref = (scale / K) ** (2.0 / 3.0)
+    qx, qy = q0x, q0y
+    worst = 0
+    for i in range(n):
+        c = cos[i]
+        s = sin[i]
+        g = gap[i]
+        it = 0
+        while True:
+            rx, ry, kxx, kxy, kyy, pot = _balance(c, s, g, K, qx, qy, fx, fy)
+            r = math.hypot(rx, ry)
+            if r <= rtol * scale:
+                ok[i] = True
+                break
+            if it == max_iter:
+                break
+            it += 1
+            mu = 1e-10 * (kxx + kyy) + r / d_ref
+            axx = kxx + mu
+            ayy = kyy + mu
+            det = axx * ayy - kxy * kxy
+            sx = -(ayy * rx - kxy * ry) / det
+            sy = -(axx * ry - kxy * rx) / det
+            slope = rx * sx + ry * sy
+            t = 1.0
+            for _ in range(40):
+                trial = _potential(c, s, g, K, qx + t * sx, qy + t * sy, fx, fy)
+                if trial <= pot + 1e-4 * t * slope + 1e-15 * abs(pot):
+                    break
+                t *= 0.5
+            qx += t * sx
+            qy += t * sy
+        q[i, 0] = qx
+        q[i, 1] = qy
+        if it > worst:
+            worst = it
+    return q, worst, ok
