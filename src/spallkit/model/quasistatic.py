@@ -19,7 +19,7 @@ import xarray as xr
 from ..errors import NoEquilibriumError
 from ._numba.newton import quasi_static_newton
 from .bearing import Bearing, ball_angles
-from .contact import contact_force, hertz_deflection
+from .contact import contact_force, reference_deflection
 from .defect import Defect, depth_profile
 
 #: Convergence: the force residual must fall below this fraction of the applied load.
@@ -91,8 +91,8 @@ def _start(bearing: Bearing, load_x_N: float, load_y_N: float) -> np.ndarray:
     """Stribeck-based start: the most loaded ball carries ``5 F / N_b`` (an over-estimate,
     so the start is on the compressed side where Newton converges monotonically)."""
     f = math.hypot(load_x_N, load_y_N)
-    d0 = bearing.clearance_m + float(
-        hertz_deflection(5.0 * f / bearing.n_balls, bearing.load_deflection_factor))
+    d0 = bearing.clearance_m + reference_deflection(f, bearing.n_balls,
+                                                    bearing.load_deflection_factor)
     return np.array([d0 * load_x_N / f, d0 * load_y_N / f])
 
 

@@ -14,7 +14,7 @@ import xarray as xr
 from ...errors import SimulationError, SpallkitError
 from .._numba import dopri5 as dp
 from ..bearing import ball_angles
-from ..contact import hertz_deflection
+from ..contact import reference_deflection
 from ..params import Case
 from ..quasistatic import load_distribution
 from .system import DynamicSystem, build_system, initial_state
@@ -60,8 +60,7 @@ def _tolerances(system: DynamicSystem, rtol: float) -> np.ndarray:
     frequency for velocities."""
     case = system.case
     f = math.hypot(case.operating.load_x_N, case.operating.load_y_N)
-    d_ref = float(hertz_deflection(5.0 * f / case.bearing.n_balls,
-                                   case.bearing.load_deflection_factor))
+    d_ref = reference_deflection(f, case.bearing.n_balls, case.bearing.load_deflection_factor)
     k_ref = 1.5 * f / max(d_ref, 1e-12)
     m = case.assembly
     w_ref = math.sqrt(k_ref * (1.0 / m.inner_mass_kg + 1.0 / m.outer_mass_kg))
