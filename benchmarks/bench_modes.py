@@ -77,7 +77,7 @@ def main() -> None:
         c_contact = contact_damping_constant(c.bearing, c.damping, load_x_N=0.0,
                                              load_y_N=-400.0)
         t_base = best_of(lambda c=c, cc=c_contact: baseline(c, phi_c, cc), repeat=3)
-        fast = np.sort(modal_analysis(c, cage_angle_rad=phi_c).natural_frequency_hz.values, 1)
+        fast = np.sort(modal_analysis(c, cage_angle_rad=phi_c).natural_frequency_hz, 1)
         err = np.max(np.abs(fast - baseline(c, phi_c, c_contact)) / fast)
         print(f"  {label}: spallkit {t_fast * 1e3:7.2f} ms   fsolve+eig loop "
               f"{t_base * 1e3:8.1f} ms   ratio {t_base / t_fast:6.1f}x   "

@@ -31,7 +31,7 @@ for _var in ("OMP_NUM_THREADS", "OPENBLAS_NUM_THREADS", "MKL_NUM_THREADS"):
 sys.path.insert(0, str(Path(__file__).parent))
 
 from spallkit.casefile import paper_case, paper_case_text  # noqa: E402
-from spallkit.model.modes import modal_analysis, modes_summary  # noqa: E402
+from spallkit.model.modes import modal_analysis  # noqa: E402
 from spallkit.sweep import run_sweep  # noqa: E402
 
 
@@ -84,10 +84,10 @@ def main() -> None:
     folder = Path(tempfile.mkdtemp(prefix="bench_sweep_"))
     (folder / "paper.toml").write_text(paper_case_text(), encoding="utf-8")
     case = paper_case()
-    modes_summary(case, modal_analysis(case))
+    modal_analysis(case).summary()
     t0 = time.perf_counter()
     for _ in range(50):
-        modes_summary(case, modal_analysis(case, cage_steps=360))
+        modal_analysis(case, cage_steps=360).summary()
     per_point = (time.perf_counter() - t0) / 50
     print(f"sweep benchmark, {os.cpu_count()} cores; one modes point (360 cage angles) "
           f"in this process: {per_point * 1e3:.2f} ms")

@@ -21,7 +21,7 @@ from .conftest import square
 
 @pytest.fixture(scope="module")
 def analyses(paper):
-    return {e: modal_analysis(paper.with_defect(None if e is None else square(e)))
+    return {e: modal_analysis(paper.with_defect(None if e is None else square(e))).to_xarray()
             for e in (None, 20.0, 60.0)}
 
 
@@ -53,7 +53,7 @@ def test_rigid_bearing_single_mass_limit(paper):
     b = replace(paper.bearing, load_deflection_factor=7.93e9 * 1e8)
     ds = modal_analysis(paper.with_defect(None).__class__(
         bearing=b, assembly=paper.assembly, operating=paper.operating, damping=paper.damping),
-        cage_steps=8)
+        cage_steps=8).to_xarray()
     expected = math.sqrt(paper.assembly.support_stiffness_y_N_per_m / 0.6) / (2 * math.pi)
     for label in ("x1", "y1"):
         f = ds.natural_frequency_hz.sel(mode=label).values
@@ -73,8 +73,9 @@ def test_undamped_limit_matches_symmetric_eigenproblem(paper):
 def test_period_is_one_ball_spacing(paper):
     for extent in (20.0, 60.0):
         phi = np.linspace(0, 2 * math.pi / 9, 20, endpoint=False)
-        a = modal_analysis(paper.with_defect(square(extent)), cage_angle_rad=phi)
-        b = modal_analysis(paper.with_defect(square(extent)), cage_angle_rad=phi + 2 * math.pi / 9)
+        a = modal_analysis(paper.with_defect(square(extent)), cage_angle_rad=phi).to_xarray()
+        b = modal_analysis(paper.with_defect(square(extent)),
+                           cage_angle_rad=phi + 2 * math.pi / 9).to_xarray()
         assert np.allclose(a.k_yy_N_per_m, b.k_yy_N_per_m, rtol=1e-9)
         assert np.allclose(a.natural_frequency_hz, b.natural_frequency_hz, rtol=1e-9)
         # ... and the variation is real, not constant
@@ -133,3 +134,22 @@ def test_dataset_is_labelled_with_units(analyses):
 def test_bearing_geometry_checks():
     with pytest.raises(ValueError):
         Bearing(9, 20e-3, 19.66e-3, 0.0, 0.0, 7.93e9)
+
+
+def test_result_accessors_agree_with_the_dataset(paper):
+    res = modal_analysis(paper, cage_steps=24)
+    ds = res.to_xarray()
+    for label in ("x1", "x2", "y1", "y2"):
+        assert np.array_equal(res.frequency_hz(label),
+                              ds.natural_frequency_hz.sel(mode=label).values)
+        assert np.array_equal(res.damping_ratio_of(label), ds.damping_ratio.sel(mode=label).values)
+    assert np.array_equal(res.frequency_hz(["x2", "y2"]),
+                          ds.natural_frequency_hz.sel(mode=["x2", "y2"]).values)
+    assert np.array_equal(res.k_yy_N_per_m, ds.k_yy_N_per_m.values)
+    assert np.array_equal(res.cage_angle_rad, ds.cage_angle_rad.values)
+    summary = res.summary()
+    assert summary["modes"]["y1"]["f_mean_hz"] == float(ds.natural_frequency_hz.sel(
+        mode="y1").values.mean())
+    assert summary["k_xx_N_per_m"]["max"] == float(ds.k_xx_N_per_m.values.max())
+    with pytest.raises(KeyError, match="x1, x2, y1, y2"):
+        res.frequency_hz("z1")

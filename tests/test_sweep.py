@@ -18,7 +18,7 @@ from spallkit import __version__
 from spallkit.casefile import case_hash, paper_case_text, parse_case
 from spallkit.errors import SpallkitError
 from spallkit.model.dynamics import simulate_batch
-from spallkit.model.modes import modal_analysis, modes_summary
+from spallkit.model.modes import modal_analysis
 from spallkit.sweep import (
     SYNCHRONOUS,
     SweepError,
@@ -81,7 +81,7 @@ def test_grid_matches_serial_api(cluster, folder):
     for extent in (10.0, 60.0):
         for load in (-300.0, -600.0, -1000.0):
             case = case_at(defect__extent_deg=extent, operating__load_y_N=load)
-            want = flatten(modes_summary(case, modal_analysis(case, cage_steps=36)))
+            want = flatten(modal_analysis(case, cage_steps=36).summary())
             got = ds.sel({"defect.extent_deg": extent, "operating.load_y_N": load}).squeeze()
             assert int(got["status"]) == 0 and str(got["message"].item()) == ""
             for name, value in want.items():

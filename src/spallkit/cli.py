@@ -54,10 +54,10 @@ def modes(
 ) -> None:
     """Load distribution, stiffness and rigid-body modes (Eqs. 15 to 22) of a case."""
     from .casefile import load_case
-    from .model.modes import modal_analysis, modes_summary
+    from .model.modes import modal_analysis
 
     case = load_case(case_file)
-    summary = modes_summary(case, modal_analysis(case, cage_steps=cage_steps))
+    summary = modal_analysis(case, cage_steps=cage_steps).summary()
     if as_json:
         sys.stdout.write(json.dumps(summary, indent=2) + "\n")
         return

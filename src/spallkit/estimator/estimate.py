@@ -109,8 +109,7 @@ class EstimateResult:
 def bearing_mode_range(case: Case) -> tuple[float, float]:
     """Lowest and highest frequency (Hz) of the bearing rigid-body modes ``x2, y2`` of the
     defect-free bearing over a ball pass (Section 3.4)."""
-    f = modal_analysis(case.with_defect(None), cage_steps=36).natural_frequency_hz.sel(
-        mode=["x2", "y2"]).values
+    f = modal_analysis(case.with_defect(None), cage_steps=36).frequency_hz(["x2", "y2"])
     return float(f.min()), float(f.max())
 
 

@@ -438,6 +438,6 @@ def polish(syn, cands, meas, meas_mirror, case, center, s_deg, *, free_depth: bo
 def mode_bands(case: Case, extent_deg: float, depth_m: float, center_deg: float) -> dict:
     """Range of the bearing modes x2 and y2 over a ball pass for a candidate (Fig. 3b, d)."""
     d = SquareDefect(math.radians(extent_deg), depth_m, math.radians(center_deg))
-    f = modal_analysis(case.with_defect(d), cage_steps=72).natural_frequency_hz
-    return {f"band_{m}_hz": [float(f.sel(mode=m).min()), float(f.sel(mode=m).max())]
+    f = modal_analysis(case.with_defect(d), cage_steps=72)
+    return {f"band_{m}_hz": [float(f.frequency_hz(m).min()), float(f.frequency_hz(m).max())]
             for m in ("x2", "y2")}

@@ -115,6 +115,12 @@ def characteristic_frequencies(
     )
 
 
+# Cage angles per period of the stiffness variation (for the paper's outer-race defect the
+# period is one ball spacing, 40 deg, so a step of 1/9 deg). The modal analysis
+# (spallkit.model.modes) and the contact-damping average (spallkit.model.stiffness) use it.
+DEFAULT_CAGE_STEPS = 360
+
+
 def ball_angles(bearing: Bearing, cage_angle_rad: np.ndarray | float) -> np.ndarray:
     """Angular positions ``phi_j`` of all balls (Eq. 3), shape ``(..., N_b)``.
 

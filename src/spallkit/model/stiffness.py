@@ -9,7 +9,7 @@ from functools import lru_cache
 
 import numpy as np
 
-from .bearing import Bearing
+from .bearing import DEFAULT_CAGE_STEPS, Bearing
 from .params import ContactDamping
 from .quasistatic import LoadDistribution, load_distribution
 
@@ -45,7 +45,7 @@ def contact_damping_constant(
     *,
     load_x_N: float,
     load_y_N: float,
-    n_angles: int = 360,
+    n_angles: int = DEFAULT_CAGE_STEPS,
 ) -> float:
     """Viscous contact damping constant ``c`` in N s/m (Section 3.3, ERRATA note 7).
 

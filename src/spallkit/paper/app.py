@@ -167,7 +167,7 @@ def _modal(case, defects: dict, settings: PaperSettings) -> xr.Dataset:
 
     n_b = case.bearing.n_balls
     phi_c = np.linspace(0.0, 2.0 * math.pi, n_b * settings.steps_per_spacing, endpoint=False)
-    runs = [modal_analysis(case.with_defect(d), cage_angle_rad=phi_c)
+    runs = [modal_analysis(case.with_defect(d), cage_angle_rad=phi_c).to_xarray()
             for d in (None, *defects.values())]
     keep = ["k_xx_N_per_m", "k_yy_N_per_m", "k_xy_N_per_m", "natural_frequency_hz",
             "damping_ratio", "x_fraction", "Q_N", "balls_in_defect"]

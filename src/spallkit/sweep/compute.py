@@ -77,11 +77,11 @@ def run_chunk(task: ChunkTask) -> dict[str, Any]:
 
 
 def _modes_point(row: dict[str, Any], cage_steps: int) -> tuple[dict[str, float], int, str]:
-    from ..model.modes import modal_analysis, modes_summary
+    from ..model.modes import modal_analysis
 
     try:
         case = parse_case(row, source="sweep point")
-        summary = modes_summary(case, modal_analysis(case, cage_steps=cage_steps))
+        summary = modal_analysis(case, cage_steps=cage_steps).summary()
     except NoEquilibriumError as exc:
         return {}, STATUS_NO_EQUILIBRIUM, str(exc)
     except SpallkitError as exc:
