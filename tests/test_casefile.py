@@ -63,6 +63,31 @@ def test_round_trip(paper_dict):
     assert again == cf
 
 
+def test_omitted_keys_take_the_si_objects_defaults(paper_dict):
+    from spallkit.model.params import (
+        ContactDamping,
+        OperatingPoint,
+        Resonator,
+        SimulationSettings,
+        SpectrumSettings,
+    )
+
+    d = copy.deepcopy(paper_dict)
+    for table in ("simulation", "spectrum", "damping"):
+        del d[table]
+    for key in ("slip_percent", "seed"):
+        del d["operating"][key]
+    del d["defect"]["race"]
+    d["resonator"] = {}
+    case = parse_case(d)
+    assert case.simulation == SimulationSettings()
+    assert case.spectrum == SpectrumSettings()
+    assert case.damping == ContactDamping()
+    assert case.resonator == Resonator()
+    assert case.operating == OperatingPoint(20.0, 0.0, -400.0)
+    assert case.defect.race == "outer"
+
+
 def _set(table, key, value):
     def edit(d):
         d[table][key] = value

@@ -7,10 +7,16 @@ is the only place where millimetres, micrometres and degrees are converted to SI
 
 Every mistake is reported as one :class:`~spallkit.errors.CaseFileError` line naming the
 table, the key, the value and what is allowed.
+
+Defaults: an omitted key takes the default of the SI dataclass field it converts to (e.g.
+``[simulation] rtol`` that of :class:`~spallkit.model.params.SimulationSettings`), converted to
+the key's unit; the defaults written here are only those the SI objects do not have
+(``clearance_um``, ``contact_angle_deg``, a load component, the defect centre).
 """
 
 from __future__ import annotations
 
+import dataclasses
 import difflib
 import hashlib
 import math
@@ -36,6 +42,16 @@ from .model.params import (
 )
 
 MM, UM, DEG = 1e-3, 1e-6, math.pi / 180.0
+
+
+def _si_default(cls: type, name: str, unit: float = 1.0) -> Any:
+    """Default of the SI dataclass field ``cls.name``, expressed in a case-file unit (SI value
+    divided by ``unit``, e.g. ``DEG`` for a key in degrees)."""
+    value = {f.name: f.default for f in dataclasses.fields(cls)}[name]
+    if value is dataclasses.MISSING:
+        raise TypeError(f"{cls.__name__}.{name} has no default")
+    return value / unit if unit != 1.0 else value
+
 
 Finite = Field(allow_inf_nan=False)
 Positive = Annotated[float, Gt(0), Field(allow_inf_nan=False)]
@@ -94,7 +110,7 @@ class AssemblyTable(_Table):
 class DampingTable(_Table):
     contact_damping_ratio: Annotated[float, Ge(0), Le(1), Field(allow_inf_nan=False)] | None = None
     contact_damping_Ns_per_m: NonNegative | None = None
-    contact_damping_rate: Literal["total", "relative"] = "total"
+    contact_damping_rate: Literal["total", "relative"] = _si_default(ContactDamping, "rate")
 
     @model_validator(mode="after")
     def _one(self) -> DampingTable:
@@ -107,16 +123,18 @@ class DampingTable(_Table):
         if self.contact_damping_Ns_per_m is not None:
             return ContactDamping(ratio=None, constant_Ns_per_m=self.contact_damping_Ns_per_m,
                                   rate=rate)
-        ratio = 1e-5 if self.contact_damping_ratio is None else self.contact_damping_ratio
-        return ContactDamping(ratio=ratio, rate=rate)
+        if self.contact_damping_ratio is None:
+            return ContactDamping(rate=rate)
+        return ContactDamping(ratio=self.contact_damping_ratio, rate=rate)
 
 
 class OperatingTable(_Table):
     shaft_speed_hz: Annotated[float, Gt(0), Le(2000), Field(allow_inf_nan=False)]
     load_x_N: Annotated[float, Field(allow_inf_nan=False)] = 0.0
     load_y_N: Annotated[float, Field(allow_inf_nan=False)] = 0.0
-    slip_percent: Annotated[float, Ge(0), Le(10), Field(allow_inf_nan=False)] = 0.0
-    seed: Annotated[int, Ge(0)] = 0
+    slip_percent: Annotated[float, Ge(0), Le(10), Field(allow_inf_nan=False)] = _si_default(
+        OperatingPoint, "slip_percent")
+    seed: Annotated[int, Ge(0)] = _si_default(OperatingPoint, "seed")
 
     @model_validator(mode="after")
     def _loaded(self) -> OperatingTable:
@@ -131,7 +149,7 @@ class OperatingTable(_Table):
 
 
 class DefectTable(_Table):
-    race: Literal["outer", "inner"] = "outer"
+    race: Literal["outer", "inner"] = _si_default(SquareDefect, "race")
     shape: Literal["square", "tabulated"] = "square"
     extent_deg: Annotated[float, Gt(0), Lt(360), Field(allow_inf_nan=False)] | None = None
     depth_um: Annotated[float, Gt(0), Lt(10000), Field(allow_inf_nan=False)] | None = None
@@ -175,10 +193,13 @@ class DefectTable(_Table):
 
 
 class SimulationTable(_Table):
-    duration_s: Annotated[float, Gt(0), Le(3600), Field(allow_inf_nan=False)] = 2.1
-    sample_rate_hz: Annotated[float, Gt(0), Le(10e6), Field(allow_inf_nan=False)] = 32768.0
-    rtol: Annotated[float, Ge(1e-13), Le(1e-2)] = 5e-7
-    initial_cage_angle_deg: Annotated[float, Ge(-360), Le(360), Finite] = 0.0
+    duration_s: Annotated[float, Gt(0), Le(3600), Field(allow_inf_nan=False)] = _si_default(
+        SimulationSettings, "duration_s")
+    sample_rate_hz: Annotated[float, Gt(0), Le(10e6), Field(allow_inf_nan=False)] = _si_default(
+        SimulationSettings, "sample_rate_hz")
+    rtol: Annotated[float, Ge(1e-13), Le(1e-2)] = _si_default(SimulationSettings, "rtol")
+    initial_cage_angle_deg: Annotated[float, Ge(-360), Le(360), Finite] = _si_default(
+        SimulationSettings, "initial_cage_angle_rad", DEG)
 
     def to_si(self) -> SimulationSettings:
         return SimulationSettings(duration_s=self.duration_s, sample_rate_hz=self.sample_rate_hz,
@@ -188,9 +209,11 @@ class SimulationTable(_Table):
 
 class ResonatorTable(_Table):
     enabled: bool = True
-    mass_kg: Annotated[float, Gt(0), Le(100), Finite] = 0.05
-    frequency_hz: Annotated[float, Gt(0), Le(1e6), Finite] = 13000.0
-    damping_ratio: Annotated[float, Gt(0), Lt(1), Finite] = 0.02
+    mass_kg: Annotated[float, Gt(0), Le(100), Finite] = _si_default(Resonator, "mass_kg")
+    frequency_hz: Annotated[float, Gt(0), Le(1e6), Finite] = _si_default(
+        Resonator, "frequency_hz")
+    damping_ratio: Annotated[float, Gt(0), Lt(1), Finite] = _si_default(
+        Resonator, "damping_ratio")
 
     def to_si(self) -> Resonator | None:
         if not self.enabled:
@@ -200,8 +223,9 @@ class ResonatorTable(_Table):
 
 
 class SpectrumTable(_Table):
-    window: Literal["hann", "hamming", "blackman", "boxcar", "flattop"] = "hann"
-    resolution_hz: Positive = 128.0
+    window: Literal["hann", "hamming", "blackman", "boxcar", "flattop"] = _si_default(
+        SpectrumSettings, "window")
+    resolution_hz: Positive = _si_default(SpectrumSettings, "resolution_hz")
 
     def to_si(self) -> SpectrumSettings:
         return SpectrumSettings(**self.model_dump())
