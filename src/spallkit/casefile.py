@@ -357,7 +357,37 @@ def load_toml(path: str | Path) -> dict[str, Any]:
 
 
 def load_case(path: str | Path) -> Case:
-    """Read and validate a case file into SI parameter objects."""
+    """Read and validate a case file into SI parameter objects.
+
+    Parameters
+    ----------
+    path : str or pathlib.Path
+        A TOML case file in the format of ``paper.toml``: units in the key names
+        (``ball_radius_mm``, ``extent_deg``, ``depth_um``, ...).
+
+    Returns
+    -------
+    Case
+        Everything in SI units (m, rad, kg, N, s); omitted optional keys take the SI
+        objects' defaults.
+
+    Raises
+    ------
+    CaseFileError
+        One line naming the file, the table, the key, the value and what is allowed, for
+        a missing or unreadable file, invalid TOML or an invalid value.
+
+    Examples
+    --------
+    >>> import pathlib, tempfile
+    >>> path = pathlib.Path(tempfile.mkdtemp()) / "case.toml"
+    >>> _ = path.write_text(paper_case_text().replace("extent_deg = 20.0", "extent_deg = 60.0"))
+    >>> case = load_case(path)
+    >>> round(case.defect.extent_rad, 4), f"{case.defect.depth_m:.3g}"  # 60 deg, 50 um, in SI
+    (1.0472, '5e-05')
+    >>> case.simulation.rtol  # not in the file: the SimulationSettings default
+    5e-07
+    """
     return parse_case(load_toml(path), source=str(path))
 
 
@@ -367,6 +397,23 @@ def paper_case_text() -> str:
 
 
 def paper_case() -> Case:
+    """The paper's case study (Section 4.1, Table 1) in SI units: ``paper.toml`` parsed.
+
+    A 9-ball deep-groove bearing at 20 Hz shaft speed under 400 N downward (``F_y < 0``,
+    ERRATA note 5) with a 20 deg wide, 50 um deep square outer-race defect at 270 deg.
+
+    Returns
+    -------
+    Case
+
+    Examples
+    --------
+    >>> case = paper_case()
+    >>> case.bearing.n_balls, case.operating.load_y_N, f"{case.bearing.ball_radius_m:.4g} m"
+    (9, -400.0, '0.00397 m')
+    >>> round(math.degrees(case.defect.extent_rad), 6), round(math.degrees(case.defect.center_rad))
+    (20.0, 270)
+    """
     return parse_case(tomllib.loads(paper_case_text()), source="paper.toml")
 
 

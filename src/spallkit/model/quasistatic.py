@@ -182,14 +182,34 @@ def load_distribution(
     initial_q_m : array_like, shape (2,), optional
         Start for ``[delta_x, delta_y]`` in m at the first angle; default the defect-free
         solution. The compiled solver warm-starts each angle from the previous one.
+    max_iter : int
+        Newton iterations allowed per cage angle.
     compiled : bool
         Use the numba kernel (default) or its plain-numpy twin (all angles at once).
+
+    Returns
+    -------
+    LoadDistribution
+        ``delta_x_m``, ``delta_y_m`` ``(n,)`` in m (``q_bar`` of Eq. 16); ``ball_angle_rad``
+        (Eq. 3), ``defect_depth_m`` (Eq. 5), ``deformation_m`` (Eq. 7) and ``load_N``
+        (``Q_j``, Eq. 8), each ``(n, N_b)``; ``.to_xarray()`` gives them labelled.
 
     Raises
     ------
     NoEquilibriumError
         When Newton does not converge, or when every loaded ball rests on the floor of the
         defect, i.e. the balls outside the defect cannot carry the load.
+
+    Examples
+    --------
+    >>> from spallkit.casefile import paper_case
+    >>> case = paper_case()  # 400 N down, 20 deg defect at 270 deg
+    >>> sol = load_distribution(case.bearing, load_x_N=0.0, load_y_N=-400.0,
+    ...                         cage_angle_rad=np.radians([0.0, 10.0, 20.0]), defect=case.defect)
+    >>> sol.load_N.shape, sol.balls_in_defect.tolist()
+    ((3, 9), [1, 0, 0])
+    >>> bool(np.allclose(sol.force_y_N.sum(axis=1), -400.0))  # the balance of Eq. (15)
+    True
     """
     phi_c = np.atleast_1d(np.asarray(cage_angle_rad, dtype=float))
     phi = ball_angles(bearing, phi_c)

@@ -51,6 +51,8 @@ class SimulationResult:
         return self.acceleration[:, cols]
 
     def to_xarray(self, *, static: bool = True) -> xr.Dataset:
+        """Labelled dataset over ``time_s`` (and ``ball``), each variable with its units;
+        with ``static`` (and success) also the quasi-static ``Q_j`` at each sample (Eq. 15)."""
         return _to_dataset(self, static=static)
 
 
@@ -131,17 +133,24 @@ def simulate(
     progress: Callable[[float], None] | None = None,
     raise_on_failure: bool = True,
 ) -> SimulationResult:
-    """Integrate the nonlinear equations of motion (Eq. 9) of one case.
+    """Integrate the nonlinear equations of motion (Eqs. 9 to 14) of one case.
+
+    The record starts from the quasi-static solution at ``phi_c(0)``, at rest
+    (:func:`~spallkit.model.dynamics.initial_state`, Section 4.1), and is integrated by the
+    compiled adaptive Dormand-Prince 5(4) method with dense output.
 
     Parameters
     ----------
     case : Case
         Bearing, assembly, operating point, optional defect and resonator.
     duration_s, sample_rate_hz, rtol : float, optional
-        Override ``case.simulation``. Output samples are at ``k / sample_rate_hz``,
-        ``0 <= k / sample_rate_hz < duration_s`` (dense output, not steps).
+        Override ``case.simulation``: record length in s, output rate in Hz, relative
+        tolerance in ``[1e-13, 1e-2]``. Output samples are at ``t_k = k / sample_rate_hz``,
+        ``0 <= t_k < duration_s`` (dense output, not steps).
+    max_steps : int
+        Limit on the integrator's steps over the whole record.
     progress : callable, optional
-        Called with the simulated time reached, about every 50 ms of simulated time.
+        Called with the simulated time reached (s), about every 50 ms of simulated time.
     raise_on_failure : bool
         Raise :class:`~spallkit.errors.SimulationError` (default) or return the partial
         result with ``success = False`` and a ``message``.
@@ -149,7 +158,28 @@ def simulate(
     Returns
     -------
     SimulationResult
-        ``.to_xarray()`` gives the labelled dataset.
+        ``n = ceil(duration_s * sample_rate_hz)`` samples: ``time_s (n,)`` in s, ``state
+        (n, 8)`` in m and m/s (``(n, 12)`` with the resonator), ``acceleration (n, 4)``
+        (``(n, 6)``) in m/s^2, ``contact_force_N (n, N_b)`` (``Q_j``, Eq. 8), and
+        ``sensor_acceleration (n, 2)``; ``.to_xarray()`` gives the labelled dataset.
+
+    Raises
+    ------
+    SimulationError
+        For out-of-range settings, and when the integration fails and
+        ``raise_on_failure`` is true.
+    NoEquilibriumError
+        When there is no quasi-static starting state (a defect too large for the load).
+
+    Examples
+    --------
+    >>> from spallkit.casefile import paper_case
+    >>> res = simulate(paper_case(), duration_s=0.05)  # 20 deg outer-race defect
+    >>> res.success, res.sensor_acceleration.shape  # [ax, ay] at 32768 Hz
+    (True, (1639, 2))
+    >>> ds = res.to_xarray()
+    >>> ds.ay.dims, ds.ay.attrs["units"], ds.Q_N.dims
+    (('time_s',), 'm/s^2', ('time_s', 'ball'))
     """
     sim = case.simulation
     duration = sim.duration_s if duration_s is None else float(duration_s)
@@ -181,6 +211,37 @@ def simulate_batch(
     The compiled integrator releases the GIL, so ``workers > 1`` runs cases on that many
     threads of this process. Failures do not raise: each result carries ``success`` and
     ``message`` (diffrax style), so one bad case does not sink a sweep.
+
+    Parameters
+    ----------
+    cases : sequence of Case
+    duration_s, sample_rate_hz, rtol : float, optional
+        As in :func:`simulate`, applied to every case (default: each case's own settings).
+    workers : int
+        Threads to run cases on.
+    max_steps : int
+        Step limit per case.
+
+    Returns
+    -------
+    list of SimulationResult
+        In the order of ``cases``; each bit-identical to :func:`simulate` of that case. A
+        case that could not be set up (e.g. no quasi-static equilibrium) has
+        ``success = False``, empty arrays and ``system = None``.
+
+    Examples
+    --------
+    >>> import math
+    >>> from spallkit.casefile import paper_case
+    >>> from spallkit.model.defect import SquareDefect
+    >>> base = paper_case()
+    >>> cases = [base.with_defect(SquareDefect(math.radians(e), 50e-6, math.radians(270.0)))
+    ...          for e in (20.0, 60.0, 330.0)]
+    >>> results = simulate_batch(cases, duration_s=0.02, workers=2)
+    >>> [r.success for r in results]  # 330 deg leaves too few balls to carry the load
+    [True, True, False]
+    >>> results[2].message[:29]
+    'no quasi-static equilibrium a'
     """
     def one(case: Case) -> SimulationResult:
         try:
