@@ -113,12 +113,11 @@ class CalibrationResult:
 def mean_modes(case: Case, cage_steps: int = STAGE1_CAGE_STEPS) -> dict:
     """Mean over a ball pass of each mode's frequency and damping ratio (Eq. 22), and its
     range: ``label -> {"frequency_hz", "damping_ratio", "f_min_hz", "f_max_hz"}``."""
-    ds = modal_analysis(case.with_defect(None), cage_steps=cage_steps)
-    f, z = ds.natural_frequency_hz, ds.damping_ratio
-    return {m: {"frequency_hz": float(f.sel(mode=m).mean()),
-                "damping_ratio": float(z.sel(mode=m).mean()),
-                "f_min_hz": float(f.sel(mode=m).min()),
-                "f_max_hz": float(f.sel(mode=m).max())} for m in MODE_LABELS}
+    res = modal_analysis(case.with_defect(None), cage_steps=cage_steps)
+    return {m: {"frequency_hz": float(res.frequency_hz(m).mean()),
+                "damping_ratio": float(res.damping_ratio_of(m).mean()),
+                "f_min_hz": float(res.frequency_hz(m).min()),
+                "f_max_hz": float(res.frequency_hz(m).max())} for m in MODE_LABELS}
 
 
 def search_bands(case: Case, sample_rate_hz: float) -> dict[str, tuple[float, float]]:

@@ -70,7 +70,7 @@ class ForwardModel:
         key = (c.bearing, c.assembly, c.operating, c.damping, self.settings.band_cage_steps)
         if key not in _MODE_RANGE_CACHE:
             f = modal_analysis(c, cage_steps=self.settings.band_cage_steps
-                               ).natural_frequency_hz.sel(mode=["x2", "y2"]).values
+                               ).frequency_hz(["x2", "y2"])
             _MODE_RANGE_CACHE[key] = (float(f.min()), float(f.max()))
         return _MODE_RANGE_CACHE[key]
 
@@ -192,9 +192,10 @@ class ForwardModel:
     def mode_bands(self, extent_rad: float, depth_m: float) -> dict:
         """Range (Hz) of the bearing modes x2 and y2 over a ball pass for a candidate
         (Fig. 3b, d)."""
-        f = modal_analysis(self.case.with_defect(self.defect(extent_rad, depth_m)),
-                           cage_steps=self.settings.shown_cage_steps).natural_frequency_hz
-        return {f"band_{m}_hz": [float(f.sel(mode=m).min()), float(f.sel(mode=m).max())]
+        res = modal_analysis(self.case.with_defect(self.defect(extent_rad, depth_m)),
+                             cage_steps=self.settings.shown_cage_steps)
+        return {f"band_{m}_hz": [float(res.frequency_hz(m).min()),
+                                 float(res.frequency_hz(m).max())]
                 for m in ("x2", "y2")}
 
     def arc_length_m(self, extent_rad: float) -> float:

@@ -12,18 +12,18 @@ import numpy as np
 import xarray as xr
 
 from ...errors import SimulationError, SpallkitError
-from .._numba import kernels as kn
+from .._numba import dopri5 as dp
 from ..bearing import ball_angles
-from ..contact import hertz_deflection
+from ..contact import reference_deflection
 from ..params import Case
 from ..quasistatic import load_distribution
-from .system import DynamicSystem, build_system
+from .system import DynamicSystem, build_system, initial_state
 
 _CAUSES = {
-    kn.STATUS_NONFINITE: "the state became non-finite (NaN or inf)",
-    kn.STATUS_STEP_UNDERFLOW: "the step size fell below the floating-point resolution of t",
-    kn.STATUS_MAX_STEPS: "the step limit was reached (the system is too stiff or diverging)",
-    kn.STATUS_DIVERGED: "the rings moved apart by more than a ball radius (diverged)",
+    dp.STATUS_NONFINITE: "the state became non-finite (NaN or inf)",
+    dp.STATUS_STEP_UNDERFLOW: "the step size fell below the floating-point resolution of t",
+    dp.STATUS_MAX_STEPS: "the step limit was reached (the system is too stiff or diverging)",
+    dp.STATUS_DIVERGED: "the rings moved apart by more than a ball radius (diverged)",
 }
 
 
@@ -51,25 +51,9 @@ class SimulationResult:
         return self.acceleration[:, cols]
 
     def to_xarray(self, *, static: bool = True) -> xr.Dataset:
+        """Labelled dataset over ``time_s`` (and ``ball``), each variable with its units;
+        with ``static`` (and success) also the quasi-static ``Q_j`` at each sample (Eq. 15)."""
         return _to_dataset(self, static=static)
-
-
-def _initial_state(system: DynamicSystem) -> np.ndarray:
-    """Quasi-static solution at ``phi_c(0)`` (Section 4.1), at rest."""
-    case = system.case
-    op, a = case.operating, case.assembly
-    phi0 = case.simulation.initial_cage_angle_rad
-    defect = case.defect
-    if defect is not None and defect.race == "inner":  # phi_f(0) is the given centre
-        defect = replace(defect, center_rad=defect.center_rad - phi0 / case.bearing.cage_ratio)
-    sol = load_distribution(case.bearing, load_x_N=op.load_x_N, load_y_N=op.load_y_N,
-                            cage_angle_rad=[phi0], defect=defect)
-    xo = op.load_x_N / a.support_stiffness_x_N_per_m  # Section 3.3
-    yo = op.load_y_N / a.support_stiffness_y_N_per_m
-    pos = [xo + sol.delta_x_m[0], yo + sol.delta_y_m[0], xo, yo]
-    if case.resonator is not None:
-        return np.array(pos + [0.0] * 4 + [xo, yo, 0.0, 0.0])
-    return np.array(pos + [0.0] * 4)
 
 
 def _tolerances(system: DynamicSystem, rtol: float) -> np.ndarray:
@@ -78,8 +62,7 @@ def _tolerances(system: DynamicSystem, rtol: float) -> np.ndarray:
     frequency for velocities."""
     case = system.case
     f = math.hypot(case.operating.load_x_N, case.operating.load_y_N)
-    d_ref = float(hertz_deflection(5.0 * f / case.bearing.n_balls,
-                                   case.bearing.load_deflection_factor))
+    d_ref = reference_deflection(f, case.bearing.n_balls, case.bearing.load_deflection_factor)
     k_ref = 1.5 * f / max(d_ref, 1e-12)
     m = case.assembly
     w_ref = math.sqrt(k_ref * (1.0 / m.inner_mass_kg + 1.0 / m.outer_mass_kg))
@@ -97,14 +80,14 @@ def _run(system: DynamicSystem, t_out: np.ndarray, rtol: float, max_steps: int,
     start = time.perf_counter()
     n, nb = t_out.size, system.case.bearing.n_balls
     ns = system.n_state
-    y0 = _initial_state(system)
+    y0 = initial_state(system)
     atol = _tolerances(system, rtol)
     out_y = np.empty((n, ns))
     out_acc = np.empty((n, ns // 2))
     out_q = np.empty((n, nb))
     h, h_max = 1e-6, system.max_step_s()
     steps = rejected = nfev = 0
-    status, t_status = kn.STATUS_OK, t_out[-1]
+    status, t_status = dp.STATUS_OK, t_out[-1]
     per_chunk = max(2, int(round(chunk_s / max(t_out[1] - t_out[0], 1e-12)))) if n > 1 else n
     i = 0
     y = y0
@@ -112,20 +95,20 @@ def _run(system: DynamicSystem, t_out: np.ndarray, rtol: float, max_steps: int,
         j = min(n, i + per_chunk)
         lo = max(i - 1, 0)  # chunks overlap by one sample: the restart point
         sl = slice(lo, j)
-        stats = kn.integrate_dopri5(system.par, y, y0, t_out[sl], rtol, atol, h, h_max,
+        stats = dp.integrate_dopri5(system.par, y, y0, t_out[sl], rtol, atol, h, h_max,
                                     max_steps - steps, out_y[sl], out_acc[sl], out_q[sl])
         steps += int(stats[0])
         rejected += int(stats[1])
         nfev += int(stats[2])
         h = stats[5]
-        if int(stats[3]) != kn.STATUS_OK:
+        if int(stats[3]) != dp.STATUS_OK:
             status, t_status = int(stats[3]), float(stats[4])
             break
         y = out_y[j - 1].copy()
         i = j
         if progress is not None:
             progress(float(t_out[j - 1]))
-    ok = status == kn.STATUS_OK
+    ok = status == dp.STATUS_OK
     if ok:
         message = f"integrated {t_out[-1] - t_out[0]:.6g} s in {steps} steps"
     else:
@@ -150,17 +133,24 @@ def simulate(
     progress: Callable[[float], None] | None = None,
     raise_on_failure: bool = True,
 ) -> SimulationResult:
-    """Integrate the nonlinear equations of motion (Eq. 9) of one case.
+    """Integrate the nonlinear equations of motion (Eqs. 9 to 14) of one case.
+
+    The record starts from the quasi-static solution at ``phi_c(0)``, at rest
+    (:func:`~spallkit.model.dynamics.initial_state`, Section 4.1), and is integrated by the
+    compiled adaptive Dormand-Prince 5(4) method with dense output.
 
     Parameters
     ----------
     case : Case
         Bearing, assembly, operating point, optional defect and resonator.
     duration_s, sample_rate_hz, rtol : float, optional
-        Override ``case.simulation``. Output samples are at ``k / sample_rate_hz``,
-        ``0 <= k / sample_rate_hz < duration_s`` (dense output, not steps).
+        Override ``case.simulation``: record length in s, output rate in Hz, relative
+        tolerance in ``[1e-13, 1e-2]``. Output samples are at ``t_k = k / sample_rate_hz``,
+        ``0 <= t_k < duration_s`` (dense output, not steps).
+    max_steps : int
+        Limit on the integrator's steps over the whole record.
     progress : callable, optional
-        Called with the simulated time reached, about every 50 ms of simulated time.
+        Called with the simulated time reached (s), about every 50 ms of simulated time.
     raise_on_failure : bool
         Raise :class:`~spallkit.errors.SimulationError` (default) or return the partial
         result with ``success = False`` and a ``message``.
@@ -168,7 +158,28 @@ def simulate(
     Returns
     -------
     SimulationResult
-        ``.to_xarray()`` gives the labelled dataset.
+        ``n = ceil(duration_s * sample_rate_hz)`` samples: ``time_s (n,)`` in s, ``state
+        (n, 8)`` in m and m/s (``(n, 12)`` with the resonator), ``acceleration (n, 4)``
+        (``(n, 6)``) in m/s^2, ``contact_force_N (n, N_b)`` (``Q_j``, Eq. 8), and
+        ``sensor_acceleration (n, 2)``; ``.to_xarray()`` gives the labelled dataset.
+
+    Raises
+    ------
+    SimulationError
+        For out-of-range settings, and when the integration fails and
+        ``raise_on_failure`` is true.
+    NoEquilibriumError
+        When there is no quasi-static starting state (a defect too large for the load).
+
+    Examples
+    --------
+    >>> from spallkit.casefile import paper_case
+    >>> res = simulate(paper_case(), duration_s=0.05)  # 20 deg outer-race defect
+    >>> res.success, res.sensor_acceleration.shape  # [ax, ay] at 32768 Hz
+    (True, (1639, 2))
+    >>> ds = res.to_xarray()
+    >>> ds.ay.dims, ds.ay.attrs["units"], ds.Q_N.dims
+    (('time_s',), 'm/s^2', ('time_s', 'ball'))
     """
     sim = case.simulation
     duration = sim.duration_s if duration_s is None else float(duration_s)
@@ -200,6 +211,37 @@ def simulate_batch(
     The compiled integrator releases the GIL, so ``workers > 1`` runs cases on that many
     threads of this process. Failures do not raise: each result carries ``success`` and
     ``message`` (diffrax style), so one bad case does not sink a sweep.
+
+    Parameters
+    ----------
+    cases : sequence of Case
+    duration_s, sample_rate_hz, rtol : float, optional
+        As in :func:`simulate`, applied to every case (default: each case's own settings).
+    workers : int
+        Threads to run cases on.
+    max_steps : int
+        Step limit per case.
+
+    Returns
+    -------
+    list of SimulationResult
+        In the order of ``cases``; each bit-identical to :func:`simulate` of that case. A
+        case that could not be set up (e.g. no quasi-static equilibrium) has
+        ``success = False``, empty arrays and ``system = None``.
+
+    Examples
+    --------
+    >>> import math
+    >>> from spallkit.casefile import paper_case
+    >>> from spallkit.model.defect import SquareDefect
+    >>> base = paper_case()
+    >>> cases = [base.with_defect(SquareDefect(math.radians(e), 50e-6, math.radians(270.0)))
+    ...          for e in (20.0, 60.0, 330.0)]
+    >>> results = simulate_batch(cases, duration_s=0.02, workers=2)
+    >>> [r.success for r in results]  # 330 deg leaves too few balls to carry the load
+    [True, True, False]
+    >>> results[2].message[:29]
+    'no quasi-static equilibrium a'
     """
     def one(case: Case) -> SimulationResult:
         try:
