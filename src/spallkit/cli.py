@@ -155,6 +155,10 @@ def estimate(
                                                    "(.png, .svg or .pdf).")] = None,
     force: Annotated[bool, typer.Option("--force", help="Overwrite an existing --plot.")]
     = False,
+    baseline: Annotated[list[Path] | None, typer.Option(
+        "--baseline", help="Healthy record(s) of the same machine: calibrate the assembly "
+        "on them first (read like SIGNAL; repeat for several).", show_default=False)]
+    = None,
 ) -> None:
     """Estimate the size of an outer-race defect from a housing vibration record."""
     from .casefile import load_case
@@ -162,13 +166,20 @@ def estimate(
     from .estimator.recording import read_signal
 
     if plot_file is not None:
-        if plot_file.suffix.lower() not in (".png", ".svg", ".pdf"):
-            raise SpallkitError(f"--plot {plot_file}: the suffix must be .png, .svg or .pdf")
-        if plot_file.exists() and not force:
-            raise SpallkitError(f"{plot_file} exists; pass --force to overwrite it")
+        _check_output(plot_file, (".png", ".svg", ".pdf"), force=force, option="--plot")
     case = load_case(case_file)
     signal = read_signal(signal_file, sample_rate_hz=sample_rate, channel=channel,
                          calibration=calibration)
+    if baseline:
+        from .calibration.fit import calibrate as run_calibration
+
+        records = [read_signal(b, sample_rate_hz=sample_rate, channel=channel,
+                               calibration=calibration) for b in baseline]
+        cal = run_calibration(records, case, **_calibration_options(case_file),
+                              names=[str(b) for b in baseline])
+        case = cal.case
+        err.print(f"calibrated: {cal.message}; {cal.verdict}", markup=False,
+                  highlight=False, soft_wrap=True)
     center = None if center_deg is None else math.radians(center_deg)
     depth = None if depth_um is None else depth_um * 1e-6
     result = estimate_defect(signal, case, center_rad=center, depth_m=depth)
@@ -183,6 +194,103 @@ def estimate(
         sys.stdout.write(json.dumps(result.to_dict(), indent=2, default=float) + "\n")
         return
     _print_estimate(result)
+
+
+def _calibration_options(case_file: Path) -> dict:
+    """``fixed`` and ``priors`` of a case file's ``[calibration]`` table."""
+    from .casefile import load_toml, read_case_file
+
+    table = read_case_file(load_toml(case_file), source=str(case_file)).calibration
+    return {"fixed": list(table.fixed), "priors": dict(table.priors)}
+
+
+def _check_output(path: Path, suffixes: tuple[str, ...], *, force: bool, option: str) -> None:
+    """Refuse an output before any work: wrong suffix, existing file, missing folder."""
+    if path.suffix.lower() not in suffixes:
+        raise SpallkitError(f"{option} {path}: the suffix must be {' or '.join(suffixes)}")
+    if path.exists() and not force:
+        raise SpallkitError(f"{path} exists; pass --force to overwrite it")
+    folder = path.parent if str(path.parent) else Path(".")
+    if not folder.is_dir():
+        raise SpallkitError(f"{option} {path}: folder {folder} does not exist; create it "
+                            "first")
+
+
+@app.command()
+def calibrate(
+    records: Annotated[list[Path], typer.Argument(
+        help="Records of the machine (a healthy baseline is best): .csv, .wav, .mat, .npy, "
+        ".npz or .nc.", show_default=False)],
+    case_file: Annotated[Path, typer.Option("--case", help="Nominal case file of the "
+                                            "machine; its [calibration] table may fix "
+                                            "parameters or give priors.",
+                                            show_default=False)],
+    out_file: Annotated[Path, typer.Option("--out", help="Calibrated case file to write "
+                                           "(.toml).", show_default=False)],
+    sample_rate: Annotated[float | None, typer.Option("--sample-rate", min=1.0, help="Hz, "
+                                                      "when the files have no time column "
+                                                      "or rate.")] = None,
+    channel: Annotated[str | None, typer.Option("--channel", help="Channel mapping, e.g. "
+                                                "'ay=X097_DE_time' or 'ax=2,ay=3'.")] = None,
+    calibration: Annotated[float, typer.Option("--calibration", help="(m/s^2) per file "
+                                               "unit, e.g. 9.81 for g.")] = 1.0,
+    as_json: Annotated[bool, typer.Option("--json", help="Print one JSON object.")] = False,
+    plot_file: Annotated[Path | None, typer.Option("--plot", help="Draw measured and model "
+                                                   "spectra before and after the fit "
+                                                   "(.png, .svg or .pdf).")] = None,
+    force: Annotated[bool, typer.Option("--force", help="Overwrite existing outputs.")]
+    = False,
+) -> None:
+    """Calibrate the model's assembly on records of the machine; write a case file."""
+    from . import __version__
+    from .calibration.fit import calibrate as run_calibration
+    from .calibration.output import calibrated_case_text
+    from .casefile import load_case, load_toml
+    from .estimator.recording import read_signal
+    from .files import atomic_write
+
+    _check_output(out_file, (".toml",), force=force, option="--out")
+    if plot_file is not None:
+        _check_output(plot_file, (".png", ".svg", ".pdf"), force=force, option="--plot")
+    case = load_case(case_file)
+    options = _calibration_options(case_file)
+    signals = [read_signal(r, sample_rate_hz=sample_rate, channel=channel,
+                           calibration=calibration) for r in records]
+    result = run_calibration(signals, case, **options, names=[str(r) for r in records])
+    text = calibrated_case_text(load_toml(case_file), result, source_name=str(case_file),
+                                version=__version__)
+    with atomic_write(out_file) as tmp:
+        tmp.write_text(text, encoding="utf-8")
+    if plot_file is not None:
+        from .calibration.plot import calibration_plot
+
+        fig = calibration_plot(result)
+        with atomic_write(plot_file) as tmp:
+            fig.savefig(tmp, format=plot_file.suffix.lstrip(".").lower(), dpi=110)
+    if as_json:
+        sys.stdout.write(json.dumps({**result.to_dict(), "out": str(out_file)}, indent=2,
+                                    default=float) + "\n")
+        return
+    out.print(result.message + f"; wrote {out_file}", highlight=False, markup=False)
+    table = Table("parameter", "unit", "nominal", "calibrated", "std", "verdict",
+                  title="assembly")
+    for p in result.parameters:
+        table.add_row(p.key, p.unit, f"{p.nominal:.4g}", f"{p.value:.4g}",
+                      "-" if not p.fitted else f"{p.std:.2g}", p.verdict)
+    wide = out if out.is_terminal else Console(width=160)
+    wide.print(table)
+    modes = Table("mode", "channel", "measured Hz", "zeta", "model Hz", "model zeta", "note",
+                  title="rigid-body modes (measured: fitted spectrum; model: Eq. 22 mean)")
+    for m in result.measured:
+        mm = result.model_modes.get(m.label, {})
+        modes.add_row(m.label, m.channel,
+                      f"{m.frequency_hz:.1f} +- {m.frequency_std_hz:.1f}" if m.visible
+                      else "-", f"{m.damping_ratio:.4f}" if m.visible else "-",
+                      f"{mm.get('frequency_hz', float('nan')):.1f}",
+                      f"{mm.get('damping_ratio', float('nan')):.4f}",
+                      "" if m.visible else m.note)
+    wide.print(modes)
+    out.print("identifiability: " + result.verdict, highlight=False, markup=False)
 
 
 def _print_estimate(result) -> None:
