@@ -137,8 +137,8 @@ def test_cli_writes_a_calibrated_case_that_loads_again(tmp_path, nominal,
     np.savetxt(sig, np.column_stack([t, rec.ax, rec.ay]), delimiter=",", header="t,ax,ay",
                comments="")
     case = tmp_path / "machine.toml"
-    case.write_text((paper_case_text_without_defect()
-                     + '\n[calibration]\nfixed = ["support_damping_x_Ns_per_m"]\n'))
+    case.write_text(paper_case_text_without_defect()
+                     + '\n[calibration]\nfixed = ["support_damping_x_Ns_per_m"]\n')
     out = tmp_path / "calibrated.toml"
     r = _cli("calibrate", str(sig), "--case", str(case), "--out", str(out), "--json")
     assert r.returncode == 0, r.stderr

@@ -37,11 +37,30 @@ class Features:
     #: entry-to-exit gap (fraction of a pass) under this assignment of the events, or None
     #: where the timing is not to be trusted (merged or lost events)
     gap_target: float | None = None
+    #: frequencies (Hz) of the ring-down spectra's bins
+    event_freq_hz: np.ndarray | None = None
 
     def mirrored(self) -> Features:
         """The same features with the other detected event taken as the entry."""
         return replace(self, entry_spec=self.exit_spec, exit_spec=self.entry_spec,
                        gap_target=None if self.gap_target is None else 1 - self.gap_target)
+
+    def warped(self, scale: float) -> Features:
+        """The spectral features of an assembly whose every frequency is ``scale`` times
+        this one's: the spectra read at ``f / scale`` (the damping ratios, and so the
+        shapes on a log-frequency axis, stay; the timing is kinematic and stays too).
+
+        Scaling all masses by ``1 / scale^2`` at fixed stiffness does exactly this to the
+        linearised modes (Eq. 22); it is the main effect of an assembly known only to a
+        factor, which is why self-calibration fits it jointly with the defect."""
+        def read(f, p):
+            return np.interp(f / scale, f, p)
+
+        psd = [None if b is None else (b[0], read(b[0], b[1])) for b in self.band_psd]
+        f = self.event_freq_hz
+        entry = [None if s is None or f is None else read(f, s) for s in self.entry_spec]
+        exit_ = [None if s is None or f is None else read(f, s) for s in self.exit_spec]
+        return replace(self, band_psd=psd, entry_spec=entry, exit_spec=exit_)
 
     def band_peaks(self) -> dict:
         """Frequency of the mode-band PSD maximum of each present channel, Hz."""
@@ -103,7 +122,8 @@ def _features(channels, filtered, env, cycles, tm: EventTiming, fs, band, window
         keep = (sp.frequency_hz >= band[0]) & (sp.frequency_hz <= band[1])
         psd.append((sp.frequency_hz[keep], sp.psd[keep]))
     # event A taken as the entry; Features.mirrored() gives the other assignment
-    return Features(tm, psd, spec_a, spec_b, window_s, gap_target=gap)
+    return Features(tm, psd, spec_a, spec_b, window_s, gap_target=gap,
+                    event_freq_hz=freq[inband])
 
 
 def measure_record(stage1: Stage1Result, *,

@@ -223,8 +223,12 @@ def _stage_two(model: ForwardModel, s1: Stage1Result, depth_m: float | None,
     families = {"direct": g, "mirror": 1.0 - g}
     syn = model.synthesizer(sample_rate_hz=s1.sample_rate_hz, band=s1.band_hz,
                             channels=s1.channels, window_s=meas.window_s, reference=meas)
+    cal = model.case.calibration
+    self_calibrate = st.self_calibrate and (cal is None or not cal.calibrated)
+    scales = np.geomspace(1 / st.frequency_scale_range, st.frequency_scale_range,
+                          st.frequency_scale_steps) if self_calibrate else None
     ctx = SearchContext(model=model, syn=syn, meas=meas, meas_mirror=meas.mirrored(),
-                        fixed_depth_m=depth_m, max_order=max_order)
+                        fixed_depth_m=depth_m, max_order=max_order, frequency_scales=scales)
     proposals = scan_close(ctx, tm.tsa, g) if close else propose(ctx, families)
     live = [c for c in proposals if c.feasible]
     dropped = [c for c in proposals if not c.feasible]
@@ -281,11 +285,15 @@ def _stage_two(model: ForwardModel, s1: Stage1Result, depth_m: float | None,
                     calibration_std_rad=model.offset_std_rad(), events_merged=close,
                     arc_m_per_rad=model.arc_length_m(1.0), best_extent_rad=best.extent_rad,
                     settings=st)
+    assembly = model.assembly_description()
+    if self_calibrate:
+        assembly += ("; self-calibrated on this record: the assembly's frequencies scaled "
+                     f"by {best.predicted.get('frequency_scale', 1.0):.3f}, fitted with the "
+                     "defect")
     msg = (f"outer-race defect: {verdict.words}; branch "
-           f"k = {best.order}, confidence {conf:.2f}; {model.assembly_description()}")
+           f"k = {best.order}, confidence {conf:.2f}; {assembly}")
     if notes:
         msg += "; " + "; ".join(notes)
-    cal = model.case.calibration
     return EstimateResult(
         success=True, message=msg, fault=s1.fault_info, extent_rad=float(best.extent_rad),
         extent_m=float(extent_m), order=best.order, family=best.family,
@@ -294,7 +302,6 @@ def _stage_two(model: ForwardModel, s1: Stage1Result, depth_m: float | None,
         candidates=tuple(others), timing=tm, spectra=tuple(meas.band_psd),
         analysis_start_s=s1.skip_s, extent_interval_rad=verdict.interval_rad,
         branch_probabilities=verdict.branch_probabilities, size_class=verdict.size_class,
-        bound_rad=verdict.bound_rad, answer=verdict.words,
-        assembly=model.assembly_description(),
+        bound_rad=verdict.bound_rad, answer=verdict.words, assembly=assembly,
         calibrated=cal is not None and cal.calibrated,
         mm_per_rad=model.arc_length_m(1.0) * 1e3)

@@ -78,6 +78,8 @@ class SearchContext:
     meas_mirror: Features
     fixed_depth_m: float | None = None
     max_order: int | None = None
+    #: self-calibration: frequency scale factors tried for each candidate (None: off)
+    frequency_scales: np.ndarray | None = None
 
     @property
     def settings(self) -> EstimatorSettings:
@@ -118,8 +120,11 @@ class SearchContext:
                 continue
             features, gap = r
             target = self.meas if c.family == "direct" else self.meas_mirror
-            score, parts = compare(self.meas if self.syn.reference is not None else target,
-                                   features)
+            against = self.meas if self.syn.reference is not None else target
+            score, parts = compare(against, features)
+            if self.frequency_scales is not None:
+                scale, score, parts = self._best_scale(against, features)
+                parts["frequency_scale"] = scale
             if target.gap_target is not None:  # Stage 1's timing, where it can be trusted
                 miss = (target.gap_target - gap) * self.s
                 parts["timing_deg"] = math.degrees(miss)
@@ -127,6 +132,23 @@ class SearchContext:
             pred = features.band_peaks() | {k: round(v, 5) for k, v in parts.items()}
             out.append(replace(c, score=score, predicted=pred, measured=measured))
         return out
+
+    def _best_scale(self, against: Features, features: Features):
+        """Self-calibration: the frequency scale of the assembly that best explains the
+        record with this candidate, on the grid of ``frequency_scales`` refined by a
+        parabola through the best and its neighbours (in log scale)."""
+        grid = self.frequency_scales
+        trials = [compare(against, features.warped(float(a))) for a in grid]
+        scores = np.array([s for s, _ in trials])
+        i = int(np.argmin(scores))
+        if 0 < i < grid.size - 1:
+            xv, curvature = parabolic_vertex(np.log(grid[i - 1:i + 2]), scores[i - 1:i + 2])
+            if curvature > 0:
+                a = float(np.exp(xv))
+                s, parts = compare(against, features.warped(a))
+                if s < scores[i]:
+                    return a, s, parts
+        return float(grid[i]), float(scores[i]), trials[i][1]
 
     def score_all(self, cands: list[Candidate]) -> list[Candidate]:
         """Scored candidates; those whose simulation failed are left out."""

@@ -203,6 +203,15 @@ class EstimatorSettings:
     shown_candidates: int = 3
     shown_probability: float = 1e-3
 
+    # --- Self-calibration (no calibrated assembly) ---------------------------------------
+    #: physics: where the case was not calibrated, fit a frequency scale of the assembly
+    #: jointly with each candidate (its masses and stiffnesses are known to a factor of
+    #: two, so its modes to about that); off: trust the nominal assembly.
+    self_calibrate: bool = True
+    #: physics: the scale's range (a factor of two either way) and its grid (log-spaced).
+    frequency_scale_range: float = 2.0
+    frequency_scale_steps: int = 25
+
     # --- Intervals and size classes -----------------------------------------------------
     #: signal: coverage of the reported extent interval.
     interval_level: float = 0.9
