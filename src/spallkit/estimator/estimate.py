@@ -284,14 +284,13 @@ def _stage_two(model: ForwardModel, s1: Stage1Result, depth_m: float | None,
                     timing_std_rad=None if close else tm.gap_std_error * s,
                     calibration_std_rad=model.offset_std_rad(), events_merged=close,
                     arc_m_per_rad=model.arc_length_m(1.0), best_extent_rad=best.extent_rad,
-                    settings=st)
+                    poor_fit=best.score > st.poor_fit, settings=st)
     assembly = model.assembly_description()
     if self_calibrate:
         assembly += ("; self-calibrated on this record: the assembly's frequencies scaled "
                      f"by {best.predicted.get('frequency_scale', 1.0):.3f}, fitted with the "
                      "defect")
-    msg = (f"outer-race defect: {verdict.words}; branch "
-           f"k = {best.order}, confidence {conf:.2f}; {assembly}")
+    msg = f"outer-race defect: {verdict.words}; confidence {conf:.2f}; {assembly}"
     if notes:
         msg += "; " + "; ".join(notes)
     return EstimateResult(

@@ -30,6 +30,7 @@ from .settings import DEFAULT_SETTINGS, EstimatorSettings
 
 SIZED = "sized"
 BRANCH_UNCERTAIN = "branch uncertain"
+NOT_SIZED = "not sized"
 BELOW_RESOLUTION = "below resolution"
 NEAR_MULTIPLE = "near a multiple of the ball spacing"
 
@@ -82,12 +83,13 @@ class Verdict:
 
 def judge(extents_rad: np.ndarray, probabilities: np.ndarray, *, spacing_rad: float,
           timing_std_rad: float | None, calibration_std_rad: float, events_merged: bool,
-          arc_m_per_rad: float, best_extent_rad: float,
+          arc_m_per_rad: float, best_extent_rad: float, poor_fit: bool = False,
           settings: EstimatorSettings = DEFAULT_SETTINGS) -> Verdict:
     """Interval, branch probabilities and size class of an estimate.
 
     ``timing_std_rad`` is None where the timing is not used (merged events); then the
-    within-branch spread is ``close_extent_std_rad``.
+    within-branch spread is ``close_extent_std_rad``. ``poor_fit``: no candidate
+    reproduces the record, so no size is given ("not sized").
     """
     st, s = settings, spacing_rad
     own = st.close_extent_std_rad if timing_std_rad is None else math.hypot(
@@ -109,7 +111,12 @@ def judge(extents_rad: np.ndarray, probabilities: np.ndarray, *, spacing_rad: fl
     def mm(x):
         return x * arc_m_per_rad * 1e3
 
-    if events_merged and hi < 0.5 * s:
+    alternatives = ", ".join(f"k = {k}: {q:.2f}" for k, q in branches.items() if q > 0.02)
+    if poor_fit:
+        size_class, bound = NOT_SIZED, (lo, hi)
+        words = ("cannot size it: no candidate defect reproduces the record; calibrate the "
+                 "model on a healthy baseline of the same machine")
+    elif events_merged and hi < 0.5 * s:
         size_class, bound = BELOW_RESOLUTION, (0.0, hi)
         words = (f"a defect below the resolution of entry-exit timing: at most "
                  f"{deg(hi):.1f} deg ({mm(hi):.2f} mm), entry and exit events merge")
@@ -127,8 +134,10 @@ def judge(extents_rad: np.ndarray, probabilities: np.ndarray, *, spacing_rad: fl
                  f"({mm(lo):.2f} to {mm(hi):.2f} mm)")
     else:
         size_class, bound = BRANCH_UNCERTAIN, (lo, hi)
-        alternatives = ", ".join(f"k = {k}: {q:.2f}" for k, q in branches.items() if q > 0.02)
-        words = (f"most likely {deg(best_extent_rad):.1f} deg ({mm(best_extent_rad):.2f} mm)"
-                 f", but the branch is uncertain ({alternatives}): 90 % interval "
-                 f"{deg(lo):.1f} to {deg(hi):.1f} deg ({mm(lo):.2f} to {mm(hi):.2f} mm)")
+        why = ("entry and exit events cannot be separated in this record" if events_merged
+               else "the mode frequencies do not single out one branch")
+        words = (f"cannot size it: {why}, so the size is known only to a multiple of the "
+                 f"ball spacing ({deg(s):.0f} deg; branches {alternatives}); 90 % interval "
+                 f"{deg(lo):.1f} to {deg(hi):.1f} deg ({mm(lo):.2f} to {mm(hi):.2f} mm), "
+                 f"most likely {deg(best_extent_rad):.1f} deg")
     return Verdict((lo, hi), branches, size_class, bound, words)
