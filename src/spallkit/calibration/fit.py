@@ -191,7 +191,10 @@ def calibrate(records: Sequence[Signal], case: Case, *, fixed: Sequence[str] = (
                 windows.append((m, f, p, n_avg))
     visible = [m for ident in idents for m in ident.visible]
     if not windows:
-        why = "; ".join(sorted({f"{m.label}: {m.note}" for i in idents for m in i.modes}))
+        first = {}
+        for m in (m for i in idents for m in i.modes):
+            first.setdefault(m.label, m.note)  # one reason per mode: the first record's
+        why = "; ".join(f"{label}: {note}" for label, note in first.items())
         raise CalibrationError("no rigid-body mode is visible in the records (" + why
                                + "); record the machine running, with the sensor on the "
                                "bearing housing, for at least 1 s")
