@@ -1,8 +1,11 @@
-"""Features of a vibration signal that the estimator and the sweeps share.
+"""Spectral features of simulated records for sweeps.
 
-The rigid-body bearing modes of Section 3.4 (``x2``, ``y2``, typically 1 to 5 kHz) are what
-the low-frequency entry and exit events ring at (Section 4.5). The features here describe
-where the signal's energy sits in that band, for the horizontal and vertical channels.
+The rigid-body bearing modes of Section 3.4 (``x2``, ``y2``) are what the low-frequency
+entry and exit events ring at (Section 4.5). The features here describe where the signal's
+energy sits in their band, for the horizontal and vertical channels. The band is the
+estimator's analysis band of the simulated machine
+(:meth:`spallkit.estimator.forward.ForwardModel.analysis_band`): one definition of the
+mode band, which follows the bearing instead of a fixed 1-5 kHz.
 """
 
 from __future__ import annotations
@@ -11,17 +14,14 @@ import numpy as np
 
 from ..dsp import welch_spectrum
 
-#: Default analysis band for the bearing rigid-body modes, Hz.
-MODE_BAND_HZ = (1000.0, 5000.0)
-
 
 def spectral_features(
     ax: np.ndarray | None,
     ay: np.ndarray | None,
     *,
     sample_rate_hz: float,
+    band_hz: tuple[float, float],
     resolution_hz: float = 128.0,
-    band_hz: tuple[float, float] = MODE_BAND_HZ,
 ) -> dict[str, float]:
     """Band peak and centroid frequencies (Hz) and RMS (m/s^2) of each channel given.
 
@@ -44,7 +44,12 @@ def spectral_features(
 
 
 def simulation_features(result, *, resolution_hz: float = 128.0) -> dict[str, float]:
-    """:func:`spectral_features` of a :class:`~spallkit.model.dynamics.SimulationResult`."""
+    """:func:`spectral_features` of a :class:`~spallkit.model.dynamics.SimulationResult`,
+    in the mode band of its machine."""
+    from ..estimator.forward import ForwardModel
+
     a = result.sensor_acceleration
     fs = 1.0 / float(result.time_s[1] - result.time_s[0])
-    return spectral_features(a[:, 0], a[:, 1], sample_rate_hz=fs, resolution_hz=resolution_hz)
+    band = ForwardModel(result.system.case).analysis_band(fs)
+    return spectral_features(a[:, 0], a[:, 1], sample_rate_hz=fs, band_hz=band,
+                             resolution_hz=resolution_hz)
