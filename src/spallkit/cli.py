@@ -172,11 +172,13 @@ def estimate(
                          calibration=calibration)
     if baseline:
         from .calibration.fit import calibrate as run_calibration
+        from .calibration.fit import size_faults
 
         records = [read_signal(b, sample_rate_hz=sample_rate, channel=channel,
                                calibration=calibration) for b in baseline]
+        defects, _ = size_faults(records, case)
         cal = run_calibration(records, case, **_calibration_options(case_file),
-                              names=[str(b) for b in baseline])
+                              names=[str(b) for b in baseline], defects=defects)
         case = cal.case
         err.print(f"calibrated: {cal.message}; {cal.verdict}", markup=False,
                   highlight=False, soft_wrap=True)
@@ -244,6 +246,7 @@ def calibrate(
     """Calibrate the model's assembly on records of the machine; write a case file."""
     from . import __version__
     from .calibration.fit import calibrate as run_calibration
+    from .calibration.fit import size_faults
     from .calibration.output import calibrated_case_text
     from .casefile import load_case, load_toml
     from .estimator.recording import read_signal
@@ -256,7 +259,9 @@ def calibrate(
     options = _calibration_options(case_file)
     signals = [read_signal(r, sample_rate_hz=sample_rate, channel=channel,
                            calibration=calibration) for r in records]
-    result = run_calibration(signals, case, **options, names=[str(r) for r in records])
+    defects, _ = size_faults(signals, case)
+    result = run_calibration(signals, case, **options, names=[str(r) for r in records],
+                             defects=defects)
     text = calibrated_case_text(load_toml(case_file), result, source_name=str(case_file),
                                 version=__version__)
     with atomic_write(out_file) as tmp:

@@ -28,15 +28,16 @@ from __future__ import annotations
 import datetime as _dt
 import math
 from collections.abc import Mapping, Sequence
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 
 import numpy as np
 from scipy.optimize import least_squares, nnls
 
 from ..errors import CalibrationError
 from ..estimator.recording import Signal
+from ..model.defect import Defect
 from ..model.modes import MODE_LABELS, modal_analysis
-from ..model.params import Case
+from ..model.params import Calibration, Case
 from ..model.response import roughness_response_psd
 from .identify import IdentifiedMode, ModeIdentification, identify_modes
 from .parameters import apply_factors, plan_fit
@@ -149,7 +150,8 @@ def _scaled(measured: np.ndarray, model: np.ndarray) -> np.ndarray:
 
 def calibrate(records: Sequence[Signal], case: Case, *, fixed: Sequence[str] = (),
               priors: Mapping[str, Sequence[float]] | None = None,
-              names: Sequence[str] | None = None) -> CalibrationResult:
+              names: Sequence[str] | None = None,
+              defects: Sequence[Defect | None] | None = None) -> CalibrationResult:
     """Calibrate the assembly of ``case`` on records of the machine.
 
     Parameters
@@ -166,6 +168,9 @@ def calibrate(records: Sequence[Signal], case: Case, *, fixed: Sequence[str] = (
         fitted parameter.
     names : sequence of str, optional
         Names of the records for the provenance.
+    defects : sequence of Defect or None, optional
+        The defect each record shows, where it has one (:func:`size_faults`): its modes
+        are then fitted with the load distribution that defect gives, not the healthy one.
 
     Returns
     -------
@@ -180,8 +185,9 @@ def calibrate(records: Sequence[Signal], case: Case, *, fixed: Sequence[str] = (
     plan = plan_fit(case, fixed=fixed, priors=priors)
     names = tuple(names) if names is not None else tuple(f"record {i + 1}"
                                                          for i in range(len(records)))
-    idents, windows = [], []
-    for rec in records:
+    defects = list(defects) if defects is not None else [None] * len(records)
+    idents, windows, owner = [], [], []
+    for r, rec in enumerate(records):
         ident = identify_modes(rec.channels, rec.sample_rate_hz,
                                search_bands(case, rec.sample_rate_hz))
         idents.append(ident)
@@ -189,7 +195,8 @@ def calibrate(records: Sequence[Signal], case: Case, *, fixed: Sequence[str] = (
             f, p, n_avg = _window(m, ident.spectra[(m.label, m.channel)])
             if f.size >= 8:
                 windows.append((m, f, p, n_avg))
-    visible = [m for ident in idents for m in ident.visible]
+                owner.append(r)
+    visible = [(m, r) for m, r in zip((w[0] for w in windows), owner, strict=True)]
     if not windows:
         first = {}
         for m in (m for i in idents for m in i.modes):
@@ -204,15 +211,17 @@ def calibrate(records: Sequence[Signal], case: Case, *, fixed: Sequence[str] = (
     nominal_modes = mean_modes(case)
 
     # stage one: identified modes against the mean modes of Eq. (22)
+    records_used = sorted(set(owner))
+
     def stage1(s):
         c = apply_factors(case, plan, s)
-        mm = mean_modes(c)
+        mm = {i: mean_modes(c.with_defect(defects[i])) for i in records_used}
         r = []
-        for m in visible:
+        for m, i in visible:
             s_f = max(m.frequency_std_hz / m.frequency_hz, STAGE1_LOG_F_SIGMA)
             s_z = max(m.damping_ratio_std / m.damping_ratio, STAGE1_LOG_ZETA_SIGMA)
-            r.append(math.log(m.frequency_hz / mm[m.label]["frequency_hz"]) / s_f)
-            r.append(math.log(m.damping_ratio / mm[m.label]["damping_ratio"]) / s_z)
+            r.append(math.log(m.frequency_hz / mm[i][m.label]["frequency_hz"]) / s_f)
+            r.append(math.log(m.damping_ratio / mm[i][m.label]["damping_ratio"]) / s_z)
         return np.concatenate([r, (s - mu) / sig])
 
     lower, upper = mu - 4 * sig, mu + 4 * sig
@@ -222,16 +231,24 @@ def calibrate(records: Sequence[Signal], case: Case, *, fixed: Sequence[str] = (
     else:
         start = mu
 
-    freqs = [f for _, f, _, _ in windows]
     chans = [0 if m.channel == "ax" else 1 for m, _, _, _ in windows]
     weights = [math.sqrt(n_avg) for _, _, _, n_avg in windows]
-    all_f = np.concatenate(freqs)
-    cuts = np.cumsum([0] + [f.size for f in freqs])
+    n_data = int(sum(f.size for _, f, _, _ in windows))
+    # one spectrum evaluation per record, on the frequencies of all of its windows
+    per_record = {i: [w for w, o in enumerate(owner) if o == i] for i in records_used}
 
     def model_windows(s):
-        psd = roughness_response_psd(apply_factors(case, plan, s), all_f)
-        return [_scaled(p, psd[cuts[i]:cuts[i + 1], chans[i]])
-                for i, (_, _, p, _) in enumerate(windows)]
+        c = apply_factors(case, plan, s)
+        out = [None] * len(windows)
+        for i, idx in per_record.items():
+            f_all = np.concatenate([windows[w][1] for w in idx])
+            psd = roughness_response_psd(c.with_defect(defects[i]), f_all)
+            cut = 0
+            for w in idx:
+                n = windows[w][1].size
+                out[w] = _scaled(windows[w][2], psd[cut:cut + n, chans[w]])
+                cut += n
+        return out
 
     def data_residual(s):
         return np.concatenate([(np.log(p) - np.log(m)) * w for (_, _, p, _), m, w
@@ -240,7 +257,6 @@ def calibrate(records: Sequence[Signal], case: Case, *, fixed: Sequence[str] = (
     def stage2(s):
         return np.concatenate([data_residual(s), (s - mu) / sig])
 
-    n_data = int(all_f.size)
     if free:
         sol = least_squares(stage2, np.clip(start, lower, upper), bounds=(lower, upper),
                             x_scale=sig, diff_step=1e-4)
@@ -257,7 +273,6 @@ def calibrate(records: Sequence[Signal], case: Case, *, fixed: Sequence[str] = (
         r_data = data_residual(s_hat)
         chi2 = float(np.sum(r_data ** 2))
         j_data = np.zeros((n_data, 0))
-    calibrated = apply_factors(case, plan, s_hat)
     estimates, k = [], 0
     for p, nom, is_free in zip(plan.parameters, plan.nominal, plan.free, strict=True):
         if is_free:
@@ -274,20 +289,30 @@ def calibrate(records: Sequence[Signal], case: Case, *, fixed: Sequence[str] = (
             estimates.append(ParameterEstimate(p.key, p.table, p.unit, nom, p.get(case),
                                                0.0, False, "fixed"))
     verdict = _verdict(estimates, j_data, sig, free)
+    created = _dt.datetime.now(_dt.UTC).isoformat(timespec="seconds")
+    log_std = tuple((e.key, math.log1p((e.std / e.value) ** 2) ** 0.5 if e.value else 0.0)
+                    for e in estimates if e.fitted)
+    calibrated = replace(apply_factors(case, plan, s_hat), calibration=Calibration(
+        True, log_std, names, created, float(math.sqrt(chi2 / max(1, n_data)))))
     fitted_modes = mean_modes(calibrated)
     nominal_windows = model_windows(np.zeros_like(s_hat)) if free else model_windows(s_hat)
     final_windows = model_windows(s_hat)
     shown = tuple((m.label, m.channel, f, p, nom_w, fin_w) for (m, f, p, _), nom_w, fin_w
                   in zip(windows, nominal_windows, final_windows, strict=True))
     rms = math.sqrt(chi2 / max(1, n_data))
-    labels = sorted({m.label for m in visible})
+    labels = sorted({m.label for m, _ in visible})
     message = (f"calibrated on {', '.join(labels)} of {len(records)} record(s); residual "
                f"{rms:.2f} of the spectral noise")
+    faulty = [names[i] for i in records_used if defects[i] is not None]
+    if faulty:
+        message += (f"; {', '.join(faulty)} show an outer-race fault: their modes were "
+                    "fitted with the defect each was sized to (a healthy baseline is "
+                    "better)")
     return CalibrationResult(
         success=True, message=message, case=calibrated, parameters=tuple(estimates),
         measured=tuple(m for i in idents for m in i.modes), model_modes=fitted_modes,
         nominal_modes=nominal_modes, residual_rms=rms, verdict=verdict, records=names,
-        created_utc=_dt.datetime.now(_dt.UTC).isoformat(timespec="seconds"),
+        created_utc=created,
         identifications=tuple(idents), windows=shown)
 
 
@@ -319,3 +344,28 @@ def _verdict(estimates, j_data: np.ndarray, sig: np.ndarray, free) -> str:
             words.append("masses and stiffnesses trade off: the records fix their ratios "
                          "(the mode frequencies), not their common scale")
     return "; ".join(words)
+
+
+def size_faults(records: Sequence[Signal], case: Case) -> tuple[list, list[str]]:
+    """The defect each record shows: ``None`` for a healthy record, else the square defect
+    that the (self-calibrated) estimator sizes it to, and a note per record.
+
+    A fault's events ring at the modes of the defective bearing (Fig. 3), so a faulty
+    record calibrates the healthy model only with its defect accounted for: the defect and
+    the assembly are then fitted in turn (defect with the assembly's frequency scale free,
+    then the assembly with the defect fixed)."""
+    from ..estimator.estimate import estimate_defect
+
+    defects, notes = [], []
+    for rec in records:
+        res = estimate_defect(rec, case)
+        if res.extent_rad is None or res.size_class == "not sized":
+            defects.append(None)
+            notes.append("healthy" if not res.fault.get("detected") else res.answer)
+            continue
+        from ..model.defect import SquareDefect
+
+        center = case.operating.load_angle_rad
+        defects.append(SquareDefect(res.extent_rad, res.depth_m, center))
+        notes.append(f"outer-race fault sized to {res.extent_deg:.1f} deg")
+    return defects, notes
