@@ -43,6 +43,13 @@ def _root(
 
 CaseArg = Annotated[Path, typer.Argument(help="Case file (TOML), e.g. paper.toml.",
                                          show_default=False)]
+# how recordings are read, shared by every command that reads one
+SampleRateOpt = Annotated[float | None, typer.Option(
+    "--sample-rate", min=1.0, help="Hz, when a file has no time column or rate.")]
+ChannelOpt = Annotated[str | None, typer.Option(
+    "--channel", help="Channel mapping, e.g. 'ay=X097_DE_time' or 'ax=2,ay=3'.")]
+CalibrationOpt = Annotated[float, typer.Option(
+    "--calibration", help="(m/s^2) per file unit, e.g. 9.81 for g.")]
 
 
 @app.command()
@@ -136,13 +143,9 @@ def estimate(
     case_file: Annotated[Path, typer.Option("--case", help="Case file without [defect]: "
                                             "bearing, assembly, damping, operating point.",
                                             show_default=False)],
-    sample_rate: Annotated[float | None, typer.Option("--sample-rate", min=1.0, help="Hz, "
-                                                      "when the file has no time column or "
-                                                      "rate.")] = None,
-    channel: Annotated[str | None, typer.Option("--channel", help="Channel mapping, e.g. "
-                                                "'ay=X097_DE_time' or 'ax=2,ay=3'.")] = None,
-    calibration: Annotated[float, typer.Option("--calibration", help="(m/s^2) per file "
-                                               "unit, e.g. 9.81 for g.")] = 1.0,
+    sample_rate: SampleRateOpt = None,
+    channel: ChannelOpt = None,
+    calibration: CalibrationOpt = 1.0,
     center_deg: Annotated[float | None, typer.Option("--center-deg", min=-360.0, max=360.0,
                                                      help="Defect centre (default: the load "
                                                      "direction).")] = None,
@@ -229,13 +232,9 @@ def calibrate(
                                             show_default=False)],
     out_file: Annotated[Path, typer.Option("--out", help="Calibrated case file to write "
                                            "(.toml).", show_default=False)],
-    sample_rate: Annotated[float | None, typer.Option("--sample-rate", min=1.0, help="Hz, "
-                                                      "when the files have no time column "
-                                                      "or rate.")] = None,
-    channel: Annotated[str | None, typer.Option("--channel", help="Channel mapping, e.g. "
-                                                "'ay=X097_DE_time' or 'ax=2,ay=3'.")] = None,
-    calibration: Annotated[float, typer.Option("--calibration", help="(m/s^2) per file "
-                                               "unit, e.g. 9.81 for g.")] = 1.0,
+    sample_rate: SampleRateOpt = None,
+    channel: ChannelOpt = None,
+    calibration: CalibrationOpt = 1.0,
     as_json: Annotated[bool, typer.Option("--json", help="Print one JSON object.")] = False,
     plot_file: Annotated[Path | None, typer.Option("--plot", help="Draw measured and model "
                                                    "spectra before and after the fit "
