@@ -137,6 +137,11 @@ class OperatingTable(_Table):
     slip_percent: Annotated[float, Ge(0), Le(10), Field(allow_inf_nan=False)] = _si_default(
         OperatingPoint, "slip_percent")
     seed: Annotated[int, Ge(0)] = _si_default(OperatingPoint, "seed")
+    # RMS of the random roughness force between the rings, per direction, and its band
+    roughness_force_N: Annotated[float, Ge(0), Lt(1e4), Finite] = _si_default(
+        OperatingPoint, "roughness_force_N")
+    roughness_bandwidth_hz: Annotated[float, Gt(0), Le(2e5), Finite] = _si_default(
+        OperatingPoint, "roughness_bandwidth_hz")
 
     @model_validator(mode="after")
     def _loaded(self) -> OperatingTable:

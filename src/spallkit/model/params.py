@@ -72,17 +72,27 @@ class ContactDamping:
 
 @dataclass(frozen=True)
 class OperatingPoint:
-    """Shaft speed, static load of Eq. (1) on the inner ring, and cage slip."""
+    """Shaft speed, static load of Eq. (1) on the inner ring, cage slip and roughness.
+
+    ``roughness_force_N`` is the RMS, per direction, of the random force that surface
+    roughness exerts between the rings, white up to ``roughness_bandwidth_hz``
+    (:mod:`spallkit.model.roughness`); 0 leaves it out. ``seed`` draws both the slip and,
+    from a separate stream, the roughness.
+    """
 
     shaft_speed_hz: float
     load_x_N: float
     load_y_N: float
     slip_percent: float = 0.0
     seed: int = 0
+    roughness_force_N: float = 0.0
+    roughness_bandwidth_hz: float = 20000.0
 
     def __post_init__(self) -> None:
         _positive("shaft_speed_hz", self.shaft_speed_hz)
         _positive("slip_percent", self.slip_percent, allow_zero=True)
+        _positive("roughness_force_N", self.roughness_force_N, allow_zero=True)
+        _positive("roughness_bandwidth_hz", self.roughness_bandwidth_hz)
         if math.hypot(self.load_x_N, self.load_y_N) == 0.0:
             raise ValueError("the radial load is zero: there is no load zone")
 

@@ -23,9 +23,18 @@ def bearing_stiffness(solution: LoadDistribution, load_deflection_factor: float)
     return _outer_sum(k, solution.ball_angle_rad)
 
 
-def bearing_damping(ball_angle_rad: np.ndarray, contact_damping_Ns_per_m: float) -> np.ndarray:
-    """``C_b = c sum_j u_j u_j^T`` over all balls, as printed in Eq. (20) (ERRATA note 6)."""
-    return _outer_sum(np.full(ball_angle_rad.shape, contact_damping_Ns_per_m), ball_angle_rad)
+def bearing_damping(ball_angle_rad: np.ndarray, contact_damping_Ns_per_m: float, *,
+                    deformation_m: np.ndarray | None = None) -> np.ndarray:
+    """``C_b = c sum_j u_j u_j^T`` over all balls, as printed in Eq. (20) (ERRATA note 6).
+
+    With ``deformation_m`` (the ``delta_j`` of Eq. 7, same shape as ``ball_angle_rad``) the
+    sum runs over the balls in contact only, ``delta_j > 0``: the linearisation of the
+    time-domain model, whose dashpot acts only in contact (ERRATA note 6's default).
+    """
+    weight = np.full(ball_angle_rad.shape, float(contact_damping_Ns_per_m))
+    if deformation_m is not None:
+        weight = np.where(np.asarray(deformation_m) > 0.0, weight, 0.0)
+    return _outer_sum(weight, ball_angle_rad)
 
 
 def _outer_sum(weight: np.ndarray, phi: np.ndarray) -> np.ndarray:

@@ -1,5 +1,8 @@
 """Compiled equations of motion (paper Section 2.5, Eqs. 7 to 14) and their parameter vector.
 
+The optional roughness force (:mod:`spallkit.model.roughness`) is added between the rings
+of Eq. (9); with ``par[P_ROUGH] == 0`` it costs one test per call and changes nothing.
+
 The right-hand side is evaluated hundreds of thousands of times per simulated second, for
 only ``N_b`` balls, so interpreted numpy would spend its time on dispatch. Its plain-numpy
 twin is :func:`spallkit.model.dynamics.equations.equations_of_motion`; the tests hold the two
@@ -58,18 +61,25 @@ P_NB = 27  # number of balls
 P_NK = 28  # number of slip knots
 P_NT = 29  # number of table points
 P_INV_KNOT_DT = 30  # 1 / P_KNOT_DT, 1/s: a multiply, not a divide, per call
-N_PAR = 31  # number of scalars; the arrays of layout() follow them
+P_ROUGH = 31  # 1 with the roughness force (spallkit.model.roughness)
+P_NR = 32  # number of roughness knots
+P_INV_ROUGH_DT = 33  # 1 / roughness knot interval, 1/s
+P_ROUGH_MARGIN = 34  # roughness knots before t = 0
+N_PAR = 35  # number of scalars; the arrays of layout() follow them
 
 
 @njit(cache=True, inline="always")
-def layout(n_balls, n_knots, n_table):
+def layout(n_balls, n_knots, n_table, n_rough):
     """Offsets of the arrays packed after the ``N_PAR`` scalars of ``par``.
 
-    Returns ``(cos_off, sin_off, knot_speed, knot_angle, table_offset, table_depth, end)``:
+    Returns ``(cos_off, sin_off, knot_speed, knot_angle, table_offset, table_depth, rough,
+    end)``:
     ``cos`` and ``sin`` of the ball offsets ``j 2 pi / N_b`` (``n_balls`` each, Eq. 3), the
     cage-speed knots in rad/s and the cage angles at them in rad (``n_knots`` each, slip),
-    the tabulated defect's angles in rad and depths in m (``n_table`` each), and the total
-    length of ``par``. The counts are stored in ``par[P_NB]``, ``par[P_NK]``, ``par[P_NT]``.
+    the tabulated defect's angles in rad and depths in m (``n_table`` each), the roughness
+    force's B-spline coefficients in N (``n_rough`` pairs ``(c_x, c_y)``, interleaved), and
+    the total length of ``par``. The counts are stored in ``par[P_NB]``, ``par[P_NK]``,
+    ``par[P_NT]``, ``par[P_NR]``.
     """
     cb = N_PAR
     sb = cb + n_balls
@@ -77,20 +87,52 @@ def layout(n_balls, n_knots, n_table):
     ka = ks + n_knots
     to = ka + n_knots
     td = to + n_table
-    return cb, sb, ks, ka, to, td, td + n_table
+    ro = td + n_table
+    return cb, sb, ks, ka, to, td, ro, ro + 2 * n_rough
 
 
 @njit(cache=True, inline="always")
 def _cage(t, par):
     """Cage angle and speed from the piecewise-linear speed knots (SlipModel)."""
     nk = int(par[P_NK])
-    _, _, ks, ka, _, _, _ = layout(int(par[P_NB]), nk, int(par[P_NT]))
+    _, _, ks, ka, _, _, _, _ = layout(int(par[P_NB]), nk, int(par[P_NT]), int(par[P_NR]))
     dt = par[P_KNOT_DT]
     k = min(max(int(t * par[P_INV_KNOT_DT]), 0), nk - 2)
     tau = t - k * dt
     w0 = par[ks + k]
     acc = (par[ks + k + 1] - w0) * par[P_INV_KNOT_DT]
     return par[ka + k] + w0 * tau + 0.5 * acc * tau * tau, w0 + acc * tau
+
+
+@njit(cache=True, inline="always")
+def _roughness(t, par, ro):
+    """Roughness force ``(F_x, F_y)`` in N at ``t``: the quintic B-spline of
+    :class:`spallkit.model.roughness.RoughnessForce` (its ``force_N`` is the twin).
+
+    Knot ``j`` sits at ``t = (j - margin) dt``; on ``[k, k + 1)`` in knot units the six
+    coefficients ``k - 2 .. k + 3`` are weighted by the uniform quintic B-spline basis
+    (times 120).
+    """
+    s = t * par[P_INV_ROUGH_DT] + par[P_ROUGH_MARGIN]
+    # the knots cover the record with a margin; the clamp only guards memory if a caller
+    # integrates past the duration the system was built for
+    k = min(max(int(s), 2), int(par[P_NR]) - 4)
+    u = s - k
+    v = 1.0 - u
+    u2 = u * u
+    v2 = v * v
+    w0 = v2 * v2 * v
+    w1 = 26.0 + u * (-50.0 + u * (20.0 + u * (20.0 + u * (-20.0 + 5.0 * u))))
+    w2 = 66.0 + u2 * (-60.0 + u2 * (30.0 - 10.0 * u))
+    w3 = 26.0 + u * (50.0 + u * (20.0 + u * (-20.0 + u * (-20.0 + 10.0 * u))))
+    w4 = 1.0 + u * (5.0 + u * (10.0 + u * (10.0 + u * (5.0 - 5.0 * u))))
+    w5 = u2 * u2 * u
+    j = ro + 2 * (k - 2)
+    fx = (w0 * par[j] + w1 * par[j + 2] + w2 * par[j + 4] + w3 * par[j + 6]
+          + w4 * par[j + 8] + w5 * par[j + 10])
+    fy = (w0 * par[j + 1] + w1 * par[j + 3] + w2 * par[j + 5] + w3 * par[j + 7]
+          + w4 * par[j + 9] + w5 * par[j + 11])
+    return fx * (1.0 / 120.0), fy * (1.0 / 120.0)
 
 
 @njit(cache=True)
@@ -122,7 +164,7 @@ def equations_of_motion(t, y, par, dydt, q_out):
     """
     nb = int(par[P_NB])
     nt = int(par[P_NT])
-    cb, sb, _, _, to, td, _ = layout(nb, int(par[P_NK]), nt)
+    cb, sb, _, _, to, td, ro, _ = layout(nb, int(par[P_NK]), nt, int(par[P_NR]))
     phic, wc = _cage(t, par)
     c0 = math.cos(phic)
     s0 = math.sin(phic)
@@ -191,9 +233,20 @@ def equations_of_motion(t, y, par, dydt, q_out):
             q_out[j] = 0.0
     for i in range(4):
         dydt[i] = y[i + 4]
-    # Eqs. (9), (12) to (14); the load F acts on the inner ring (ERRATA note 5).
-    dydt[4] = (par[P_FX] - fx) / par[P_MI]
-    dydt[5] = (par[P_FY] - fy) / par[P_MI]
+    # Eqs. (9), (12) to (14); the load F acts on the inner ring (ERRATA note 5), the
+    # roughness force between the rings (+ on the inner, - on the outer).
+    lx = par[P_FX]
+    ly = par[P_FY]
+    ox = fx
+    oy = fy
+    if par[P_ROUGH] != 0.0:
+        rfx, rfy = _roughness(t, par, ro)
+        lx += rfx
+        ly += rfy
+        ox -= rfx
+        oy -= rfy
+    dydt[4] = (lx - fx) / par[P_MI]
+    dydt[5] = (ly - fy) / par[P_MI]
     rx = 0.0
     ry = 0.0
     if par[P_RES] != 0.0:
@@ -203,5 +256,5 @@ def equations_of_motion(t, y, par, dydt, q_out):
         dydt[9] = y[11]
         dydt[10] = -rx / par[P_MR]
         dydt[11] = -ry / par[P_MR]
-    dydt[6] = (fx - par[P_KOX] * y[2] - par[P_COX] * y[6] + rx) / par[P_MO]
-    dydt[7] = (fy - par[P_KOY] * y[3] - par[P_COY] * y[7] + ry) / par[P_MO]
+    dydt[6] = (ox - par[P_KOX] * y[2] - par[P_COX] * y[6] + rx) / par[P_MO]
+    dydt[7] = (oy - par[P_KOY] * y[3] - par[P_COY] * y[7] + ry) / par[P_MO]

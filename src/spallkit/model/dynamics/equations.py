@@ -20,6 +20,9 @@ from .system import DynamicSystem
 def equations_of_motion(t: float, y: np.ndarray, system: DynamicSystem):
     """Right-hand side of Eq. (9) in first-order form, in plain numpy.
 
+    With a roughness force (``system.roughness``), ``+F(t)`` acts on the inner ring and
+    ``-F(t)`` on the outer, evaluated by scipy's B-spline (the compiled kernel's oracle).
+
     Parameters
     ----------
     t : float
@@ -59,10 +62,12 @@ def equations_of_motion(t: float, y: np.ndarray, system: DynamicSystem):
             case.defect, b, phi, phi_c_defect) * (w_c - w_f)
     force = np.where(delta > 0.0, q + system.contact_damping_Ns_per_m * rate, 0.0)
     fx, fy = np.sum(force * c), np.sum(force * s)  # sum over j of [...] R_j, Eq. (12)
+    # the roughness force acts between the rings: +F on the inner, -F on the outer
+    fr = (0.0, 0.0) if system.roughness is None else system.roughness.force_N(float(t))
     out = np.empty_like(y)
     out[:4] = y[4:8]
-    out[4] = (op.load_x_N - fx) / a.inner_mass_kg
-    out[5] = (op.load_y_N - fy) / a.inner_mass_kg
+    out[4] = (op.load_x_N + fr[0] - fx) / a.inner_mass_kg
+    out[5] = (op.load_y_N + fr[1] - fy) / a.inner_mass_kg
     rx = ry = 0.0
     r = case.resonator
     if r is not None:
@@ -71,10 +76,10 @@ def equations_of_motion(t: float, y: np.ndarray, system: DynamicSystem):
         out[8:10] = y[10:12]
         out[10] = -rx / r.mass_kg
         out[11] = -ry / r.mass_kg
-    out[6] = (fx - a.support_stiffness_x_N_per_m * y[2] - a.support_damping_x_Ns_per_m * y[6]
-              + rx) / a.outer_mass_kg
-    out[7] = (fy - a.support_stiffness_y_N_per_m * y[3] - a.support_damping_y_Ns_per_m * y[7]
-              + ry) / a.outer_mass_kg
+    out[6] = (fx - fr[0] - a.support_stiffness_x_N_per_m * y[2]
+              - a.support_damping_x_Ns_per_m * y[6] + rx) / a.outer_mass_kg
+    out[7] = (fy - fr[1] - a.support_stiffness_y_N_per_m * y[3]
+              - a.support_damping_y_Ns_per_m * y[7] + ry) / a.outer_mass_kg
     return out, q
 
 

@@ -137,7 +137,9 @@ def simulate(
 
     The record starts from the quasi-static solution at ``phi_c(0)``, at rest
     (:func:`~spallkit.model.dynamics.initial_state`, Section 4.1), and is integrated by the
-    compiled adaptive Dormand-Prince 5(4) method with dense output.
+    compiled adaptive Dormand-Prince 5(4) method with dense output. With
+    ``case.operating.roughness_force_N > 0`` the rings are also pushed apart by the random
+    roughness force of :mod:`spallkit.model.roughness`, drawn from ``case.operating.seed``.
 
     Parameters
     ----------

@@ -17,6 +17,7 @@ from ..bearing import SlipModel, slip_model
 from ..defect import SquareDefect, TabulatedDefect, race_radius
 from ..params import Case
 from ..quasistatic import load_distribution
+from ..roughness import MARGIN_KNOTS, RoughnessForce, roughness_force
 from ..stiffness import contact_damping_constant
 
 
@@ -29,6 +30,7 @@ class DynamicSystem:
     slip: SlipModel
     table_offset_rad: np.ndarray  # tabulated profile (empty otherwise)
     contact_damping_Ns_per_m: float
+    roughness: RoughnessForce | None = None  # None when roughness_force_N is 0
 
     @property
     def n_state(self) -> int:
@@ -37,10 +39,14 @@ class DynamicSystem:
 
     def max_step_s(self) -> float:
         """Bound on the step: a ball may cross at most a quarter of the narrowest defect
-        feature (the edge ramp, the extent, a table segment) in one step."""
+        feature (the edge ramp, the extent, a table segment) in one step, and a step spans
+        at most one roughness knot interval (the force's shortest feature)."""
+        cap = 1e-3
+        if self.roughness is not None:
+            cap = min(cap, self.roughness.knot_interval_s)
         d = self.case.defect
         if d is None:
-            return 1e-3
+            return cap
         b = self.case.bearing
         w_rel = abs(self.slip.speed_rad_s).max()
         if d.race == "inner":
@@ -52,7 +58,7 @@ class DynamicSystem:
             feature = min(d.extent_rad, full)
         else:
             feature = float(np.diff(self.table_offset_rad).min())
-        return min(1e-3, 0.25 * feature / w_rel)
+        return min(cap, 0.25 * feature / w_rel)
 
 
 def build_system(case: Case, *, duration_s: float) -> DynamicSystem:
@@ -68,19 +74,30 @@ def build_system(case: Case, *, duration_s: float) -> DynamicSystem:
     if isinstance(d, TabulatedDefect):
         toff = np.asarray(d.offset_rad, dtype=float)
         tdep = np.asarray(d.depth_m, dtype=float)
+    rough = None
+    if op.roughness_force_N > 0.0:
+        rough = roughness_force(op.roughness_force_N, op.roughness_bandwidth_hz,
+                                duration_s=duration_s, seed=op.seed)
+    n_rough = 0 if rough is None else rough.coefficient_N.shape[0]
     n_knots = slip.speed_rad_s.size
-    cb, sb, ks, ka, to, td, end = mo.layout(b.n_balls, n_knots, toff.size)
+    cb, sb, ks, ka, to, td, ro, end = mo.layout(b.n_balls, n_knots, toff.size, n_rough)
     par = np.zeros(end)
     par[mo.P_NB] = b.n_balls
     par[mo.P_NK] = n_knots
     par[mo.P_NT] = toff.size
+    par[mo.P_NR] = n_rough
     offsets = b.ball_spacing_rad * np.arange(b.n_balls)
     par[cb:sb] = np.cos(offsets)
     par[sb:ks] = np.sin(offsets)
     par[ks:ka] = slip.speed_rad_s
     par[ka:to] = slip.angle_rad
     par[to:td] = toff
-    par[td:end] = tdep
+    par[td:ro] = tdep
+    if rough is not None:
+        par[ro:end] = rough.coefficient_N.ravel()  # (c_x, c_y) interleaved
+        par[mo.P_ROUGH] = 1.0
+        par[mo.P_INV_ROUGH_DT] = 1.0 / rough.knot_interval_s
+        par[mo.P_ROUGH_MARGIN] = MARGIN_KNOTS
     par[mo.P_INV_KNOT_DT] = 1.0 / slip.knot_interval_s
     par[mo.P_K] = b.load_deflection_factor
     par[mo.P_CLEAR] = b.clearance_m
@@ -117,7 +134,7 @@ def build_system(case: Case, *, duration_s: float) -> DynamicSystem:
         par[mo.P_KR] = r.stiffness_N_per_m
         par[mo.P_CR] = r.damping_Ns_per_m
     return DynamicSystem(case=case, par=par, slip=slip, table_offset_rad=toff,
-                         contact_damping_Ns_per_m=c_contact)
+                         contact_damping_Ns_per_m=c_contact, roughness=rough)
 
 
 def initial_state(system: DynamicSystem) -> np.ndarray:
