@@ -25,7 +25,7 @@ def gaussian_record(case, *, seconds=2.0, seed=0, noise=0.05):
     roughness (random phases, exact spectrum), plus white sensor noise."""
     n = int(FS * seconds)
     f = np.fft.rfftfreq(n, 1 / FS)
-    psd = roughness_response_psd(case, np.maximum(f, 1.0))
+    psd = roughness_response_psd(case, np.maximum(f, 1.0), damped_balls="loaded")
     rng = np.random.default_rng(seed)
     out = []
     for ch in range(2):

@@ -36,9 +36,9 @@ from scipy.optimize import least_squares, nnls
 from ..errors import CalibrationError
 from ..estimator.recording import Signal
 from ..model.defect import Defect
-from ..model.modes import MODE_LABELS, modal_analysis
+from ..model.modes import MODE_LABELS, eigen_modes
 from ..model.params import Calibration, Case
-from ..model.response import roughness_response_psd
+from ..model.response import linearised_system, roughness_response_psd
 from .identify import IdentifiedMode, ModeIdentification, identify_modes
 from .parameters import apply_factors, plan_fit
 
@@ -111,14 +111,21 @@ class CalibrationResult:
                 "records": list(self.records), "created_utc": self.created_utc}
 
 
+#: The contact dashpots act only on balls in contact (ERRATA note 6, the simulator's
+#: default), so the linearisation fitted to records damps only the loaded balls.
+DAMPED_BALLS = "loaded"
+
+
 def mean_modes(case: Case, cage_steps: int = STAGE1_CAGE_STEPS) -> dict:
-    """Mean over a ball pass of each mode's frequency and damping ratio (Eq. 22), and its
-    range: ``label -> {"frequency_hz", "damping_ratio", "f_min_hz", "f_max_hz"}``."""
-    res = modal_analysis(case.with_defect(None), cage_steps=cage_steps)
-    return {m: {"frequency_hz": float(res.frequency_hz(m).mean()),
-                "damping_ratio": float(res.damping_ratio_of(m).mean()),
-                "f_min_hz": float(res.frequency_hz(m).min()),
-                "f_max_hz": float(res.frequency_hz(m).max())} for m in MODE_LABELS}
+    """Mean over a ball pass of each mode's frequency and damping ratio (Eq. 22, with the
+    dashpots of the loaded balls), and its frequency range:
+    ``label -> {"frequency_hz", "damping_ratio", "f_min_hz", "f_max_hz"}``."""
+    phi = np.linspace(0.0, case.bearing.ball_spacing_rad, cage_steps, endpoint=False)
+    omega, zeta, _ = eigen_modes(*linearised_system(case, phi, damped_balls=DAMPED_BALLS))
+    f = omega / (2 * math.pi)
+    return {m: {"frequency_hz": float(f[:, i].mean()), "damping_ratio": float(zeta[:, i].mean()),
+                "f_min_hz": float(f[:, i].min()), "f_max_hz": float(f[:, i].max())}
+            for i, m in enumerate(MODE_LABELS)}
 
 
 def search_bands(case: Case, sample_rate_hz: float) -> dict[str, tuple[float, float]]:
@@ -242,7 +249,8 @@ def calibrate(records: Sequence[Signal], case: Case, *, fixed: Sequence[str] = (
         out = [None] * len(windows)
         for i, idx in per_record.items():
             f_all = np.concatenate([windows[w][1] for w in idx])
-            psd = roughness_response_psd(c.with_defect(defects[i]), f_all)
+            psd = roughness_response_psd(c.with_defect(defects[i]), f_all,
+                                         damped_balls=DAMPED_BALLS)
             cut = 0
             for w in idx:
                 n = windows[w][1].size
