@@ -133,6 +133,7 @@ def main() -> None:
                         "nominal, trusted": stated}[mode]
                 settings = EstimatorSettings(self_calibrate=mode != "nominal, trusted")
                 t1 = time.process_time()
+                score = float("nan")
                 if case is None:
                     est, lo, hi, cls = None, None, None, "no calibration"
                 else:
@@ -143,16 +144,19 @@ def main() -> None:
                             math.degrees(r.extent_interval_rad[0]),
                             math.degrees(r.extent_interval_rad[1]))
                         cls = r.size_class
+                        scored = [c.score for c in r.candidates if c.feasible]
+                        score = min(scored) if scored else float("nan")
                     except SpallkitError as exc:
                         est, lo, hi, cls = None, None, None, str(exc)[:40]
                 cpu = time.process_time() - t1
                 ok = est is not None and int(est // s) == int(extent // s)
                 inside = lo is not None and lo <= extent <= hi
                 err = abs(est - extent) if est is not None else float("inf")
-                rows[mode].append((ok, err, inside, degenerate, cpu))
+                rows[mode].append((ok, err, inside, degenerate, cpu, score))
                 line.append(f"{mode[:5]} {'-' if est is None else f'{est:6.2f}'}"
                             f"{'' if ok else '!'} [{'' if lo is None else f'{lo:.1f}'},"
-                            f"{'' if hi is None else f'{hi:.1f}'}] {cls} {cpu:.1f}s")
+                            f"{'' if hi is None else f'{hi:.1f}'}] {cls} S={score:.2f} "
+                            f"{cpu:.1f}s")
             print(" | ".join(line), flush=True)
     print(f"\ncalibration benchmark ({'tuning' if args.tune else 'evaluation'} stream, "
           f"{len(cal_times)} machines, {args.records} records each)")

@@ -166,10 +166,13 @@ def measure(channels, fs, band, timing_ref_hz, *, window_s=None,
                      settings)
 
 
-def log_distance(measured: np.ndarray, model: np.ndarray) -> float:
-    """Mean squared natural-log difference after the best fit ``a model + b`` (a, b >= 0):
-    the scale absorbs the unknown level, ``b`` a white-noise floor (non-negative least
-    squares, Lawson and Hanson 1974, ``scipy.optimize.nnls``), on relative residuals.
+def log_distance(measured: np.ndarray, model: np.ndarray,
+                 background: np.ndarray | None = None) -> float:
+    """Mean squared natural-log difference after the best fit
+    ``a model + b + c background`` (a, b, c >= 0): the scale absorbs the unknown level,
+    ``b`` a white-noise floor and ``c`` a stationary background of known shape (the
+    machine's response to roughness); non-negative least squares (Lawson and Hanson 1974,
+    ``scipy.optimize.nnls``) on relative residuals.
 
     Examples
     --------
@@ -179,29 +182,37 @@ def log_distance(measured: np.ndarray, model: np.ndarray) -> float:
     """
     m = np.maximum(measured, 1e-300)
     w = 1.0 / m
-    design = np.column_stack([model * w, w])
+    columns = [model * w, w] + ([] if background is None else [background * w])
+    design = np.column_stack(columns)
     coef, _ = nnls(design, np.ones_like(m))
     fit = np.maximum(design @ coef / w, 1e-300)
     return float(np.mean(np.log(m / fit) ** 2))
 
 
-def compare(meas: Features, syn: Features) -> tuple[float, dict]:
+def compare(meas: Features, syn: Features, background: dict | None = None
+            ) -> tuple[float, dict]:
     """``(score, parts)``: the mean of the log distances of the mode-band PSD and of the
     ring-down spectra (entry and exit together) of each channel the record has. Ring-downs
-    are left out where the record's events were not timed reliably."""
+    are left out where the record's events were not timed reliably.
+
+    ``background`` maps a channel to the shapes ``(band, events)`` of a stationary
+    background on the measured grids (:meth:`ForwardModel.background`), fitted with a free
+    non-negative level alongside each candidate."""
     parts = {}
     for ch, name in ((0, "x"), (1, "y")):
         if meas.band_psd[ch] is None:
             continue
+        bg_band, bg_events = (None, None) if background is None else background[ch]
         fm, pm = meas.band_psd[ch]
         fs_, ps = syn.band_psd[ch]
-        parts[f"psd_{name}"] = log_distance(pm, np.interp(fm, fs_, ps))
+        parts[f"psd_{name}"] = log_distance(pm, np.interp(fm, fs_, ps), bg_band)
         if meas.entry_spec[ch] is None:
             continue
         both_m = np.concatenate([meas.entry_spec[ch], meas.exit_spec[ch]])
         both_s = np.concatenate([syn.entry_spec[ch], syn.exit_spec[ch]])
         if both_m.size == both_s.size:
-            parts[f"events_{name}"] = log_distance(both_m, both_s)
+            parts[f"events_{name}"] = log_distance(
+                both_m, both_s, None if bg_events is None else np.tile(bg_events, 2))
     return float(np.mean(list(parts.values()))), parts
 
 

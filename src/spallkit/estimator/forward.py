@@ -30,6 +30,7 @@ from ..model.dynamics import simulate_batch
 from ..model.modes import modal_analysis
 from ..model.params import Case
 from ..model.quasistatic import load_distribution
+from ..model.response import roughness_response_psd
 from .compare import Features, measure
 from .settings import DEFAULT_SETTINGS, EstimatorSettings
 from .stage1 import EventTiming, time_events
@@ -61,6 +62,7 @@ class ForwardModel:
                                                       case.operating.shaft_speed_hz)
         self.spacing_rad = case.bearing.ball_spacing_rad
         self._static_cache: dict = {}
+        self._background_cache: dict = {}
 
     # --- frequencies and bands ----------------------------------------------------------
     def bearing_mode_range(self) -> tuple[float, float]:
@@ -164,6 +166,26 @@ class ForwardModel:
         d_ref = reference_deflection(math.hypot(op.load_x_N, op.load_y_N), b.n_balls,
                                      b.load_deflection_factor, stribeck=st.offset_stribeck)
         return 2 * math.sqrt(2 * b.ball_radius_m * d_ref) / b.outer_race_radius_m
+
+    def background(self, meas: Features, scale: float = 1.0) -> dict:
+        """Shapes of the machine's stationary response to roughness
+        (:func:`~spallkit.model.response.roughness_response_psd`, dashpots on loaded balls)
+        on the measured grids: ``channel -> (band PSD shape, ring-down shape)``. With
+        ``scale``, that of an assembly whose frequencies are ``scale`` times these."""
+        out = {}
+        for ch in (0, 1):
+            if meas.band_psd[ch] is None:
+                continue
+            f_band = meas.band_psd[ch][0]
+            f_ev = meas.event_freq_hz if meas.event_freq_hz is not None else f_band[:0]
+            f = np.concatenate([f_band, f_ev]) / scale
+            key = (ch, scale, f.size, float(f[0]) if f.size else 0.0)
+            if key not in self._background_cache:
+                psd = roughness_response_psd(self.case, np.maximum(f, 1.0),
+                                             damped_balls="loaded")[:, ch]
+                self._background_cache[key] = (psd[:f_band.size], psd[f_band.size:])
+            out[ch] = self._background_cache[key]
+        return out
 
     def offset_std_rad(self) -> float:
         """Standard uncertainty of the de-/restressing offsets' share (``2 u``) of an

@@ -121,7 +121,7 @@ class SearchContext:
             features, gap = r
             target = self.meas if c.family == "direct" else self.meas_mirror
             against = self.meas if self.syn.reference is not None else target
-            score, parts = compare(against, features)
+            score, parts = compare(against, features, self.background(1.0))
             if self.frequency_scales is not None:
                 scale, score, parts = self._best_scale(against, features)
                 parts["frequency_scale"] = scale
@@ -138,17 +138,25 @@ class SearchContext:
         record with this candidate, on the grid of ``frequency_scales`` refined by a
         parabola through the best and its neighbours (in log scale)."""
         grid = self.frequency_scales
-        trials = [compare(against, features.warped(float(a))) for a in grid]
+        trials = [compare(against, features.warped(float(a)), self.background(float(a)))
+                  for a in grid]
         scores = np.array([s for s, _ in trials])
         i = int(np.argmin(scores))
         if 0 < i < grid.size - 1:
             xv, curvature = parabolic_vertex(np.log(grid[i - 1:i + 2]), scores[i - 1:i + 2])
             if curvature > 0:
                 a = float(np.exp(xv))
-                s, parts = compare(against, features.warped(a))
+                s, parts = compare(against, features.warped(a), self.background(a))
                 if s < scores[i]:
                     return a, s, parts
         return float(grid[i]), float(scores[i]), trials[i][1]
+
+    def background(self, scale: float) -> dict | None:
+        """The roughness background of the machine at an assembly scale, or None where the
+        settings leave it out."""
+        if not self.settings.roughness_background:
+            return None
+        return self.model.background(self.meas, scale)
 
     def score_all(self, cands: list[Candidate]) -> list[Candidate]:
         """Scored candidates; those whose simulation failed are left out."""

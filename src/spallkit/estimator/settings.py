@@ -203,6 +203,11 @@ class EstimatorSettings:
     shown_candidates: int = 3
     shown_probability: float = 1e-3
 
+    #: physics: a real bearing's roughness adds the machine's stationary response to every
+    #: record (its healthy modes); the spectral fits give it a free level beside each
+    #: candidate (``compare``'s background), so that it is not mistaken for the defect's.
+    roughness_background: bool = True
+
     # --- Self-calibration (no calibrated assembly) ---------------------------------------
     #: physics: where the case was not calibrated, fit a frequency scale of the assembly
     #: jointly with each candidate (its masses and stiffnesses are known to a factor of
