@@ -284,7 +284,10 @@ def _stage_two(model: ForwardModel, s1: Stage1Result, depth_m: float | None,
                     timing_std_rad=None if close else tm.gap_std_error * s,
                     calibration_std_rad=model.offset_std_rad(), events_merged=close,
                     arc_m_per_rad=model.arc_length_m(1.0), best_extent_rad=best.extent_rad,
-                    poor_fit=best.score > st.poor_fit, settings=st)
+                    poor_fit=best.score > st.poor_fit,
+                    depth_coupled=depth_m is None and (
+                        model.floor_depth(best.extent_rad) > st.min_depth_m),
+                    settings=st)
     assembly = model.assembly_description()
     if self_calibrate:
         assembly += ("; self-calibrated on this record: the assembly's frequencies scaled "

@@ -184,9 +184,11 @@ class EstimatorSettings:
     #: a mean squared log-spectral residual, a variance estimate, so the profile
     #: likelihood of a candidate is S^(-n/2).
     effective_points: float = 8.0
-    #: tuned: a best score above this (RMS log residual ~0.7, a factor 2) means no
-    #: candidate reproduces the record: the model does not describe it well.
-    poor_fit: float = 0.5
+    #: tuned: a best score above this (RMS log residual 1, a factor 2.7) means no
+    #: candidate reproduces the record: the model does not describe it well. On the
+    #: machines stream, right answers scored up to ~0.8 once the roughness background is
+    #: fitted, and answers from an assembly off by a factor of two mostly above 1.
+    poor_fit: float = 1.0
     #: physics: timing within this of 0 or of the ball spacing (3 deg): entry and exit
     #: overlap, the degenerate zone.
     degenerate_rad: float = 3.0 * _DEG
@@ -222,8 +224,12 @@ class EstimatorSettings:
     interval_level: float = 0.9
     #: tuned: standard deviation of the estimator's own error within the right branch
     #: (model and search), added to the timing and calibration terms; set on the tuning
-    #: stream so that the intervals cover as stated (0.4 deg).
-    extent_floor_std_rad: float = 0.4 * _DEG
+    #: stream of machines (benchmarks/bench_calibrate.py --tune) so that the intervals
+    #: cover as stated (0.6 deg).
+    extent_floor_std_rad: float = 0.6 * _DEG
+    #: tuned: added where balls over the defect can reach its floor and the depth is
+    #: searched: depth and extent then shape the events together (1.2 deg).
+    floor_contact_std_rad: float = 1.2 * _DEG
     #: tuned: the same where the events merge and the timing is not used (1 deg).
     close_extent_std_rad: float = 1.0 * _DEG
     #: physics: relative uncertainty of the load-deflection factor in a case that was not

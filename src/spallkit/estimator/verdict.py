@@ -84,17 +84,21 @@ class Verdict:
 def judge(extents_rad: np.ndarray, probabilities: np.ndarray, *, spacing_rad: float,
           timing_std_rad: float | None, calibration_std_rad: float, events_merged: bool,
           arc_m_per_rad: float, best_extent_rad: float, poor_fit: bool = False,
+          depth_coupled: bool = False,
           settings: EstimatorSettings = DEFAULT_SETTINGS) -> Verdict:
     """Interval, branch probabilities and size class of an estimate.
 
     ``timing_std_rad`` is None where the timing is not used (merged events); then the
     within-branch spread is ``close_extent_std_rad``. ``poor_fit``: no candidate
-    reproduces the record, so no size is given ("not sized").
+    reproduces the record, so no size is given ("not sized"). ``depth_coupled``: balls
+    can reach the defect floor and the depth was searched, which widens the spread.
     """
     st, s = settings, spacing_rad
     own = st.close_extent_std_rad if timing_std_rad is None else math.hypot(
         timing_std_rad if math.isfinite(timing_std_rad) else st.close_extent_std_rad,
         st.extent_floor_std_rad)
+    if depth_coupled:
+        own = math.hypot(own, st.floor_contact_std_rad)
     std = math.hypot(own, calibration_std_rad)
     e = np.asarray(extents_rad, float)
     p = np.asarray(probabilities, float)
