@@ -6,6 +6,7 @@ import numpy as np
 import pytest
 from scipy.stats import norm
 
+from spallkit.estimator.settings import DEFAULT_SETTINGS
 from spallkit.estimator.verdict import (
     BELOW_RESOLUTION,
     BRANCH_UNCERTAIN,
@@ -46,7 +47,10 @@ def test_a_clear_answer_is_sized_with_an_interval_that_grows_with_calibration():
               arc_m_per_rad=ARC, best_extent_rad=60 * DEG)
     assert v.size_class == SIZED and v.branch_probabilities[1] == pytest.approx(0.99)
     lo, hi = v.interval_rad
-    assert lo < 60 * DEG < hi and hi - lo < 2 * DEG
+    # one candidate with 99 %: width ~ 2 z_0.95 hypot(timing, own floor) (z of 0.9 / 0.99)
+    own = math.hypot(0.1 * DEG, DEFAULT_SETTINGS.extent_floor_std_rad)
+    assert lo < 60 * DEG < hi
+    assert hi - lo == pytest.approx(2 * norm.ppf(1 - 0.05 / 0.99) * own, rel=0.05)
     wider = judge(np.array([60 * DEG, 100 * DEG]), np.array([0.99, 0.01]), spacing_rad=S,
                   timing_std_rad=0.1 * DEG, calibration_std_rad=1.0 * DEG,
                   events_merged=False, arc_m_per_rad=ARC, best_extent_rad=60 * DEG)
