@@ -215,9 +215,10 @@ class EstimatorSettings:
     #: jointly with each candidate (its masses and stiffnesses are known to a factor of
     #: two, so its modes to about that); off: trust the nominal assembly.
     self_calibrate: bool = True
-    #: physics: the scale's range (a factor of two either way) and its grid (log-spaced).
+    #: physics: the scale's range (a factor of two either way); tuned: its grid (13
+    #: log-spaced steps of 12 %, refined by a parabola, gave the answers of 25).
     frequency_scale_range: float = 2.0
-    frequency_scale_steps: int = 25
+    frequency_scale_steps: int = 13
 
     # --- Intervals and size classes -----------------------------------------------------
     #: signal: coverage of the reported extent interval.
