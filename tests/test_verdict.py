@@ -88,3 +88,15 @@ def test_a_poor_fit_is_not_sized():
               calibration_std_rad=0.0, events_merged=False, arc_m_per_rad=ARC,
               best_extent_rad=25 * DEG, poor_fit=True)
     assert v.size_class == NOT_SIZED and "calibrate" in v.words
+
+
+def test_overlapping_events_are_never_a_plain_size():
+    # entry and exit overlap near 80 deg: a bound around the multiple, not "sized"
+    v = judge(np.array([79.5 * DEG]), np.array([1.0]), spacing_rad=S, timing_std_rad=0.1 * DEG,
+              calibration_std_rad=0.0, events_merged=False, arc_m_per_rad=ARC,
+              best_extent_rad=79.5 * DEG, overlap=True)
+    assert v.size_class == NEAR_MULTIPLE and v.bound_rad[0] < 80 * DEG < v.bound_rad[1]
+    short = judge(np.array([60 * DEG]), np.array([1.0]), spacing_rad=S,
+                  timing_std_rad=0.1 * DEG, calibration_std_rad=0.0, events_merged=False,
+                  arc_m_per_rad=ARC, best_extent_rad=60 * DEG, caveat=True)
+    assert short.size_class == BRANCH_UNCERTAIN and "too short" in short.words

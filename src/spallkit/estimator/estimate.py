@@ -256,14 +256,17 @@ def _stage_two(model: ForwardModel, s1: Stage1Result, depth_m: float | None,
         m = c.extent_rad % s
         return min(m, s - m) < st.degenerate_rad
 
-    if degenerate(best) or any(degenerate(c) and c.probability > st.degenerate_probability
-                               for c in scored) or tm.separation < st.overlap_separation:
+    overlap = (degenerate(best) or any(degenerate(c) and c.probability
+                                       > st.degenerate_probability for c in scored)
+               or tm.separation < st.overlap_separation)
+    if overlap:
         notes.append("entry and exit events overlap (size near a multiple of the ball "
                      "spacing): the branch is uncertain")
     if best.score > st.poor_fit:
         notes.append(f"no candidate reproduces the record well (score {best.score:.2f}): "
                      "the model may not describe this machine")
-    if tm.n_passes < st.trusted_passes:
+    few_passes = tm.n_passes < st.trusted_passes
+    if few_passes:
         notes.append(f"only {tm.n_passes} ball passes: record longer signals")
     if notes:
         conf = min(conf, st.caveat_confidence)
@@ -287,7 +290,7 @@ def _stage_two(model: ForwardModel, s1: Stage1Result, depth_m: float | None,
                     poor_fit=best.score > st.poor_fit,
                     depth_coupled=depth_m is None and (
                         model.floor_depth(best.extent_rad) > st.min_depth_m),
-                    settings=st)
+                    overlap=overlap, caveat=few_passes, settings=st)
     assembly = model.assembly_description()
     if self_calibrate:
         assembly += ("; self-calibrated on this record: the assembly's frequencies scaled "

@@ -84,7 +84,7 @@ class Verdict:
 def judge(extents_rad: np.ndarray, probabilities: np.ndarray, *, spacing_rad: float,
           timing_std_rad: float | None, calibration_std_rad: float, events_merged: bool,
           arc_m_per_rad: float, best_extent_rad: float, poor_fit: bool = False,
-          depth_coupled: bool = False,
+          depth_coupled: bool = False, overlap: bool = False, caveat: bool = False,
           settings: EstimatorSettings = DEFAULT_SETTINGS) -> Verdict:
     """Interval, branch probabilities and size class of an estimate.
 
@@ -92,6 +92,9 @@ def judge(extents_rad: np.ndarray, probabilities: np.ndarray, *, spacing_rad: fl
     within-branch spread is ``close_extent_std_rad``. ``poor_fit``: no candidate
     reproduces the record, so no size is given ("not sized"). ``depth_coupled``: balls
     can reach the defect floor and the depth was searched, which widens the spread.
+    ``overlap``: entry and exit overlap (a size near a multiple of the spacing), so the
+    timing does not separate the branches there; ``caveat``: another reason not to trust
+    the posterior (too few passes). Neither gives a "sized" answer.
     """
     st, s = settings, spacing_rad
     own = st.close_extent_std_rad if timing_std_rad is None else math.hypot(
@@ -120,18 +123,18 @@ def judge(extents_rad: np.ndarray, probabilities: np.ndarray, *, spacing_rad: fl
         size_class, bound = NOT_SIZED, (lo, hi)
         words = ("cannot size it: no candidate defect reproduces the record; calibrate the "
                  "model on a healthy baseline of the same machine")
-    elif events_merged and hi < 0.5 * s:
+    elif (events_merged or overlap) and hi < 0.5 * s:
         size_class, bound = BELOW_RESOLUTION, (0.0, hi)
         words = (f"a defect below the resolution of entry-exit timing: at most "
                  f"{deg(hi):.1f} deg ({mm(hi):.2f} mm), entry and exit events merge")
-    elif events_merged and round(lo / s) == round(hi / s) and round(hi / s) >= 1 \
-            and abs(hi - lo) < s:
+    elif (events_merged or overlap) and round(lo / s) == round(hi / s) \
+            and round(hi / s) >= 1 and abs(hi - lo) < s:
         k = int(round(hi / s))
         size_class, bound = NEAR_MULTIPLE, (lo, hi)
         words = (f"a defect near {k} ball spacings ({deg(k * s):.0f} deg): between "
                  f"{deg(lo):.1f} and {deg(hi):.1f} deg ({mm(lo):.2f} to {mm(hi):.2f} mm); "
                  "entry and exit events merge there")
-    elif branches.get(best_k, 0.0) >= st.sized_probability:
+    elif branches.get(best_k, 0.0) >= st.sized_probability and not (overlap or caveat):
         size_class, bound = SIZED, None
         words = (f"{deg(best_extent_rad):.1f} deg ({mm(best_extent_rad):.2f} mm), "
                  f"90 % interval {deg(lo):.1f} to {deg(hi):.1f} deg "
@@ -139,6 +142,8 @@ def judge(extents_rad: np.ndarray, probabilities: np.ndarray, *, spacing_rad: fl
     else:
         size_class, bound = BRANCH_UNCERTAIN, (lo, hi)
         why = ("entry and exit events cannot be separated in this record" if events_merged
+               else "entry and exit overlap near a multiple of the ball spacing" if overlap
+               else "the record is too short to trust the branch" if caveat
                else "the mode frequencies do not single out one branch")
         words = (f"cannot size it: {why}, so the size is known only to a multiple of the "
                  f"ball spacing ({deg(s):.0f} deg; branches {alternatives}); 90 % interval "
