@@ -7,9 +7,10 @@ load distribution (Eqs. 15, 16), stiffness (Eqs. 17, 20) and rigid-body modes (E
 
 The public API is this module's names; the subpackages group the code by role:
 :mod:`spallkit.model` (the paper's physics, SI, no I/O), :mod:`spallkit.estimator` (the
-inverse problem), :mod:`spallkit.paper` (the case study) and :mod:`spallkit.sweep`
-(parameter sweeps on Dask). Names are imported on first use, so that ``import spallkit``
-and the command line start fast.
+inverse problem), :mod:`spallkit.paper` (the case study), :mod:`spallkit.sweep`
+(parameter sweeps on Dask) and :mod:`spallkit.fleet` (many machines' recordings on
+Dask). Names are imported on first use, so that ``import spallkit`` and the command line
+start fast.
 
 Examples
 --------
@@ -42,6 +43,8 @@ _API = {
     "EstimatorSettings": "spallkit.estimator.settings",
     "run_paper": "spallkit.paper",
     "run_sweep": "spallkit.sweep",
+    "run_fleet": "spallkit.fleet",
+    "trend": "spallkit.fleet",
     "SpallkitError": "spallkit.errors",
 }
 

@@ -12,7 +12,8 @@ import contextlib
 import importlib.util
 import json
 import os
-from collections.abc import Iterator
+import uuid
+from collections.abc import Callable, Iterable, Iterator
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
@@ -57,6 +58,37 @@ def connect(scheduler: str | None, workers: int | None) -> Iterator[Connection]:
         client.close()
         if cluster is not None:
             cluster.close()
+
+
+def run_tasks(client, fn: Callable, tasks: Iterable[tuple[str, Any]], *,
+              on_result: Callable[[str, Any], Any],
+              on_error: Callable[[str, BaseException], Any], prefix: str,
+              retries: int = 0) -> None:
+    """Run ``fn(task)`` for each ``(name, task)`` on the cluster, one Dask task each.
+
+    ``on_result(name, result)`` is called on the client as each task finishes (completion
+    order), ``on_error(name, exception)`` for a task that raised or took down its worker
+    every time it ran (``KilledWorker``: the scheduler reruns a task whose worker died,
+    ``distributed.scheduler.allowed-failures`` times). Tasks not yet finished are
+    cancelled on the way out, so an exception in a callback or Ctrl-C stops the batch.
+    """
+    from dask.distributed import as_completed
+
+    token = uuid.uuid4().hex[:8]  # fresh keys: never collide with a cancelled earlier run
+    futures = {client.submit(fn, task, key=f"{prefix}-{token}-{name}", retries=retries,
+                             pure=False): name for name, task in tasks}
+    try:
+        # with_results: results are gathered on the client's event loop, which also copes
+        # with a worker that dies after finishing a task (the task is rerun elsewhere).
+        for future, result in as_completed(list(futures), loop=client.loop,
+                                           with_results=True, raise_errors=False):
+            if isinstance(result, BaseException):
+                on_error(futures[future], result)
+                continue
+            future.release()  # free worker memory: the caller keeps the result
+            on_result(futures[future], result)
+    finally:
+        client.cancel([f for f in futures if not f.done()])
 
 
 def _open(scheduler: str | None, workers: int | None):

@@ -1,0 +1,192 @@
+"""``report.html``: the fleet at a glance, one row per machine, most urgent first.
+
+Self-contained and offline: inline CSS, and each machine's trend plot an inline SVG. The
+plots are written here as a few SVG elements rather than by matplotlib: a matplotlib SVG
+is ~30 kB and ~50 ms per machine, which for a plant of a thousand machines makes a
+30 MB page that takes a minute to write; these are ~2 kB each. The page depends on
+nothing but the machine trends, so the same results give the same page.
+"""
+
+from __future__ import annotations
+
+import html
+import math
+from pathlib import Path
+
+import numpy as np
+import pandas as pd
+
+from ..files import atomic_write
+from .trend import (
+    GROWING,
+    HEALTHY,
+    LIMIT_REACHED,
+    MIN_HORIZON_DAYS,
+    NO_DATA,
+    NOT_GROWING,
+    URGENCY,
+    WATCH,
+    MachineTrend,
+)
+
+W, H, PAD = 240, 72, 4  # plot size and inner margin, px
+_COLOURS = {LIMIT_REACHED: "#b2182b", GROWING: "#e66101", WATCH: "#d8a100",
+            NOT_GROWING: "#4d7fa8", NO_DATA: "#777777", HEALTHY: "#1a9641"}
+
+_CSS = """
+body { font: 14px/1.4 system-ui, sans-serif; margin: 24px; color: #222; }
+h1 { font-size: 22px; margin: 0 0 4px; }
+p.meta { color: #555; margin: 0 0 12px; }
+table { border-collapse: collapse; width: 100%; }
+th, td { border-bottom: 1px solid #ddd; padding: 6px 8px; text-align: left;
+         vertical-align: middle; }
+th { background: #f3f3f3; position: sticky; top: 0; }
+td.num { text-align: right; white-space: nowrap; font-variant-numeric: tabular-nums; }
+span.status { color: #fff; border-radius: 4px; padding: 2px 6px; white-space: nowrap; }
+td.msg { color: #444; font-size: 12px; max-width: 360px; }
+.legend { font-size: 12px; color: #555; margin: 8px 0 16px; }
+.legend span { margin-right: 14px; }
+"""
+
+
+def write_report(path: Path, trends: list[MachineTrend], *, results: pd.DataFrame,
+                 limit_mm: float | None, source: Path) -> None:
+    """Write ``report.html`` (atomically) for ``trends`` (most urgent first)."""
+    with atomic_write(path) as tmp:
+        tmp.write_text(render(trends, results=results, limit_mm=limit_mm, source=source),
+                       encoding="utf-8")
+
+
+def render(trends: list[MachineTrend], *, results: pd.DataFrame, limit_mm: float | None,
+           source: Path) -> str:
+    """The page as a string."""
+    from .. import __version__
+
+    counts = {s: sum(t.row["status"] == s for t in trends) for s in URGENCY}
+    as_of = pd.to_datetime(results["time"]).max() if len(results) else None
+    failed = int((results["status"] != "ok").sum()) if len(results) else 0
+    summary = ", ".join(f"{n} {s}" for s, n in counts.items() if n)
+    limit = f"limit {limit_mm:g} mm" if limit_mm is not None else "no limit given (--limit-mm)"
+    head = (f"<h1>Fleet report: {len(trends)} machines</h1>"
+            f"<p class='meta'>{html.escape(summary)}. {len(results)} recordings "
+            f"({failed} failed) from {html.escape(str(source))}; newest "
+            f"{html.escape(str(as_of)[:19]) if as_of is not None else '-'}; "
+            f"{html.escape(limit)}; spallkit {html.escape(__version__)}.</p>")
+    legend = ("<div class='legend'><span>&#9679; size with its 90 % interval</span>"
+              "<span>&#9660; upper bound (below resolution)</span>"
+              "<span style='color:#e66101'>&#9472; trend and 90 % band</span>"
+              "<span style='color:#b2182b'>- - limit</span>"
+              "<span>| change point</span></div>")
+    cols = ("#", "machine", "status", "latest size, mm (90 %)", "growth, mm/day (90 %)",
+            "limit date (90 %)", "days to limit", "records", "trend", "notes")
+    rows = "\n".join(_row(t, limit_mm) for t in trends)
+    table = ("<table id='machines'><thead><tr>" + "".join(f"<th>{html.escape(c)}</th>"
+                                                        for c in cols)
+             + f"</tr></thead><tbody>\n{rows}\n</tbody></table>")
+    return ("<!DOCTYPE html>\n<html lang='en'><head><meta charset='utf-8'>"
+            "<title>spallkit fleet report</title>"
+            f"<style>{_CSS}</style></head><body>{head}{legend}{table}</body></html>\n")
+
+
+def _num(v, fmt: str) -> str:
+    return "" if v is None or (isinstance(v, float) and not math.isfinite(v)) else fmt.format(v)
+
+
+def _row(t: MachineTrend, limit_mm: float | None) -> str:
+    r = t.row
+    colour = _COLOURS[r["status"]]
+    size = _num(r["latest_extent_mm"], "{:.2f}")
+    if size:
+        size += f" ({_num(r['latest_extent_mm_low'], '{:.2f}')} to " \
+                f"{_num(r['latest_extent_mm_high'], '{:.2f}')})"
+    elif r["latest_upper_bound_mm"] is not None:
+        size = f"&le; {r['latest_upper_bound_mm']:.2f}"
+    if r["latest_size_class"] and r["latest_size_class"] != "sized":
+        size += f"<br><small>{html.escape(r['latest_size_class'])}</small>"
+    growth = _num(r["growth_mm_per_day"], "{:.3f}")
+    if growth and r["growth_mm_per_day_low"] is not None:
+        growth += (f" ({r['growth_mm_per_day_low']:.3f} to "
+                   f"{_num(r['growth_mm_per_day_high'], '{:.3f}')})")
+    date = (r["limit_date"] or "")[:10]
+    if r["limit_date"] or r["limit_date_low"]:
+        date += (f"<br><small>{(r['limit_date_low'] or '?')[:10]} to "
+                 f"{(r['limit_date_high'] or 'later')[:10]}</small>")
+    days = _num(r["days_to_limit"], "{:.0f}")
+    records = f"{r['n_records']}" + (f" ({r['n_failed']} failed)" if r["n_failed"] else "")
+    cells = [f"<td class='num'>{r['urgency']}</td>",
+             f"<td class='machine'>{html.escape(t.machine)}</td>",
+             f"<td><span class='status' style='background:{colour}'>"
+             f"{html.escape(r['status'])}</span></td>",
+             f"<td class='num'>{size}</td>", f"<td class='num'>{growth}</td>",
+             f"<td class='num'>{date}</td>", f"<td class='num'>{days}</td>",
+             f"<td class='num'>{records}</td>", f"<td>{plot(t, limit_mm)}</td>",
+             f"<td class='msg'>{html.escape(r['message'] or '')}</td>"]
+    return (f"<tr data-machine='{html.escape(t.machine, quote=True)}' "
+            f"data-status='{html.escape(r['status'])}'>" + "".join(cells) + "</tr>")
+
+
+def plot(t: MachineTrend, limit_mm: float | None) -> str:
+    """A small SVG of one machine's sizes, bounds, trend and limit."""
+    g = t.records
+    days = t.days(g["time"]) if len(g) else np.zeros(0)
+    x_hi = float(days.max()) if days.size else 1.0
+    if t.row.get("limit_date") is not None or t.row.get("limit_date_low") is not None:
+        span = float(days[t.used].max() - days[t.used].min()) if t.used.any() else 0.0
+        x_hi += max(span, MIN_HORIZON_DAYS) * 0.5
+    x_hi = max(x_hi, 1.0)
+    used = t.used
+    bound = g["upper_bound_mm"].notna().to_numpy() & ~used if "upper_bound_mm" in g else \
+        np.zeros(len(g), bool)
+    ys = [0.0]
+    if used.any():
+        ys += list(g.loc[used, "extent_mm_high"].astype(float))
+    if bound.any():
+        ys += list(g.loc[bound, "upper_bound_mm"].astype(float))
+    if limit_mm is not None and t.fit is not None:
+        ys.append(limit_mm)
+    y_hi = max(max(ys) * 1.08, 1.0)
+
+    def px(d):
+        return PAD + (W - 2 * PAD) * np.asarray(d, float) / x_hi
+
+    def py(v):
+        return H - PAD - (H - 2 * PAD) * np.asarray(v, float) / y_hi
+
+    parts = [f"<rect x='0' y='0' width='{W}' height='{H}' fill='#fafafa' stroke='#ddd'/>"]
+    if t.fit is not None:
+        grid = np.linspace(0.0, x_hi, 80)
+        mean, se = t.fit.mean(grid)
+        q = t.fit.quantile if math.isfinite(t.fit.quantile) else 0.0
+        lo, hi = np.clip(mean - q * se, 0, y_hi), np.clip(mean + q * se, 0, y_hi)
+        band = " ".join(f"{a:.1f},{b:.1f}" for a, b in zip(px(grid), py(hi), strict=True))
+        band += " " + " ".join(f"{a:.1f},{b:.1f}" for a, b in
+                               zip(px(grid[::-1]), py(lo[::-1]), strict=True))
+        parts.append(f"<polygon points='{band}' fill='#e66101' fill-opacity='0.18'/>")
+        line = " ".join(f"{a:.1f},{b:.1f}" for a, b in
+                        zip(px(grid), py(np.clip(mean, 0, y_hi)), strict=True))
+        parts.append(f"<polyline points='{line}' fill='none' stroke='#e66101' "
+                     "stroke-width='1.5'/>")
+        for h in t.fit.hinges_days:
+            parts.append(f"<line x1='{px(h):.1f}' x2='{px(h):.1f}' y1='{PAD}' "
+                         f"y2='{H - PAD}' stroke='#555' stroke-dasharray='1,2'/>")
+    if limit_mm is not None and t.fit is not None:
+        parts.append(f"<line x1='{PAD}' x2='{W - PAD}' y1='{py(limit_mm):.1f}' "
+                     f"y2='{py(limit_mm):.1f}' stroke='#b2182b' stroke-dasharray='4,3'/>")
+    for d, lo, hi, y in (g.loc[used, ["extent_mm_low", "extent_mm_high", "extent_mm"]]
+                         .astype(float).assign(d=days[used])[["d", "extent_mm_low",
+                                                              "extent_mm_high", "extent_mm"]]
+                         .itertuples(index=False, name=None)):
+        parts.append(f"<line x1='{px(d):.1f}' x2='{px(d):.1f}' y1='{py(lo):.1f}' "
+                     f"y2='{py(hi):.1f}' stroke='#333'/>"
+                     f"<circle cx='{px(d):.1f}' cy='{py(y):.1f}' r='2' fill='#333'/>")
+    for d, b in zip(days[bound], g.loc[bound, "upper_bound_mm"].astype(float), strict=True):
+        x, y = px(d), py(b)
+        parts.append(f"<polygon points='{x - 3:.1f},{y - 3:.1f} {x + 3:.1f},{y - 3:.1f} "
+                     f"{x:.1f},{y + 2:.1f}' fill='#555'/>")
+    others = ~used & ~bound
+    for d in days[others]:  # no size: a tick on the axis (healthy, failed or unsized)
+        parts.append(f"<line x1='{px(d):.1f}' x2='{px(d):.1f}' y1='{H - PAD}' "
+                     f"y2='{H - PAD - 5}' stroke='#1a9641'/>")
+    title = html.escape(f"{t.machine}: {t.row['status']}")
+    return (f"<svg class='trend' xmlns='http://www.w3.org/2000/svg' width='{W}' height='{H}' "
+            f"viewBox='0 0 {W} {H}' role='img'><title>{title}</title>{''.join(parts)}</svg>")

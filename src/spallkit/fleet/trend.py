@@ -1,0 +1,293 @@
+"""Per-machine trends: which machines have a spall, how fast it grows, when it reaches a limit.
+
+From the fleet's results (one row per recording, :func:`spallkit.fleet.run_fleet`) to one
+row per machine. The statistics are in :mod:`spallkit.fleet.regression`; this module
+decides what each machine's records can honestly say:
+
+* **healthy**: no record shows an outer-race fault (a single detection in an older record,
+  not confirmed by the later ones, is reported in ``message`` but does not flag the
+  machine). There is no trend without a detected fault.
+* **watch**: a fault is detected but fewer than ``MIN_POINTS`` records size it (a new
+  detection, or only bounds).
+* **growing** / **not growing**: a trend is fitted; growing when the growth rate's 90 %
+  interval lies above zero.
+* **limit reached**: with a limit, the trend (or the latest record's whole interval) is at
+  or above it.
+* **no data**: no record of the machine could be estimated (``status`` of the records).
+
+Sizes classed "below resolution" are upper bounds, not sizes: they are left out of the
+fit and checked against it afterwards (``n_bounds_exceeded`` counts the bounds that the
+fitted curve's 90 % band lies wholly above). Sizes classed "branch uncertain" or "near a
+multiple of the ball spacing" enter with their (wide) intervals as weights.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field
+from typing import Any
+
+import numpy as np
+import pandas as pd
+
+from ..estimator.verdict import BELOW_RESOLUTION
+from .regression import (
+    MIN_POINTS,
+    SegmentedFit,
+    fit_segmented,
+    limit_crossing,
+    sigma_from_interval,
+)
+from .task import OK
+
+DAY_S = 86400.0
+#: a limit date is predicted at most this many days past a machine's last record, and at
+#: most as far past it as its records span: extrapolating further is guessing
+MIN_HORIZON_DAYS = 30.0
+
+HEALTHY, WATCH, GROWING, NOT_GROWING, LIMIT_REACHED, NO_DATA = (
+    "healthy", "watch", "growing", "not growing", "limit reached", "no data")
+#: statuses from the most to the least urgent (``urgency`` ranks within them)
+URGENCY = (LIMIT_REACHED, GROWING, WATCH, NOT_GROWING, NO_DATA, HEALTHY)
+
+#: the columns of machines.parquet, in order
+MACHINE_COLUMNS = (
+    "urgency", "machine", "status", "message", "n_records", "n_failed", "n_detected",
+    "n_sized", "n_bounds", "first_timestamp", "last_timestamp", "latest_timestamp",
+    "latest_size_class", "latest_extent_mm", "latest_extent_mm_low", "latest_extent_mm_high",
+    "latest_upper_bound_mm", "trend_extent_mm", "trend_extent_mm_low", "trend_extent_mm_high",
+    "growth_mm_per_day", "growth_mm_per_day_low", "growth_mm_per_day_high",
+    "growth_before_mm_per_day", "change_points", "fit_scale", "n_downweighted",
+    "n_bounds_exceeded", "limit_mm", "limit_date", "limit_date_low", "limit_date_high",
+    "days_to_limit", "days_to_limit_low", "days_to_limit_high")
+
+
+@dataclass
+class MachineTrend:
+    """One machine: its records (sorted by time), the fit if any, and the summary row."""
+
+    machine: str
+    records: pd.DataFrame
+    row: dict[str, Any]
+    fit: SegmentedFit | None = None
+    origin: pd.Timestamp | None = None  # t = 0 of the fit's days
+    used: np.ndarray = field(default_factory=lambda: np.zeros(0, bool))  # rows in the fit
+
+    def days(self, times) -> np.ndarray:
+        return (pd.DatetimeIndex(times) - self.origin).total_seconds().to_numpy() / DAY_S
+
+    def date(self, days: float | None) -> pd.Timestamp | None:
+        if days is None or not math.isfinite(days):
+            return None
+        return (self.origin + pd.Timedelta(seconds=round(days * DAY_S))).floor("s")
+
+
+def trend(results: pd.DataFrame, *, limit_mm: float | None = None,
+          as_of: Any = None) -> pd.DataFrame:
+    """One row per machine, most urgent first: status, latest size, growth rate, limit date.
+
+    Parameters
+    ----------
+    results : pandas.DataFrame
+        One row per recording, as returned by :func:`~spallkit.fleet.run_fleet` (or read
+        from ``results.parquet``): at least ``machine``, ``time``, ``status``,
+        ``fault_detected``, ``size_class``, ``extent_mm``, ``extent_mm_low``,
+        ``extent_mm_high`` and ``upper_bound_mm``.
+    limit_mm : float, optional
+        Size at which the bearing is replaced; adds the predicted date and its interval.
+    as_of : datetime-like, optional
+        The date that ``days_to_limit`` counts from; default the newest record's time.
+
+    Returns
+    -------
+    pandas.DataFrame
+        The :data:`MACHINE_COLUMNS`; dates as ISO strings, empty (None) where not predicted.
+
+    Examples
+    --------
+    A spall growing 0.1 mm/day, weekly records with 90 % intervals of +-0.3 mm:
+
+    >>> import pandas as pd, numpy as np
+    >>> t = pd.date_range("2024-03-01", periods=10, freq="7D")
+    >>> size = 4.0 + 0.1 * 7 * np.arange(10) + np.tile([0.05, -0.05], 5)
+    >>> df = pd.DataFrame({"machine": "pump-1", "time": t, "status": "ok",
+    ...                    "fault_detected": True, "size_class": "sized", "extent_mm": size,
+    ...                    "extent_mm_low": size - 0.3, "extent_mm_high": size + 0.3,
+    ...                    "upper_bound_mm": np.nan})
+    >>> row = trend(df, limit_mm=12.0).iloc[0]
+    >>> row["status"], round(float(row["growth_mm_per_day"]), 3), row["limit_date"][:10]
+    ('growing', 0.1, '2024-05-20')
+    """
+    return machines_table(machine_trends(results, limit_mm=limit_mm, as_of=as_of))
+
+
+def machines_table(trends: list[MachineTrend]) -> pd.DataFrame:
+    """The summary rows of :func:`machine_trends` as a table (the columns of :func:`trend`)."""
+    table = pd.DataFrame([t.row for t in trends], columns=list(MACHINE_COLUMNS))
+    for name in ("n_records", "n_failed", "n_detected", "n_sized", "n_bounds", "urgency",
+                 "n_downweighted", "n_bounds_exceeded"):
+        table[name] = table[name].astype("Int64")
+    for name in MACHINE_COLUMNS:
+        if table[name].dtype == object and name not in ("machine", "status", "message"):
+            if all(v is None or isinstance(v, str) for v in table[name]):
+                table[name] = table[name].astype("string")
+            else:
+                table[name] = pd.to_numeric(table[name], errors="coerce").astype(float)
+    for name in ("machine", "status", "message"):
+        table[name] = table[name].astype("string")
+    return table
+
+
+def machine_trends(results: pd.DataFrame, *, limit_mm: float | None = None,
+                   as_of: Any = None) -> list[MachineTrend]:
+    """The trend of every machine, most urgent first (what :func:`trend` tabulates)."""
+    if limit_mm is not None and not (math.isfinite(limit_mm) and limit_mm > 0):
+        raise ValueError(f"limit_mm = {limit_mm!r} must be a positive number of mm")
+    df = results.copy()
+    df["time"] = pd.to_datetime(df["time"])
+    stamp = pd.Timestamp(as_of) if as_of is not None else df["time"].max()
+    if stamp.tzinfo is None and df["time"].dt.tz is not None:
+        stamp = stamp.tz_localize(df["time"].dt.tz)
+    out = [_one(str(name), g.sort_values("time", kind="stable").reset_index(drop=True),
+                limit_mm, stamp)
+           for name, g in df.groupby("machine", sort=True)]
+    out.sort(key=_urgency_key)
+    for rank, t in enumerate(out, start=1):
+        t.row["urgency"] = rank
+    return out
+
+
+def _urgency_key(t: MachineTrend):
+    r = t.row
+    big = math.inf
+
+    def num(key, default=big):
+        v = r.get(key)
+        return default if v is None or not math.isfinite(v) else v
+
+    return (URGENCY.index(r["status"]), num("days_to_limit_low"), num("days_to_limit"),
+            -num("growth_mm_per_day_high", -big), t.machine)
+
+
+def _iso(ts: pd.Timestamp | None) -> str | None:
+    return None if ts is None else ts.isoformat()
+
+
+def _f(v) -> float | None:
+    return None if v is None or not math.isfinite(float(v)) else float(v)
+
+
+def _one(machine: str, g: pd.DataFrame, limit_mm: float | None, as_of: pd.Timestamp
+         ) -> MachineTrend:
+    ok = (g["status"] == OK).to_numpy()
+    detected = ok & g["fault_detected"].fillna(False).astype(bool).to_numpy()
+    bound = detected & (g["size_class"] == BELOW_RESOLUTION).fillna(False).to_numpy() & \
+        np.isfinite(g["upper_bound_mm"].astype(float).to_numpy())
+    sized = detected & ~bound & np.isfinite(g[["extent_mm", "extent_mm_low",
+                                               "extent_mm_high"]].astype(float)
+                                            .to_numpy()).all(axis=1)
+    row: dict[str, Any] = dict.fromkeys(MACHINE_COLUMNS)
+    row.update(machine=machine, n_records=len(g), n_failed=int((~ok).sum()),
+               n_detected=int(detected.sum()), n_sized=int(sized.sum()),
+               n_bounds=int(bound.sum()), limit_mm=limit_mm,
+               first_timestamp=_iso(g["time"].iloc[0]), last_timestamp=_iso(g["time"].iloc[-1]))
+    t = MachineTrend(machine, g, row, origin=g["time"].iloc[0], used=sized)
+    failed = f"; {row['n_failed']} of {len(g)} records failed" if row["n_failed"] else ""
+    if not ok.any():
+        first = g["message"].dropna()
+        why = f" (first: {first.iloc[0]})" if len(first) else ""
+        row.update(status=NO_DATA, message=f"no record could be estimated{why}")
+        return t
+    last_ok = int(np.flatnonzero(ok)[-1])
+    isolated = detected.sum() == 1 and not detected[last_ok] and ok.sum() >= 3
+    if not detected.any() or isolated:
+        note = ""
+        if isolated:
+            when = g["time"].iloc[int(np.flatnonzero(detected)[0])]
+            note = f"; one isolated fault detection ({when.date()}) not confirmed later"
+        row.update(status=HEALTHY, message=f"no outer-race fault detected{note}{failed}")
+        return t
+    latest = g.iloc[int(np.flatnonzero(detected)[-1])]
+    row.update(latest_timestamp=_iso(latest["time"]), latest_size_class=latest["size_class"],
+               latest_upper_bound_mm=_f(latest["upper_bound_mm"]) if bound[
+                   int(np.flatnonzero(detected)[-1])] else None)
+    if sized[int(np.flatnonzero(detected)[-1])]:
+        row.update(latest_extent_mm=_f(latest["extent_mm"]),
+                   latest_extent_mm_low=_f(latest["extent_mm_low"]),
+                   latest_extent_mm_high=_f(latest["extent_mm_high"]))
+    if sized.sum() < MIN_POINTS:
+        row.update(status=WATCH, message=(
+            f"outer-race fault detected in {int(detected.sum())} records, sized in "
+            f"{int(sized.sum())}: a trend needs {MIN_POINTS} sized records{failed}"))
+        return t
+    _fit(t, g, sized, bound, limit_mm, as_of, failed)
+    return t
+
+
+def _fit(t: MachineTrend, g: pd.DataFrame, sized: np.ndarray, bound: np.ndarray,
+         limit_mm: float | None, as_of: pd.Timestamp, failed: str) -> None:
+    row = t.row
+    days = t.days(g["time"])
+    obs = g[sized]
+    sigma = sigma_from_interval(obs["extent_mm_low"].to_numpy(float),
+                                obs["extent_mm_high"].to_numpy(float))
+    fit = fit_segmented(days[sized], obs["extent_mm"].to_numpy(float), sigma)
+    t.fit = fit
+    rate, lo, hi = fit.rate_interval()
+    last = float(days[sized].max())
+    mean, se = fit.mean(np.array([last]))
+    q = fit.quantile
+    bounds_exceeded = 0
+    if bound.any():
+        m_b, se_b = fit.mean(days[bound])
+        bounds_exceeded = int(np.sum(m_b - q * se_b > g.loc[bound, "upper_bound_mm"]
+                                     .to_numpy(float)))
+    row.update(growth_mm_per_day=rate, growth_mm_per_day_low=_f(lo),
+               growth_mm_per_day_high=_f(hi), fit_scale=fit.scale,
+               n_downweighted=int(np.sum(fit.weights < 0.5)),
+               n_bounds_exceeded=bounds_exceeded,
+               trend_extent_mm=float(mean[0]), trend_extent_mm_low=_f(mean[0] - q * se[0]),
+               trend_extent_mm_high=_f(mean[0] + q * se[0]),
+               change_points=";".join(_iso(t.date(h)) for h in fit.hinges_days) or None)
+    if fit.hinges_days:
+        row["growth_before_mm_per_day"] = fit.rate(-2)[0]
+    growing = lo > 0.0
+    status = GROWING if growing else NOT_GROWING
+    words = [f"growth {rate:.3g} mm/day (90 % {lo:.3g} to {hi:.3g})"
+             if math.isfinite(hi) else f"growth {rate:.3g} mm/day"]
+    if fit.hinges_days:
+        words.append(f"accelerated on {t.date(fit.hinges_days[-1]).date()} from "
+                     f"{row['growth_before_mm_per_day']:.3g} mm/day")
+    if limit_mm is not None:
+        status, said = _limit(t, fit, limit_mm, days, sized, as_of, status)
+        words.append(said)
+    if bounds_exceeded:
+        words.append(f"the trend lies above {bounds_exceeded} below-resolution bound(s)")
+    row.update(status=status, message="; ".join(words) + failed)
+
+
+def _limit(t: MachineTrend, fit: SegmentedFit, limit_mm: float, days: np.ndarray,
+           sized: np.ndarray, as_of: pd.Timestamp, status: str) -> tuple[str, str]:
+    row = t.row
+    first, last = float(days[sized].min()), float(days[sized].max())
+    horizon = max(last - first, MIN_HORIZON_DAYS)
+    est, low, high = limit_crossing(fit, limit_mm, first, last + horizon)
+    latest_low = row.get("latest_extent_mm_low")
+    now = (as_of - t.origin).total_seconds() / DAY_S
+    reached = (est is not None and est <= last) or (
+        latest_low is not None and latest_low >= limit_mm)
+    to_days = {}
+    for key, value in (("limit_date", est), ("limit_date_low", low), ("limit_date_high", high)):
+        row[key] = _iso(t.date(value))
+        to_days[key] = None if value is None else value - now
+    row.update(days_to_limit=to_days["limit_date"], days_to_limit_low=to_days["limit_date_low"],
+               days_to_limit_high=to_days["limit_date_high"])
+    if reached:
+        when = row["limit_date"] or row["latest_timestamp"]
+        return LIMIT_REACHED, f"limit {limit_mm:g} mm reached ({str(when)[:10]})"
+    if est is None:
+        return status, (f"limit {limit_mm:g} mm not reached within {horizon:.0f} days of the "
+                        "last record (not predicted further)")
+    span = (f"{str(row['limit_date_low'] or '?')[:10]} to "
+            f"{str(row['limit_date_high'] or 'later')[:10]}")
+    return status, f"limit {limit_mm:g} mm on {row['limit_date'][:10]} (90 % {span})"
