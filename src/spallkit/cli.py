@@ -305,6 +305,104 @@ def sweep(
               highlight=False, markup=False, soft_wrap=True)
 
 
+@app.command()
+def fleet(
+    manifest: Annotated[Path, typer.Argument(
+        help="Manifest: CSV with columns path,machine,timestamp,case (optional channel, "
+        "calibration, sample_rate_hz), or TOML with a glob per machine.",
+        show_default=False)],
+    out_dir: Annotated[Path, typer.Option(
+        "--out", help="Output folder: records/, results and machines (.parquet and .csv), "
+        "report.html.", show_default=False)],
+    workers: Annotated[int | None, typer.Option(
+        "--workers", min=1, max=100_000, help="Local worker processes [default: one per "
+        "core]; with --scheduler, wait until this many workers are connected.",
+        show_default=False)] = None,
+    scheduler: Annotated[str | None, typer.Option(
+        "--scheduler", help="Dask scheduler address (tcp://host:8786) or scheduler file "
+        "(.json) [default: start a local cluster].", show_default=False)] = None,
+    resume: Annotated[bool, typer.Option(
+        "--resume", help="Keep the records already in --out; compute only the missing "
+        "ones (new rows of the manifest, changed files).")] = False,
+    limit_mm: Annotated[float | None, typer.Option(
+        "--limit-mm", help="Size at which a bearing is replaced "
+        "(mm of outer-raceway arc): predict the date each spall reaches it.",
+        show_default=False)] = None,
+) -> None:
+    """Estimate every recording of a fleet on Dask, trend each machine's spall, report."""
+    import time
+
+    import pandas as pd
+
+    from .fleet.manifest import ManifestError, load_manifest
+    from .fleet.runner import run_fleet
+
+    try:
+        plan = load_manifest(manifest)  # every row checked before a cluster starts
+    except ManifestError as exc:
+        for line in str(exc).splitlines():  # one line per bad row, all of them
+            err.print(f"error: {line}", markup=False, highlight=False, soft_wrap=True)
+        sys.exit(2)
+    last: dict = {}
+    start = time.perf_counter()
+    try:
+        with _progress("fleet", None, unit="rec") as advance:
+            def progress(state) -> None:
+                if not last and state.dashboard:
+                    err.print(f"dask dashboard: {state.dashboard}", markup=False,
+                              highlight=False, soft_wrap=True)
+                last["state"] = state
+                advance(state.done, total=state.total)
+
+            df = run_fleet(plan, out_dir=out_dir, workers=workers, scheduler=scheduler,
+                           resume=resume, limit_mm=limit_mm, progress=progress)
+    except KeyboardInterrupt:
+        state = last.get("state")
+        saved = f"{state.done} of {state.total}" if state else "no"
+        err.print(f"interrupted: {saved} records are saved in {out_dir}; rerun the same "
+                  "command with --resume to compute the rest", markup=False,
+                  highlight=False, soft_wrap=True)
+        sys.exit(130)
+    wall = time.perf_counter() - start
+    machines = pd.read_parquet(out_dir / "machines.parquet")
+    _print_fleet(machines, limit_mm)
+    state = last.get("state")
+    computed = state.computed if state is not None else 0
+    failed = int((df["status"] != "ok").sum())
+    counts = machines["status"].value_counts(sort=False)
+    out.print(f"{len(df)} records ({failed} failed), {computed} computed in {wall:.3g} s; "
+              f"{len(machines)} machines: "
+              + ", ".join(f"{n} {s}" for s, n in counts.items())
+              + f"; wrote {out_dir / 'report.html'}",
+              highlight=False, markup=False, soft_wrap=True)
+
+
+def _print_fleet(machines, limit_mm: float | None, rows: int = 15) -> None:
+    import pandas as pd
+
+    def num(v, fmt: str) -> str:
+        return "" if pd.isna(v) else fmt.format(v)
+
+    def day(v) -> str:
+        return "" if pd.isna(v) else str(v)[:10]
+
+    table = Table("#", "machine", "status", "latest mm", "growth mm/day", "90 %",
+                  *(("limit date", "90 %") if limit_mm is not None else ()),
+                  title=f"most urgent machines (of {len(machines)})", title_justify="left")
+    for r in machines.head(rows).itertuples(index=False):
+        cells = [str(r.urgency), r.machine, r.status, num(r.latest_extent_mm, "{:.2f}"),
+                 num(r.growth_mm_per_day, "{:.3f}"),
+                 "" if pd.isna(r.growth_mm_per_day_low) else
+                 f"{num(r.growth_mm_per_day_low, '{:.3f}')} to "
+                 f"{num(r.growth_mm_per_day_high, '{:.3f}')}"]
+        if limit_mm is not None:
+            lo, hi = day(r.limit_date_low), day(r.limit_date_high)
+            cells += [day(r.limit_date),
+                      f"{lo or '?'} to {hi or 'later'}" if lo or day(r.limit_date) else ""]
+        table.add_row(*cells)
+    (out if out.is_terminal else Console(width=160)).print(table)
+
+
 def _with_provenance(ds, case_file: Path):
     from . import __version__
     from .casefile import case_hash

@@ -130,7 +130,8 @@ def plot(t: MachineTrend, limit_mm: float | None) -> str:
     g = t.records
     days = t.days(g["time"]) if len(g) else np.zeros(0)
     x_hi = float(days.max()) if days.size else 1.0
-    if t.row.get("limit_date") is not None or t.row.get("limit_date_low") is not None:
+    ahead = t.row.get("limit_date") or t.row.get("limit_date_low")
+    if ahead is not None and t.row["status"] != LIMIT_REACHED:  # show the way to the limit
         span = float(days[t.used].max() - days[t.used].min()) if t.used.any() else 0.0
         x_hi += max(span, MIN_HORIZON_DAYS) * 0.5
     x_hi = max(x_hi, 1.0)
@@ -138,13 +139,15 @@ def plot(t: MachineTrend, limit_mm: float | None) -> str:
     bound = g["upper_bound_mm"].notna().to_numpy() & ~used if "upper_bound_mm" in g else \
         np.zeros(len(g), bool)
     ys = [0.0]
-    if used.any():
-        ys += list(g.loc[used, "extent_mm_high"].astype(float))
+    if used.any():  # the sizes, not their intervals: a branch-uncertain record's interval
+        ys += list(g.loc[used, "extent_mm"].astype(float))  # may span the whole bearing
     if bound.any():
         ys += list(g.loc[bound, "upper_bound_mm"].astype(float))
     if limit_mm is not None and t.fit is not None:
         ys.append(limit_mm)
-    y_hi = max(max(ys) * 1.08, 1.0)
+    if t.fit is not None:
+        ys.append(float(t.fit.mean(np.array([x_hi]))[0][0]))
+    y_hi = max(max(ys) * 1.1, 1.0)
 
     def px(d):
         return PAD + (W - 2 * PAD) * np.asarray(d, float) / x_hi
@@ -176,6 +179,7 @@ def plot(t: MachineTrend, limit_mm: float | None) -> str:
                          .astype(float).assign(d=days[used])[["d", "extent_mm_low",
                                                               "extent_mm_high", "extent_mm"]]
                          .itertuples(index=False, name=None)):
+        lo, hi = min(max(lo, 0.0), y_hi), min(max(hi, 0.0), y_hi)
         parts.append(f"<line x1='{px(d):.1f}' x2='{px(d):.1f}' y1='{py(lo):.1f}' "
                      f"y2='{py(hi):.1f}' stroke='#333'/>"
                      f"<circle cx='{px(d):.1f}' cy='{py(y):.1f}' r='2' fill='#333'/>")
@@ -187,6 +191,14 @@ def plot(t: MachineTrend, limit_mm: float | None) -> str:
     for d in days[others]:  # no size: a tick on the axis (healthy, failed or unsized)
         parts.append(f"<line x1='{px(d):.1f}' x2='{px(d):.1f}' y1='{H - PAD}' "
                      f"y2='{H - PAD - 5}' stroke='#1a9641'/>")
+    if len(g):  # scale: the top of the size axis, the first and the last date shown
+        first, end = g["time"].iloc[0], t.date(x_hi)
+        parts.append(f"<text x='{PAD + 2}' y='{PAD + 9}' font-size='9' fill='#666'>"
+                     f"{y_hi:.3g} mm</text>"
+                     f"<text x='{PAD + 2}' y='{H - PAD - 7}' font-size='9' fill='#666'>"
+                     f"{first:%Y-%m-%d}</text>"
+                     f"<text x='{W - PAD - 2}' y='{H - PAD - 7}' font-size='9' fill='#666' "
+                     f"text-anchor='end'>{end:%Y-%m-%d}</text>")
     title = html.escape(f"{t.machine}: {t.row['status']}")
     return (f"<svg class='trend' xmlns='http://www.w3.org/2000/svg' width='{W}' height='{H}' "
             f"viewBox='0 0 {W} {H}' role='img'><title>{title}</title>{''.join(parts)}</svg>")

@@ -33,7 +33,7 @@ from .store import (
     write_record,
     write_table,
 )
-from .task import WORKER_DIED, empty_row, run_record
+from .task import WORKER_DIED, empty_row, run_record, warm_up
 
 #: ``scheduler=SYNCHRONOUS`` runs the records in this process, without Dask (debugging)
 SYNCHRONOUS = "synchronous"
@@ -194,6 +194,7 @@ def _compute(todo: list, out: Path, rows: dict[str, dict], *, total: int,
 
     try:
         with connect(scheduler, workers) as conn:
+            conn.client.run(warm_up)  # every worker at once, before the first record
             tally.report(conn.dashboard)
             run_tasks(conn.client, run_record, todo, prefix="spallkit-fleet",
                       on_result=lambda k, r: save(k, r, conn.dashboard),

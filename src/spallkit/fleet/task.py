@@ -73,6 +73,16 @@ def _case(sha256: str, text: str):
     return parse_case(tomllib.loads(text), source=f"case {sha256[:12]}")
 
 
+def warm_up() -> None:
+    """Import the estimator and load the compiled kernels (run on each worker before the
+    first record, so that no record's timing pays for it)."""
+    from ..casefile import paper_case
+    from ..estimator import estimate  # noqa: F401 - the import is the point
+    from ..model.dynamics import simulate
+
+    simulate(paper_case(), duration_s=0.002)
+
+
 def empty_row(status: str, message: str) -> dict[str, Any]:
     """A row with every estimate column empty (None), for a record that gave no estimate."""
     row: dict[str, Any] = dict.fromkeys(ESTIMATE_COLUMNS)

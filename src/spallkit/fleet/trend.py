@@ -50,16 +50,19 @@ HEALTHY, WATCH, GROWING, NOT_GROWING, LIMIT_REACHED, NO_DATA = (
 #: statuses from the most to the least urgent (``urgency`` ranks within them)
 URGENCY = (LIMIT_REACHED, GROWING, WATCH, NOT_GROWING, NO_DATA, HEALTHY)
 
-#: the columns of machines.parquet, in order
-MACHINE_COLUMNS = (
-    "urgency", "machine", "status", "message", "n_records", "n_failed", "n_detected",
-    "n_sized", "n_bounds", "first_timestamp", "last_timestamp", "latest_timestamp",
-    "latest_size_class", "latest_extent_mm", "latest_extent_mm_low", "latest_extent_mm_high",
-    "latest_upper_bound_mm", "trend_extent_mm", "trend_extent_mm_low", "trend_extent_mm_high",
-    "growth_mm_per_day", "growth_mm_per_day_low", "growth_mm_per_day_high",
-    "growth_before_mm_per_day", "change_points", "fit_scale", "n_downweighted",
-    "n_bounds_exceeded", "limit_mm", "limit_date", "limit_date_low", "limit_date_high",
-    "days_to_limit", "days_to_limit_low", "days_to_limit_high")
+_S, _F, _I = "string", "float64", "Int64"
+#: the columns of machines.parquet, in order, and their types (dates are ISO strings)
+MACHINE_COLUMNS: dict[str, str] = {
+    "urgency": _I, "machine": _S, "status": _S, "message": _S, "n_records": _I,
+    "n_failed": _I, "n_detected": _I, "n_sized": _I, "n_bounds": _I, "first_timestamp": _S,
+    "last_timestamp": _S, "latest_timestamp": _S, "latest_size_class": _S,
+    "latest_extent_mm": _F, "latest_extent_mm_low": _F, "latest_extent_mm_high": _F,
+    "latest_upper_bound_mm": _F, "trend_extent_mm": _F, "trend_extent_mm_low": _F,
+    "trend_extent_mm_high": _F, "growth_mm_per_day": _F, "growth_mm_per_day_low": _F,
+    "growth_mm_per_day_high": _F, "growth_before_mm_per_day": _F, "change_points": _S,
+    "fit_scale": _F, "n_downweighted": _I, "n_bounds_exceeded": _I, "limit_mm": _F,
+    "limit_date": _S, "limit_date_low": _S, "limit_date_high": _S, "days_to_limit": _F,
+    "days_to_limit_low": _F, "days_to_limit_high": _F}
 
 
 @dataclass
@@ -124,18 +127,7 @@ def trend(results: pd.DataFrame, *, limit_mm: float | None = None,
 def machines_table(trends: list[MachineTrend]) -> pd.DataFrame:
     """The summary rows of :func:`machine_trends` as a table (the columns of :func:`trend`)."""
     table = pd.DataFrame([t.row for t in trends], columns=list(MACHINE_COLUMNS))
-    for name in ("n_records", "n_failed", "n_detected", "n_sized", "n_bounds", "urgency",
-                 "n_downweighted", "n_bounds_exceeded"):
-        table[name] = table[name].astype("Int64")
-    for name in MACHINE_COLUMNS:
-        if table[name].dtype == object and name not in ("machine", "status", "message"):
-            if all(v is None or isinstance(v, str) for v in table[name]):
-                table[name] = table[name].astype("string")
-            else:
-                table[name] = pd.to_numeric(table[name], errors="coerce").astype(float)
-    for name in ("machine", "status", "message"):
-        table[name] = table[name].astype("string")
-    return table
+    return table.astype(MACHINE_COLUMNS)
 
 
 def machine_trends(results: pd.DataFrame, *, limit_mm: float | None = None,
