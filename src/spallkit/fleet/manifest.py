@@ -72,7 +72,7 @@ class ManifestError(FleetError):
         self.problems = list(problems)
         self.total = len(problems) if total is None else total
         more = self.total - len(self.problems)
-        lines = self.problems + ([f"... and {more} more"] if more > 0 else [])
+        lines = self.problems + ([f"... and {more} more problems"] if more > 0 else [])
         super().__init__("\n".join(lines))
 
 
@@ -328,8 +328,8 @@ def _expand_glob(manifest: Path, where: str, spec: dict[str, Any], problems: lis
         try:
             row["timestamp"] = timestamp_from_name(Path(match).name, regex).isoformat()
         except ValueError as exc:
-            problems.append(f"{where}: {Path(match).name}: column timestamp: {exc}; name the "
-                            "files with their date-time (2024-03-01T08-00) or give "
+            problems.append(f"{where} ({Path(match).name}), column timestamp: {exc}; name "
+                            "the files with their date-time (2024-03-01T08-00) or give "
                             "timestamp_regex")
             continue
         rows.append((f"{where} ({Path(match).name})", row, []))

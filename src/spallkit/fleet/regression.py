@@ -39,6 +39,7 @@ favourable distribution, so this is a deviance (Huber 1964).
 from __future__ import annotations
 
 import math
+import warnings
 from dataclasses import dataclass
 
 import numpy as np
@@ -113,18 +114,47 @@ def sigma_from_interval(low: np.ndarray, high: np.ndarray) -> np.ndarray:
     return np.maximum((np.asarray(high) - np.asarray(low)) / (2.0 * Z90), SIGMA_FLOOR_MM)
 
 
-def _rlm(t: np.ndarray, y: np.ndarray, sigma: np.ndarray, hinges: tuple[float, ...]):
+@dataclass(frozen=True)
+class _Fit:
+    """What the search needs of one fit (whitened residuals, Huber weights)."""
+
+    params: np.ndarray
+    cov: np.ndarray
+    scale: float
+    df_resid: float
+    weights: np.ndarray
+    resid: np.ndarray
+
+
+def _rlm(t: np.ndarray, y: np.ndarray, sigma: np.ndarray, hinges: tuple[float, ...]) -> _Fit:
     import statsmodels.api as sm
 
     w = 1.0 / sigma
-    x = design(t, hinges)
-    model = sm.RLM(y * w, x * w[:, None], M=sm.robust.norms.HuberT())
-    return model.fit(scale_est=sm.robust.scale.HuberScale(), cov="H1", maxiter=100)
+    x = design(t, hinges) * w[:, None]
+    with warnings.catch_warnings(), np.errstate(all="ignore"):
+        warnings.simplefilter("ignore")  # an exact fit has zero scale: handled below
+        try:
+            r = sm.RLM(y * w, x, M=sm.robust.norms.HuberT()).fit(
+                scale_est=sm.robust.scale.HuberScale(), cov="H1", maxiter=100)
+            if r.scale > 0 and np.all(np.isfinite(r.params)):
+                return _Fit(np.asarray(r.params), np.asarray(r.cov_params()), float(r.scale),
+                            float(r.df_resid), np.asarray(r.weights), np.asarray(r.resid))
+        except (ValueError, ZeroDivisionError, np.linalg.LinAlgError):
+            pass
+        # The sizes lie exactly on the curve (no scatter to be robust against): least
+        # squares gives the same curve, with a tiny scale instead of a division by zero.
+        r = sm.WLS(y * w, x).fit()
+    scale = max(float(np.sqrt(max(r.scale, 0.0))), 1e-9)
+    return _Fit(np.asarray(r.params), np.asarray(r.cov_params()) if r.scale > 0 else
+                np.zeros((x.shape[1],) * 2), scale, float(r.df_resid), np.ones(y.size),
+                np.asarray(r.resid))
 
 
-def _objective(result, scale: float) -> float:
-    """``sum rho(r_i / s)`` of a fit, at a given scale."""
-    return float(np.sum(result.model.M.rho(result.resid / scale)))
+def _objective(result: _Fit, scale: float) -> float:
+    """``sum rho(r_i / s)`` of a fit, at a given scale (Huber's rho, t = 1.345)."""
+    import statsmodels.api as sm
+
+    return float(np.sum(sm.robust.norms.HuberT().rho(result.resid / scale)))
 
 
 def _candidates(t: np.ndarray, taken: tuple[float, ...]) -> list[float]:
@@ -221,10 +251,9 @@ def fit_segmented(t_days, size_mm, sigma_mm, *, max_change_points: int = MAX_CHA
             break
         tau, current = _refine(t, y, s, hinges, tau, scale, [tr[0] for tr in trials])
         hinges = tuple(sorted((*hinges, tau)))
-    return SegmentedFit(params=np.asarray(current.params, float),
-                        cov=np.asarray(current.cov_params(), float), hinges_days=hinges,
-                        scale=float(current.scale), df=int(round(current.df_resid)),
-                        weights=np.asarray(current.weights, float))
+    return SegmentedFit(params=current.params, cov=current.cov, hinges_days=hinges,
+                        scale=current.scale, df=int(round(current.df_resid)),
+                        weights=current.weights)
 
 
 def first_crossing(t_grid: np.ndarray, values: np.ndarray, level: float) -> float | None:

@@ -11,6 +11,7 @@ import asyncio
 import contextlib
 import importlib.util
 import json
+import logging
 import os
 import uuid
 from collections.abc import Callable, Iterable, Iterator
@@ -50,14 +51,24 @@ def connect(scheduler: str | None, workers: int | None) -> Iterator[Connection]:
         version of it.
     """
     client, cluster = _open(scheduler, workers)
+    failed = False
     try:
         # without bokeh a local dashboard page only says "install bokeh": do not advertise it
         dashboard = _dashboard(client) if cluster is None or _has_bokeh() else None
         yield Connection(client, dashboard)
+    except BaseException:
+        failed = True
+        raise
     finally:
-        client.close()
-        if cluster is not None:
-            cluster.close()
+        # After Ctrl-C or an error the workers may be busy; their shutdown warnings ("still
+        # alive after 4 s, killing") would bury the one line that says what happened.
+        logging.disable(logging.WARNING if failed else logging.NOTSET)
+        try:
+            client.close()
+            if cluster is not None:
+                cluster.close()
+        finally:
+            logging.disable(logging.NOTSET)
 
 
 def run_tasks(client, fn: Callable, tasks: Iterable[tuple[str, Any]], *,
@@ -99,7 +110,14 @@ def _open(scheduler: str | None, workers: int | None):
         # processes, one thread each: the work is numpy/numba and a chunk runs serially.
         cluster = LocalCluster(n_workers=n, threads_per_worker=1, processes=True,
                                dashboard_address=":0")
-        return Client(cluster, set_as_default=False), cluster
+        client = Client(cluster, set_as_default=False)
+        try:
+            client.run(_ignore_interrupts)
+        except BaseException:
+            client.close()
+            cluster.close()
+            raise
+        return client, cluster
     address = _address(scheduler)
     try:
         # Probe first: a Client that fails in its constructor hangs the interpreter's exit
@@ -116,6 +134,19 @@ def _open(scheduler: str | None, workers: int | None):
         client.close()
         raise
     return client, None
+
+
+def _ignore_interrupts() -> None:
+    """Run on the local workers: Ctrl-C reaches the whole process group, and the client
+    alone should handle it (cancel, shut the workers down, say how to resume), rather than
+    every worker printing a KeyboardInterrupt traceback."""
+    import signal
+    import threading
+
+    if threading.current_thread() is threading.main_thread():
+        signal.signal(signal.SIGINT, signal.SIG_IGN)
+    # a task cancelled while it runs (the client stopped) is logged as a warning: noise
+    logging.getLogger("distributed.worker.state_machine").setLevel(logging.ERROR)
 
 
 def _address(scheduler: str) -> str:

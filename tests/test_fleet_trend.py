@@ -1,0 +1,164 @@
+"""Trends: the robust weighted regression on data of known slope, change points, limit
+dates, and what each machine's records may honestly say (healthy, watch, bounds)."""
+
+from __future__ import annotations
+
+import warnings
+
+import numpy as np
+import pandas as pd
+import pytest
+
+from spallkit.fleet.regression import (
+    MIN_POINTS,
+    Z90,
+    fit_segmented,
+    limit_crossing,
+)
+from spallkit.fleet.trend import MACHINE_COLUMNS, machine_trends, trend
+
+pytestmark = pytest.mark.filterwarnings("ignore::RuntimeWarning")
+
+T = np.linspace(0.0, 90.0, 12)
+
+
+def test_known_slope_with_outliers_and_weights():
+    rng = np.random.default_rng(3)
+    sigma = np.full(T.size, 0.3)
+    y = 4.0 + 0.15 * T + rng.normal(0, 0.2, T.size)
+    y[3] += 16.5  # wrong branch, a ball spacing off, with a narrow interval
+    fit = fit_segmented(T, y, sigma)
+    rate, lo, hi = fit.rate_interval()
+    assert fit.hinges_days == ()
+    assert abs(rate - 0.15) < 0.01 and lo < 0.15 < hi
+    assert fit.weights[3] < 0.05 and fit.weights[np.arange(T.size) != 3].min() > 0.5
+    # an off record whose interval says it is unreliable hardly counts even unflagged
+    y2 = 4.0 + 0.15 * T
+    y2[-1] += 5.0
+    wide = sigma.copy()
+    wide[-1] = 50.0
+    assert abs(fit_segmented(T, y2, wide).rate()[0] - 0.15) < 1e-3
+    assert abs(fit_segmented(T, y2, sigma, max_change_points=0).rate()[0] - 0.15) > 3e-3
+
+
+def test_growth_interval_covers_the_truth_about_90_percent():
+    rng = np.random.default_rng(7)
+    hits = 0
+    n = 60
+    for _ in range(n):
+        y = 2.0 + 0.1 * T + rng.normal(0, 0.3, T.size)
+        _, lo, hi = fit_segmented(T, y, np.full(T.size, 0.3), max_change_points=0
+                                  ).rate_interval()
+        hits += lo <= 0.1 <= hi
+    assert 0.8 <= hits / n <= 0.98
+
+
+def test_change_point_found_where_growth_accelerates_and_not_in_straight_lines():
+    rng = np.random.default_rng(11)
+    false = 0
+    for _ in range(40):
+        y = 4.0 + 0.15 * T + rng.normal(0, 0.25, T.size)
+        false += len(fit_segmented(T, y, np.full(T.size, 0.36)).hinges_days) > 0
+    assert false <= 4  # measured: 2.5 % of 200 at this noise
+    y = 3.0 + 0.05 * T + 0.15 * np.maximum(T - 50.0, 0.0) + rng.normal(0, 0.1, T.size)
+    fit = fit_segmented(T, y, np.full(T.size, 0.2))
+    assert len(fit.hinges_days) == 1 and abs(fit.hinges_days[0] - 50.0) < 6.0
+    assert abs(fit.rate()[0] - 0.2) < 0.02 and abs(fit.rate(-2)[0] - 0.05) < 0.01
+    # slowing down is not a change point worth reporting
+    y = 3.0 + 0.2 * T - 0.15 * np.maximum(T - 50.0, 0.0)
+    assert fit_segmented(T, y, np.full(T.size, 0.2)).hinges_days == ()
+
+
+def test_limit_date_and_its_inverse_prediction_interval():
+    y = 2.0 + 0.1 * T + np.tile([0.1, -0.1], 6)
+    fit = fit_segmented(T, y, np.full(T.size, 0.2))
+    est, lo, hi = limit_crossing(fit, 14.0, 0.0, 180.0)
+    assert abs(est - 120.0) < 2.0 and lo < est < hi
+    mean, se = fit.mean(np.array([lo, hi]))  # the band's edges reach the limit there
+    q = fit.quantile
+    assert mean[0] + q * se[0] == pytest.approx(14.0, abs=0.01)
+    assert mean[1] - q * se[1] == pytest.approx(14.0, abs=0.01)
+    assert limit_crossing(fit, 40.0, 0.0, 180.0) == (None, None, None)  # beyond the horizon
+
+
+def results(machine: str, sizes, *, detected=True, size_class="sized", half=0.4,
+            start="2025-01-06", status="ok", upper=None) -> pd.DataFrame:
+    n = len(sizes)
+    sizes = np.asarray(sizes, float)
+    return pd.DataFrame({
+        "machine": machine, "time": pd.date_range(start, periods=n, freq="8D"),
+        "status": status, "message": "", "fault_detected": detected,
+        "size_class": size_class, "extent_mm": sizes, "extent_mm_low": sizes - half,
+        "extent_mm_high": sizes + half,
+        "upper_bound_mm": np.nan if upper is None else upper})
+
+
+def test_fleet_statuses_and_urgency():
+    grow = 4.0 + 0.25 * 8 * np.arange(12)  # 0.25 mm/day
+    slow = 4.0 + 0.05 * 8 * np.arange(12)
+    flat = 6.0 + np.tile([0.1, -0.1], 6)
+    lone = results("lone", [np.nan] * 12, detected=False)
+    lone.loc[4, ["fault_detected", "extent_mm", "extent_mm_low", "extent_mm_high"]] = (
+        True, 3.0, 2.6, 3.4)
+    new = results("new", [np.nan] * 10 + [3.0, 3.5], detected=False)
+    new.loc[10:, "fault_detected"] = True
+    tiny = results("tiny", [np.nan] * 6, detected=True, size_class="below resolution",
+                   upper=2.0)
+    df = pd.concat([
+        results("slow", slow), results("fast", grow), results("flat", flat),
+        results("ok-1", [np.nan] * 12, detected=False), lone, new, tiny,
+        results("dead", [np.nan] * 3, detected=False, status="bad_input")],
+        ignore_index=True)
+    table = trend(df, limit_mm=20.0)
+    assert list(table.columns) == list(MACHINE_COLUMNS)
+    assert dict(table.dtypes.astype(str)) == {k: v if v != "string" else "string"
+                                              for k, v in MACHINE_COLUMNS.items()}
+    got = dict(zip(table["machine"], table["status"], strict=True))
+    assert got == {"fast": "limit reached", "slow": "growing", "new": "watch",
+                   "tiny": "watch", "flat": "not growing", "dead": "no data",
+                   "ok-1": "healthy", "lone": "healthy"}
+    assert list(table["machine"]) == ["fast", "slow", "new", "tiny", "flat", "dead", "lone",
+                                      "ok-1"]
+    assert list(table["urgency"]) == list(range(1, 9))
+    row = table.set_index("machine").loc["fast"]
+    assert row["growth_mm_per_day"] == pytest.approx(0.25, rel=1e-6)
+    assert row["limit_date"].startswith("2025-03-11")  # 4 + 0.25 d = 20 at day 64
+    slow_row = table.set_index("machine").loc["slow"]
+    assert pd.isna(slow_row["limit_date"])  # day 320: beyond the 88 days the records span
+    assert "not reached within 88 days of the last record" in slow_row["message"]
+    healthy = table.set_index("machine").loc[["ok-1", "lone"]]
+    assert healthy["growth_mm_per_day"].isna().all() and healthy["n_sized"].tolist() == [0, 1]
+    assert "isolated fault detection" in table.set_index("machine").loc["lone", "message"]
+    assert table.set_index("machine").loc["tiny", "n_bounds"] == 6
+
+
+def test_below_resolution_sizes_are_bounds_not_points():
+    sizes = 2.0 + 0.1 * 8 * np.arange(12)
+    df = results("m", sizes)
+    df.loc[:2, "size_class"] = "below resolution"
+    df.loc[:2, "upper_bound_mm"] = [3.0, 3.0, 1.5]  # the third is below the trend there
+    df.loc[:2, ["extent_mm", "extent_mm_low", "extent_mm_high"]] = [[0.5, 0.0, 3.0]] * 3
+    (t,) = machine_trends(df)
+    assert t.row["n_bounds"] == 3 and t.row["n_sized"] == 9
+    assert t.row["growth_mm_per_day"] == pytest.approx(0.1, rel=1e-6)
+    assert t.row["n_bounds_exceeded"] == 1 and "below-resolution bound" in t.row["message"]
+
+
+def test_too_few_sizes_give_no_trend():
+    df = results("m", [3.0, 3.5, 4.0][:MIN_POINTS - 1])
+    (t,) = machine_trends(df)
+    assert t.fit is None and t.row["status"] == "watch"
+
+
+def test_sigma_is_the_half_width_over_z90():
+    from spallkit.fleet.regression import sigma_from_interval
+
+    assert sigma_from_interval(np.array([1.0]), np.array([2.0]))[0] == pytest.approx(
+        0.5 / Z90)
+
+
+def test_no_runtime_warnings_leak_from_exact_fits():
+    y = 1.0 + 0.1 * T  # exact: zero scale
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")
+        fit_segmented(T, y + 1e-9 * np.sin(T), np.full(T.size, 0.1))
