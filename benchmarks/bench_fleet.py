@@ -25,8 +25,12 @@ window (from the first task to the last result, after the workers are up and war
 the scaling from 1 to 2 workers is the ratio of the records per wall-minute (target
 >= 1.8). The results of all worker counts must be identical (timing columns aside).
 
+The recordings go to ``DIR/fleet`` (``fleet.csv``, ``cases/``, ``data/``; reused while the
+settings are the same), so ``--data-only`` makes a fleet to try ``spallkit fleet`` on
+(``examples/fleet.toml`` reads it).
+
 Run:  python benchmarks/bench_fleet.py [--out DIR] [--workers 1 2] [--records 12]
-      [--machines pump-01 motor-05 ...]
+      [--machines pump-01 motor-05 ...] [--data-only]
 """
 
 from __future__ import annotations
@@ -99,6 +103,7 @@ def run(manifest: Path, out: Path, workers: int) -> dict:
     def progress(state) -> None:
         marks.append(time.perf_counter())
 
+    load = os.getloadavg()[0]
     t0 = time.perf_counter()
     df = run_fleet(manifest, out_dir=out, workers=workers, limit_mm=LIMIT_MM,
                    progress=progress)
@@ -107,10 +112,20 @@ def run(manifest: Path, out: Path, workers: int) -> dict:
     n = len(df)
     cpu = float(df["cpu_s"].sum())
     return {"workers": workers, "records": n, "wall_total_s": total, "wall_compute_s": window,
+            "load_average_before": load,
+            # the share of its core each worker spent in tasks: below ~0.95, the workers were
+            # waiting for cores (other processes on the machine) or for work (the tail)
+            "utilisation": cpu / (window * workers),
             "records_per_wall_minute": 60 * n / window,
             "records_per_cpu_minute": 60 * n / (window * workers),
             "task_cpu_s_median": float(df["cpu_s"].median()), "task_cpu_s_total": cpu,
             "records_per_task_cpu_minute": 60 * n / cpu, "df": df}
+
+
+def wait_quiet(minutes: float, level: float = 0.3) -> None:
+    deadline = time.monotonic() + 60 * minutes
+    while os.getloadavg()[0] > level and time.monotonic() < deadline:
+        time.sleep(5)
 
 
 def grade(out: Path, names: list[str]) -> tuple[list[dict], bool]:
@@ -160,17 +175,28 @@ def main() -> None:
     ap.add_argument("--workers", type=int, nargs="+", default=[1, 2])
     ap.add_argument("--records", type=int, default=12, help="recordings per machine")
     ap.add_argument("--machines", nargs="+", default=list(FLEET), choices=list(FLEET))
+    ap.add_argument("--data-only", action="store_true", help="simulate the fleet and stop")
+    ap.add_argument("--wait-quiet", type=float, default=0.0, metavar="MINUTES",
+                    help="before each run, wait up to this long for a quiet machine (1-minute "
+                    "load average below 0.3): scaling needs cores nobody else uses")
     args = ap.parse_args()
-    manifest = make(args.out / "data", args.machines, args.records)
+    manifest = make(args.out / "fleet", args.machines, args.records)
+    if args.data_only:
+        print(f"wrote {manifest}")
+        return
     runs = []
     for w in args.workers:
+        if args.wait_quiet:
+            wait_quiet(args.wait_quiet)
         out = args.out / f"run-{w}w-{os.getpid()}"
         runs.append(run(manifest, out, w))
         r = runs[-1]
         print(f"{w} worker(s): {r['records']} records in {r['wall_compute_s']:.1f} s "
               f"computing ({r['wall_total_s']:.1f} s in all): {r['records_per_cpu_minute']:.1f}"
               f" records per CPU-minute; median task CPU {r['task_cpu_s_median']:.2f} s "
-              f"({r['records_per_task_cpu_minute']:.1f} records per task-CPU-minute)")
+              f"({r['records_per_task_cpu_minute']:.1f} records per task-CPU-minute); "
+              f"utilisation {r['utilisation']:.2f}, load average before "
+              f"{r['load_average_before']:.2f}")
     base = runs[0]["df"].drop(columns=list(TIMING_COLUMNS))
     same = all(base.equals(r["df"].drop(columns=list(TIMING_COLUMNS))) for r in runs[1:])
     rows, ok = grade(args.out / f"run-{args.workers[-1]}w-{os.getpid()}", args.machines)

@@ -184,3 +184,19 @@ def test_timestamp_forms_in_names():
     assert timestamp_from_name("20240301.npz").isoformat() == "2024-03-01T00:00:00"
     with pytest.raises(ValueError, match="no ISO 8601 date"):
         timestamp_from_name("rec-12.npz")
+
+
+def test_the_example_manifest_reads_the_benchmark_fleet(tmp_path):
+    from spallkit.fleet.synthetic import MachineSpec, write_fleet
+
+    example = Path(__file__).resolve().parents[1] / "examples" / "fleet.toml"
+    (tmp_path / "examples").mkdir()
+    (tmp_path / "examples" / "fleet.toml").write_text(example.read_text(encoding="utf-8"))
+    names = ["pump-01", "pump-02", "fan-03", "fan-04", "motor-05", "motor-06"]
+    write_fleet(tmp_path / "bench-fleet" / "fleet", [MachineSpec(n, None) for n in names],
+                days=[0.0, 8.0], duration_s=0.05)
+    m = load_manifest(tmp_path / "examples" / "fleet.toml")
+    assert m.machines == tuple(names) and len(m.records) == 12
+    csv = load_manifest(tmp_path / "bench-fleet" / "fleet" / "fleet.csv")
+    assert [r.path for r in csv.records] == [r.path for r in m.records]
+    assert [r.timestamp for r in csv.records] == [r.timestamp for r in m.records]

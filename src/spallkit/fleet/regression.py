@@ -110,7 +110,13 @@ def design(t: np.ndarray, hinges: tuple[float, ...]) -> np.ndarray:
 
 
 def sigma_from_interval(low: np.ndarray, high: np.ndarray) -> np.ndarray:
-    """Standard error of a size from its central 90 % interval."""
+    """Standard error of a size from its central 90 % interval.
+
+    Examples
+    --------
+    >>> [round(float(v), 3) for v in sigma_from_interval(np.array([4.0]), np.array([5.0]))]
+    [0.304]
+    """
     return np.maximum((np.asarray(high) - np.asarray(low)) / (2.0 * Z90), SIGMA_FLOOR_MM)
 
 
@@ -284,6 +290,13 @@ def limit_crossing(fit: SegmentedFit, limit_mm: float, start_days: float, end_da
     *Applied Regression Analysis*, sec. 3.2). ``low`` is where the band's upper edge reaches
     the limit, ``high`` where its lower edge does; each is None when it does not happen
     between ``start_days`` and ``end_days`` (the horizon).
+
+    Examples
+    --------
+    >>> t = np.arange(0.0, 60.0, 6.0)
+    >>> fit = fit_segmented(t, 2.0 + 0.1 * t + np.tile([0.05, -0.05], 5), np.full(10, 0.1))
+    >>> [round(d, 1) for d in limit_crossing(fit, 10.0, 0.0, 120.0)]  # truth: day 80
+    [80.3, 79.2, 81.3]
     """
     grid = np.linspace(start_days, end_days, steps)
     mean, se = fit.mean(grid)

@@ -131,7 +131,6 @@ def run_fleet(
     rows = read_done(out, keys) if resume else {}
     todo = [(k, record_task(r, k)) for r, k in zip(m.records, keys, strict=True)
             if k not in rows]
-    todo = list({k: (k, t) for k, t in todo}.values())
     if todo:
         _compute(todo, out, rows, total=len(keys), scheduler=scheduler, workers=workers,
                  progress=progress)

@@ -132,7 +132,23 @@ def machines_table(trends: list[MachineTrend]) -> pd.DataFrame:
 
 def machine_trends(results: pd.DataFrame, *, limit_mm: float | None = None,
                    as_of: Any = None) -> list[MachineTrend]:
-    """The trend of every machine, most urgent first (what :func:`trend` tabulates)."""
+    """The trend of every machine, most urgent first (what :func:`trend` tabulates).
+
+    Each :class:`MachineTrend` keeps the machine's records, the fitted curve (``fit``,
+    a :class:`~spallkit.fleet.regression.SegmentedFit`, None without a trend) and its
+    summary ``row``; the parameters are those of :func:`trend`.
+
+    Examples
+    --------
+    >>> import pandas as pd, numpy as np
+    >>> df = pd.DataFrame({"machine": "fan-1", "time": pd.date_range("2024-03-01",
+    ...                    periods=6, freq="7D"), "status": "ok", "fault_detected": False,
+    ...                    "size_class": None, "extent_mm": np.nan, "extent_mm_low": np.nan,
+    ...                    "extent_mm_high": np.nan, "upper_bound_mm": np.nan})
+    >>> (fan,) = machine_trends(df)
+    >>> fan.row["status"], fan.fit is None
+    ('healthy', True)
+    """
     if limit_mm is not None and not (math.isfinite(limit_mm) and limit_mm > 0):
         raise ValueError(f"limit_mm = {limit_mm!r} must be a positive number of mm")
     df = results.copy()
