@@ -200,3 +200,19 @@ def test_the_example_manifest_reads_the_benchmark_fleet(tmp_path):
     csv = load_manifest(tmp_path / "bench-fleet" / "fleet" / "fleet.csv")
     assert [r.path for r in csv.records] == [r.path for r in m.records]
     assert [r.timestamp for r in csv.records] == [r.timestamp for r in m.records]
+
+
+def test_public_api_and_light_imports():
+    import subprocess
+    import sys
+
+    import spallkit
+    from spallkit.fleet import run_fleet, trend
+
+    assert spallkit.run_fleet is run_fleet and spallkit.trend is trend
+    # validating a manifest or reading results must not pay for Dask or the terminal UI
+    code = ("import sys, spallkit.fleet; print(sorted(m for m in "
+            "('dask', 'distributed', 'rich', 'typer', 'statsmodels') if m in sys.modules))")
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True,
+                         check=True, env={**os.environ, "PYTHONPATH": os.pathsep.join(sys.path)})
+    assert out.stdout.strip() == "[]"
