@@ -315,12 +315,12 @@ def fleet(
         "--out", help="Output folder: records/, results and machines (.parquet and .csv), "
         "report.html.", show_default=False)],
     workers: Annotated[int | None, typer.Option(
-        "--workers", min=1, max=100_000, help="Local worker processes [default: one per "
-        "core]; with --scheduler, wait until this many workers are connected.",
+        "--workers", min=1, max=100_000, help="Local worker processes (default: one per "
+        "core); with --scheduler, wait until this many workers are connected.",
         show_default=False)] = None,
     scheduler: Annotated[str | None, typer.Option(
         "--scheduler", help="Dask scheduler address (tcp://host:8786) or scheduler file "
-        "(.json) [default: start a local cluster].", show_default=False)] = None,
+        "(.json); default: start a local cluster.", show_default=False)] = None,
     resume: Annotated[bool, typer.Option(
         "--resume", help="Keep the records already in --out; compute only the missing "
         "ones (new rows of the manifest, changed files).")] = False,
