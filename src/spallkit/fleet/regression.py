@@ -1,7 +1,8 @@
 """Robust weighted regression of defect size against time, with change points.
 
 The model of one machine's sizes ``y_i`` (mm) at times ``t_i`` (days) is a continuous
-piecewise-linear curve, a line with ``m`` hinges (segmented regression; Muggeo 2003)::
+piecewise-linear curve, a line with ``m`` hinges (segmented regression; Muggeo 2003,
+*Statistics in Medicine* 22, 3055-3071)::
 
     y(t) = a + b t + sum_j c_j max(0, t - tau_j),    m = 0, 1 or 2
 
@@ -11,15 +12,16 @@ regression by ``sigma_i`` (whitening, as weighted least squares does) makes the 
 of equal scale, so that a record with a wide interval counts for less (Carroll and
 Ruppert 1988, *Transformation and Weighting in Regression*, ch. 2).
 
-**Robustness.** The whitened rows are fitted by Huber's M-estimator (Huber 1964; Huber
-1981, *Robust Statistics*, ch. 7), with Huber's proposal 2 for the scale: statsmodels
-``RLM`` with ``HuberT`` and ``HuberScale``. A record sized on the wrong branch (a whole
-ball spacing off, near a multiple of the spacing) is then down-weighted instead of bending
-the trend. Huber's loss is convex, so the fit has one optimum whatever its start. The scale
-is estimated, not taken as 1: the intervals include a calibration share that is common to
-all the records of a machine and cancels in a slope, so the scatter about the trend may
-well be smaller than the intervals say (then the growth interval is narrower).
-scipy's Theil-Sen and Siegel estimators take no weights, which is why they are not used.
+**Robustness.** The whitened rows are fitted by Huber's M-estimator (Huber 1964, *Ann.
+Math. Statist.* 35, 73-101; Huber 1981, *Robust Statistics*, ch. 7), with Huber's proposal
+2 for the scale: statsmodels ``RLM`` with ``HuberT`` and ``HuberScale``. A record sized on
+the wrong branch (a whole ball spacing off, near a multiple of the spacing) is then down-
+weighted instead of bending the trend. Huber's loss is convex, so the fit has one optimum
+whatever its start. The scale is estimated, not taken as 1: the intervals include a
+calibration share that is common to all the records of a machine and cancels in a slope, so
+the scatter about the trend may well be smaller than the intervals say (then the growth
+interval is narrower). scipy's Theil-Sen and Siegel estimators take no weights, which is
+why they are not used.
 
 **Intervals.** The covariance is Huber's H1 sandwich estimate (statsmodels' default); the
 90 % intervals use Student's t with ``n - p`` degrees of freedom, the usual small-sample
@@ -286,8 +288,10 @@ def limit_crossing(fit: SegmentedFit, limit_mm: float, start_days: float, end_da
     """When the fitted size reaches ``limit_mm``: ``(estimate, low, high)`` in days.
 
     The interval is the inverse-prediction (Fieller) interval: the times at which the
-    limit lies inside the 90 % confidence band of the fitted curve (Draper and Smith 1998,
-    *Applied Regression Analysis*, sec. 3.2). ``low`` is where the band's upper edge reaches
+    limit lies inside the 90 % confidence band of the fitted curve (Fieller 1954, *J. R.
+    Stat. Soc. B* 16, 175-185; Draper and Smith 1998, *Applied Regression Analysis*, sec.
+    3.2). It is found on a grid rather than by solving Fieller's quadratic so that the same
+    code serves a curve with hinges. ``low`` is where the band's upper edge reaches
     the limit, ``high`` where its lower edge does; each is None when it does not happen
     between ``start_days`` and ``end_days`` (the horizon).
 
