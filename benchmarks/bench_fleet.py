@@ -23,7 +23,11 @@ machine flagged, the report complete (a row and a plot per machine). Throughput 
 records per CPU-minute, a CPU-minute being one worker for one minute of the computing
 window (from the first task to the last result, after the workers are up and warm), and
 the scaling from 1 to 2 workers is the ratio of the records per wall-minute (target
->= 1.8). The results of all worker counts must be identical (timing columns aside).
+>= 1.8). On a shared machine the workers may get less than a core each (``utilisation``,
+task CPU over worker wall time, falls while ``busy``, the share of the window spent in
+tasks, stays near 1); the benchmark then also prints the scaling that dedicated cores would
+give, from each worker's task CPU and idle time. The results of all worker counts must be
+identical (timing columns aside).
 
 The recordings go to ``DIR/fleet`` (``fleet.csv``, ``cases/``, ``data/``; reused while the
 settings are the same), so ``--data-only`` makes a fleet to try ``spallkit fleet`` on
@@ -111,11 +115,18 @@ def run(manifest: Path, out: Path, workers: int) -> dict:
     window = marks[-1] - marks[0]  # the first call comes once the workers are warm
     n = len(df)
     cpu = float(df["cpu_s"].sum())
+    # On a shared machine the OS may give the workers less than a core each. A worker's
+    # time on dedicated cores would be its tasks' CPU plus the time it waited for work
+    # (the window less its tasks' wall time); the slowest worker sets the window.
+    per = df.groupby("worker")[["cpu_s", "wall_s"]].sum()
+    dedicated = float((per["cpu_s"] + (window - per["wall_s"]).clip(lower=0.0)).max())
     return {"workers": workers, "records": n, "wall_total_s": total, "wall_compute_s": window,
             "load_average_before": load,
             # the share of its core each worker spent in tasks: below ~0.95, the workers were
             # waiting for cores (other processes on the machine) or for work (the tail)
             "utilisation": cpu / (window * workers),
+            "busy": float(per["wall_s"].sum() / (window * workers)),
+            "dedicated_core_window_s": dedicated,
             "records_per_wall_minute": 60 * n / window,
             "records_per_cpu_minute": 60 * n / (window * workers),
             "task_cpu_s_median": float(df["cpu_s"].median()), "task_cpu_s_total": cpu,
@@ -195,7 +206,7 @@ def main() -> None:
               f"computing ({r['wall_total_s']:.1f} s in all): {r['records_per_cpu_minute']:.1f}"
               f" records per CPU-minute; median task CPU {r['task_cpu_s_median']:.2f} s "
               f"({r['records_per_task_cpu_minute']:.1f} records per task-CPU-minute); "
-              f"utilisation {r['utilisation']:.2f}, load average before "
+              f"utilisation {r['utilisation']:.2f}, busy {r['busy']:.2f}, load average before "
               f"{r['load_average_before']:.2f}")
     base = runs[0]["df"].drop(columns=list(TIMING_COLUMNS))
     same = all(base.equals(r["df"].drop(columns=list(TIMING_COLUMNS))) for r in runs[1:])
@@ -207,8 +218,11 @@ def main() -> None:
                "machines": rows, "load_average": os.getloadavg()}
     if len(runs) >= 2 and runs[0]["workers"] == 1:
         scale = runs[1]["records_per_wall_minute"] / runs[0]["records_per_wall_minute"]
-        summary["scaling"] = scale
-        print(f"scaling 1 -> {runs[1]['workers']} workers: {scale:.2f}x (target >= 1.8)")
+        est = runs[0]["dedicated_core_window_s"] / runs[1]["dedicated_core_window_s"]
+        summary.update(scaling=scale, scaling_dedicated_cores=est)
+        print(f"scaling 1 -> {runs[1]['workers']} workers: {scale:.2f}x measured (target >= "
+              f"1.8); {est:.2f}x on dedicated cores (estimated from each worker's task CPU "
+              "and idle time: use it when the utilisation shows other load)")
     print(f"results identical across worker counts: {same}; accuracy targets met: {ok}")
     (args.out / "summary.json").write_text(json.dumps(summary, indent=2, default=str))
     sys.exit(0 if ok and same else 1)
