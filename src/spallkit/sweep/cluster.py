@@ -11,8 +11,10 @@ import asyncio
 import contextlib
 import importlib.util
 import json
+import logging
 import os
-from collections.abc import Iterator
+import uuid
+from collections.abc import Callable, Iterable, Iterator
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
@@ -49,14 +51,55 @@ def connect(scheduler: str | None, workers: int | None) -> Iterator[Connection]:
         version of it.
     """
     client, cluster = _open(scheduler, workers)
+    failed = False
     try:
         # without bokeh a local dashboard page only says "install bokeh": do not advertise it
         dashboard = _dashboard(client) if cluster is None or _has_bokeh() else None
         yield Connection(client, dashboard)
+    except BaseException:
+        failed = True
+        raise
     finally:
-        client.close()
-        if cluster is not None:
-            cluster.close()
+        # After Ctrl-C or an error the workers may be busy; their shutdown warnings ("still
+        # alive after 4 s, killing") would bury the one line that says what happened.
+        logging.disable(logging.WARNING if failed else logging.NOTSET)
+        try:
+            client.close()
+            if cluster is not None:
+                cluster.close()
+        finally:
+            logging.disable(logging.NOTSET)
+
+
+def run_tasks(client, fn: Callable, tasks: Iterable[tuple[str, Any]], *,
+              on_result: Callable[[str, Any], Any],
+              on_error: Callable[[str, BaseException], Any], prefix: str,
+              retries: int = 0) -> None:
+    """Run ``fn(task)`` for each ``(name, task)`` on the cluster, one Dask task each.
+
+    ``on_result(name, result)`` is called on the client as each task finishes (completion
+    order), ``on_error(name, exception)`` for a task that raised or took down its worker
+    every time it ran (``KilledWorker``: the scheduler reruns a task whose worker died,
+    ``distributed.scheduler.allowed-failures`` times). Tasks not yet finished are
+    cancelled on the way out, so an exception in a callback or Ctrl-C stops the batch.
+    """
+    from dask.distributed import as_completed
+
+    token = uuid.uuid4().hex[:8]  # fresh keys: never collide with a cancelled earlier run
+    futures = {client.submit(fn, task, key=f"{prefix}-{token}-{name}", retries=retries,
+                             pure=False): name for name, task in tasks}
+    try:
+        # with_results: results are gathered on the client's event loop, which also copes
+        # with a worker that dies after finishing a task (the task is rerun elsewhere).
+        for future, result in as_completed(list(futures), loop=client.loop,
+                                           with_results=True, raise_errors=False):
+            if isinstance(result, BaseException):
+                on_error(futures[future], result)
+                continue
+            future.release()  # free worker memory: the caller keeps the result
+            on_result(futures[future], result)
+    finally:
+        client.cancel([f for f in futures if not f.done()])
 
 
 def _open(scheduler: str | None, workers: int | None):
@@ -67,7 +110,14 @@ def _open(scheduler: str | None, workers: int | None):
         # processes, one thread each: the work is numpy/numba and a chunk runs serially.
         cluster = LocalCluster(n_workers=n, threads_per_worker=1, processes=True,
                                dashboard_address=":0")
-        return Client(cluster, set_as_default=False), cluster
+        client = Client(cluster, set_as_default=False)
+        try:
+            client.run(_ignore_interrupts)
+        except BaseException:
+            client.close()
+            cluster.close()
+            raise
+        return client, cluster
     address = _address(scheduler)
     try:
         # Probe first: a Client that fails in its constructor hangs the interpreter's exit
@@ -84,6 +134,19 @@ def _open(scheduler: str | None, workers: int | None):
         client.close()
         raise
     return client, None
+
+
+def _ignore_interrupts() -> None:
+    """Run on the local workers: Ctrl-C reaches the whole process group, and the client
+    alone should handle it (cancel, shut the workers down, say how to resume), rather than
+    every worker printing a KeyboardInterrupt traceback."""
+    import signal
+    import threading
+
+    if threading.current_thread() is threading.main_thread():
+        signal.signal(signal.SIGINT, signal.SIG_IGN)
+    # a task cancelled while it runs (the client stopped) is logged as a warning: noise
+    logging.getLogger("distributed.worker.state_machine").setLevel(logging.ERROR)
 
 
 def _address(scheduler: str) -> str:
