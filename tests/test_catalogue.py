@@ -187,9 +187,16 @@ def test_cli_option_mistakes(tmp_path, capsys, paper_text):
     assert existing.read_text() == "keep me"  # nothing overwritten
 
 
-def test_diverging_simulation_writes_nothing(tmp_path, capsys, paper_text):
-    case = _case(tmp_path, paper_text.replace("support_stiffness_y_N_per_m = 740.2e3",
-                                              "support_stiffness_y_N_per_m = 1e30"))
+def test_failing_simulation_writes_nothing(tmp_path, capsys, paper_text, monkeypatch):
+    import functools
+
+    import spallkit.model.dynamics as dynamics
+
+    # a case the integrator cannot finish (absurd stiffnesses are refused by the case file's
+    # bounds now): too few steps allowed
+    monkeypatch.setattr(dynamics, "simulate", functools.partial(dynamics.simulate,
+                                                                max_steps=50))
+    case = _case(tmp_path, paper_text)
     out = tmp_path / "sig.nc"
     code, _, err = run(["simulate", str(case), "--duration", "0.01", "--out", str(out)],
                        capsys)

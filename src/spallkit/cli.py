@@ -2,15 +2,16 @@
 
 One error path: a :class:`~spallkit.errors.SpallkitError` (the user's mistake) prints one
 line ``error: ...`` and exits with code 2; anything else is a bug, exits with code 1 and
-asks for a report, with the traceback under ``--debug``.
+asks for a report, with the traceback under ``--debug``. Ctrl-C prints one line saying
+what was kept and exits with 130 (SIGTERM: 143); outputs are only ever renamed into place
+when complete (:mod:`spallkit.files`). A reader that closes the pipe early (``| head``)
+ends the command quietly, as Unix tools do. Destinations are checked before any work.
 """
 
 from __future__ import annotations
 
 import json
 import math
-import sys
-import traceback
 from pathlib import Path
 from typing import Annotated
 
@@ -18,7 +19,12 @@ import typer
 from rich.console import Console
 from rich.table import Table
 
-from .errors import SpallkitError
+from .console import _state, err, out, run
+from .console import emit as _emit
+from .console import print_case as _print_case
+from .console import print_modes as _print_modes
+from .console import progress as _progress
+from .errors import SpallkitError  # noqa: F401 - what commands raise for a user error
 
 app = typer.Typer(
     name="spallkit",
@@ -27,18 +33,42 @@ app = typer.Typer(
     no_args_is_help=True,
     add_completion=False,
     pretty_exceptions_enable=False,
+    # plain help: rich markup would eat "[defect]" and "[default: ...]" in help texts
+    rich_markup_mode=None,
 )
-_state = {"debug": False}
-out = Console()
-err = Console(stderr=True)
-
-
+case_app = typer.Typer(help="Case files: an annotated template, and a check of a case.",
+                       no_args_is_help=True, rich_markup_mode=None)
+app.add_typer(case_app, name="case")
 @app.callback()
 def _root(
     debug: Annotated[bool, typer.Option("--debug", help="Show tracebacks of internal errors.")]
     = False,
 ) -> None:
     _state["debug"] = debug
+
+
+def _number(lo: float | None = None, hi: float | None = None, *, unit: str = ""):
+    """A parser for a float option: finite (NaN and infinity are never seconds or hertz)
+    and within ``[lo, hi]``, with one message that names the allowed range."""
+    where = (f" in [{lo:g}, {hi:g}]" if lo is not None and hi is not None
+             else f" >= {lo:g}" if lo is not None else f" <= {hi:g}" if hi is not None else "")
+    unit = f" {unit}" if unit else ""
+
+    def parse(text) -> float:
+        if isinstance(text, float | int):
+            value = float(text)
+        else:
+            try:
+                value = float(str(text).strip())
+            except ValueError:
+                raise typer.BadParameter(f"{text!r} is not a number; give a number"
+                                         f"{where}{unit}") from None
+        if not math.isfinite(value) or (lo is not None and value < lo) or (
+                hi is not None and value > hi):
+            raise typer.BadParameter(f"{text}: give a finite number{where}{unit}")
+        return value
+
+    return parse
 
 
 CaseArg = Annotated[Path, typer.Argument(help="Case file (TOML), e.g. paper.toml.",
@@ -59,7 +89,7 @@ def modes(
     case = load_case(case_file)
     summary = modal_analysis(case, cage_steps=cage_steps).summary()
     if as_json:
-        sys.stdout.write(json.dumps(summary, indent=2) + "\n")
+        _emit(json.dumps(summary, indent=2) + "\n")
         return
     _print_modes(case, summary)
 
@@ -67,11 +97,13 @@ def modes(
 @app.command()
 def simulate(
     case_file: CaseArg,
-    duration: Annotated[float | None, typer.Option("--duration", min=1e-6, max=3600.0,
-                                                   help="Seconds to simulate "
+    duration: Annotated[float | None, typer.Option("--duration", parser=_number(1e-6, 3600.0,
+                                                                                unit="s"),
+                                                   metavar="SECONDS", help="Seconds to simulate "
                                                    "(default: from the case file).")] = None,
-    sample_rate: Annotated[float | None, typer.Option("--sample-rate", min=1.0, max=1e7,
-                                                      help="Output rate in Hz "
+    sample_rate: Annotated[float | None, typer.Option("--sample-rate",
+                                                      parser=_number(1.0, 1e7, unit="Hz"),
+                                                      metavar="HZ", help="Output rate in Hz "
                                                       "(default: from the case file).")] = None,
     out_file: Annotated[Path | None, typer.Option("--out", help="Write the signal: .csv "
                                                   "(t,ax,ay in m/s^2) or .nc (everything).")]
@@ -85,16 +117,25 @@ def simulate(
     import numpy as np
 
     from .casefile import load_case
-    from .files import write_csv, write_netcdf
+    from .casetools import check_record, record_bytes
+    from .files import check_free_space, check_output_file, write_csv, write_netcdf
     from .model.dynamics import simulate as run_simulation
 
     if out_file is not None:
-        if out_file.suffix not in (".csv", ".nc"):
-            raise SpallkitError(f"--out {out_file}: the suffix must be .csv or .nc")
-        if out_file.exists() and not force:
-            raise SpallkitError(f"{out_file} exists; pass --force to overwrite it")
+        check_output_file(out_file, force=force, suffixes=(".csv", ".nc"))
     case = load_case(case_file)
     total = case.simulation.duration_s if duration is None else duration
+    fs = case.simulation.sample_rate_hz if sample_rate is None else sample_rate
+    netcdf = out_file is not None and out_file.suffix.lower() == ".nc"
+    n = check_record(case, total, fs, netcdf=netcdf,
+                     duration_from="--duration" if duration is not None
+                     else "[simulation] duration_s",
+                     rate_from="--sample-rate" if sample_rate is not None
+                     else "[simulation] sample_rate_hz")
+    if out_file is not None:  # CSV: ~17 characters a number; netCDF: compressed to ~1/3
+        check_free_space(out_file, n * 52.0 if not netcdf
+                         else record_bytes(case, n, netcdf=True) / 3.0, what=str(out_file))
+    _state["interrupted"] = "nothing was written"
     start = time.perf_counter()
     with _progress(f"simulating {total:g} s", total) as advance:
         result = run_simulation(case, duration_s=duration, sample_rate_hz=sample_rate,
@@ -102,13 +143,13 @@ def simulate(
     wall = time.perf_counter() - start
     a = result.sensor_acceleration
     if out_file is not None:
-        if out_file.suffix == ".csv":
+        if not netcdf:
             write_csv(out_file, {"t": result.time_s, "ax": a[:, 0], "ay": a[:, 1]})
         else:
             write_netcdf(out_file, _with_provenance(result.to_xarray(), case_file))
     summary = {
         "samples": int(result.time_s.size),
-        "duration_s": float(result.time_s.size / (sample_rate or case.simulation.sample_rate_hz)),
+        "duration_s": float(result.time_s.size / fs),
         "steps": result.steps,
         "rejected_steps": result.rejected_steps,
         "rhs_evaluations": result.rhs_evaluations,
@@ -120,13 +161,14 @@ def simulate(
         "out": None if out_file is None else str(out_file),
     }
     if as_json:
-        sys.stdout.write(json.dumps(summary, indent=2) + "\n")
+        _emit(json.dumps(summary, indent=2) + "\n")
     else:
         out.print(f"{summary['samples']} samples, {result.steps} steps "
                   f"({result.rejected_steps} rejected) in {wall:.3g} s; RMS ax = "
                   f"{summary['rms_ax_m_per_s2']:.4g} m/s^2, ay = "
                   f"{summary['rms_ay_m_per_s2']:.4g} m/s^2"
-                  + ("" if out_file is None else f"; wrote {out_file}"), highlight=False)
+                  + ("" if out_file is None else f"; wrote {out_file}"), highlight=False,
+                  soft_wrap=True)
 
 
 @app.command()
@@ -136,17 +178,21 @@ def estimate(
     case_file: Annotated[Path, typer.Option("--case", help="Case file without [defect]: "
                                             "bearing, assembly, damping, operating point.",
                                             show_default=False)],
-    sample_rate: Annotated[float | None, typer.Option("--sample-rate", min=1.0, help="Hz, "
+    sample_rate: Annotated[float | None, typer.Option("--sample-rate", parser=_number(1.0, 1e8),
+                                                      metavar="HZ", help="Hz, "
                                                       "when the file has no time column or "
                                                       "rate.")] = None,
     channel: Annotated[str | None, typer.Option("--channel", help="Channel mapping, e.g. "
                                                 "'ay=X097_DE_time' or 'ax=2,ay=3'.")] = None,
-    calibration: Annotated[float, typer.Option("--calibration", help="(m/s^2) per file "
+    calibration: Annotated[float, typer.Option("--calibration", parser=_number(), metavar="FACTOR",
+                                               help="(m/s^2) per file "
                                                "unit, e.g. 9.81 for g.")] = 1.0,
-    center_deg: Annotated[float | None, typer.Option("--center-deg", min=-360.0, max=360.0,
+    center_deg: Annotated[float | None, typer.Option("--center-deg",
+                                                     parser=_number(-360.0, 360.0), metavar="DEG",
                                                      help="Defect centre (default: the load "
                                                      "direction).")] = None,
-    depth_um: Annotated[float | None, typer.Option("--depth-um", min=0.1, max=10000.0,
+    depth_um: Annotated[float | None, typer.Option("--depth-um", parser=_number(0.1, 10000.0),
+                                                   metavar="UM",
                                                    help="Defect depth (default: deep enough "
                                                    "to destress the balls).")] = None,
     as_json: Annotated[bool, typer.Option("--json", help="Print one JSON object.")] = False,
@@ -162,10 +208,10 @@ def estimate(
     from .estimator.recording import read_signal
 
     if plot_file is not None:
-        if plot_file.suffix.lower() not in (".png", ".svg", ".pdf"):
-            raise SpallkitError(f"--plot {plot_file}: the suffix must be .png, .svg or .pdf")
-        if plot_file.exists() and not force:
-            raise SpallkitError(f"{plot_file} exists; pass --force to overwrite it")
+        from .files import check_output_file
+
+        check_output_file(plot_file, force=force, option="--plot",
+                          suffixes=(".png", ".svg", ".pdf"))
     case = load_case(case_file)
     signal = read_signal(signal_file, sample_rate_hz=sample_rate, channel=channel,
                          calibration=calibration)
@@ -180,7 +226,7 @@ def estimate(
         with atomic_write(plot_file) as tmp:
             fig.savefig(tmp, format=plot_file.suffix.lstrip(".").lower(), dpi=110)
     if as_json:
-        sys.stdout.write(json.dumps(result.to_dict(), indent=2, default=float) + "\n")
+        _emit(json.dumps(result.to_dict(), indent=2, default=float) + "\n")
         return
     _print_estimate(result)
 
@@ -225,8 +271,12 @@ def paper(
     """Reproduce the paper's case study (Figures 2 to 5) as a self-contained HTML report."""
     from rich.markup import escape
 
+    from .files import check_output_folder
     from .paper.run import paper_estimator, run_paper
 
+    check_output_folder(out_dir)
+    _state["interrupted"] = (f"the files already in {out_dir} are complete; run the same "
+                             "command again to finish the report")
     with _progress("spallkit paper", 1.0, elapsed=True) as advance:
         summary = run_paper(out_dir, case_file=case_file, quick=quick, force=force,
                             estimator=paper_estimator,
@@ -275,16 +325,25 @@ def sweep(
     resume: Annotated[bool, typer.Option(
         "--resume", help="Keep the chunks of this sweep already in --out; compute only the "
         "missing ones.")] = False,
+    force: Annotated[bool, typer.Option(
+        "--force", help="Write into a folder whose sweep.json, sweep.nc or chunks/ "
+        "spallkit did not write (they are replaced).")] = False,
 ) -> None:
     """Run a parameter sweep (modes or simulation) on Dask; write labelled netCDF."""
     import time
 
+    from .files import check_output_folder
     from .sweep.plan import load_sweep
     from .sweep.runner import run_sweep
+    from .sweep.store import check_out_dir
 
     plan = load_sweep(sweep_file)  # validates every point before a cluster starts
     out_dir = Path(sweep_file.stem) if out_dir is None else out_dir
+    check_output_folder(out_dir)
+    check_out_dir(plan, out_dir, resume=resume, force=force)
     last = {}
+    resume_hint = f"spallkit sweep {sweep_file} --out {out_dir} --resume"
+    _state["interrupted"] = f"resume with: {resume_hint}"
     start = time.perf_counter()
     with _progress("sweep", None, unit="pt") as advance:
         def progress(state) -> None:
@@ -292,10 +351,12 @@ def sweep(
                 err.print(f"dask dashboard: {state.dashboard}", markup=False,
                           highlight=False, soft_wrap=True)
             last["state"] = state
+            _state["interrupted"] = (f"{state.done_chunks} of {state.total_chunks} chunks "
+                                     f"are saved in {out_dir}; resume with: {resume_hint}")
             advance(state.done_points, total=state.total_points)
 
         ds = run_sweep(plan, out_dir=out_dir, scheduler=scheduler, workers=workers,
-                       resume=resume, progress=progress)
+                       resume=resume, progress=progress, force=force)
     wall = time.perf_counter() - start
     state = last.get("state")
     computed = state.computed_chunks if state is not None else 0
@@ -305,118 +366,45 @@ def sweep(
               highlight=False, markup=False, soft_wrap=True)
 
 
+@case_app.command("template")
+def case_template_command() -> None:
+    """Print an annotated case file (the paper's case, every key explained).
+
+    Save it with `spallkit case template > mine.toml`, edit it, then check it with
+    `spallkit case check mine.toml`.
+    """
+    from .casetools import case_template
+
+    _emit(case_template())
+
+
+@case_app.command("check")
+def case_check(
+    case_file: CaseArg,
+    as_json: Annotated[bool, typer.Option("--json", help="Print one JSON object.")] = False,
+) -> None:
+    """Validate a case file and print what it implies: f_c, BPFO, BPFI, BSF, the static
+    load distribution, the defect and the rigid-body modes."""
+    from .casefile import load_case
+    from .casetools import case_report
+
+    report = case_report(load_case(case_file))
+    if as_json:
+        _emit(json.dumps(report, indent=2) + "\n")
+        return
+    _print_case(case_file, report)
+
+
 def _with_provenance(ds, case_file: Path):
     from . import __version__
-    from .casefile import case_hash
+    from .casefile import case_hash, read_case_text
 
     raw = Path(case_file).read_bytes()
     ds.attrs.update(spallkit_version=__version__, case_sha256=case_hash(raw),
-                    case_toml=raw.decode("utf-8"), case_file=str(case_file))
+                    case_toml=read_case_text(case_file), case_file=str(case_file))
     return ds
 
 
-class _progress:
-    """The one progress bar of the command line: rich, on stderr, on a terminal only.
-
-    ``with _progress(label, total) as advance:`` yields ``advance(done, label=None,
-    total=None)``, which moves the bar to ``done`` (and optionally renames the stage or
-    resets the total). With ``unit`` (e.g. ``"pt"``) it counts items: done of total, the
-    rate per second and the time left.
-    """
-
-    def __init__(self, label: str, total: float, *, elapsed: bool = False,
-                 unit: str | None = None) -> None:
-        from rich.progress import (
-            BarColumn,
-            MofNCompleteColumn,
-            Progress,
-            ProgressColumn,
-            TextColumn,
-            TimeElapsedColumn,
-            TimeRemainingColumn,
-        )
-        from rich.text import Text
-
-        class Rate(ProgressColumn):
-            def render(self, task) -> Text:
-                speed = task.finished_speed or task.speed
-                return Text(f"-- {unit}/s" if speed is None else f"{speed:.3g} {unit}/s")
-
-        if unit is None:
-            columns = [TextColumn("{task.description:<32}"), BarColumn(),
-                       TextColumn("{task.percentage:>5.1f}%"),
-                       TimeElapsedColumn() if elapsed else TimeRemainingColumn()]
-        else:
-            columns = [TextColumn("{task.description}"), BarColumn(), MofNCompleteColumn(),
-                       Rate(), TimeElapsedColumn(), TextColumn("eta"), TimeRemainingColumn()]
-        self._bar = Progress(*columns, console=err, transient=True,
-                             disable=not err.is_terminal)
-        self._label, self._total = label, total
-
-    def __enter__(self):
-        self._bar.start()
-        task = self._bar.add_task(self._label, total=self._total)
-
-        def advance(done: float, label: str | None = None, total: float | None = None
-                    ) -> None:
-            extra = {} if label is None else {"description": label}
-            if total is not None:
-                extra["total"] = total
-            self._bar.update(task, completed=done, **extra)
-
-        return advance
-
-    def __exit__(self, *exc) -> None:
-        self._bar.stop()
-
-
-def _print_modes(case, summary: dict) -> None:
-    d = case.defect
-    what = "defect-free bearing" if d is None else (
-        f"{d.race}-race defect, extent {math.degrees(d.extent_rad):.4g} deg, "
-        f"depth {d.max_depth_m * 1e6:.4g} um")
-    out.print(f"[bold]{what}[/bold]: f_c = {summary['f_cage_hz']:.4g} Hz, "
-              f"f_bpo = {summary['f_bpo_hz']:.4g} Hz, balls in defect "
-              f"{summary['balls_in_defect']['min']} to {summary['balls_in_defect']['max']}")
-    stiff = Table("stiffness (Eq. 17)", "min [MN/m]", "max [MN/m]", "mean [MN/m]")
-    for key in ("k_xx_N_per_m", "k_yy_N_per_m", "k_xy_N_per_m"):
-        s = summary[key]
-        stiff.add_row(key.split("_N")[0], *(f"{s[k] / 1e6:.4g}" for k in ("min", "max", "mean")))
-    out.print(stiff)
-    table = Table("mode (Eq. 22)", "f min [Hz]", "f max [Hz]", "f mean [Hz]", "zeta mean")
-    for label, m in summary["modes"].items():
-        table.add_row(label, f"{m['f_min_hz']:.1f}", f"{m['f_max_hz']:.1f}",
-                      f"{m['f_mean_hz']:.1f}", f"{m['zeta_mean']:.4f}")
-    out.print(table)
-
-
 def main() -> None:
-    """Console entry point with spallkit's error policy."""
-    try:
-        app(standalone_mode=False)
-    except SpallkitError as exc:
-        err.print(f"error: {exc}", markup=False, highlight=False, soft_wrap=True)
-        sys.exit(2)
-    except typer.Abort:
-        err.print("aborted", markup=False)
-        sys.exit(130)
-    except KeyboardInterrupt:
-        err.print("interrupted; completed outputs are kept", markup=False)
-        sys.exit(130)
-    except SystemExit:
-        raise
-    except Exception as exc:
-        # Usage errors of the (vendored) click layer carry format_message and exit_code.
-        if hasattr(exc, "format_message") and hasattr(exc, "exit_code"):
-            message = exc.format_message()
-            if message:
-                err.print(f"error: {message}", markup=False, highlight=False, soft_wrap=True)
-            sys.exit(exc.exit_code if exc.exit_code else 0)
-        if type(exc).__name__ == "Exit":
-            sys.exit(getattr(exc, "exit_code", 0))
-        if _state["debug"]:
-            traceback.print_exc()
-        err.print(f"internal error: {type(exc).__name__}: {exc}. This is a bug in spallkit; "
-                  "please report it with the command and the case file "
-                  "(rerun with --debug for the traceback).", markup=False, soft_wrap=True)
-        sys.exit(1)
+    """Console entry point with spallkit's error policy (:func:`spallkit.console.run`)."""
+    run(app)

@@ -1,34 +1,244 @@
-"""Writing results: atomic files, CSV signals and labelled netCDF.
+"""Writing results: destinations checked first, atomic files, CSV signals, labelled netCDF.
 
-Every writer goes through :func:`atomic_write`: data goes to a temporary file in the target
-folder and is renamed over the target only when complete, so an interrupted run never
-leaves a half-written output behind.
+Three rules, for every output of every command:
+
+* **Check before work.** :func:`check_output_file` and :func:`check_output_folder` refuse a
+  destination that cannot be written (missing or read-only folder, a folder where a file is
+  wanted, an existing file without ``--force``) before anything is computed, by creating
+  and removing a probe file there: the only test that also holds for read-only mounts,
+  network file systems and root.
+* **Atomic.** :func:`atomic_write` writes to a hidden temporary file beside the target and
+  renames it onto the target only when complete, so an interrupted run never leaves a
+  half-written output. The temporary file's name carries this host and process id, so that
+  one left behind by a killed run (``kill -9``) is recognised as stale by the next write to
+  the same target and removed (:data:`removed_stale` lists them for the command line).
+* **Interruptible.** C libraries (HDF5 under netCDF) must not be interrupted half-way: an
+  interrupt there can leave their locks held and hang the process. :func:`write_netcdf`
+  therefore holds Ctrl-C (:func:`held_interrupts`) while the library runs and acts on it
+  between variables, so an interrupt ends the write within one variable's time.
+
+netCDF outputs follow the CF conventions (:func:`cf_attributes`): every variable has
+``long_name`` and ``units``, ``time_s`` has ``standard_name = "time"``.
 """
 
 from __future__ import annotations
 
 import contextlib
 import os
+import re
+import signal
+import socket
 import tempfile
-from collections.abc import Iterator
+import threading
+import time
+from collections.abc import Callable, Iterator
 from pathlib import Path
+from typing import TYPE_CHECKING
 
 import numpy as np
-import xarray as xr
 
 from .errors import SpallkitError
+
+if TYPE_CHECKING:  # xarray costs ~0.25 s to import; only netCDF writers need it
+    import xarray as xr
+
+#: Stale temporary files removed by :func:`atomic_write` in this process (for a note).
+removed_stale: list[Path] = []
+
+#: A temporary file this old is stale whoever wrote it (a write keeps its file fresh).
+STALE_AGE_S = 3600.0
+
+_HOST = re.sub(r"[^A-Za-z0-9]", "", socket.gethostname())[:12] or "host"
+#: Significant digits kept in netCDF floats: those of the CSV writer (``%.9e``), far below
+#: the integration tolerance (rtol ~5e-7), and a third smaller files than lossless.
+NETCDF_DIGITS = 10
+
+
+# --- destinations ------------------------------------------------------------------------
+
+def _probe(folder: Path) -> str | None:
+    """None if a file can be created in ``folder``, else the reason."""
+    try:
+        fd, name = tempfile.mkstemp(prefix=".spallkit-probe.", dir=folder)
+    except OSError as exc:
+        return exc.strerror or str(exc)
+    os.close(fd)
+    os.unlink(name)
+    return None
+
+
+def check_output_file(path: str | Path, *, force: bool = False, option: str = "--out",
+                      suffixes: tuple[str, ...] | None = None) -> Path:
+    """Refuse, before any work, an output file that could not be written.
+
+    Parameters
+    ----------
+    path : str or Path
+        The file a command will write.
+    force : bool
+        Allow replacing an existing file.
+    option : str
+        The option that named it, for the message (``--out``, ``--plot``).
+    suffixes : tuple of str, optional
+        Allowed suffixes, lower case with the dot (``(".csv", ".nc")``).
+
+    Returns
+    -------
+    Path
+
+    Raises
+    ------
+    SpallkitError
+        One line naming the problem and what to do.
+
+    Examples
+    --------
+    >>> import tempfile
+    >>> folder = Path(tempfile.mkdtemp())
+    >>> check_output_file(folder / "x.csv", suffixes=(".csv",)).name
+    'x.csv'
+    >>> check_output_file(folder / "missing" / "x.csv")  # doctest: +ELLIPSIS
+    Traceback (most recent call last):
+    ...
+    spallkit.errors.SpallkitError: cannot write ...x.csv: folder ...missing does not exist; ...
+    """
+    path = Path(path)
+    if suffixes is not None and path.suffix.lower() not in suffixes:
+        raise SpallkitError(f"{option} {path}: the suffix must be {either(suffixes)}")
+    if path.is_dir():
+        raise SpallkitError(f"{option} {path} is a folder; give a file name in it, e.g. "
+                            f"{path / ('out' + (suffixes[0] if suffixes else ''))}")
+    if path.exists() and not force:
+        raise SpallkitError(f"{path} exists; pass --force to overwrite it")
+    folder = path.parent
+    if not folder.exists():
+        raise SpallkitError(f"cannot write {path}: folder {folder} does not exist; create it "
+                            "first or choose another " + option)
+    if not folder.is_dir():
+        raise SpallkitError(f"cannot write {path}: {folder} is a file, not a folder")
+    reason = _probe(folder)
+    if reason is not None:
+        raise SpallkitError(f"cannot write {path}: folder {folder} is not writable "
+                            f"({reason}); choose another {option}")
+    return path
+
+
+def check_output_folder(path: str | Path, *, option: str = "--out") -> Path:
+    """Refuse, before any work, an output folder that could not be created or written.
+
+    A folder that does not exist yet is fine if its nearest existing parent is a writable
+    folder. Whether an existing folder's content may be replaced is the caller's business.
+    """
+    path = Path(path)
+    if path.exists() and not path.is_dir():
+        raise SpallkitError(f"{option} {path} is a file, not a folder; choose a folder name")
+    probe = path
+    while not probe.exists():
+        if probe.parent == probe:
+            break
+        probe = probe.parent
+    if not probe.is_dir():
+        raise SpallkitError(f"cannot create {path}: {probe} is a file, not a folder")
+    reason = _probe(probe)
+    if reason is not None:
+        raise SpallkitError(f"cannot write in {probe} ({reason}); choose another {option}")
+    return path
+
+
+def check_free_space(path: str | Path, n_bytes: float, *, what: str) -> None:
+    """Refuse an output of about ``n_bytes`` that the file system of ``path`` cannot hold."""
+    import shutil
+
+    folder = Path(path).parent if not Path(path).is_dir() else Path(path)
+    try:
+        free = shutil.disk_usage(folder).free
+    except OSError:
+        return
+    if n_bytes > free:
+        raise SpallkitError(f"{what} needs about {_size(n_bytes)} but {folder} has "
+                            f"{_size(free)} free; free some space or write elsewhere")
+
+
+def either(words: tuple[str, ...] | list[str]) -> str:
+    """``"a, b or c"``.
+
+    >>> either((".png", ".svg", ".pdf"))
+    '.png, .svg or .pdf'
+    """
+    words = list(words)
+    return words[0] if len(words) == 1 else ", ".join(words[:-1]) + " or " + words[-1]
+
+
+def _size(n: float) -> str:
+    for unit in ("B", "kB", "MB", "GB"):
+        if n < 1000.0:
+            return f"{n:.3g} {unit}"
+        n /= 1000.0
+    return f"{n:.3g} TB"
+
+
+# --- atomic writes, stale temporaries ------------------------------------------------------
+
+def _alive(pid: int) -> bool:
+    try:
+        os.kill(pid, 0)
+    except ProcessLookupError:
+        return False
+    except PermissionError:  # exists, another user's
+        return True
+    return True
+
+
+def remove_stale(path: Path) -> list[Path]:
+    """Remove the temporary files of ``path`` left by runs that were killed: those of a dead
+    process on this host, and any older than :data:`STALE_AGE_S`. Returns them."""
+    folder = path.parent if str(path.parent) else Path(".")
+    mine = re.compile(re.escape(f".{path.name}.") + r"(?P<host>[A-Za-z0-9]+)-(?P<pid>\d+)-")
+    gone = []
+    try:
+        found = list(folder.glob(f".{glob_escape(path.name)}.*.part"))
+    except OSError:
+        return gone
+    now = time.time()
+    for tmp in found:
+        m = mine.match(tmp.name)
+        try:
+            old = now - tmp.stat().st_mtime > STALE_AGE_S
+        except OSError:
+            continue
+        dead = m is not None and m["host"] == _HOST and not _alive(int(m["pid"]))
+        if dead or old:
+            with contextlib.suppress(OSError):
+                tmp.unlink()
+                gone.append(tmp)
+    removed_stale.extend(gone)
+    return gone
+
+
+def glob_escape(name: str) -> str:
+    """``name`` with glob metacharacters escaped."""
+    return re.sub(r"([*?\[])", r"[\1]", name)
 
 
 @contextlib.contextmanager
 def atomic_write(path: str | Path, *, overwrite: bool = True) -> Iterator[Path]:
-    """Yield a temporary path beside ``path``; rename it onto ``path`` on success."""
+    """Yield a temporary path beside ``path``; rename it onto ``path`` on success.
+
+    On any exception (an interrupt included) the temporary file is removed and ``path`` is
+    left as it was. Stale temporary files of ``path`` from killed runs are removed first.
+    """
     path = Path(path)
     if path.exists() and not overwrite:
         raise SpallkitError(f"{path} exists; pass --force to overwrite it")
     folder = path.parent if str(path.parent) else Path(".")
     if not folder.is_dir():
         raise SpallkitError(f"cannot write {path}: folder {folder} does not exist")
-    fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.", suffix=".part", dir=folder)
+    remove_stale(path)
+    try:
+        fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.{_HOST}-{os.getpid()}-",
+                                   suffix=".part", dir=folder)
+    except OSError as exc:
+        raise SpallkitError(f"cannot write {path}: {exc.strerror or exc}") from None
     os.close(fd)
     tmp_path = Path(tmp)
     try:
@@ -38,10 +248,51 @@ def atomic_write(path: str | Path, *, overwrite: bool = True) -> Iterator[Path]:
         os.umask(umask)
         os.chmod(tmp_path, 0o666 & ~umask)
         os.replace(tmp_path, path)
+    except OSError as exc:
+        raise SpallkitError(f"cannot write {path}: {exc.strerror or exc}") from None
     finally:
         if tmp_path.exists():
             tmp_path.unlink()
 
+
+# --- interrupts around C libraries ---------------------------------------------------------
+
+@contextlib.contextmanager
+def held_interrupts() -> Iterator[Callable[[], None]]:
+    """Hold SIGINT and SIGTERM while a C library runs; yield ``check()``, which acts on a
+    held signal at a safe point. A signal still held at the end is delivered then.
+
+    Outside the main thread (where Python delivers signals anyway) this does nothing.
+    """
+    if threading.current_thread() is not threading.main_thread():
+        yield lambda: None
+        return
+    held: list[int] = []
+    old = {s: signal.getsignal(s) for s in (signal.SIGINT, signal.SIGTERM)}
+
+    def hold(signum, frame) -> None:
+        held.append(signum)
+
+    def restore() -> None:
+        for s, h in old.items():
+            signal.signal(s, h if h is not None else signal.SIG_DFL)
+
+    def check() -> None:
+        if held:
+            restore()
+            signal.raise_signal(held.pop(0))  # the usual handler acts on it (raises)
+
+    for s in old:
+        signal.signal(s, hold)
+    try:
+        yield check
+    finally:
+        restore()
+    if held:
+        signal.raise_signal(held[0])
+
+
+# --- writers -------------------------------------------------------------------------------
 
 def write_csv(path: str | Path, columns: dict[str, np.ndarray], *, overwrite: bool = True,
               fmt: str = "%.9e") -> None:
@@ -54,12 +305,144 @@ def write_csv(path: str | Path, columns: dict[str, np.ndarray], *, overwrite: bo
         np.savetxt(tmp, data, delimiter=",", header=",".join(names), comments="", fmt=fmt)
 
 
-def write_netcdf(path: str | Path, ds: xr.Dataset, *, overwrite: bool = True) -> None:
-    """Write a dataset as netCDF4, compressed, atomically."""
-    for name, var in ds.data_vars.items():
-        if var.dtype.kind == "f" and not np.all(np.isfinite(var.values)):
-            raise SpallkitError(f"refusing to write non-finite values of {name} to {path}")
-    encoding = {name: {"zlib": True, "complevel": 1} for name in ds.data_vars
-                if ds[name].dtype.kind in "fiu"}
-    with atomic_write(path, overwrite=overwrite) as tmp:
-        ds.to_netcdf(tmp, engine="netcdf4", encoding=encoding)
+def write_netcdf(path: str | Path, ds: xr.Dataset, *, overwrite: bool = True,
+                 allow_nan: bool = False) -> None:
+    """Write a dataset as netCDF4, compressed, with CF attributes, atomically.
+
+    Floats are kept to :data:`NETCDF_DIGITS` significant digits and compressed (zlib level
+    1). The variables are written one at a time with interrupts held in between
+    (:func:`held_interrupts`), so Ctrl-C ends the write promptly and leaves nothing.
+    """
+    if not allow_nan:
+        for name, var in ds.data_vars.items():
+            if var.dtype.kind == "f" and not np.all(np.isfinite(var.values)):
+                raise SpallkitError(f"refusing to write non-finite values of {name} to {path}")
+    ds = cf_attributes(ds)
+    with atomic_write(path, overwrite=overwrite) as tmp, held_interrupts() as check:
+        ds.drop_vars(list(ds.data_vars)).to_netcdf(tmp, engine="netcdf4")
+        for name in ds.data_vars:
+            check()
+            one = ds[[name]]
+            one = one.drop_vars(list(one.coords))
+            enc = {}
+            if one[name].dtype.kind in "fiu":
+                enc = {"zlib": True, "complevel": 1}
+                if one[name].dtype.kind == "f":
+                    enc.update(significant_digits=NETCDF_DIGITS,
+                               quantize_mode="GranularBitRound")
+            one.to_netcdf(tmp, mode="a", engine="netcdf4", encoding={name: enc})
+        check()
+
+
+# --- CF conventions ------------------------------------------------------------------------
+
+_RING = {"inner": "inner ring", "outer": "outer ring", "resonator": "resonator"}
+_DIRECTION = {"x": "horizontal", "y": "vertical"}
+_UNIT_SUFFIX = re.compile(r"_(m_per_s2|m_per_s|N_per_m|Ns_per_m|m|s|N|rad|deg|hz|Hz|um|mm|"
+                          r"kg|1)(?=_|$)")
+_KNOWN = {
+    "ax": "housing acceleration, horizontal (sensor)",
+    "ay": "housing acceleration, vertical (sensor)",
+    "time_s": "time",
+    "ball": "ball index j",
+    "cage_angle_rad": "cage angle",
+    "Q_N": "contact load of ball j (dynamic)",
+    "Q_static_N": "contact load of ball j (quasi-static)",
+    "F_x_N": "horizontal contact force of ball j (dynamic)",
+    "F_y_N": "vertical contact force of ball j (dynamic)",
+    "F_x_static_N": "horizontal contact force of ball j (quasi-static)",
+    "F_y_static_N": "vertical contact force of ball j (quasi-static)",
+    "status": "point status",
+    "message": "why a point failed",
+}
+_STATE = re.compile(r"^(v|a)?([xy])_(inner|outer|resonator)_")
+
+
+def long_name_of(name: str) -> str:
+    """A readable ``long_name`` for a spallkit variable name.
+
+    >>> long_name_of("vy_outer_m_per_s"), long_name_of("k_yy_N_per_m_mean")
+    ('outer ring vertical velocity', 'k yy mean')
+    """
+    if name in _KNOWN:
+        return _KNOWN[name]
+    m = _STATE.match(name)
+    if m:
+        what = {None: "displacement", "v": "velocity", "a": "acceleration"}[m[1]]
+        return f"{_RING[m[3]]} {_DIRECTION[m[2]]} {what}"
+    words = _UNIT_SUFFIX.sub("", name).replace(".", " ").replace("_", " ").strip()
+    return words or name
+
+
+def cf_attributes(ds: xr.Dataset) -> xr.Dataset:
+    """A copy of ``ds`` with CF attributes: ``long_name`` on every variable that lacks one,
+    ``standard_name``/``axis`` on time and ``Conventions`` (CF-1.10)."""
+    ds = ds.copy()
+    for name in [*ds.data_vars, *ds.coords]:
+        attrs = ds[name].attrs
+        if not attrs.get("long_name"):
+            attrs["long_name"] = long_name_of(str(name))
+        if name == "time_s":
+            attrs.setdefault("standard_name", "time")
+            attrs.setdefault("axis", "T")
+            attrs.setdefault("units", "s")
+    ds.attrs.setdefault("Conventions", "CF-1.10")
+    return ds
+
+
+# --- reading text files ----------------------------------------------------------------------
+
+_BOMS = ((b"\xef\xbb\xbf", "utf-8-sig"), (b"\xff\xfe", "utf-16"), (b"\xfe\xff", "utf-16"))
+
+
+def read_text(path: str | Path, *, what: str, error: type[Exception] = SpallkitError,
+              max_bytes: int = 1_000_000, example: str = "") -> str:
+    """The text of a small UTF-8 input file (case or sweep file), or one line saying why not.
+
+    UTF-8 with or without a byte-order mark and UTF-16 with one (as Windows editors save)
+    are read. A file that is missing, a folder, unreadable, larger than ``max_bytes``,
+    binary, or not UTF-8 raises ``error`` naming the place of the first bad byte.
+
+    Examples
+    --------
+    >>> import tempfile
+    >>> p = Path(tempfile.mkdtemp()) / "case.toml"
+    >>> _ = p.write_bytes("# Prüfstand\\nx = 1\\n".encode("latin-1"))
+    >>> read_text(p, what="case file")  # doctest: +ELLIPSIS
+    Traceback (most recent call last):
+    ...
+    spallkit.errors.SpallkitError: ...case.toml: line 1, column 5: byte 0xfc is not UTF-8 (...
+    """
+    path = Path(path)
+    hint = f" such as {example}" if example else ""
+    try:
+        size = path.stat().st_size
+        if path.is_dir():
+            raise IsADirectoryError
+        if size > max_bytes:
+            raise error(f"{path}: {_size(size)} is far too large for a {what} (a small TOML "
+                        f"text file); is it the right file?")
+        raw = path.read_bytes()
+    except FileNotFoundError:
+        raise error(f"{path}: no such file; give the path of a {what}{hint}") from None
+    except IsADirectoryError:
+        raise error(f"{path} is a folder; give the path of a {what}{hint}") from None
+    except OSError as exc:
+        raise error(f"{path}: cannot read it ({exc.strerror or exc})") from None
+    for bom, codec in _BOMS:
+        if raw.startswith(bom):
+            try:
+                return raw.decode(codec)
+            except UnicodeDecodeError:
+                break
+    if b"\0" in raw:
+        raise error(f"{path}: a binary file, not a {what} (TOML text); is it the right file?")
+    try:
+        return raw.decode("utf-8")
+    except UnicodeDecodeError as exc:
+        line = raw.count(b"\n", 0, exc.start) + 1
+        column = exc.start - (raw.rfind(b"\n", 0, exc.start) + 1) + 1
+        byte = raw[exc.start]
+        guess = bytes([byte]).decode("cp1252", errors="replace")
+        raise error(f"{path}: line {line}, column {column}: byte 0x{byte:02x} is not UTF-8 "
+                    f"(a Windows/Latin-1 {guess!r}?); save the file as UTF-8") from None

@@ -11,7 +11,9 @@ import asyncio
 import contextlib
 import importlib.util
 import json
+import logging
 import os
+import signal
 from collections.abc import Iterator
 from dataclasses import dataclass
 from pathlib import Path
@@ -49,14 +51,52 @@ def connect(scheduler: str | None, workers: int | None) -> Iterator[Connection]:
         version of it.
     """
     client, cluster = _open(scheduler, workers)
+    pids = _worker_pids(client) if cluster is not None else []
     try:
         # without bokeh a local dashboard page only says "install bokeh": do not advertise it
         dashboard = _dashboard(client) if cluster is None or _has_bokeh() else None
         yield Connection(client, dashboard)
+    except KeyboardInterrupt:
+        # Ctrl-C: end at once and quietly. The local workers' chunks in flight are lost
+        # anyway (every chunk on disk is whole), so they are stopped, not waited for.
+        _quiet()
+        for pid in pids:
+            with contextlib.suppress(OSError):
+                os.kill(pid, signal.SIGKILL)
+        raise
     finally:
-        client.close()
+        with contextlib.suppress(Exception):
+            client.close(timeout=5)
         if cluster is not None:
-            cluster.close()
+            with contextlib.suppress(Exception):
+                cluster.close(timeout=5)
+
+
+def _worker_pids(client) -> list[int]:
+    """Process ids of the local workers (ours: started by this process)."""
+    try:
+        return [int(p) for p in client.run(os.getpid).values()]
+    except Exception:  # noqa: BLE001 - only used to stop them on Ctrl-C
+        return []
+
+
+def _quiet() -> None:
+    """Silence distributed's shutdown chatter (warnings about cancelled tasks and workers
+    stopped) after an interrupt: the command line prints its own one line."""
+    for name in ("distributed", "tornado", "asyncio"):
+        logging.getLogger(name).setLevel(logging.CRITICAL + 1)
+
+
+class _IgnoreInterrupt:
+    """Worker plugin: a local worker ignores Ctrl-C, which the terminal sends to every
+    process of the foreground group; the client alone handles it (and stops the workers).
+    Also covers workers that a nanny restarts later."""
+
+    name = "spallkit-ignore-sigint"
+
+    def setup(self, worker) -> None:
+        with contextlib.suppress(ValueError):  # not the worker's main thread
+            signal.signal(signal.SIGINT, signal.SIG_IGN)
 
 
 def _open(scheduler: str | None, workers: int | None):
@@ -65,9 +105,18 @@ def _open(scheduler: str | None, workers: int | None):
     if scheduler is None:
         n = workers or _cpu_count()
         # processes, one thread each: the work is numpy/numba and a chunk runs serially.
-        cluster = LocalCluster(n_workers=n, threads_per_worker=1, processes=True,
-                               dashboard_address=":0")
-        return Client(cluster, set_as_default=False), cluster
+        # Worker processes inherit an ignored SIGINT (not a Python handler), so Ctrl-C is
+        # ignored while they start (a second or two) and never reaches them later.
+        old = signal.signal(signal.SIGINT, signal.SIG_IGN)
+        try:
+            cluster = LocalCluster(n_workers=n, threads_per_worker=1, processes=True,
+                                   dashboard_address=":0", silence_logs=logging.ERROR)
+            client = Client(cluster, set_as_default=False)
+            with contextlib.suppress(Exception):
+                client.register_plugin(_plugin())
+        finally:
+            signal.signal(signal.SIGINT, old)
+        return client, cluster
     address = _address(scheduler)
     try:
         # Probe first: a Client that fails in its constructor hangs the interpreter's exit
@@ -84,6 +133,15 @@ def _open(scheduler: str | None, workers: int | None):
         client.close()
         raise
     return client, None
+
+
+def _plugin():
+    from dask.distributed import WorkerPlugin
+
+    class IgnoreInterrupt(_IgnoreInterrupt, WorkerPlugin):
+        pass
+
+    return IgnoreInterrupt()
 
 
 def _address(scheduler: str) -> str:

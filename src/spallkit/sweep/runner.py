@@ -53,6 +53,7 @@ def run_sweep(
     workers: int | None = None,
     resume: bool = False,
     progress: Callable[[SweepProgress], Any] | None = None,
+    force: bool = False,
 ) -> xr.Dataset:
     """Run a sweep and return its labelled dataset (also written to ``out_dir/sweep.nc``).
 
@@ -77,6 +78,9 @@ def run_sweep(
     progress : callable, optional
         Called with a :class:`SweepProgress`. An exception raised by it stops the sweep
         (the chunks saved so far are kept).
+    force : bool
+        Replace a ``sweep.json``, ``sweep.nc`` or chunk files in ``out_dir`` that spallkit
+        did not write (refused otherwise, before any work).
 
     Returns
     -------
@@ -114,7 +118,7 @@ def run_sweep(
     plan = _as_plan(sweep_file_or_spec)
     out_dir = Path(out_dir)
     chunks_dir = out_dir / CHUNKS
-    done = open_out_dir(plan, out_dir, resume=resume)
+    done = open_out_dir(plan, out_dir, resume=resume, force=force)
     todo = [i for i in range(plan.n_chunks) if i not in done]
     if todo:
         _compute(plan, todo, chunks_dir, scheduler=scheduler, workers=workers,

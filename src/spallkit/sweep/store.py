@@ -23,7 +23,7 @@ import numpy as np
 import xarray as xr
 
 from ..casefile import case_hash
-from ..files import atomic_write
+from ..files import atomic_write, cf_attributes, held_interrupts
 from .compute import STATUS_MEANINGS, units_of
 from .plan import FORMAT_VERSION, SweepPlan
 from .spec import SweepError
@@ -46,7 +46,57 @@ def chunk_path(chunks_dir: Path, index: int) -> Path:
 
 # --- opening the folder, resuming ----------------------------------------------------------
 
-def open_out_dir(plan: SweepPlan, out_dir: Path, *, resume: bool) -> set[int]:
+def _read_manifest(path: Path) -> dict[str, Any] | None:
+    """The manifest at ``path`` if spallkit wrote it (JSON with the sweep's hashes), else
+    None (a file of the same name that is someone else's)."""
+    try:
+        found = json.loads(path.read_text(encoding="utf-8"))
+    except (OSError, ValueError):
+        return None
+    if isinstance(found, dict) and {"spec_sha256", "case_sha256", "format"} <= set(found):
+        return found
+    return None
+
+
+def check_out_dir(plan: SweepPlan, out_dir: Path, *, resume: bool, force: bool = False
+                  ) -> None:
+    """Refuse, before any work, an output folder this sweep must not write into.
+
+    Refused: a ``sweep.json``, ``sweep.nc`` or chunk files that spallkit did not write
+    (unless ``force``: they are then replaced), another sweep's folder, and this sweep's
+    folder with chunks but without ``resume``.
+
+    Raises
+    ------
+    SweepError
+    """
+    manifest_path, result_path = out_dir / MANIFEST, out_dir / RESULT
+    chunks_dir = out_dir / CHUNKS
+    if not out_dir.is_dir():
+        return
+    has_chunks = chunks_dir.is_dir() and any(chunks_dir.glob("chunk-*.nc"))
+    if chunks_dir.exists() and not chunks_dir.is_dir():
+        raise SweepError(f"{chunks_dir} is a file; this sweep writes its chunks there: "
+                         "choose another --out")
+    manifest = _read_manifest(manifest_path) if manifest_path.exists() else None
+    if manifest is None:
+        foreign = [p.name + ("/" if p.is_dir() else "") for p in
+                   (manifest_path, result_path) if p.exists()]
+        if has_chunks:
+            foreign.append(f"{CHUNKS}/chunk-*.nc")
+        if foreign and not force:
+            raise SweepError(f"{out_dir} holds {', '.join(foreign)} that spallkit sweep did "
+                             "not write; choose another --out, or pass --force to replace "
+                             "them")
+        return
+    _same_sweep(manifest, plan, str(manifest_path))
+    if has_chunks and not resume:
+        raise SweepError(f"{out_dir} already holds a sweep ({manifest_path.name}); pass "
+                         "--resume to continue it, or choose another --out")
+
+
+def open_out_dir(plan: SweepPlan, out_dir: Path, *, resume: bool, force: bool = False
+                 ) -> set[int]:
     """Create or check ``out_dir`` for ``plan``; return the indices of the chunks on disk.
 
     Parameters
@@ -57,32 +107,29 @@ def open_out_dir(plan: SweepPlan, out_dir: Path, *, resume: bool) -> set[int]:
     resume : bool
         Keep this sweep's chunks already in ``out_dir``. Without it, a folder that already
         holds chunks is an error (and the returned set is empty).
+    force : bool
+        Replace a ``sweep.json``, ``sweep.nc`` and chunk files that spallkit did not write.
 
     Raises
     ------
     SweepError
-        The folder holds another sweep (different spec or base case hash), chunks without a
-        manifest, or a chunk that does not fit the plan.
+        As :func:`check_out_dir`, or a chunk that does not fit the plan.
     """
+    check_out_dir(plan, out_dir, resume=resume, force=force)
     chunks_dir = out_dir / CHUNKS
     manifest_path = out_dir / MANIFEST
-    has_chunks = chunks_dir.is_dir() and any(chunks_dir.glob("chunk-*.nc"))
-    if manifest_path.exists():
-        if not resume and has_chunks:
-            raise SweepError(f"{out_dir} already holds a sweep ({manifest_path.name}); pass "
-                             "--resume to continue it, or choose another --out")
-        try:
-            old = json.loads(manifest_path.read_text(encoding="utf-8"))
-        except (OSError, ValueError) as exc:
-            raise SweepError(f"{manifest_path}: unreadable manifest ({exc})") from None
-        _same_sweep(old, plan, str(manifest_path))
-    elif has_chunks:
-        raise SweepError(f"{chunks_dir} holds chunks but no sweep.json; refusing to mix them "
-                         "with this sweep: choose another --out")
-    chunks_dir.mkdir(parents=True, exist_ok=True)
+    ours = manifest_path.exists() and _read_manifest(manifest_path) is not None
+    try:
+        chunks_dir.mkdir(parents=True, exist_ok=True)
+    except OSError as exc:
+        raise SweepError(f"cannot create {chunks_dir}: {exc.strerror or exc}") from None
+    if not ours:  # nothing here is this sweep's; with force, what was here is replaced
+        for stale in chunks_dir.glob("chunk-*.nc"):
+            stale.unlink(missing_ok=True)
+        (out_dir / RESULT).unlink(missing_ok=True)
     for stale in chunks_dir.glob(".chunk-*.part"):  # left by a killed writer
         stale.unlink(missing_ok=True)
-    if not manifest_path.exists():
+    if not ours:
         with atomic_write(manifest_path) as tmp:
             tmp.write_text(json.dumps(_manifest(plan), indent=2) + "\n", encoding="utf-8")
     if not resume:
@@ -195,10 +242,13 @@ def _local_io():
 
 
 def _write_dataset(path: Path, ds: xr.Dataset, *, compress: bool = True) -> None:
-    # Not spallkit.files.write_netcdf: it refuses NaN, and failed points are NaN by design.
+    # Not spallkit.files.write_netcdf: failed points are NaN by design, values are kept
+    # bit for bit (resumed and uninterrupted sweeps agree exactly), and chunks are small
+    # enough to write with Ctrl-C held throughout (HDF5 must not be interrupted).
     encoding = {name: {"zlib": True, "complevel": 1} for name in ds.data_vars
                 if compress and ds[name].dtype.kind in "fiu"}
-    with atomic_write(path) as tmp, _local_io():
+    ds = cf_attributes(ds)
+    with atomic_write(path) as tmp, _local_io(), held_interrupts():
         ds.to_netcdf(tmp, engine="netcdf4", encoding=encoding)
 
 
@@ -268,7 +318,7 @@ def combine(plan: SweepPlan, chunks_dir: Path) -> xr.Dataset:
                                 f"{name[1]} (sensor)"})
     ds = xr.Dataset(variables, coords=coords, attrs=_dataset_attrs(plan))
     ds.attrs["n_failed"] = int(np.count_nonzero(status))
-    return ds
+    return cf_attributes(ds)  # long_name on every variable: xarray's plots label themselves
 
 
 def _dataset_attrs(plan: SweepPlan) -> dict[str, Any]:

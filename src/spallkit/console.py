@@ -1,0 +1,249 @@
+"""What the command line shows and how it ends: the consoles, the one progress bar, the
+tables of ``modes`` and ``case check``, and the exit policy of :func:`run` (one line
+``error: ...`` and exit 2 for a user's mistake, 1 for a bug, 130 for Ctrl-C and 143 for
+SIGTERM with a line saying what was kept, 0 when the reader of a pipe goes away).
+
+Kept apart from :mod:`spallkit.cli` (the commands and their options) so that each stays
+short; nothing here imports more than typer and rich.
+"""
+
+from __future__ import annotations
+
+import errno
+import math
+import os
+import signal
+import sys
+import threading
+import traceback
+from pathlib import Path
+
+from rich.console import Console
+from rich.table import Table
+
+from .errors import SpallkitError
+
+#: debug: show tracebacks; interrupted: what an interrupt leaves behind (one line)
+_state: dict = {"debug": False, "interrupted": None, "signal": "interrupted"}
+
+
+class _Console(Console):
+    def on_broken_pipe(self) -> None:
+        # rich would exit with 1; a reader that stopped reading is no failure
+        _pipe_closed()
+
+
+out = _Console()
+err = _Console(stderr=True)
+
+
+
+def emit(text: str) -> None:
+    """Write plain text to stdout (JSON, templates): no markup, no wrapping."""
+    sys.stdout.write(text)
+    sys.stdout.flush()
+
+
+class progress:
+    """The one progress bar of the command line: rich, on stderr, on a terminal only.
+
+    ``with _progress(label, total) as advance:`` yields ``advance(done, label=None,
+    total=None)``, which moves the bar to ``done`` (and optionally renames the stage or
+    resets the total). With ``unit`` (e.g. ``"pt"``) it counts items: done of total, the
+    rate per second and the time left.
+    """
+
+    def __init__(self, label: str, total: float, *, elapsed: bool = False,
+                 unit: str | None = None) -> None:
+        from rich.progress import (
+            BarColumn,
+            MofNCompleteColumn,
+            Progress,
+            ProgressColumn,
+            TextColumn,
+            TimeElapsedColumn,
+            TimeRemainingColumn,
+        )
+        from rich.text import Text
+
+        class Rate(ProgressColumn):
+            def render(self, task) -> Text:
+                speed = task.finished_speed or task.speed
+                return Text(f"-- {unit}/s" if speed is None else f"{speed:.3g} {unit}/s")
+
+        if unit is None:
+            columns = [TextColumn("{task.description:<32}"), BarColumn(),
+                       TextColumn("{task.percentage:>5.1f}%"),
+                       TimeElapsedColumn() if elapsed else TimeRemainingColumn()]
+        else:
+            columns = [TextColumn("{task.description}"), BarColumn(), MofNCompleteColumn(),
+                       Rate(), TimeElapsedColumn(), TextColumn("eta"), TimeRemainingColumn()]
+        self._bar = Progress(*columns, console=err, transient=True,
+                             disable=not err.is_terminal)
+        self._label, self._total = label, total
+
+    def __enter__(self):
+        self._bar.start()
+        task = self._bar.add_task(self._label, total=self._total)
+
+        def advance(done: float, label: str | None = None, total: float | None = None
+                    ) -> None:
+            extra = {} if label is None else {"description": label}
+            if total is not None:
+                extra["total"] = total
+            self._bar.update(task, completed=done, **extra)
+
+        return advance
+
+    def __exit__(self, *exc) -> None:
+        self._bar.stop()
+
+
+def print_modes(case, summary: dict) -> None:
+    d = case.defect
+    what = "defect-free bearing" if d is None else (
+        f"{d.race}-race defect, extent {math.degrees(d.extent_rad):.4g} deg, "
+        f"depth {d.max_depth_m * 1e6:.4g} um")
+    out.print(f"[bold]{what}[/bold]: f_c = {summary['f_cage_hz']:.4g} Hz, "
+              f"f_bpo = {summary['f_bpo_hz']:.4g} Hz, balls in defect "
+              f"{summary['balls_in_defect']['min']} to {summary['balls_in_defect']['max']}")
+    stiff = Table("stiffness (Eq. 17)", "min [MN/m]", "max [MN/m]", "mean [MN/m]")
+    for key in ("k_xx_N_per_m", "k_yy_N_per_m", "k_xy_N_per_m"):
+        s = summary[key]
+        stiff.add_row(key.split("_N")[0], *(f"{s[k] / 1e6:.4g}" for k in ("min", "max", "mean")))
+    out.print(stiff)
+    table = Table("mode (Eq. 22)", "f min [Hz]", "f max [Hz]", "f mean [Hz]", "zeta mean")
+    for label, m in summary["modes"].items():
+        table.add_row(label, f"{m['f_min_hz']:.1f}", f"{m['f_max_hz']:.1f}",
+                      f"{m['f_mean_hz']:.1f}", f"{m['zeta_mean']:.4f}")
+    out.print(table)
+
+
+def print_case(case_file: Path, r: dict) -> None:
+    st = r["static_load"]
+    lines = [f"{case_file}: valid case file",
+             f"bearing: {r['n_balls']} balls of {r['ball_diameter_m'] * 1e3:.4g} mm diameter "
+             f"on a {r['pitch_diameter_m'] * 1e3:.4g} mm pitch diameter; load "
+             f"{r['load_N']:.4g} N towards {r['load_direction_deg']:.4g} deg",
+             "frequencies: " + ", ".join(f"{k} {v:.4g} Hz"
+                                         for k, v in r["frequencies_hz"].items()),
+             f"static load distribution (defect-free, cage angle 0): {st['loaded_balls']} of "
+             f"{r['n_balls']} balls loaded, Q_max = {st['max_load_N']:.4g} N (Stribeck "
+             f"4.37 F/N_b: {st['stribeck_max_load_N']:.4g} N), deflection "
+             f"{st['max_deflection_m'] * 1e6:.3g} um "
+             f"({100 * st['max_deflection_of_ball_radius']:.2g} % of the ball radius)"]
+    if "defect" in r:
+        d = r["defect"]
+        lines.append(f"defect: {d['race']} race, {d['extent_deg']:.4g} deg "
+                     f"({d['extent_mm']:.3g} mm) x {d['depth_um']:.4g} um at "
+                     f"{d['center_deg']:.4g} deg; balls in it "
+                     f"{r['balls_in_defect']['min']} to {r['balls_in_defect']['max']}")
+    lines.append("rigid-body modes: " + ", ".join(f"{k} {lo:.0f} to {hi:.0f} Hz"
+                                                  for k, (lo, hi) in r["modes_hz"].items()))
+    sim = r["simulation"]
+    lines.append(f"simulation: {sim['duration_s']:g} s at {sim['sample_rate_hz']:g} Hz, "
+                 f"{sim['samples']} samples"
+                 + ("" if sim["nyquist_ok"] else "; the rate is below twice the highest "
+                    "mode: raise [simulation] sample_rate_hz"))
+    out.print("\n".join(lines), markup=False, highlight=False, soft_wrap=True)
+    table = Table("ball j", "angle (deg)", "Q (N)", "deflection (um)",
+                  title="static load distribution at cage angle 0")
+    for j, (a, q, dd) in enumerate(zip(st["ball_angle_deg"], st["load_N"], st["deflection_m"],
+                                       strict=True), start=1):
+        table.add_row(str(j), f"{a:.1f}", f"{q:.2f}", f"{dd * 1e6:.3f}")
+    out.print(table)
+
+
+def _terminated(signum, frame) -> None:
+    """SIGTERM: unwind like Ctrl-C, so that temporary files are removed."""
+    _state["signal"] = "terminated"
+    raise KeyboardInterrupt
+
+
+def _stop(code: int, line: str | None) -> None:
+    if line:
+        try:
+            err.print(line, markup=False, highlight=False, soft_wrap=True)
+        except OSError:  # stderr gone too
+            pass
+    sys.exit(code)
+
+
+def _interrupted() -> None:
+    from .files import removed_stale
+
+    del removed_stale[:]
+    what = _state["interrupted"] or "no file was left half-written"
+    sig = _state["signal"]
+    _stop(143 if sig == "terminated" else 130, f"{sig}; {what}")
+
+
+def _pipe_closed() -> None:
+    """The reader of stdout went away (``| head``): stop quietly, as Unix tools do."""
+    try:
+        devnull = os.open(os.devnull, os.O_WRONLY)
+        os.dup2(devnull, sys.stdout.fileno())  # so that the exit's flush cannot fail
+    except (OSError, ValueError):
+        pass
+    sys.exit(0)
+
+
+def run(app) -> None:
+    """Run the typer ``app`` with spallkit's exit policy (see the module docstring)."""
+    _state.update(interrupted=None, signal="interrupted")
+    main_thread = threading.current_thread() is threading.main_thread()
+    old = signal.signal(signal.SIGTERM, _terminated) if main_thread else None
+    try:
+        _run(app)
+    finally:
+        if old is not None:  # e.g. when run in-process by tests
+            signal.signal(signal.SIGTERM, old)
+
+
+def _run(app) -> None:
+    from .validation import one_line
+
+    try:
+        code = app(standalone_mode=False, prog_name="spallkit")
+    except SpallkitError as exc:
+        _stop(2, f"error: {one_line(str(exc))}")
+    except KeyboardInterrupt:
+        _interrupted()
+    except BrokenPipeError:
+        _pipe_closed()
+    except SystemExit as exc:
+        # the click layer turns a closed stdout (EPIPE) into exit 1 after pacifying stdout
+        if exc.code == 1 and type(sys.stdout).__name__ == "PacifyFlushWrapper":
+            _pipe_closed()
+        raise
+    except Exception as exc:
+        # Usage errors of the (vendored) click layer carry format_message and exit_code.
+        if hasattr(exc, "format_message") and hasattr(exc, "exit_code"):
+            message = exc.format_message()
+            _stop(exc.exit_code if exc.exit_code else 0,
+                  f"error: {one_line(message)}" if message else None)
+        if type(exc).__name__ == "Exit":
+            sys.exit(getattr(exc, "exit_code", 0))
+        if isinstance(exc, OSError) and exc.errno in (errno.ENOSPC, errno.EDQUOT):
+            where = f" ({exc.filename})" if exc.filename else ""
+            _stop(2, f"error: {exc.strerror}{where}; free some space or write elsewhere")
+        if _state["debug"]:
+            traceback.print_exc()
+        _stop(1, one_line(f"internal error: {type(exc).__name__}: {exc}. This is a bug in "
+                          "spallkit; please report it with the command and the case file "
+                          "(rerun with --debug for the traceback)."))
+    # the click layer returns 130 for an interrupt it caught, and Exit codes
+    if code == 130:
+        _interrupted()
+    _note_stale()
+    if isinstance(code, int) and code:
+        sys.exit(code)
+
+
+def _note_stale() -> None:
+    from .files import removed_stale
+
+    for path in removed_stale:
+        err.print(f"note: removed {path}, left by an interrupted run", markup=False,
+                  highlight=False, soft_wrap=True)
+    del removed_stale[:]
