@@ -1,4 +1,4 @@
-"""Case files: the format of ../shared/cases/paper.toml, conversion to SI, and rejection of
+"""Case files: the format of the packaged paper.toml, conversion to SI, and rejection of
 impossible input with one line that names the key and the allowed range."""
 
 import copy
@@ -108,7 +108,8 @@ BAD = [
                                                 r"smaller than pitch_radius_mm"),
     (_set("bearing", "ball_radius_mm", 9.0), r"ball_radius_mm = 9.0: 9 balls overlap.*allowed"),
     (_set("assembly", "inner_mass_kg", -0.3), r"\[assembly\] inner_mass_kg = -0.3: .*greater "
-                                              r"than 0; allowed range \(0, inf\)"),
+                                              r"than or equal to 0.001; allowed range "
+                                              r"\[0.001, 100000.0\]"),
     (_set("defect", "extent_deg", 360.0), r"\[defect\] extent_deg = 360.0: .*allowed range "
                                           r"\(0, 360\)"),
     (_set("defect", "extent_deg", 0.0), r"extent_deg = 0.0: .*\(0, 360\)"),

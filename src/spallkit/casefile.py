@@ -30,6 +30,7 @@ from pydantic import BaseModel, ConfigDict, Field, ValidationError, model_valida
 
 from .errors import CaseFileError
 from .model.bearing import Bearing
+from .model.contact import reference_deflection
 from .model.defect import Defect, SquareDefect, TabulatedDefect
 from .model.params import (
     Assembly,
@@ -41,7 +42,7 @@ from .model.params import (
     SimulationSettings,
     SpectrumSettings,
 )
-from .validation import Wording, describe_error
+from .validation import Wording, describe_error, one_line
 
 MM, UM, DEG = 1e-3, 1e-6, math.pi / 180.0
 
@@ -57,7 +58,6 @@ def _si_default(cls: type, name: str, unit: float = 1.0) -> Any:
 
 Finite = Field(allow_inf_nan=False)
 Positive = Annotated[float, Gt(0), Field(allow_inf_nan=False)]
-NonNegative = Annotated[float, Ge(0), Field(allow_inf_nan=False)]
 
 
 class _Table(BaseModel):
@@ -66,44 +66,76 @@ class _Table(BaseModel):
 
 class BearingTable(_Table):
     n_balls: Annotated[int, Ge(3), Le(100)]
-    ball_radius_mm: Annotated[float, Gt(0), Lt(1000), Field(allow_inf_nan=False)]
-    pitch_radius_mm: Annotated[float, Gt(0), Lt(10000), Field(allow_inf_nan=False)]
+    # a ball and the pitch circle by radius or by diameter (catalogues give diameters)
+    ball_radius_mm: Annotated[float, Gt(0), Lt(1000), Finite] | None = None
+    ball_diameter_mm: Annotated[float, Gt(0), Lt(2000), Finite] | None = None
+    pitch_radius_mm: Annotated[float, Gt(0), Lt(10000), Finite] | None = None
+    pitch_diameter_mm: Annotated[float, Gt(0), Lt(20000), Finite] | None = None
     clearance_um: Annotated[float, Gt(-1000), Lt(1000), Field(allow_inf_nan=False)] = 0.0
     contact_angle_deg: Annotated[float, Ge(0), Lt(90), Field(allow_inf_nan=False)] = 0.0
-    load_deflection_factor: Positive
+    # steel ball bearings: ~1e8 (large, soft) to ~1e11 N/m^1.5 (small); the paper's 7.93e9
+    load_deflection_factor: Annotated[float, Ge(1e6), Le(1e13), Finite]
+
+    def _pair(self, radius: str, diameter: str) -> tuple[str, float]:
+        """``(key given, radius in mm)`` of a radius/diameter pair: exactly one is given."""
+        r, d = getattr(self, radius), getattr(self, diameter)
+        if r is not None and d is not None:
+            raise ValueError(f"give {radius} or {diameter}, not both")
+        if r is None and d is None:
+            raise ValueError(f"missing key '{radius}' (or '{diameter}')")
+        return (radius, r) if r is not None else (diameter, 0.5 * d)
+
+    @property
+    def ball_mm(self) -> float:
+        return self._pair("ball_radius_mm", "ball_diameter_mm")[1]
+
+    @property
+    def pitch_mm(self) -> float:
+        return self._pair("pitch_radius_mm", "pitch_diameter_mm")[1]
 
     @model_validator(mode="after")
     def _geometry(self) -> BearingTable:
-        if self.ball_radius_mm >= self.pitch_radius_mm:
-            raise ValueError(
-                f"ball_radius_mm = {self.ball_radius_mm} must be smaller than "
-                f"pitch_radius_mm = {self.pitch_radius_mm}")
+        ball_key, r_b = self._pair("ball_radius_mm", "ball_diameter_mm")
+        pitch_key, r_p = self._pair("pitch_radius_mm", "pitch_diameter_mm")
+        given_b, given_p = getattr(self, ball_key), getattr(self, pitch_key)
+        if r_b >= r_p:
+            raise ValueError(f"{ball_key} = {given_b} must be smaller than {pitch_key} = "
+                             f"{given_p}")
         # Balls of radius R_b on a pitch circle R_p overlap unless R_b <= R_p sin(pi / N_b).
-        limit = self.pitch_radius_mm * math.sin(math.pi / self.n_balls)
-        if self.ball_radius_mm > limit:
+        limit = r_p * math.sin(math.pi / self.n_balls) * (2.0 if "diameter" in ball_key
+                                                          else 1.0)
+        if given_b > limit * (1 + 1e-12):
             raise ValueError(
-                f"ball_radius_mm = {self.ball_radius_mm}: {self.n_balls} balls overlap on a "
-                f"pitch radius of {self.pitch_radius_mm} mm; allowed range (0, {limit:.4g}]")
+                f"{ball_key} = {given_b}: {self.n_balls} balls overlap on a pitch radius of "
+                f"{r_p:.6g} mm; allowed range (0, {limit:.4g}]")
         return self
 
     def to_si(self) -> Bearing:
         return Bearing(
             n_balls=self.n_balls,
-            ball_radius_m=self.ball_radius_mm * MM,
-            pitch_radius_m=self.pitch_radius_mm * MM,
+            ball_radius_m=self.ball_mm * MM,
+            pitch_radius_m=self.pitch_mm * MM,
             clearance_m=self.clearance_um * UM,
             contact_angle_rad=self.contact_angle_deg * DEG,
             load_deflection_factor=self.load_deflection_factor,
         )
 
 
+# Physical bounds, wide enough for any rolling-element bearing on a test rig or a machine;
+# outside them the model's time and length scales make no sense (a 1e-30 kg ring).
+Mass = Annotated[float, Ge(1e-3), Le(1e5), Finite]
+SupportStiffness = Annotated[float, Ge(1e2), Le(1e12), Finite]
+SupportDamping = Annotated[float, Ge(0), Le(1e7), Finite]
+Load = Annotated[float, Ge(-1e7), Le(1e7), Finite]
+
+
 class AssemblyTable(_Table):
-    inner_mass_kg: Positive
-    outer_mass_kg: Positive
-    support_stiffness_x_N_per_m: Positive
-    support_stiffness_y_N_per_m: Positive
-    support_damping_x_Ns_per_m: NonNegative
-    support_damping_y_Ns_per_m: NonNegative
+    inner_mass_kg: Mass
+    outer_mass_kg: Mass
+    support_stiffness_x_N_per_m: SupportStiffness
+    support_stiffness_y_N_per_m: SupportStiffness
+    support_damping_x_Ns_per_m: SupportDamping
+    support_damping_y_Ns_per_m: SupportDamping
 
     def to_si(self) -> Assembly:
         return Assembly(**self.model_dump())
@@ -111,7 +143,7 @@ class AssemblyTable(_Table):
 
 class DampingTable(_Table):
     contact_damping_ratio: Annotated[float, Ge(0), Le(1), Field(allow_inf_nan=False)] | None = None
-    contact_damping_Ns_per_m: NonNegative | None = None
+    contact_damping_Ns_per_m: Annotated[float, Ge(0), Le(1e7), Finite] | None = None
     contact_damping_rate: Literal["total", "relative"] = _si_default(ContactDamping, "rate")
 
     @model_validator(mode="after")
@@ -132,8 +164,8 @@ class DampingTable(_Table):
 
 class OperatingTable(_Table):
     shaft_speed_hz: Annotated[float, Gt(0), Le(2000), Field(allow_inf_nan=False)]
-    load_x_N: Annotated[float, Field(allow_inf_nan=False)] = 0.0
-    load_y_N: Annotated[float, Field(allow_inf_nan=False)] = 0.0
+    load_x_N: Load = 0.0
+    load_y_N: Load = 0.0
     slip_percent: Annotated[float, Ge(0), Le(10), Field(allow_inf_nan=False)] = _si_default(
         OperatingPoint, "slip_percent")
     seed: Annotated[int, Ge(0)] = _si_default(OperatingPoint, "seed")
@@ -295,6 +327,23 @@ class CaseFile(_Table):
     resonator: ResonatorTable | None = None
     calibration: CalibrationTable = CalibrationTable()
 
+    @model_validator(mode="after")
+    def _elastic(self) -> CaseFile:
+        # Hertz contact (Eq. 8) holds for deflections far below the ball radius; a load
+        # that would push the most loaded ball in by more than its radius (a tiny K, a huge
+        # load) has no equilibrium worth computing: its modes come out at 0 Hz.
+        b, op = self.bearing, self.operating
+        load = math.hypot(op.load_x_N, op.load_y_N)
+        delta = reference_deflection(load, b.n_balls, b.load_deflection_factor)
+        if delta > b.ball_mm * MM:
+            raise ValueError(
+                f"[operating] a load of {load:.4g} N with [bearing] load_deflection_factor = "
+                f"{b.load_deflection_factor:.4g} N/m^1.5 deflects the most loaded ball by "
+                f"about {_length(delta)}, more than its radius of {b.ball_mm:.4g} mm: no "
+                "elastic equilibrium; check the load and the load-deflection factor "
+                "(steel ball bearings: ~1e8 to 1e11 N/m^1.5)")
+        return self
+
     def to_case(self) -> Case:
         case = Case(
             bearing=self.bearing.to_si(),
@@ -307,6 +356,10 @@ class CaseFile(_Table):
             resonator=None if self.resonator is None else self.resonator.to_si(),
         )
         return replace(case, calibration=self.calibration.to_si(case))
+
+
+def _length(metres: float) -> str:
+    return f"{metres * 1e3:.4g} mm" if metres < 1.0 else f"{metres:.4g} m"
 
 
 # Units are part of every key name (ball_radius_mm), the likeliest cause of an unknown key.
@@ -329,20 +382,21 @@ def read_case_file(data: dict[str, Any], *, source: str = "case") -> CaseFile:
         raise CaseFileError(f"{source}: {exc}") from None
 
 
+def read_case_text(path: str | Path) -> str:
+    """The text of a case file (UTF-8, with or without a byte-order mark, or UTF-16 with
+    one); one :class:`CaseFileError` line for a missing, binary, huge or non-UTF-8 file."""
+    from .files import read_text
+
+    return read_text(path, what="case file", error=CaseFileError, example="paper.toml")
+
+
 def load_toml(path: str | Path) -> dict[str, Any]:
     path = Path(path)
-    try:
-        text = path.read_text(encoding="utf-8")
-    except FileNotFoundError:
-        raise CaseFileError(f"{path}: no such file; give the path of a case file "
-                            "such as paper.toml") from None
-    except (IsADirectoryError, PermissionError, UnicodeDecodeError) as exc:
-        raise CaseFileError(f"{path}: cannot read it as a text file ({exc.strerror or exc})"
-                            ) from None
+    text = read_case_text(path)
     try:
         return tomllib.loads(text)
     except tomllib.TOMLDecodeError as exc:
-        raise CaseFileError(f"{path}: not valid TOML ({exc})") from None
+        raise CaseFileError(one_line(f"{path}: not valid TOML ({exc})")) from None
 
 
 def load_case(path: str | Path) -> Case:
