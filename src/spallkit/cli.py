@@ -184,9 +184,11 @@ def estimate(
                                                       "rate.")] = None,
     channel: Annotated[str | None, typer.Option("--channel", help="Channel mapping, e.g. "
                                                 "'ay=X097_DE_time' or 'ax=2,ay=3'.")] = None,
-    calibration: Annotated[float, typer.Option("--calibration", parser=_number(), metavar="FACTOR",
-                                               help="(m/s^2) per file "
-                                               "unit, e.g. 9.81 for g.")] = 1.0,
+    calibration: Annotated[float | None, typer.Option("--calibration", parser=_number(),
+                                                      metavar="FACTOR", help="(m/s^2) per "
+                                                      "file unit, e.g. 9.81 for g [default: "
+                                                      "1, or the unit in the header].")]
+    = None,
     center_deg: Annotated[float | None, typer.Option("--center-deg",
                                                      parser=_number(-360.0, 360.0), metavar="DEG",
                                                      help="Defect centre (default: the load "

@@ -1,23 +1,27 @@
 """Reading measured recordings into a :class:`Signal`, and checking them.
 
-Formats: CSV (with or without a header or a time column, comma or whitespace separated),
-WAV, MATLAB ``.mat``, NumPy ``.npy``/``.npz`` and spallkit's own netCDF. Channels are
-mapped to ``ax`` (horizontal) and ``ay`` (vertical, the load direction) by name, by a
-``channel`` mapping such as ``"ay=X097_DE_time"`` or ``"ax=2,ay=3"``, or by default (a single
-unnamed channel is taken as ``ay``). Every problem is a one-line
+The formats and how each is read are in :mod:`spallkit.signalfiles` (CSV with the usual
+headers, separators and decimal commas, WAV, MATLAB ``.mat``, NumPy ``.npy``/``.npz`` and
+netCDF). Here the columns become a :class:`Signal`: they are mapped to ``ax``
+(horizontal) and ``ay`` (vertical, the load direction) by name (``ax``, ``acc_x``, ``x``,
+...), by a ``channel`` mapping such as ``"ay=X097_DE_time"``, ``"ax=2,ay=3"`` or
+``"t=Zeit,ay=Kanal 2"``, or by default (a single channel is ``ay``, two unnamed ones are
+``ax, ay``); units in the header are converted; the rate comes from the time column, the
+file or ``--sample-rate``, which must agree. Every problem is a one-line
 :class:`SignalError` that says what was found and what to do.
 """
 
 from __future__ import annotations
 
 import math
-import warnings
+import re
 from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
 
 from ..errors import SignalError
+from ..signalfiles import AX_NAMES, AY_NAMES, Columns, read_columns, simple, split_unit
 
 __all__ = ["Signal", "SignalError", "check_signal", "parse_channel_map", "read_signal"]
 
@@ -29,6 +33,8 @@ class Signal:
     sample_rate_hz: float
     ax: np.ndarray | None = None
     ay: np.ndarray | None = None
+    #: magnitude (m/s^2) at which the recording's integer format clips, if it has one
+    full_scale: float | None = None
 
     def __post_init__(self) -> None:
         if self.ax is None and self.ay is None:
@@ -49,11 +55,10 @@ class Signal:
         return self.n_samples / self.sample_rate_hz
 
 
-TIME_NAMES = ("t", "time", "time_s", "t_s")
-
-
 def parse_channel_map(spec: str | None) -> dict[str, str]:
-    """``"ay=X097_DE_time"`` or ``"ax=2,ay=3"`` or just ``"X097_DE_time"`` (-> ay)."""
+    """``"ay=X097_DE_time"``, ``"ax=2,ay=3"``, ``"t=time,ay=Kanal 2"`` or just a name
+    (-> ay). Keys are ``ax``, ``ay`` and ``t`` (the time column); a value is a column's name
+    as in the file (any case) or its number counted from 1."""
     if not spec:
         return {}
     out = {}
@@ -61,115 +66,69 @@ def parse_channel_map(spec: str | None) -> dict[str, str]:
         part = part.strip()
         if "=" in part:
             key, name = (p.strip() for p in part.split("=", 1))
-            if key not in ("ax", "ay"):
-                raise SignalError(f"--channel {spec!r}: map to 'ax' or 'ay', e.g. ay=NAME")
+            key = {"time": "t"}.get(key.lower(), key.lower())
+            if key not in ("ax", "ay", "t"):
+                raise SignalError(f"--channel {spec!r}: map to 'ax' or 'ay' (or 't' for the "
+                                  "time column), e.g. ay=NAME")
+            if not name:
+                raise SignalError(f"--channel {spec!r}: {key}= needs a column name or number")
             out[key] = name
         elif part:
             out["ay"] = part
     return out
 
 
-def _columns_from_csv(path: Path) -> tuple[list[str] | None, np.ndarray]:
-    text = path.read_text(encoding="utf-8", errors="replace")
-    lines = [ln for ln in text.splitlines() if ln.strip() and not ln.lstrip().startswith("#")]
-    if not lines:
-        raise SignalError(f"{path}: the file is empty")
-    sep = "," if "," in lines[0] or (len(lines) > 1 and "," in lines[1]) else None
-    first = [f.strip() for f in (lines[0].split(sep) if sep else lines[0].split())]
-    try:
-        [float(f) for f in first]
-        header = None
-        body = lines
-    except ValueError:
-        header = [f.strip().strip('"').lower() for f in first]
-        body = lines[1:]
-    try:
-        with warnings.catch_warnings():
-            warnings.simplefilter("ignore", UserWarning)  # "input contained no data"
-            data = np.loadtxt(body, delimiter=sep, ndmin=2, dtype=float)
-    except ValueError as exc:
-        reason = str(exc).splitlines()[0] if str(exc) else "unparsable"
-        raise SignalError(f"{path}: not a numeric table ({reason}); use comma or white space "
-                          "between numbers and at most one header line") from None
-    if data.size == 0:
-        raise SignalError(f"{path}: the table has no samples")
-    if header is not None and len(header) != data.shape[1]:
-        raise SignalError(f"{path}: the header names {len(header)} columns but the rows have "
-                          f"{data.shape[1]}")
-    return header, data
+def _pick(path: Path, cols: Columns, name: str, what: str) -> str:
+    """The column ``name`` (any case, or its number from 1) names, or one line why not."""
+    if name in cols.data:
+        return name
+    lowered = {k.lower(): k for k in cols.data}
+    if name.lower() in lowered:
+        return lowered[name.lower()]
+    if name in cols.records:
+        raise SignalError(cols.records[name])
+    names = list(cols.data)
+    order = cols.order or names  # columns in file order, the time column included
+    if name.isdigit() and 1 <= int(name) <= len(order) and order[int(name) - 1] in cols.data:
+        return order[int(name) - 1]
+    raise SignalError(f"{path}: no channel {name!r} for {what}; it has: "
+                      + ", ".join(sorted(names)))
 
 
-def _named_arrays(path: Path, sample_rate_hz: float | None):
-    """Return ``(names -> 1-D arrays, sample_rate_hz or None, time array or None)``."""
-    suffix = path.suffix.lower()
-    if suffix in (".csv", ".txt", ".dat"):
-        header, data = _columns_from_csv(path)
-        names = header or [str(i + 1) for i in range(data.shape[1])]
-        cols = {n: data[:, i] for i, n in enumerate(names)}
-        t = None
-        for tn in TIME_NAMES:
-            if tn in cols:
-                t = cols.pop(tn)
-                break
-        if t is None and header is None and data.shape[1] >= 2 and sample_rate_hz is None:
-            # an unnamed first column that increases uniformly is a time column
-            c0 = data[:, 0]
-            d = np.diff(c0)
-            if d.size and np.all(d > 0) and np.ptp(d) <= 1e-6 * abs(d.mean()) + 1e-15:
-                t = cols.pop("1")
-        return cols, None, t
-    if suffix == ".wav":
-        from scipy.io import wavfile
+def _uniform_time(t: np.ndarray) -> bool:
+    """Is ``t`` a time axis of a uniformly sampled record (first column, no header)?"""
+    d = np.diff(t)
+    return bool(d.size > 1 and np.all(d > 0) and np.ptp(d) <= 1e-3 * abs(d.mean()) + 1e-15)
 
-        try:
-            rate, data = wavfile.read(path)
-        except ValueError as exc:
-            raise SignalError(f"{path}: not a readable WAV file ({exc})") from None
-        data = np.asarray(data, dtype=float)
-        if data.ndim == 1:
-            data = data[:, None]
-        return {str(i + 1): data[:, i] for i in range(data.shape[1])}, float(rate), None
-    if suffix == ".mat":
-        from scipy.io import loadmat
 
-        try:
-            mat = loadmat(path, squeeze_me=True)
-        except (ValueError, NotImplementedError, OSError) as exc:
-            raise SignalError(f"{path}: not a readable MATLAB file ({exc})") from None
-        cols = {k: np.atleast_1d(np.asarray(v, dtype=float)).ravel() for k, v in mat.items()
-                if not k.startswith("__") and isinstance(v, np.ndarray) and v.size > 16
-                and v.dtype.kind in "fiu"}
-        return cols, None, None
-    if suffix in (".npy", ".npz"):
-        try:
-            obj = np.load(path, allow_pickle=False)
-        except ValueError as exc:
-            raise SignalError(f"{path}: not a readable NumPy file ({exc})") from None
-        if suffix == ".npy":
-            arr = np.asarray(obj, dtype=float)
-            arr = arr[:, None] if arr.ndim == 1 else arr
-            if arr.ndim != 2:
-                raise SignalError(f"{path}: expected a 1-D or 2-D array, got {arr.ndim}-D")
-            if arr.shape[0] < arr.shape[1]:
-                arr = arr.T
-            return {str(i + 1): arr[:, i] for i in range(arr.shape[1])}, None, None
-        cols = {k: np.asarray(obj[k], dtype=float).ravel() for k in obj.files}
-        fs = cols.pop("sample_rate_hz", None)
-        t = next((cols.pop(n) for n in TIME_NAMES if n in cols), None)
-        return cols, None if fs is None else float(fs[0]), t
-    if suffix in (".nc", ".netcdf"):
-        import xarray as xr
-
-        try:
-            with xr.open_dataset(path) as ds:
-                cols = {n: ds[n].values.astype(float) for n in ("ax", "ay") if n in ds}
-                t = ds["time_s"].values.astype(float) if "time_s" in ds.coords else None
-                fs = ds.attrs.get("sample_rate_hz")
-        except (OSError, ValueError) as exc:
-            raise SignalError(f"{path}: not a readable netCDF file ({exc})") from None
-        return cols, None if not fs else float(fs), t
-    raise SignalError(f"{path}: unknown format {suffix!r}; use .csv, .wav, .mat, .npy, .npz "
-                      "or .nc")
+def _choose(path: Path, cols: Columns, mapping: dict[str, str]) -> dict[str, str]:
+    """Which column is ``ax`` and which ``ay``: by ``--channel``, by name, or by position."""
+    if mapping:
+        return {k: _pick(path, cols, v, k) for k, v in mapping.items() if k != "t"}
+    by_name = {}
+    for key, known, axis in (("ax", AX_NAMES, "x"), ("ay", AY_NAMES, "y")):
+        hits = [n for n in cols.data if simple(split_unit(n)[0]) in known]
+        if not hits:  # "Beschl. X", "Accel-Y", "Kanal x": a last word that names the axis
+            hits = [n for n in cols.data if cols.named and
+                    re.split(r"[^0-9a-z]+", split_unit(n)[0].lower().strip())[-1] == axis]
+        if len(hits) == 1:
+            by_name[key] = hits[0]
+    if by_name:
+        return by_name
+    wanted = [n for n in cols.records if simple(n)[:2] in ("ax", "ay")] or list(cols.records)
+    if wanted and len(cols.data) == 0:
+        raise SignalError(cols.records[wanted[0]])
+    names = list(cols.data)
+    if len(names) == 1:
+        return {"ay": names[0]}
+    if len(names) == 2 and not cols.named:
+        return {"ax": names[0], "ay": names[1]}
+    found = (f"the header is {cols.header!r}" if cols.header
+             else "its columns are: " + ", ".join(names[:12]))
+    t = f"t={cols.time_name}," if cols.time_name else ""
+    hint = f"{t}ax={names[0]},ay={names[1]}" if len(names) >= 2 else f"ay={names[0]}"
+    raise SignalError(f"{path}: cannot tell which channel is which ({found}); pick them "
+                      f"with --channel '{hint}'")
 
 
 def read_signal(
@@ -177,72 +136,131 @@ def read_signal(
     *,
     sample_rate_hz: float | None = None,
     channel: str | None = None,
-    calibration: float = 1.0,
+    calibration: float | None = None,
 ) -> Signal:
-    """Read a recording. ``calibration`` converts file units to m/s^2 (e.g. 9.81 for g)."""
+    """Read a recording (formats: :mod:`spallkit.signalfiles`).
+
+    Parameters
+    ----------
+    path : str or Path
+    sample_rate_hz : float, optional
+        For files with neither a time column nor a rate; where the file has one, the two
+        must agree (to 0.01 %).
+    channel : str, optional
+        Which columns are ``ax``, ``ay`` and the time ``t`` (:func:`parse_channel_map`);
+        default: by name (``ax``, ``acc_x``, ``x``, ...), or a single column as ``ay``, or
+        two unnamed columns as ``ax, ay``.
+    calibration : float, optional
+        (m/s^2) per file unit, e.g. 9.81 for g; default 1, or the unit in the header
+        (``ax [g]``), which must then not be given again.
+
+    Returns
+    -------
+    Signal
+        In m/s^2, at the file's rate: a rate recovered from a time column is rounded to the
+        nominal one (an integer number of hertz, or the file's or given rate) when it
+        agrees with it to 1e-6, so that the same samples give the same result from any
+        format.
+    """
     path = Path(path)
+    if path.is_dir():
+        raise SignalError(f"{path} is a folder; give a recording file (.csv, .wav, .mat, "
+                          ".npy, .npz or .nc)")
     if not path.is_file():
         raise SignalError(f"{path}: no such file")
-    if not (math.isfinite(calibration) and calibration != 0.0):
+    if calibration is not None and not (math.isfinite(calibration) and calibration != 0.0):
         raise SignalError(f"--calibration {calibration!r} must be a finite non-zero factor")
-    cols, fs_file, t = _named_arrays(path, sample_rate_hz)
+    cols = read_columns(path)
     mapping = parse_channel_map(channel)
-    chosen: dict[str, np.ndarray] = {}
-    lowered = {k.lower(): v for k, v in cols.items()}
-    if mapping:
-        for key, name in mapping.items():
-            if name not in cols and name.lower() not in lowered:
-                raise SignalError(f"{path}: no channel {name!r}; it has: "
-                                  + ", ".join(sorted(cols)))
-            chosen[key] = cols.get(name, lowered.get(name.lower()))
-    else:
-        for key in ("ax", "ay"):
-            if key in lowered:
-                chosen[key] = lowered[key]
-        if not chosen:
-            if len(cols) == 1:
-                chosen["ay"] = next(iter(cols.values()))
-            elif len(cols) == 2 and all(k.isdigit() for k in cols):
-                a, b = cols.values()
-                chosen = {"ax": a, "ay": b}
-            else:
-                raise SignalError(f"{path}: cannot tell which channel is which ("
-                                  + ", ".join(sorted(cols)) + "); pick with --channel, "
-                                  "e.g. --channel ay=NAME")
-    if any(v.size < 2 for v in chosen.values()):
+    same = cols.time_name is not None and "t" in mapping and simple(split_unit(
+        mapping["t"])[0]) == simple(split_unit(cols.time_name)[0])
+    if "t" in mapping and not same:
+        name = _pick(path, cols, mapping["t"], "t")
+        cols.time_s, cols.time_name = cols.data.pop(name), name
+    elif cols.time_s is None and not cols.named and len(cols.data) >= 2 \
+            and _uniform_time(cols.data["1"]):
+        # an unnamed first column that increases uniformly is a time column
+        cols.time_s, cols.time_name = cols.data.pop("1"), "1"
+    chosen = _choose(path, cols, mapping)
+    arrays = {}
+    for key, name in chosen.items():
+        factor = _factor(path, name, cols.scale.get(split_unit(name)[0], cols.scale.get(name)),
+                         calibration)
+        arrays[key] = (cols.data[name], factor)
+    n = {v.size for v, _ in arrays.values()}
+    if min(n) < 2:
         raise SignalError(f"{path}: fewer than two samples")
-    fs = _sample_rate(path, t, fs_file, sample_rate_hz)
-    n = {v.size for v in chosen.values()}
     if len(n) != 1:
         raise SignalError(f"{path}: channels have different lengths {sorted(n)}")
-    return Signal(sample_rate_hz=fs,
-                  ax=None if "ax" not in chosen else chosen["ax"] * calibration,
-                  ay=None if "ay" not in chosen else chosen["ay"] * calibration)
+    fs = _sample_rate(path, cols, sample_rate_hz)
+    full = None
+    if cols.full_scale is not None:
+        full = cols.full_scale * min(abs(f) for _, f in arrays.values())
+    return Signal(sample_rate_hz=fs, ax=None if "ax" not in arrays else arrays["ax"][0]
+                  * arrays["ax"][1], ay=None if "ay" not in arrays
+                  else arrays["ay"][0] * arrays["ay"][1], full_scale=full)
 
 
-def _sample_rate(path: Path, t, fs_file, fs_given) -> float:
-    if t is not None:
+def _factor(path: Path, name: str, unit_factor: float | None, calibration: float | None
+            ) -> float:
+    if unit_factor is None:
+        return 1.0 if calibration is None else calibration
+    if math.isnan(unit_factor):  # the header gives a unit that is not an acceleration
+        if calibration is None:
+            raise SignalError(f"{path}: column {name!r} is not in an acceleration unit; give "
+                              "--calibration, its (m/s^2) per file unit")
+        return calibration
+    if calibration is not None and calibration != 1.0:
+        raise SignalError(f"{path}: column {name!r} states its unit, which spallkit "
+                          "converts; drop --calibration")
+    return unit_factor
+
+
+def _nominal(rate: float, *others: float | None) -> float:
+    """``rate`` rounded to a nominal one it agrees with to 1e-6: another source's rate, or
+    a whole number of hertz; else ``rate``."""
+    for candidate in (*others, float(round(rate))):
+        if candidate is not None and candidate > 0 and abs(rate - candidate) <= 1e-6 * rate:
+            return float(candidate)
+    return rate
+
+
+def _sample_rate(path: Path, cols: Columns, fs_given: float | None) -> float:
+    """The record's rate from the time column, the file and ``--sample-rate``, which must
+    agree where more than one is given."""
+    sources = []
+    if cols.time_s is not None:
+        t = cols.time_s
         if not np.all(np.isfinite(t)):
             raise SignalError(f"{path}: the time column has non-finite values")
         d = np.diff(t)
         if d.size == 0 or np.any(d <= 0):
             raise SignalError(f"{path}: the time column is not increasing; sort the samples "
                               "or drop the time column and give --sample-rate")
-        mean = float(d.mean())
-        if np.max(np.abs(d - mean)) > 1e-3 * mean + 1e-9:
+        k = np.arange(t.size, dtype=float)
+        slope, intercept = np.polyfit(k, t, 1)  # timestamps printed with few digits jitter
+        if np.max(np.abs(t - (intercept + slope * k))) > 0.1 * slope:
             raise SignalError(f"{path}: the time column is not uniform (steps from "
                               f"{d.min():.3g} to {d.max():.3g} s); resample it first")
-        fs_t = 1.0 / mean
-        if fs_given is not None and abs(fs_given - fs_t) > 1e-3 * fs_t:
-            raise SignalError(f"{path}: --sample-rate {fs_given:g} Hz disagrees with the time "
-                              f"column ({fs_t:.6g} Hz); drop one of them")
-        return fs_t
+        sources.append((1.0 / slope, "the time column"))
+    if cols.rate_hz is not None:
+        sources.append((cols.rate_hz, cols.rate_source))
     if fs_given is not None:
-        return float(fs_given)
-    if fs_file is not None:
-        return float(fs_file)
-    raise SignalError(f"{path}: no time column and no sample rate in the file; give "
-                      "--sample-rate HZ")
+        sources.append((float(fs_given), "--sample-rate"))
+    if not sources:
+        raise SignalError(f"{path}: no time column and no sample rate in the file; give "
+                          "--sample-rate HZ")
+    for (a, wa), (b, wb) in zip(sources, sources[1:], strict=False):
+        if abs(a - b) > 1e-4 * max(a, b):
+            first, second = (wb, b), (wa, a)
+            if wb == "--sample-rate":
+                raise SignalError(f"{path}: --sample-rate {b:g} Hz disagrees with {wa} "
+                                  f"({a:.6g} Hz); drop --sample-rate or fix the file")
+            raise SignalError(f"{path}: {first[0]} gives {first[1]:.6g} Hz but {second[0]} "
+                              f"{second[1]:.6g} Hz; fix the file")
+    if cols.time_s is not None:
+        return _nominal(sources[0][0], *(r for r, _ in sources[1:]))
+    return sources[0][0]
 
 
 def check_signal(signal: Signal, *, f_bpo_hz: float, band_top_hz: float,
@@ -259,7 +277,11 @@ def check_signal(signal: Signal, *, f_bpo_hz: float, band_top_hz: float,
         if np.ptp(x) == 0.0:
             raise SignalError(f"channel {name} is constant; check the sensor and the channel")
         peak = np.max(np.abs(x))
-        at_rail = np.abs(np.abs(x) - peak) <= 1e-9 * peak
+        if signal.full_scale is not None:  # an integer format clips at its full scale
+            rail = signal.full_scale
+            at_rail = np.abs(x) >= rail * (1.0 - 1e-9)
+        else:  # floats clip wherever the recorder did: many samples at one magnitude
+            at_rail = np.abs(np.abs(x) - peak) <= 1e-9 * peak
         if np.count_nonzero(at_rail) > max(3, 1e-3 * x.size):
             raise SignalError(f"channel {name} is clipped ({int(at_rail.sum())} samples at "
                               f"+-{peak:.4g}); record with a larger input range")

@@ -195,7 +195,7 @@ def run_paper(
     9
     """
     from .. import __version__
-    from ..casefile import case_hash, load_case, paper_case, paper_case_text
+    from ..casefile import case_hash, load_case, paper_case, paper_case_text, read_case_text
     from ..files import atomic_write, write_netcdf
     from .report import case_rows, render_report
 
@@ -204,9 +204,11 @@ def run_paper(
     if case_file is None:
         raw, case, source = paper_case_text().encode("utf-8"), paper_case(), \
             "paper.toml (packaged)"
+        text = paper_case_text()
     else:
         case = load_case(case_file)
         raw, source = Path(case_file).read_bytes(), str(case_file)
+        text = read_case_text(case_file)
     settings = paper_settings(case, quick=quick)
     study_defects(case)  # fail on an unsupported defect before touching the folder
     prepare_out_dir(out_dir, force=force)
@@ -246,7 +248,7 @@ def run_paper(
 
     stage["write"](0.5, "writing results.nc")
     ds.attrs.update(spallkit_version=__version__, case_sha256=case_hash(raw),
-                    case_file=source, case_toml=raw.decode("utf-8"), created_utc=created,
+                    case_file=source, case_toml=text, created_utc=created,
                     title="spallkit paper: case study of the seed paper, Section 4")
     write_netcdf(out_dir / "results.nc", ds)
     summary["timing_s"]["total"] = time.perf_counter() - start

@@ -114,13 +114,11 @@ def load_sweep(path: str | os.PathLike) -> SweepPlan:
     SweepError
         One line starting with ``path``: the file, a key, an axis or a point is invalid.
     """
+    from ..files import read_text
+
     path = Path(path)
-    try:
-        text = path.read_text(encoding="utf-8")
-    except FileNotFoundError:
-        raise SweepError(f"{path}: no such sweep file") from None
-    except (IsADirectoryError, PermissionError, UnicodeDecodeError) as exc:
-        raise SweepError(f"{path}: cannot read it as a text file ({exc})") from None
+    text = read_text(path, what="sweep file", error=SweepError,
+                     example="examples/sweep_extent_load.toml")
     try:
         data = tomllib.loads(text)
     except tomllib.TOMLDecodeError as exc:
@@ -195,14 +193,19 @@ def plan_sweep(spec: SweepSpec | SweepPlan, *, source: str = "sweep",
 
 
 def _read_base(spec: SweepSpec, src: str) -> tuple[str, dict[str, Any], bytes]:
-    try:
-        raw = Path(spec.base).read_bytes()
-        text = raw.decode("utf-8")
-        return text, tomllib.loads(text), raw
-    except FileNotFoundError:
+    from ..casefile import read_case_text
+
+    base = Path(spec.base)
+    if not base.exists():
         raise SweepError(f"{src}: base = '{spec.base}': no such case file (the path is "
-                         "relative to the sweep file)") from None
-    except (OSError, UnicodeDecodeError) as exc:
+                         "relative to the sweep file)")
+    try:
+        text = read_case_text(base)
+        return text, tomllib.loads(text), base.read_bytes()
+    except CaseFileError as exc:
+        raise SweepError(f"{src}: base = '{spec.base}': {str(exc).removeprefix(str(base) + ': ')}"
+                         ) from None
+    except OSError as exc:
         raise SweepError(f"{src}: base = '{spec.base}': cannot read it ({exc})") from None
     except tomllib.TOMLDecodeError as exc:
         raise SweepError(one_line(f"{src}: base = '{spec.base}': not valid TOML ({exc})")
