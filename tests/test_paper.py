@@ -232,6 +232,8 @@ def test_report_estimator_section(run):
     section = html[html.index('id="estimator"'):]
     assert "21.5" in section and "57" in section and "confidence" in section
     assert "Not run" not in section
+    # readable headers, not the dictionary keys
+    assert "true extent (deg)" in section and "true_extent_deg" not in section
 
 
 def test_refuses_a_foreign_non_empty_folder(tmp_path):
@@ -273,6 +275,14 @@ def test_command_writes_report_and_prints_summary(tmp_path, paper_file):
     est = {round(e["true_extent_deg"]): e for e in summary["estimates"]}
     assert est[20]["branch_k"] == 0 and est[60]["branch_k"] == 1
     assert abs(est[20]["extent_deg"] - 20.0) < 1.0 and abs(est[60]["extent_deg"] - 60.0) < 1.0
+    # issue 13, item 19: both of the paper's defects recovered confidently, no caveat
+    for e in est.values():
+        assert e["confidence"] > 0.9 and e["size_class"] == "sized", e
+        lo, hi = e["extent_interval_deg"]
+        assert lo < e["true_extent_deg"] < hi
+    section = html[html.index('id="estimator"'):]
+    assert "no candidate reproduces" not in section and "0.50" not in section
+    assert "estimated extent (deg)" in section and "90 % interval (deg)" in section
 
 
 def test_command_refuses_foreign_folder(tmp_path):

@@ -174,25 +174,61 @@ def _numbers(s: dict[str, Any]) -> str:
     return "\n".join(out)
 
 
+#: Readable headers of the estimator's results, in the order shown; other keys follow.
+_ESTIMATE_LABELS = {
+    "true_extent_deg": "true extent (deg)",
+    "extent_deg": "estimated extent (deg)",
+    "extent_interval_deg": "90 % interval (deg)",
+    "confidence": "confidence",
+    "size_class": "size class",
+    "branch_k": "branch k (extent = mod + k &times; 40&deg;)",
+    "branch_probabilities": "probability of each branch k",
+    "delta_t_ms": "entry-exit interval &Delta;t (ms)",
+    "ruled_out_deg": "candidates ruled out (deg)",
+    "answer": "answer",
+    "assembly": "assembly used",
+    "sensor_noise_db": "sensor noise added (dB below the signal)",
+    "message": "estimator's message",
+}
+
+
+def _estimate_cell(key: str, v: Any) -> str:
+    if isinstance(v, float):
+        return "NaN" if math.isnan(v) else f"{v:.4g}" if key != "confidence" else f"{v:.2f}"
+    if isinstance(v, list | tuple) and len(v) == 2 and all(isinstance(x, float | int)
+                                                            for x in v):
+        return f"{v[0]:.4g} to {v[1]:.4g}"
+    if isinstance(v, dict):
+        return ", ".join(f"k = {k}: {p:.2f}" for k, p in v.items()) or "-"
+    if v is None:
+        return "-"
+    return _e(v)
+
+
 def _estimates(estimates: list[dict] | None) -> str:
-    head = "<h2 id=\"estimator\">Estimator (optional)</h2>"
+    head = "<h2 id=\"estimator\">Estimator</h2>"
     if estimates is None:
         return (head + "<p class=\"note\">Not run: no estimator was passed to "
                 "<code>run_paper</code>. When one is, this section lists its defect-size "
                 "estimate for each simulated defect against the true extent.</p>")
-    keys: list[str] = []
+    keys: list[str] = [k for k in _ESTIMATE_LABELS if any(k in e for e in estimates)]
     for est in estimates:
         keys += [k for k in est if k not in keys]
-    first = [k for k in ("true_extent_deg", "extent_deg", "confidence") if k in keys]
-    keys = first + [k for k in keys if k not in first]
-
-    def cell(v: Any) -> str:
-        if isinstance(v, float):
-            return "NaN" if math.isnan(v) else f"{v:.4g}"
-        return _e(v)
-
-    rows = [[cell(est.get(k, "")) for k in keys] for est in estimates]
-    return head + _table([_e(k) for k in keys], rows, numeric_from=0)
+    noise = next((e["sensor_noise_db"] for e in estimates if "sensor_noise_db" in e), None)
+    intro = ("<p>spallkit's estimator (<code>spallkit estimate</code>) applied to each "
+             "simulated record with the case file minus its defect: the size from the "
+             "vibration alone, against the true extent.")
+    if noise is not None:
+        intro += (f" Each record is given with white sensor noise {noise:g} dB below the "
+                  "signal (seeded), as an accelerometer would record it: the estimator "
+                  "compares the spectra of the ring-down after each event, and on a "
+                  "noise-free record those spectra have deep notches that no real sensor "
+                  "shows, which it would report as a poor fit.")
+    intro += "</p>"
+    rows = [[_ESTIMATE_LABELS.get(k, _e(k))] + [_estimate_cell(k, e.get(k)) for e in estimates]
+            for k in keys if k != "sensor_noise_db"]
+    names = [f"{e.get('true_extent_deg', float('nan')):g} deg defect" for e in estimates]
+    return head + intro + _table(["quantity", *names], rows, numeric_from=9)
 
 
 def case_rows(case) -> list[tuple[str, str, str, str]]:

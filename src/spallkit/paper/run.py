@@ -68,8 +68,10 @@ def paper_estimator(case, signals: xr.Dataset) -> dict:
     """Apply :func:`spallkit.estimator.estimate.estimate_defect` to a simulated record:
     the size estimate from the signal alone, with the case minus its defect.
 
-    Returns ``extent_deg``, ``confidence``, ``branch_k``, ``delta_t_ms``, ``ruled_out_deg``
-    and ``message`` (NaN values and the reason when the estimator refuses the record).
+    Returns ``extent_deg``, ``extent_interval_deg`` (90 %), ``confidence``, ``size_class``,
+    ``branch_k``, ``branch_probabilities``, ``delta_t_ms``, ``ruled_out_deg``, ``answer``
+    (in words), ``assembly`` and ``message`` (NaN values and the reason when the estimator
+    refuses the record).
     """
     from ..estimator.estimate import estimate_defect
     from ..estimator.recording import Signal
@@ -80,27 +82,49 @@ def paper_estimator(case, signals: xr.Dataset) -> dict:
         res = estimate_defect(sig, case)
     except SpallkitError as exc:
         return {"extent_deg": float("nan"), "confidence": float("nan"), "message": str(exc)}
+    d = res.to_dict()
     out = {"extent_deg": float("nan") if res.extent_deg is None else res.extent_deg,
+           "extent_interval_deg": d.get("extent_interval_deg"),
            "confidence": float("nan") if res.confidence is None else res.confidence,
+           "size_class": d.get("size_class"),
            "branch_k": -1 if res.order is None else res.order,
+           "branch_probabilities": d.get("branch_probabilities") or {},
            "delta_t_ms": float("nan") if res.delta_t_s is None else 1e3 * res.delta_t_s}
     ruled_out = [f"{c.extent_deg:.1f}" for c in res.candidates
                  if c.extent_deg != res.extent_deg and c.feasible][:4]
     out["ruled_out_deg"] = ", ".join(ruled_out)
+    out["answer"] = d.get("answer", "")
+    out["assembly"] = d.get("assembly", "")
     out["message"] = res.message
     return out
 
 
+#: Sensor noise added to the records the estimator is given, dB below the signal: a real
+#: accelerometer always has a noise floor, and the estimator needs one (on a noise-free
+#: record the ring-down spectra have deep nulls that its fit of level and floor cannot
+#: follow, and it then reports a poor fit). 30 dB is the quiet end of its benchmark.
+ESTIMATOR_SNR_DB = 30.0
+
+
 def _estimates(case, ds: xr.Dataset, estimator: Estimator, progress: Progress) -> list[dict]:
     """``estimator`` on each defect's simulated record, given the case without its defect."""
+    import numpy as np
+
     estimates = []
+    rng = np.random.default_rng(case.operating.seed)
     for k, name in enumerate(ds["defect"].values):
         progress(k / ds.sizes["defect"], f"estimating {name}")
         sig = ds[["ax_m_per_s2", "ay_m_per_s2"]].sel(defect=name).drop_vars(
             ["defect", "defect_extent_deg", "defect_start_rad", "defect_end_rad"])
-        sig.attrs = {"sample_rate_hz": float(ds.attrs["sample_rate_hz"])}
+        for var in ("ax_m_per_s2", "ay_m_per_s2"):  # the record as a sensor gives it
+            x = sig[var].values
+            noise = 10.0 ** (-ESTIMATOR_SNR_DB / 20.0) * float(np.std(x))
+            sig[var] = sig[var].copy(data=x + noise * rng.standard_normal(x.size))
+        sig.attrs = {"sample_rate_hz": float(ds.attrs["sample_rate_hz"]),
+                     "snr_db": ESTIMATOR_SNR_DB}
         est = dict(estimator(case.with_defect(None), sig))
         est["true_extent_deg"] = float(ds["defect_extent_deg"].sel(defect=name))
+        est["sensor_noise_db"] = ESTIMATOR_SNR_DB
         estimates.append(est)
     return estimates
 
@@ -159,7 +183,8 @@ def run_paper(
         ``estimator(case_without_defect, signals) -> dict`` with keys such as
         ``extent_deg`` (deg) and ``confidence``; ``signals`` holds ``ax_m_per_s2``,
         ``ay_m_per_s2`` (m/s^2) over ``time_s`` (s), shape ``(n_samples,)`` each, with
-        attribute ``sample_rate_hz``. Called once per defect; the results fill the
+        attribute ``sample_rate_hz``: the simulated record plus seeded white sensor noise
+        :data:`ESTIMATOR_SNR_DB` below it. Called once per defect; the results fill the
         report's "Estimator" section. :func:`paper_estimator` is spallkit's own.
 
     Returns
