@@ -170,9 +170,9 @@ def _stop(code: int, line: str | None) -> None:
 
 
 def _interrupted() -> None:
-    from .files import removed_stale
-
-    del removed_stale[:]
+    files = sys.modules.get("spallkit.files")
+    if files is not None:
+        del files.removed_stale[:]
     what = _state["interrupted"] or "no file was left half-written"
     sig = _state["signal"]
     _stop(143 if sig == "terminated" else 130, f"{sig}; {what}")
@@ -195,14 +195,47 @@ def run(app) -> None:
     old = signal.signal(signal.SIGTERM, _terminated) if main_thread else None
     try:
         _run(app)
+    except SystemExit as exc:
+        _hard_exit(exc.code)
+        raise
+    else:
+        _hard_exit(0)
     finally:
         if old is not None:  # e.g. when run in-process by tests
             signal.signal(signal.SIGTERM, old)
 
 
-def _run(app) -> None:
-    from .validation import one_line
+def _hard_exit(code) -> None:
+    """End the process at once, as mypy does: the interpreter's teardown (freeing numba's,
+    xarray's and the record's objects) costs ~0.25 s and writes nothing. Only when spallkit
+    is the program (not when a test or a notebook calls it) and no Dask cluster was used
+    (its exit handlers clean up)."""
+    main = sys.modules.get("__main__")
+    spec = getattr(main, "__spec__", None)
+    ours = (spec is not None and spec.name == "spallkit.__main__") or \
+        Path(getattr(main, "__file__", "") or "").name == "spallkit"
+    if not ours or "distributed" in sys.modules or threading.active_count() > 1:
+        return
+    for stream in (sys.stdout, sys.stderr):
+        try:
+            stream.flush()
+        except (OSError, ValueError):
+            pass
+    status = 0 if code is None else code if isinstance(code, int) else 1
+    os._exit(status)
 
+
+def one_line(text: str) -> str:
+    """``text`` with its line breaks escaped (as :func:`spallkit.validation.one_line`, which
+    imports pydantic: too slow for ``--help``)."""
+    return text.translate(_LINE_BREAKS)
+
+
+_LINE_BREAKS = str.maketrans({c: repr(c)[1:-1] for c in
+                              "\n\r\v\f\x1c\x1d\x1e\x85\u2028\u2029"})
+
+
+def _run(app) -> None:
     try:
         code = app(standalone_mode=False, prog_name="spallkit")
     except SpallkitError as exc:
@@ -241,8 +274,10 @@ def _run(app) -> None:
 
 
 def _note_stale() -> None:
-    from .files import removed_stale
-
+    files = sys.modules.get("spallkit.files")  # nothing to say if nothing was written
+    if files is None:
+        return
+    removed_stale = files.removed_stale
     for path in removed_stale:
         err.print(f"note: removed {path}, left by an interrupted run", markup=False,
                   highlight=False, soft_wrap=True)

@@ -22,7 +22,7 @@ from typing import Any
 import numpy as np
 
 from ..casefile import case_hash, parse_case
-from ..errors import CaseFileError
+from ..errors import CaseFileError, SpallkitError
 from ..validation import one_line
 from .compute import ChunkTask, point_dict
 from .spec import RandomAxis, SweepError, SweepSpec, numeric_case_keys, validate_spec
@@ -175,6 +175,8 @@ def plan_sweep(spec: SweepSpec | SweepPlan, *, source: str = "sweep",
     for i, row in enumerate(points):
         _check_point(base_data, keys, kinds, row, i, source)
     chunk = spec.chunk_size or _default_chunk_size(spec.compute, points.shape[0])
+    if spec.compute == "simulate":
+        _check_records(spec, base_data, keys, kinds, points, source)
     n_samples = 0
     if spec.store_signals:
         case = parse_case(point_dict(base_data, keys, kinds, points[0]))
@@ -210,6 +212,34 @@ def _read_base(spec: SweepSpec, src: str) -> tuple[str, dict[str, Any], bytes]:
     except tomllib.TOMLDecodeError as exc:
         raise SweepError(one_line(f"{src}: base = '{spec.base}': not valid TOML ({exc})")
                          ) from None
+
+
+def _check_records(spec: SweepSpec, base: dict[str, Any], keys: tuple[str, ...],
+                   kinds: tuple[type, ...], points: np.ndarray, src: str) -> None:
+    """Refuse simulated records that would be empty or aliased (as ``spallkit simulate``
+    does), for the shortest record and the lowest rate of the sweep, against the first
+    point's highest mode; before any work."""
+    from ..casetools import check_record
+
+    def setting(point: np.ndarray, key: str, given: float | None) -> float:
+        if given is not None:
+            return given
+        case = parse_case(point_dict(base, keys, kinds, point))
+        return getattr(case.simulation, key)
+
+    durations = [setting(p, "duration_s", spec.duration_s) for p in points[:1]]
+    rates = [setting(p, "sample_rate_hz", spec.sample_rate_hz) for p in points[:1]]
+    for j, key in enumerate(keys):  # an axis over the record settings: its extremes
+        if key == "simulation.duration_s" and spec.duration_s is None:
+            durations.append(float(points[:, j].min()))
+        if key == "simulation.sample_rate_hz" and spec.sample_rate_hz is None:
+            rates.append(float(points[:, j].min()))
+    case = parse_case(point_dict(base, keys, kinds, points[0]))
+    try:
+        check_record(case, min(durations), min(rates), duration_from="duration_s",
+                     rate_from="sample_rate_hz")
+    except SpallkitError as exc:
+        raise SweepError(f"{src}: {exc}") from None
 
 
 def _axis_values(spec: SweepSpec, key: str, kind: type, src: str) -> np.ndarray:
