@@ -218,3 +218,312 @@ def test_internal_error_exit_1_and_debug_traceback(monkeypatch, capsys, tmp_path
     assert "Traceback" not in err
     code, _, err = run(["--debug", "modes", str(case)], capsys)
     assert code == 1 and "Traceback" in err
+
+
+# --- issue 13: mistakes of every kind, each through the real command line ----------------
+#
+# Each entry runs `python -m spallkit ...` in its own process: exit code 2, one line
+# `error: ...` naming the problem, no traceback, no temporary file left, and the files the
+# user had are unchanged. Kinds: encoding, truncation, type, range, rate, destination.
+
+import os  # noqa: E402
+import subprocess  # noqa: E402
+from concurrent.futures import ThreadPoolExecutor  # noqa: E402
+from dataclasses import dataclass, field  # noqa: E402
+from pathlib import Path  # noqa: E402
+
+SRC = Path(__file__).resolve().parents[1] / "src"
+
+
+@dataclass
+class Mistake:
+    name: str
+    args: list  # placeholders: {case} the paper case, {unknown} it without [defect], {t} tmp
+    needle: str
+    files: dict = field(default_factory=dict)  # name -> bytes or str to create first
+    keep: tuple = ()  # files that must be unchanged afterwards
+
+
+def _latin1(text):
+    return ("# Prüfstand 3, Lager µ-Serie\n" + text).encode("latin-1")
+
+
+def _wav(rate=32768, n=4096, dtype=np.int16):
+    import io
+
+    import scipy.io.wavfile
+
+    buf = io.BytesIO()
+    x = np.random.default_rng(0).normal(size=n)
+    data = (1000 * x).astype(dtype) if dtype != np.float32 else x.astype(np.float32)
+    scipy.io.wavfile.write(buf, rate, data)
+    return buf.getvalue()
+
+
+def _npy(arr):
+    import io
+
+    buf = io.BytesIO()
+    np.save(buf, arr)
+    return buf.getvalue()
+
+
+def _npz(**arrays):
+    import io
+
+    buf = io.BytesIO()
+    np.savez(buf, **arrays)
+    return buf.getvalue()
+
+
+def _csv(header, n=2000, fs=FS, sep=",", time=True):
+    rng = np.random.default_rng(1)
+    rows = [sep.join(([f"{k / fs:.9e}"] if time else []) + [f"{v:.6e}" for v in
+                     rng.normal(size=2)]) for k in range(n)]
+    return ((header + "\n") if header else "") + "\n".join(rows) + "\n"
+
+
+def _sweep_nc():
+    import io
+
+    import xarray as xr
+
+    x = np.random.default_rng(2).normal(size=(3, 2000))
+    ds = xr.Dataset({"ax": (("point", "time_s"), x), "ay": (("point", "time_s"), x)},
+                    coords={"time_s": np.arange(2000) / FS})
+    buf = io.BytesIO()
+    ds.to_netcdf(buf, engine="scipy")  # netCDF-3 bytes in memory
+    return buf.getvalue()
+
+
+def _paper():
+    from spallkit.casefile import paper_case_text
+
+    return paper_case_text()
+
+
+def _edit(old, new):
+    return _paper().replace(old, new)
+
+
+P = _paper()
+U = _unknown(P)
+E = ["estimate", "{t}/noise.csv", "--case", "{unknown}"]
+NOISE = {"noise.csv": _csv("t,ax,ay")}
+S = "simulate"
+SWEEP = ('base = "{case}"\ncompute = "modes"\ncage_steps = 16\n[axes]\n'
+         '"operating.load_y_N" = [-300.0]\n')
+
+MISTAKES = [
+    # encoding and files that are not case files
+    Mistake("case latin-1", ["modes", "{t}/l1.toml"], "line 1, column 5: byte 0xfc is not UTF-8",
+            {"l1.toml": _latin1(P)}),
+    Mistake("simulate latin-1", [S, "{t}/l1.toml"], "not UTF-8", {"l1.toml": _latin1(P)}),
+    Mistake("estimate --case latin-1", [*E[:3], "{t}/l1.toml"], "not UTF-8",
+            {"l1.toml": _latin1(U), **NOISE}),
+    Mistake("paper --case latin-1", ["paper", "--out", "{t}/rep", "--case", "{t}/l1.toml"],
+            "not UTF-8", {"l1.toml": _latin1(P)}),
+    Mistake("case check latin-1", ["case", "check", "{t}/l1.toml"], "not UTF-8",
+            {"l1.toml": _latin1(P)}),
+    Mistake("case is binary", ["modes", "{t}/rec.toml"], "binary file", {"rec.toml": _wav()}),
+    Mistake("case is huge", ["modes", "{t}/big.toml"], "too large",
+            {"big.toml": "# " + "x" * 2_000_000 + "\n"}),
+    Mistake("case is a folder", ["modes", "{t}"], "is a folder"),
+    Mistake("case is empty", ["modes", "{t}/empty.toml"], "missing table", {"empty.toml": ""}),
+    Mistake("case check missing", ["case", "check", "{t}/none.toml"], "no such file"),
+    Mistake("case subcommand", ["case", "frobnicate"], "No such command"),
+    # physics and sizes
+    Mistake("K tiny", ["modes", "{t}/c.toml"], "load_deflection_factor = 1e-30",
+            {"c.toml": _edit("7.93e9", "1e-30")}),
+    Mistake("load huge", ["modes", "{t}/c.toml"], "load_y_N = -1000000000.0",
+            {"c.toml": _edit("load_y_N = -400.0", "load_y_N = -1e9")}),
+    Mistake("deflection above ball radius", ["modes", "{t}/c.toml"], "more than its radius",
+            {"c.toml": _edit("7.93e9", "1e6").replace("-400.0", "-2e6")}),
+    Mistake("mass tiny", ["modes", "{t}/c.toml"], "inner_mass_kg",
+            {"c.toml": _edit("inner_mass_kg = 0.3", "inner_mass_kg = 1e-30")}),
+    Mistake("support stiffness huge", ["modes", "{t}/c.toml"], "support_stiffness_y_N_per_m",
+            {"c.toml": _edit("support_stiffness_y_N_per_m = 740.2e3",
+                             "support_stiffness_y_N_per_m = 1e30")}),
+    Mistake("contact damping huge", ["modes", "{t}/c.toml"], "contact_damping_Ns_per_m",
+            {"c.toml": _edit("contact_damping_ratio = 1e-5\n", "").replace(
+                "# contact_damping_Ns_per_m = 158.1", "contact_damping_Ns_per_m = 1e30")}),
+    Mistake("radius and diameter", ["modes", "{t}/c.toml"], "not both",
+            {"c.toml": _edit("ball_radius_mm = 3.97", "ball_radius_mm = 3.97\n"
+                             "ball_diameter_mm = 7.94")}),
+    Mistake("negative diameter", ["modes", "{t}/c.toml"], "ball_diameter_mm = -7.94",
+            {"c.toml": _edit("ball_radius_mm = 3.97", "ball_diameter_mm = -7.94")}),
+    Mistake("pitch diameter too small", ["modes", "{t}/c.toml"], "must be smaller than",
+            {"c.toml": _edit("pitch_radius_mm = 19.66", "pitch_diameter_mm = 5.0")}),
+    Mistake("no ball size", ["modes", "{t}/c.toml"], "ball_diameter_mm",
+            {"c.toml": _edit("ball_radius_mm = 3.97\n", "")}),
+    # options: range and type
+    Mistake("--duration nan", [S, "{case}", "--duration", "nan"], "finite"),
+    Mistake("--duration inf", [S, "{case}", "--duration", "inf"], "finite"),
+    Mistake("--duration text", [S, "{case}", "--duration", "two"], "not a number"),
+    Mistake("--sample-rate nan", [S, "{case}", "--sample-rate", "nan"], "--sample-rate"),
+    Mistake("--sample-rate 1 aliased", [S, "{case}", "--sample-rate", "1"], "aliased"),
+    Mistake("case rate aliased", [S, "{t}/c.toml"], "[simulation] sample_rate_hz 100 Hz",
+            {"c.toml": _edit("sample_rate_hz = 32768", "sample_rate_hz = 100")}),
+    Mistake("--duration 1e-6 empty", [S, "{case}", "--duration", "1e-6"], "gives 1 sample"),
+    Mistake("record beyond memory", [S, "{case}", "--duration", "3600", "--sample-rate",
+                                     "1e7"], "GiB of memory"),
+    Mistake("--calibration nan", [*E, "--calibration", "nan"], "--calibration", NOISE),
+    Mistake("--depth-um nan", [*E, "--depth-um", "nan"], "--depth-um", NOISE),
+    Mistake("--center-deg inf", [*E, "--center-deg", "inf"], "--center-deg", NOISE),
+    # destinations
+    Mistake("--out under a file", [S, "{case}", "--out", "{t}/notes.txt/x.csv"],
+            "is a file, not a folder", {"notes.txt": "mine"}, keep=("notes.txt",)),
+    Mistake("--out is a folder", [S, "{case}", "--out", "{t}/dir.csv"], "is a folder",
+            {"dir.csv/keep": "mine"}, keep=("dir.csv/keep",)),
+    Mistake("--out read-only", [S, "{case}", "--duration", "600", "--out", "/sys/x.csv"],
+            "not writable"),
+    Mistake("--out a case file", [S, "{case}", "--out", "{t}/c.toml"], "suffix must be",
+            {"c.toml": P}, keep=("c.toml",)),
+    Mistake("--plot missing folder", [*E, "--plot", "{t}/no/x.png"], "does not exist", NOISE),
+    Mistake("--plot exists", [*E, "--plot", "{t}/x.png"], "--force",
+            {**NOISE, "x.png": "mine"}, keep=("x.png",)),
+    Mistake("--plot read-only", [*E, "--plot", "/sys/x.png"], "not writable", NOISE),
+    Mistake("sweep --out a file", ["sweep", "{t}/s.toml", "--out", "{t}/README.md"],
+            "is a file, not a folder", {"s.toml": SWEEP, "README.md": "# mine"},
+            keep=("README.md",)),
+    Mistake("sweep foreign sweep.nc", ["sweep", "{t}/s.toml", "--out", "{t}/res"],
+            "did not write", {"s.toml": SWEEP, "res/sweep.nc": "mine"},
+            keep=("res/sweep.nc",)),
+    Mistake("sweep foreign sweep.json", ["sweep", "{t}/s.toml", "--out", "{t}/res"],
+            "did not write", {"s.toml": SWEEP, "res/sweep.json": "{}"},
+            keep=("res/sweep.json",)),
+    Mistake("paper --out a file", ["paper", "--out", "{t}/notes.txt"], "is a file",
+            {"notes.txt": "mine"}, keep=("notes.txt",)),
+    Mistake("paper --out under a file", ["paper", "--out", "{t}/notes.txt/rep"], "is a file",
+            {"notes.txt": "mine"}, keep=("notes.txt",)),
+    Mistake("paper --out read-only", ["paper", "--out", "/sys/rep"], "/sys"),
+    # signals: truncation, type, rate, format
+    Mistake("wav cut in the data", [*E[:1], "{t}/cut.wav", *E[2:]], "truncated",
+            {"cut.wav": _wav()[:4000]}),
+    Mistake("wav cut in the header", [*E[:1], "{t}/cut.wav", *E[2:]], "header",
+            {"cut.wav": _wav()[:30]}),
+    Mistake("wav rate overridden", [*E[:1], "{t}/a.wav", *E[2:], "--sample-rate", "12000"],
+            "disagrees with the WAV header", {"a.wav": _wav()}),
+    Mistake("npz rate overridden", [*E[:1], "{t}/a.npz", *E[2:], "--sample-rate", "1000"],
+            "disagrees", {"a.npz": _npz(ay=np.ones(5000), sample_rate_hz=np.array([FS]))}),
+    Mistake("npy bool", [*E[:1], "{t}/a.npy", *E[2:], "--sample-rate", "1e4"],
+            "true/false", {"a.npy": _npy(np.ones(5000, dtype=bool))}),
+    Mistake("npy text", [*E[:1], "{t}/a.npy", *E[2:], "--sample-rate", "1e4"], "text",
+            {"a.npy": _npy(np.array(["1.0", "2.0"] * 100))}),
+    Mistake("npy complex", [*E[:1], "{t}/a.npy", *E[2:], "--sample-rate", "1e4"],
+            "complex", {"a.npy": _npy(np.ones(5000) * (1 + 1j))}),
+    Mistake("npy empty", [*E[:1], "{t}/a.npy", *E[2:], "--sample-rate", "1e4"],
+            "no samples", {"a.npy": _npy(np.zeros(0))}),
+    Mistake("npy 3-D", [*E[:1], "{t}/a.npy", *E[2:], "--sample-rate", "1e4"], "1-D or 2-D",
+            {"a.npy": _npy(np.ones((10, 10, 10)))}),
+    Mistake("npz without channels", [*E[:1], "{t}/a.npz", *E[2:], "--sample-rate", "1e4"],
+            "no 1-D member", {"a.npz": _npz(m=np.ones((20, 20)))}),
+    Mistake("npy truncated", [*E[:1], "{t}/a.npy", *E[2:], "--sample-rate", "1e4"],
+            "not a readable NumPy file", {"a.npy": _npy(np.ones(5000))[:300]}),
+    Mistake("csv named .wav", [*E[:1], "{t}/a.wav", *E[2:]], "its content is a text table",
+            {"a.wav": _csv("t,ax,ay")}),
+    Mistake("text named .mat", [*E[:1], "{t}/a.mat", *E[2:]], "its content is a text table",
+            {"a.mat": _csv("t,ax,ay")}),
+    Mistake("garbage .nc", [*E[:1], "{t}/a.nc", *E[2:]], "netCDF",
+            {"a.nc": bytes(range(256)) * 4}),
+    Mistake("sweep.nc as a record", [*E[:1], "{t}/sweep.nc", *E[2:]], "3 records",
+            {"sweep.nc": _sweep_nc()}),
+    Mistake("signal is a folder", [*E[:1], "{t}", *E[2:]], "is a folder"),
+    Mistake("unknown suffix", [*E[:1], "{t}/a.xyz", *E[2:]], "looks like a text table",
+            {"a.xyz": _csv("t,ax,ay")}),
+    Mistake("csv ragged", [*E[:1], "{t}/a.csv", *E[2:]], "data row 3 has 2 values",
+            {"a.csv": "t,ax,ay\n0,1,2\n1,2,3\n2,3\n"}),
+    Mistake("csv empty field", [*E[:1], "{t}/a.csv", *E[2:]], "an empty field",
+            {"a.csv": "t,ax,ay\n0,1,2\n1,,3\n"}),
+    Mistake("csv header unknown", [*E[:1], "{t}/a.csv", *E[2:]],
+            "--channel 't=Zeit,ax=Kanal 1,ay=Kanal 2'",
+            {"a.csv": _csv("Zeit;Kanal 1;Kanal 2", sep=";").replace(".", ",")}),
+    Mistake("csv in volts", [*E[:1], "{t}/a.csv", *E[2:]], "give --calibration",
+            {"a.csv": _csv("t [s],ax [V],ay [V]")}),
+    Mistake("csv in g and --calibration", [*E[:1], "{t}/a.csv", *E[2:], "--calibration",
+                                           "9.81"], "drop --calibration",
+            {"a.csv": _csv("t [s],ax [g],ay [g]")}),
+    Mistake("csv empty", [*E[:1], "{t}/a.csv", *E[2:]], "empty", {"a.csv": ""}),
+    Mistake("csv header only", [*E[:1], "{t}/a.csv", *E[2:]], "no numeric rows",
+            {"a.csv": "t,ax,ay\n"}),
+    Mistake("csv time with nan", [*E[:1], "{t}/a.csv", *E[2:]], "non-finite",
+            {"a.csv": _csv("t,ax,ay").replace("0.000000000e+00", "nan", 1)}),
+    Mistake("--channel t= missing", [*E, "--channel", "t=zeit"], "no channel 'zeit'", NOISE),
+    Mistake("--channel empty", [*E, "--channel", "ay="], "needs a column", NOISE),
+    Mistake("--channel unknown key", [*E, "--channel", "z=1"], "map to 'ax' or 'ay'", NOISE),
+    Mistake("time in ms, rate overridden", [*E[:1], "{t}/a.csv", *E[2:], "--sample-rate",
+                                            "1000"], "disagrees",
+            {"a.csv": _csv("t [ms],ax,ay", fs=FS / 1e3)}),
+]
+
+
+def _materialise(tmp: Path, m: Mistake) -> tuple[Path, list[str]]:
+    folder = tmp / "".join(c if c.isalnum() else "_" for c in m.name)
+    folder.mkdir()
+    (folder / "paper.toml").write_text(P, encoding="utf-8")
+    (folder / "unknown.toml").write_text(U, encoding="utf-8")
+    for name, content in m.files.items():
+        path = folder / name
+        path.parent.mkdir(parents=True, exist_ok=True)
+        content = content.replace("{case}", str(folder / "paper.toml")) \
+            if isinstance(content, str) else content
+        (path.write_bytes if isinstance(content, bytes) else path.write_text)(content)
+    args = [a.format(case=folder / "paper.toml", unknown=folder / "unknown.toml", t=folder)
+            for a in m.args]
+    return folder, args
+
+
+@pytest.fixture(scope="module")
+def mistakes_run(tmp_path_factory):
+    """Every mistake, each in its own `python -m spallkit` process, two at a time."""
+    tmp = tmp_path_factory.mktemp("mistakes")
+    env = dict(os.environ, PYTHONPATH=str(SRC) + os.pathsep + os.environ.get("PYTHONPATH", ""))
+    jobs = {m.name: _materialise(tmp, m) for m in MISTAKES}
+    before = {m.name: {k: (jobs[m.name][0] / k).read_bytes() for k in m.keep}
+              for m in MISTAKES}
+
+    def one(name):
+        folder, args = jobs[name]
+        r = subprocess.run([sys.executable, "-m", "spallkit", *args], capture_output=True,
+                           text=True, timeout=120, env=env, cwd=folder)
+        return name, r
+
+    with ThreadPoolExecutor(max_workers=2) as pool:
+        results = dict(pool.map(one, jobs))
+    return jobs, before, results
+
+
+def test_catalogue_is_large():
+    n = (len(CASE_MISTAKES) + len(SWEEP_MISTAKES) + len(signal_mistakes()) + 5 + 8 + 3
+         + len(MISTAKES))
+    assert n > 80, n
+
+
+@pytest.mark.parametrize("m", MISTAKES, ids=[m.name for m in MISTAKES])
+def test_mistake_through_the_command_line(mistakes_run, m):
+    if "/sys/" in " ".join(m.args) and os.access("/sys", os.W_OK) and \
+            Path("/sys").is_dir() and _writable("/sys"):
+        pytest.skip("/sys is writable here")
+    jobs, before, results = mistakes_run
+    folder, args = jobs[m.name]
+    r = results[m.name]
+    lines = r.stderr.strip().splitlines()
+    assert r.returncode == 2, (args, r.returncode, r.stderr[-2000:])
+    assert len(lines) == 1 and lines[0].startswith("error: "), r.stderr
+    assert m.needle in lines[0], (m.needle, lines[0])
+    assert "Traceback" not in r.stderr and r.stdout == ""
+    for name, content in before[m.name].items():
+        assert (folder / name).read_bytes() == content  # nothing the user had is lost
+    assert not list(folder.rglob("*.part"))
+
+
+def _writable(folder: str) -> bool:
+    import tempfile
+
+    try:
+        fd, name = tempfile.mkstemp(dir=folder)
+    except OSError:
+        return False
+    os.close(fd)
+    os.unlink(name)
+    return True

@@ -206,7 +206,6 @@ def estimate(
 ) -> None:
     """Estimate the size of an outer-race defect from a housing vibration record."""
     from .casefile import load_case
-    from .estimator.estimate import estimate_defect
     from .estimator.recording import read_signal
 
     if plot_file is not None:
@@ -217,6 +216,8 @@ def estimate(
     case = load_case(case_file)
     signal = read_signal(signal_file, sample_rate_hz=sample_rate, channel=channel,
                          calibration=calibration)
+    from .estimator.estimate import estimate_defect  # after the cheap checks of the inputs
+
     center = None if center_deg is None else math.radians(center_deg)
     depth = None if depth_um is None else depth_um * 1e-6
     result = estimate_defect(signal, case, center_rad=center, depth_m=depth)

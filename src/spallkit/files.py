@@ -382,6 +382,8 @@ def cf_attributes(ds: xr.Dataset) -> xr.Dataset:
         attrs = ds[name].attrs
         if not attrs.get("long_name"):
             attrs["long_name"] = long_name_of(str(name))
+        if ds[name].dtype.kind in "iu" and "units" not in attrs:
+            attrs["units"] = "1"  # an index or a count (CF: dimensionless)
         if name == "time_s":
             attrs.setdefault("standard_name", "time")
             attrs.setdefault("axis", "T")
