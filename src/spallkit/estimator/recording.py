@@ -172,8 +172,11 @@ def read_signal(
         raise SignalError(f"--calibration {calibration!r} must be a finite non-zero factor")
     cols = read_columns(path)
     mapping = parse_channel_map(channel)
+    wanted_t = mapping.get("t", "")
+    if wanted_t.isdigit() and cols.order and 1 <= int(wanted_t) <= len(cols.order):
+        wanted_t = cols.order[int(wanted_t) - 1]  # a column number: its name
     same = cols.time_name is not None and "t" in mapping and simple(split_unit(
-        mapping["t"])[0]) == simple(split_unit(cols.time_name)[0])
+        wanted_t)[0]) == simple(split_unit(cols.time_name)[0])
     if "t" in mapping and not same:
         name = _pick(path, cols, mapping["t"], "t")
         cols.time_s, cols.time_name = cols.data.pop(name), name

@@ -1,0 +1,159 @@
+"""Issue 13 through the real command line: help texts (item 11), start-up (item 17), the
+checks before work (items 3, 4, 13), case template/check (item 18) and netCDF outputs
+(items 14, 22)."""
+
+from __future__ import annotations
+
+import json
+import os
+import subprocess
+import sys
+import time
+import tomllib
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from spallkit.casefile import paper_case_text, parse_case
+
+SRC = Path(__file__).resolve().parents[1] / "src"
+ENV = dict(os.environ, PYTHONPATH=str(SRC) + os.pathsep + os.environ.get("PYTHONPATH", ""))
+
+
+def run(*args, cwd=None, timeout=300, python=()):
+    return subprocess.run([sys.executable, *python, "-m", "spallkit", *map(str, args)],
+                          capture_output=True, text=True, env=ENV, cwd=cwd, timeout=timeout)
+
+
+@pytest.fixture
+def case(tmp_path) -> Path:
+    p = tmp_path / "paper.toml"
+    p.write_text(paper_case_text(), encoding="utf-8")
+    return p
+
+
+def test_help_keeps_literal_brackets_and_has_no_stray_spaces():
+    est = run("estimate", "--help")
+    assert est.returncode == 0 and "[defect]" in est.stdout
+    sweep = run("sweep", "--help")
+    text = " ".join(sweep.stdout.split())
+    assert "[default: start a local cluster]" in text and "[default: one per core]" in text
+    for stray in (" .", " ;", " ,"):
+        assert stray not in text, stray
+
+
+def test_help_imports_neither_numpy_nor_pydantic():
+    r = run("--help", python=("-X", "importtime"))
+    assert r.returncode == 0
+    imported = {line.split("|")[-1].strip() for line in r.stderr.splitlines()}
+    assert not {"numpy", "pydantic", "xarray", "numba", "spallkit.sweep"} & imported
+
+
+def test_help_is_fast():
+    run("--help")  # warm the file cache
+    t0 = time.perf_counter()
+    r = run("--help")
+    took = time.perf_counter() - t0
+    assert r.returncode == 0 and took < 1.0, took  # target 0.3 s; generous on a busy CI
+
+
+def test_simulate_destination_checked_before_any_work(case, tmp_path):
+    if os.access("/sys", os.W_OK) and Path("/sys/x.csv").parent.is_dir():
+        try:
+            Path("/sys/.probe").touch()
+            Path("/sys/.probe").unlink()
+            pytest.skip("/sys is writable here")
+        except OSError:
+            pass
+    t0 = time.perf_counter()
+    r = run("simulate", case, "--duration", "3000", "--out", "/sys/x.csv")
+    assert r.returncode == 2 and "not writable" in r.stderr
+    assert time.perf_counter() - t0 < 30  # 3000 s of signal would take minutes
+
+
+def test_sweep_refuses_foreign_outputs_then_force_replaces_them(case, tmp_path):
+    sweep = tmp_path / "s.toml"
+    sweep.write_text(f'base = "{case}"\ncompute = "modes"\ncage_steps = 16\n[axes]\n'
+                     '"operating.load_y_N" = [-300.0, -600.0]\n')
+    out = tmp_path / "res"
+    out.mkdir()
+    (out / "sweep.nc").write_text("my own results")
+    r = run("sweep", sweep, "--out", out, "--scheduler", "synchronous")
+    assert r.returncode == 2 and "--force" in r.stderr
+    assert (out / "sweep.nc").read_text() == "my own results"
+    r = run("sweep", sweep, "--out", out, "--scheduler", "synchronous", "--force")
+    assert r.returncode == 0, r.stderr
+    import xarray as xr
+
+    with xr.open_dataset(out / "sweep.nc") as ds:
+        assert ds.sizes["operating.load_y_N"] == 2
+        for name in [*ds.data_vars, *ds.coords]:  # item 22: CF attributes
+            assert ds[name].attrs.get("long_name"), name
+        assert ds.attrs["Conventions"].startswith("CF-")
+    # a rerun of the same sweep is ours now: refused only for want of --resume
+    r = run("sweep", sweep, "--out", out, "--scheduler", "synchronous")
+    assert r.returncode == 2 and "--resume" in r.stderr
+
+
+def test_simulated_netcdf_is_cf_labelled_and_compact(case, tmp_path):
+    out = tmp_path / "sig.nc"
+    r = run("simulate", case, "--duration", "0.5", "--out", out)
+    assert r.returncode == 0, r.stderr
+    import xarray as xr
+
+    with xr.open_dataset(out) as ds:
+        for name in [*ds.data_vars, *ds.coords]:
+            assert ds[name].attrs.get("long_name") and ds[name].attrs.get("units"), name
+        assert ds["time_s"].attrs["standard_name"] == "time"
+        assert ds["ay"].attrs["long_name"].startswith("housing acceleration")
+        raw = sum(v.nbytes for v in ds.data_vars.values())
+        # compressed and kept to 10 significant digits (as the CSV): a third smaller at least
+        assert out.stat().st_size < 0.5 * raw
+        res = ds["ay"].values
+    from spallkit.casefile import load_case
+    from spallkit.model.dynamics import simulate
+
+    want = simulate(load_case(case), duration_s=0.5).sensor_acceleration[:, 1]
+    assert np.allclose(res, want, rtol=1e-9, atol=1e-9 * np.abs(want).max())
+
+
+def test_case_template_is_a_valid_annotated_case():
+    r = run("case", "template")
+    assert r.returncode == 0
+    case = parse_case(tomllib.loads(r.stdout))
+    assert case.bearing.n_balls == 9 and case.defect is not None
+    from spallkit.casefile import CaseFile
+
+    for table, field in CaseFile.model_fields.items():
+        if table == "calibration":
+            continue
+        model = [a for a in getattr(field.annotation, "__args__", (field.annotation,))
+                 if a is not type(None)][0]
+        assert f"[{table}]" in r.stdout, table
+        for key in model.model_fields:
+            assert f"{key} =" in r.stdout, (table, key)
+    assert "ball_diameter_mm" in r.stdout and "range" in r.stdout
+
+
+def test_case_check_prints_what_a_case_implies(case, tmp_path):
+    diam = tmp_path / "diameters.toml"
+    diam.write_text(case.read_text().replace("ball_radius_mm = 3.97", "ball_diameter_mm = 7.94")
+                    .replace("pitch_radius_mm = 19.66", "pitch_diameter_mm = 39.32"))
+    r = run("case", "check", diam, "--json")
+    assert r.returncode == 0, r.stderr
+    rep = json.loads(r.stdout)
+    f = rep["frequencies_hz"]
+    assert f["cage (FTF)"] == pytest.approx(7.98, abs=0.01)
+    assert f["BPFO"] == pytest.approx(71.8, abs=0.1) and f["BPFI"] > f["BPFO"]
+    assert f["BSF (ball spin)"] > 0
+    st = rep["static_load"]
+    assert sum(q * np.sin(np.radians(a)) for q, a in zip(st["load_N"], st["ball_angle_deg"],
+                                                           strict=True)) == pytest.approx(-400)
+    assert rep["balls_in_defect"] == {"min": 0, "max": 1}
+    text = run("case", "check", case)
+    assert text.returncode == 0 and "BPFO 71.83 Hz" in text.stdout and "Q_max" in text.stdout
+    # diameters are the same bearing as radii
+    from spallkit.casefile import load_case
+
+    assert load_case(diam).bearing == load_case(case).bearing
