@@ -85,13 +85,8 @@ class BearingTable(_Table):
             raise ValueError(f"missing key '{radius}' (or '{diameter}')")
         return (radius, r) if r is not None else (diameter, 0.5 * d)
 
-    @property
-    def ball_mm(self) -> float:
-        return self._pair("ball_radius_mm", "ball_diameter_mm")[1]
-
-    @property
-    def pitch_mm(self) -> float:
-        return self._pair("pitch_radius_mm", "pitch_diameter_mm")[1]
+    ball_mm = property(lambda self: self._pair("ball_radius_mm", "ball_diameter_mm")[1])
+    pitch_mm = property(lambda self: self._pair("pitch_radius_mm", "pitch_diameter_mm")[1])
 
     @model_validator(mode="after")
     def _geometry(self) -> BearingTable:
@@ -102,8 +97,7 @@ class BearingTable(_Table):
             raise ValueError(f"{ball_key} = {given_b} must be smaller than {pitch_key} = "
                              f"{given_p}")
         # Balls of radius R_b on a pitch circle R_p overlap unless R_b <= R_p sin(pi / N_b).
-        limit = r_p * math.sin(math.pi / self.n_balls) * (2.0 if "diameter" in ball_key
-                                                          else 1.0)
+        limit = r_p * math.sin(math.pi / self.n_balls) * (2.0 if "diam" in ball_key else 1.0)
         if given_b > limit * (1 + 1e-12):
             raise ValueError(
                 f"{ball_key} = {given_b}: {self.n_balls} balls overlap on a pitch radius of "

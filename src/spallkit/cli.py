@@ -39,6 +39,8 @@ app = typer.Typer(
 case_app = typer.Typer(help="Case files: an annotated template, and a check of a case.",
                        no_args_is_help=True, rich_markup_mode=None)
 app.add_typer(case_app, name="case")
+
+
 @app.callback()
 def _root(
     debug: Annotated[bool, typer.Option("--debug", help="Show tracebacks of internal errors.")]
@@ -182,8 +184,10 @@ def estimate(
                                                       metavar="HZ", help="Hz, "
                                                       "when the file has no time column or "
                                                       "rate.")] = None,
-    channel: Annotated[str | None, typer.Option("--channel", help="Channel mapping, e.g. "
-                                                "'ay=X097_DE_time' or 'ax=2,ay=3'.")] = None,
+    channel: Annotated[str | None, typer.Option("--channel", help="Channel mapping by name "
+                                                "or column number, e.g. 'ay=X097_DE_time', "
+                                                "'ax=2,ay=3' or 't=Zeit,ay=Kanal 2'.")]
+    = None,
     calibration: Annotated[float | None, typer.Option("--calibration", parser=_number(),
                                                       metavar="FACTOR", help="(m/s^2) per "
                                                       "file unit, e.g. 9.81 for g [default: "
