@@ -111,9 +111,14 @@ BAD = [
                                               r"than or equal to 0.001; allowed range "
                                               r"\[0.001, 100000.0\]"),
     (_set("defect", "extent_deg", 360.0), r"\[defect\] extent_deg = 360.0: .*allowed range "
-                                          r"\(0, 360\)"),
-    (_set("defect", "extent_deg", 0.0), r"extent_deg = 0.0: .*\(0, 360\)"),
-    (_set("defect", "depth_um", 0.0), r"\[defect\] depth_um = 0.0: .*greater than 0"),
+                                          r"\[0.01, 360\)"),
+    (_set("defect", "extent_deg", 0.0), r"extent_deg = 0.0: .*\[0.01, 360\)"),
+    (_set("defect", "depth_um", 0.0), r"\[defect\] depth_um = 0.0: .*greater than or equal "
+                                      r"to 0.01"),
+    (_set("operating", "shaft_speed_hz", 1e-30), r"shaft_speed_hz = 1e-30: .*\[0.01, 2000\]"),
+    (_set("operating", "load_y_N", -1e-300), r"practically unloaded"),
+    (lambda d: d["bearing"].update(clearance_um=-900.0, ball_radius_mm=0.5),
+     r"more than its radius"),  # a preload of 0.9 mm on a 0.5 mm ball
     (_set("bearing", "n_balls", 0), r"\[bearing\] n_balls = 0: .*allowed range \[3, 100\]"),
     (_set("bearing", "n_balls", 9.5), r"n_balls = 9.5: .*valid integer"),
     (_set("bearing", "ball_radius_mm", "3.97"), r"ball_radius_mm = '3.97': .*valid number"),

@@ -45,6 +45,8 @@ from .model.params import (
 from .validation import Wording, describe_error, one_line
 
 MM, UM, DEG = 1e-3, 1e-6, math.pi / 180.0
+#: Smallest load magnitude: below it a bearing is unloaded (even a shaft's weight is more).
+MIN_LOAD_N = 0.01
 
 
 def _si_default(cls: type, name: str, unit: float = 1.0) -> Any:
@@ -57,7 +59,6 @@ def _si_default(cls: type, name: str, unit: float = 1.0) -> Any:
 
 
 Finite = Field(allow_inf_nan=False)
-Positive = Annotated[float, Gt(0), Field(allow_inf_nan=False)]
 
 
 class _Table(BaseModel):
@@ -157,7 +158,7 @@ class DampingTable(_Table):
 
 
 class OperatingTable(_Table):
-    shaft_speed_hz: Annotated[float, Gt(0), Le(2000), Field(allow_inf_nan=False)]
+    shaft_speed_hz: Annotated[float, Ge(0.01), Le(2000), Finite]  # 0.6 rpm to 120,000 rpm
     load_x_N: Load = 0.0
     load_y_N: Load = 0.0
     slip_percent: Annotated[float, Ge(0), Le(10), Field(allow_inf_nan=False)] = _si_default(
@@ -170,6 +171,11 @@ class OperatingTable(_Table):
             raise ValueError(
                 "load_x_N and load_y_N are both 0: an unloaded bearing has no load zone; "
                 "give a radial load, e.g. load_y_N = -400.0")
+        if math.hypot(self.load_x_N, self.load_y_N) < MIN_LOAD_N:
+            raise ValueError(
+                f"load_x_N = {self.load_x_N}, load_y_N = {self.load_y_N}: a load below "
+                f"{MIN_LOAD_N} N leaves the bearing practically unloaded (no load zone); "
+                "give a radial load, e.g. load_y_N = -400.0")
         return self
 
     def to_si(self) -> OperatingPoint:
@@ -179,8 +185,8 @@ class OperatingTable(_Table):
 class DefectTable(_Table):
     race: Literal["outer", "inner"] = _si_default(SquareDefect, "race")
     shape: Literal["square", "tabulated"] = "square"
-    extent_deg: Annotated[float, Gt(0), Lt(360), Field(allow_inf_nan=False)] | None = None
-    depth_um: Annotated[float, Gt(0), Lt(10000), Field(allow_inf_nan=False)] | None = None
+    extent_deg: Annotated[float, Ge(0.01), Lt(360), Finite] | None = None
+    depth_um: Annotated[float, Ge(0.01), Lt(10000), Finite] | None = None  # 10 nm: roughness
     center_deg: Annotated[float, Ge(-360), Le(360), Field(allow_inf_nan=False)] = 270.0
     profile_angle_deg: list[Annotated[float, Ge(-180), Le(180), Finite]] | None = None
     profile_depth_um: list[Annotated[float, Ge(0), Lt(10000), Finite]] | None = None
@@ -237,8 +243,8 @@ class SimulationTable(_Table):
 
 class ResonatorTable(_Table):
     enabled: bool = True
-    mass_kg: Annotated[float, Gt(0), Le(100), Finite] = _si_default(Resonator, "mass_kg")
-    frequency_hz: Annotated[float, Gt(0), Le(1e6), Finite] = _si_default(
+    mass_kg: Annotated[float, Ge(1e-4), Le(100), Finite] = _si_default(Resonator, "mass_kg")
+    frequency_hz: Annotated[float, Ge(1.0), Le(1e6), Finite] = _si_default(
         Resonator, "frequency_hz")
     damping_ratio: Annotated[float, Gt(0), Lt(1), Finite] = _si_default(
         Resonator, "damping_ratio")
@@ -253,7 +259,8 @@ class ResonatorTable(_Table):
 class SpectrumTable(_Table):
     window: Literal["hann", "hamming", "blackman", "boxcar", "flattop"] = _si_default(
         SpectrumSettings, "window")
-    resolution_hz: Positive = _si_default(SpectrumSettings, "resolution_hz")
+    resolution_hz: Annotated[float, Ge(0.01), Le(1e5), Finite] = _si_default(
+        SpectrumSettings, "resolution_hz")
 
     def to_si(self) -> SpectrumSettings:
         return SpectrumSettings(**self.model_dump())
@@ -328,7 +335,9 @@ class CaseFile(_Table):
         # load) has no equilibrium worth computing: its modes come out at 0 Hz.
         b, op = self.bearing, self.operating
         load = math.hypot(op.load_x_N, op.load_y_N)
-        delta = reference_deflection(load, b.n_balls, b.load_deflection_factor)
+        # a preload (negative clearance) presses every ball in by that much more
+        delta = reference_deflection(load, b.n_balls, b.load_deflection_factor) + max(
+            -b.clearance_um * UM, 0.0)
         if delta > b.ball_mm * MM:
             raise ValueError(
                 f"[operating] a load of {load:.4g} N with [bearing] load_deflection_factor = "

@@ -245,6 +245,10 @@ def _sample_rate(path: Path, cols: Columns, fs_given: float | None) -> float:
         if np.max(np.abs(t - (intercept + slope * k))) > 0.1 * slope:
             raise SignalError(f"{path}: the time column is not uniform (steps from "
                               f"{d.min():.3g} to {d.max():.3g} s); resample it first")
+        if 1.0 / slope < 100.0 and fs_given is None and cols.rate_hz is None:
+            raise SignalError(f"{path}: the time column gives {1.0 / slope:.4g} Hz, far too "
+                              "low for bearing vibration; if it is in milliseconds, name it "
+                              "'t [ms]' in the header (or drop it and give --sample-rate)")
         sources.append((1.0 / slope, "the time column"))
     if cols.rate_hz is not None:
         sources.append((cols.rate_hz, cols.rate_source))

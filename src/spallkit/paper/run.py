@@ -106,6 +106,22 @@ def paper_estimator(case, signals: xr.Dataset) -> dict:
 ESTIMATOR_SNR_DB = 30.0
 
 
+def _check_settings(case, settings) -> None:
+    """Refuse records that would be empty or aliased, and spectra finer than the record
+    can resolve, before anything is computed or written."""
+    from ..casetools import check_record
+
+    check_record(case, settings.duration_s, settings.sample_rate_hz,
+                 duration_from="[simulation] duration_s" + (" (--quick)" if settings.quick
+                                                             else ""),
+                 rate_from="[simulation] sample_rate_hz")
+    if settings.duration_s * settings.resolution_hz < 1.0:
+        raise SpallkitError(
+            f"[spectrum] resolution_hz = {settings.resolution_hz:g} needs records of at "
+            f"least {1.0 / settings.resolution_hz:.3g} s, and these are "
+            f"{settings.duration_s:g} s; choose a coarser resolution or a longer record")
+
+
 def _estimates(case, ds: xr.Dataset, estimator: Estimator, progress: Progress) -> list[dict]:
     """``estimator`` on each defect's simulated record, given the case without its defect."""
     import numpy as np
@@ -236,6 +252,7 @@ def run_paper(
         text = read_case_text(case_file)
     settings = paper_settings(case, quick=quick)
     study_defects(case)  # fail on an unsupported defect before touching the folder
+    _check_settings(case, settings)
     prepare_out_dir(out_dir, force=force)
 
     stage = split_progress(progress, {"compute": 5.0, "estimator": 0.5 if estimator else 0.0,
