@@ -90,7 +90,9 @@ def kind_of(path: Path) -> str:
     by_content = next((k for magic, k in _MAGIC if head.startswith(magic)), None)
     if by_content is None:
         utf16 = head.startswith((b"\xff\xfe", b"\xfe\xff"))
-        by_content = "binary" if b"\0" in head and not utf16 else "text"
+        # text has no control bytes but tab, line breaks and form feed (any encoding)
+        control = any(b < 32 and b not in (9, 10, 12, 13) for b in head)
+        by_content = "binary" if control and not utf16 else "text"
     by_name = _SUFFIX.get(path.suffix.lower())
     if by_name == "mat" and by_content == "binary":  # MATLAB v4 files have no text header
         return "mat"

@@ -104,7 +104,11 @@ def _uniform_time(t: np.ndarray) -> bool:
 def _choose(path: Path, cols: Columns, mapping: dict[str, str]) -> dict[str, str]:
     """Which column is ``ax`` and which ``ay``: by ``--channel``, by name, or by position."""
     if mapping:
-        return {k: _pick(path, cols, v, k) for k, v in mapping.items() if k != "t"}
+        chosen = {k: _pick(path, cols, v, k) for k, v in mapping.items() if k != "t"}
+        if len(set(chosen.values())) < len(chosen):
+            raise SignalError(f"--channel: ax and ay are the same column "
+                              f"{next(iter(chosen.values()))!r}; give two columns")
+        return chosen
     by_name = {}
     for key, known, axis in (("ax", AX_NAMES, "x"), ("ay", AY_NAMES, "y")):
         hits = [n for n in cols.data if simple(split_unit(n)[0]) in known]
