@@ -223,7 +223,7 @@ AXIS = '"defect.extent_deg" = [10.0, 20.0]\n'
      "axis 'defect.extent_deg' num = 0: num = 0 makes an empty axis"),
     ("[axes]\n", "[axes] is empty"),
     ('[axes]\n"defect.extent_deg" = [10.0, 400.0]\n', "axis 'defect.extent_deg' = 400.0: "
-     "[defect] extent_deg = 400.0: input should be less than 360; allowed range (0, 360)"),
+     "[defect] extent_deg = 400.0: input should be less than 360; allowed range [0.01, 360)"),
     ('[axes]\n"defect.extent_deg" = { random = "uniform", low = 5.0, high = 400.0, num = 50 }'
      "\n", "axis 'defect.extent_deg' = 3"),
     ('[axes]\n"bearing.n_balls" = [9, 2]\n', "axis 'bearing.n_balls' = 2: [bearing] n_balls"),
