@@ -68,8 +68,10 @@ def paper_estimator(case, signals: xr.Dataset) -> dict:
     """Apply :func:`spallkit.estimator.estimate.estimate_defect` to a simulated record:
     the size estimate from the signal alone, with the case minus its defect.
 
-    Returns ``extent_deg``, ``confidence``, ``branch_k``, ``delta_t_ms``, ``ruled_out_deg``
-    and ``message`` (NaN values and the reason when the estimator refuses the record).
+    Returns ``extent_deg``, ``extent_interval_deg`` (90 %), ``confidence``, ``size_class``,
+    ``branch_k``, ``branch_probabilities``, ``delta_t_ms``, ``ruled_out_deg``, ``answer``
+    (in words), ``assembly`` and ``message`` (NaN values and the reason when the estimator
+    refuses the record).
     """
     from ..estimator.estimate import estimate_defect
     from ..estimator.recording import Signal
@@ -80,27 +82,65 @@ def paper_estimator(case, signals: xr.Dataset) -> dict:
         res = estimate_defect(sig, case)
     except SpallkitError as exc:
         return {"extent_deg": float("nan"), "confidence": float("nan"), "message": str(exc)}
+    d = res.to_dict()
     out = {"extent_deg": float("nan") if res.extent_deg is None else res.extent_deg,
+           "extent_interval_deg": d.get("extent_interval_deg"),
            "confidence": float("nan") if res.confidence is None else res.confidence,
+           "size_class": d.get("size_class"),
            "branch_k": -1 if res.order is None else res.order,
+           "branch_probabilities": d.get("branch_probabilities") or {},
            "delta_t_ms": float("nan") if res.delta_t_s is None else 1e3 * res.delta_t_s}
     ruled_out = [f"{c.extent_deg:.1f}" for c in res.candidates
                  if c.extent_deg != res.extent_deg and c.feasible][:4]
     out["ruled_out_deg"] = ", ".join(ruled_out)
+    out["answer"] = d.get("answer", "")
+    out["assembly"] = d.get("assembly", "")
     out["message"] = res.message
     return out
 
 
+#: Sensor noise added to the records the estimator is given, dB below the signal: a real
+#: accelerometer always has a noise floor, and the estimator needs one (on a noise-free
+#: record the ring-down spectra have deep nulls that its fit of level and floor cannot
+#: follow, and it then reports a poor fit). 30 dB is the quiet end of its benchmark.
+ESTIMATOR_SNR_DB = 30.0
+
+
+def _check_settings(case, settings) -> None:
+    """Refuse records that would be empty or aliased, and spectra finer than the record
+    can resolve, before anything is computed or written."""
+    from ..casetools import check_record
+
+    check_record(case, settings.duration_s, settings.sample_rate_hz,
+                 duration_from="[simulation] duration_s" + (" (--quick)" if settings.quick
+                                                             else ""),
+                 rate_from="[simulation] sample_rate_hz")
+    if settings.duration_s * settings.resolution_hz < 1.0:
+        raise SpallkitError(
+            f"[spectrum] resolution_hz = {settings.resolution_hz:g} needs records of at "
+            f"least {1.0 / settings.resolution_hz:.3g} s, and these are "
+            f"{settings.duration_s:g} s; choose a coarser resolution or a longer record")
+
+
 def _estimates(case, ds: xr.Dataset, estimator: Estimator, progress: Progress) -> list[dict]:
     """``estimator`` on each defect's simulated record, given the case without its defect."""
+    import numpy as np
+
     estimates = []
+    rng = np.random.default_rng(case.operating.seed)
     for k, name in enumerate(ds["defect"].values):
         progress(k / ds.sizes["defect"], f"estimating {name}")
         sig = ds[["ax_m_per_s2", "ay_m_per_s2"]].sel(defect=name).drop_vars(
             ["defect", "defect_extent_deg", "defect_start_rad", "defect_end_rad"])
-        sig.attrs = {"sample_rate_hz": float(ds.attrs["sample_rate_hz"])}
+        for var in ("ax_m_per_s2", "ay_m_per_s2"):  # the record as a sensor gives it
+            x = sig[var].values
+            noise = 10.0 ** (-ESTIMATOR_SNR_DB / 20.0) * float(np.std(x))
+            sig[var] = sig[var].copy(data=x + noise * rng.standard_normal(x.size))
+        sig.attrs = {"sample_rate_hz": float(ds.attrs["sample_rate_hz"]),
+                     "snr_db": ESTIMATOR_SNR_DB}
         est = dict(estimator(case.with_defect(None), sig))
         est["true_extent_deg"] = float(ds["defect_extent_deg"].sel(defect=name))
+        est["sensor_noise_db"] = ESTIMATOR_SNR_DB
         estimates.append(est)
     return estimates
 
@@ -159,7 +199,8 @@ def run_paper(
         ``estimator(case_without_defect, signals) -> dict`` with keys such as
         ``extent_deg`` (deg) and ``confidence``; ``signals`` holds ``ax_m_per_s2``,
         ``ay_m_per_s2`` (m/s^2) over ``time_s`` (s), shape ``(n_samples,)`` each, with
-        attribute ``sample_rate_hz``. Called once per defect; the results fill the
+        attribute ``sample_rate_hz``: the simulated record plus seeded white sensor noise
+        :data:`ESTIMATOR_SNR_DB` below it. Called once per defect; the results fill the
         report's "Estimator" section. :func:`paper_estimator` is spallkit's own.
 
     Returns
@@ -195,7 +236,7 @@ def run_paper(
     9
     """
     from .. import __version__
-    from ..casefile import case_hash, load_case, paper_case, paper_case_text
+    from ..casefile import case_hash, load_case, paper_case, paper_case_text, read_case_text
     from ..files import atomic_write, write_netcdf
     from .report import case_rows, render_report
 
@@ -204,11 +245,14 @@ def run_paper(
     if case_file is None:
         raw, case, source = paper_case_text().encode("utf-8"), paper_case(), \
             "paper.toml (packaged)"
+        text = paper_case_text()
     else:
         case = load_case(case_file)
         raw, source = Path(case_file).read_bytes(), str(case_file)
+        text = read_case_text(case_file)
     settings = paper_settings(case, quick=quick)
     study_defects(case)  # fail on an unsupported defect before touching the folder
+    _check_settings(case, settings)
     prepare_out_dir(out_dir, force=force)
 
     stage = split_progress(progress, {"compute": 5.0, "estimator": 0.5 if estimator else 0.0,
@@ -246,7 +290,7 @@ def run_paper(
 
     stage["write"](0.5, "writing results.nc")
     ds.attrs.update(spallkit_version=__version__, case_sha256=case_hash(raw),
-                    case_file=source, case_toml=raw.decode("utf-8"), created_utc=created,
+                    case_file=source, case_toml=text, created_utc=created,
                     title="spallkit paper: case study of the seed paper, Section 4")
     write_netcdf(out_dir / "results.nc", ds)
     summary["timing_s"]["total"] = time.perf_counter() - start

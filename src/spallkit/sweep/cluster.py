@@ -13,6 +13,7 @@ import importlib.util
 import json
 import logging
 import os
+import signal
 import uuid
 from collections.abc import Callable, Iterable, Iterator
 from dataclasses import dataclass
@@ -51,24 +52,25 @@ def connect(scheduler: str | None, workers: int | None) -> Iterator[Connection]:
         version of it.
     """
     client, cluster = _open(scheduler, workers)
-    failed = False
+    pids = _worker_pids(client) if cluster is not None else []
     try:
         # without bokeh a local dashboard page only says "install bokeh": do not advertise it
         dashboard = _dashboard(client) if cluster is None or _has_bokeh() else None
         yield Connection(client, dashboard)
-    except BaseException:
-        failed = True
+    except KeyboardInterrupt:
+        # Ctrl-C: end at once and quietly. The local workers' chunks in flight are lost
+        # anyway (every chunk on disk is whole), so they are stopped, not waited for.
+        _quiet()
+        for pid in pids:
+            with contextlib.suppress(OSError):
+                os.kill(pid, signal.SIGKILL)
         raise
     finally:
-        # After Ctrl-C or an error the workers may be busy; their shutdown warnings ("still
-        # alive after 4 s, killing") would bury the one line that says what happened.
-        logging.disable(logging.WARNING if failed else logging.NOTSET)
-        try:
-            client.close()
-            if cluster is not None:
-                cluster.close()
-        finally:
-            logging.disable(logging.NOTSET)
+        with contextlib.suppress(Exception):
+            client.close(timeout=5)
+        if cluster is not None:
+            with contextlib.suppress(Exception):
+                cluster.close(timeout=5)
 
 
 def run_tasks(client, fn: Callable, tasks: Iterable[tuple[str, Any]], *,
@@ -102,21 +104,52 @@ def run_tasks(client, fn: Callable, tasks: Iterable[tuple[str, Any]], *,
         client.cancel([f for f in futures if not f.done()])
 
 
+def _worker_pids(client) -> list[int]:
+    """Process ids of the local workers (ours: started by this process)."""
+    try:
+        return [int(p) for p in client.run(os.getpid).values()]
+    except Exception:  # noqa: BLE001 - only used to stop them on Ctrl-C
+        return []
+
+
+def _quiet() -> None:
+    """Silence distributed's shutdown chatter (warnings about cancelled tasks and workers
+    stopped) after an interrupt: the command line prints its own one line."""
+    for name in ("distributed", "tornado", "asyncio"):
+        logging.getLogger(name).setLevel(logging.CRITICAL + 1)
+
+
+class _IgnoreInterrupt:
+    """Worker plugin: a local worker ignores Ctrl-C, which the terminal sends to every
+    process of the foreground group; the client alone handles it (and stops the workers).
+    Also covers workers that a nanny restarts later."""
+
+    name = "spallkit-ignore-sigint"
+
+    def setup(self, worker) -> None:
+        with contextlib.suppress(ValueError):  # not the worker's main thread
+            signal.signal(signal.SIGINT, signal.SIG_IGN)
+        # a task cancelled while it runs (the client stopped) is logged as a warning: noise
+        logging.getLogger("distributed.worker.state_machine").setLevel(logging.ERROR)
+
+
 def _open(scheduler: str | None, workers: int | None):
     from dask.distributed import Client, LocalCluster
 
     if scheduler is None:
         n = workers or _cpu_count()
         # processes, one thread each: the work is numpy/numba and a chunk runs serially.
-        cluster = LocalCluster(n_workers=n, threads_per_worker=1, processes=True,
-                               dashboard_address=":0")
-        client = Client(cluster, set_as_default=False)
+        # Worker processes inherit an ignored SIGINT (not a Python handler), so Ctrl-C is
+        # ignored while they start (a second or two) and never reaches them later.
+        old = signal.signal(signal.SIGINT, signal.SIG_IGN)
         try:
-            client.run(_ignore_interrupts)
-        except BaseException:
-            client.close()
-            cluster.close()
-            raise
+            cluster = LocalCluster(n_workers=n, threads_per_worker=1, processes=True,
+                                   dashboard_address=":0", silence_logs=logging.ERROR)
+            client = Client(cluster, set_as_default=False)
+            with contextlib.suppress(Exception):
+                client.register_plugin(_plugin())
+        finally:
+            signal.signal(signal.SIGINT, old)
         return client, cluster
     address = _address(scheduler)
     try:
@@ -136,17 +169,13 @@ def _open(scheduler: str | None, workers: int | None):
     return client, None
 
 
-def _ignore_interrupts() -> None:
-    """Run on the local workers: Ctrl-C reaches the whole process group, and the client
-    alone should handle it (cancel, shut the workers down, say how to resume), rather than
-    every worker printing a KeyboardInterrupt traceback."""
-    import signal
-    import threading
+def _plugin():
+    from dask.distributed import WorkerPlugin
 
-    if threading.current_thread() is threading.main_thread():
-        signal.signal(signal.SIGINT, signal.SIG_IGN)
-    # a task cancelled while it runs (the client stopped) is logged as a warning: noise
-    logging.getLogger("distributed.worker.state_machine").setLevel(logging.ERROR)
+    class IgnoreInterrupt(_IgnoreInterrupt, WorkerPlugin):
+        pass
+
+    return IgnoreInterrupt()
 
 
 def _address(scheduler: str) -> str:
