@@ -65,7 +65,8 @@ def test_every_bad_row_is_one_line_naming_row_and_column(folder):
         "fleet.csv row 3 (line 4), column machine: empty; name the machine the recording "
         "belongs to",
         "fleet.csv row 3 (line 4), column case: no such case file cases/missing.toml",
-        "fleet.csv row 3 (line 4), column channel: 'bx=1': map to 'ax' or 'ay', e.g. ay=NAME",
+        "fleet.csv row 3 (line 4), column channel: 'bx=1': map to 'ax' or 'ay' (or 't' for "
+        "the time column), e.g. ay=NAME",
         "fleet.csv row 3 (line 4), column calibration: 0 is no factor; give (m/s^2) per file "
         "unit, e.g. 9.81 for g, or leave it empty for 1",
         "fleet.csv row 4 (line 5), column calibration: 'g' is not a number",
