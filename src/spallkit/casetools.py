@@ -18,10 +18,9 @@ import tomllib
 import typing
 from typing import Any
 
-from annotated_types import Ge, Gt, Le, Lt
-
 from .casefile import CaseFile, paper_case_text
 from .errors import SpallkitError
+from .validation import range_text
 
 #: What each key means (units are in the key names).
 DOCS: dict[str, str] = {
@@ -89,26 +88,12 @@ _NOT_IN_TEMPLATE = ("calibration",)
 
 def _bounds(info) -> str:
     """``"range (0, 360)"`` from a field's annotated_types metadata, or ``""``."""
-    lo = hi = None
-    lo_open = hi_open = True
     metadata = list(info.metadata)
     for arg in typing.get_args(info.annotation):  # Optional[Annotated[...]]
         if typing.get_origin(arg) is typing.Annotated:
             metadata += list(arg.__metadata__)
-    for m in metadata:
-        if isinstance(m, Gt):
-            lo, lo_open = m.gt, True
-        elif isinstance(m, Ge):
-            lo, lo_open = m.ge, False
-        elif isinstance(m, Lt):
-            hi, hi_open = m.lt, True
-        elif isinstance(m, Le):
-            hi, hi_open = m.le, False
-    if lo is None and hi is None:
-        return ""
-    return (f"range {'(' if lo_open or lo is None else '['}"
-            f"{'-inf' if lo is None else f'{lo:g}'}, {'inf' if hi is None else f'{hi:g}'}"
-            f"{')' if hi_open or hi is None else ']'}")
+    text = range_text(metadata, fmt=lambda v: f"{v:g}")
+    return f"range {text}" if text else ""
 
 
 def _value(item: Any) -> str:

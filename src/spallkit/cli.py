@@ -83,6 +83,13 @@ SampleRateOpt = Annotated[float | None, typer.Option(
 ChannelOpt = Annotated[str | None, typer.Option(
     "--channel", help="Channel mapping by name or column number, e.g. 'ay=X097_DE_time', "
     "'ax=2,ay=3' or 't=Zeit,ay=Kanal 2'.")]
+# where parallel work runs, shared by sweep and fleet
+SchedulerOpt = Annotated[str | None, typer.Option(
+    "--scheduler", help="Dask scheduler address (tcp://host:8786) or scheduler file (.json) "
+    "[default: start a local cluster].", show_default=False)]
+WorkersOpt = Annotated[int | None, typer.Option(
+    "--workers", min=1, max=100_000, help="Local worker processes [default: one per core]; "
+    "with --scheduler, wait until this many workers are connected.", show_default=False)]
 CalibrationOpt = Annotated[float | None, typer.Option(
     "--calibration", parser=_number(), metavar="FACTOR",
     help="(m/s^2) per file unit, e.g. 9.81 for g [default: 1, or the unit in the header].")]
@@ -421,13 +428,8 @@ def paper(
 def sweep(
     sweep_file: Annotated[Path, typer.Argument(
         help="Sweep file (TOML), e.g. examples/sweep_extent_load.toml.", show_default=False)],
-    scheduler: Annotated[str | None, typer.Option(
-        "--scheduler", help="Dask scheduler address (tcp://host:8786) or scheduler file "
-        "(.json) [default: start a local cluster].", show_default=False)] = None,
-    workers: Annotated[int | None, typer.Option(
-        "--workers", min=1, max=100_000, help="Local worker processes [default: one per "
-        "core]; with --scheduler, wait until this many workers are connected.",
-        show_default=False)] = None,
+    scheduler: SchedulerOpt = None,
+    workers: WorkersOpt = None,
     out_dir: Annotated[Path | None, typer.Option(
         "--out", help="Output folder: chunks/, sweep.json, sweep.nc [default: the sweep "
         "file's name, in the current folder].", show_default=False)] = None,
@@ -484,13 +486,8 @@ def fleet(
     out_dir: Annotated[Path, typer.Option(
         "--out", help="Output folder: records/, results and machines (.parquet and .csv), "
         "report.html.", show_default=False)],
-    workers: Annotated[int | None, typer.Option(
-        "--workers", min=1, max=100_000, help="Local worker processes (default: one per "
-        "core); with --scheduler, wait until this many workers are connected.",
-        show_default=False)] = None,
-    scheduler: Annotated[str | None, typer.Option(
-        "--scheduler", help="Dask scheduler address (tcp://host:8786) or scheduler file "
-        "(.json); default: start a local cluster.", show_default=False)] = None,
+    workers: WorkersOpt = None,
+    scheduler: SchedulerOpt = None,
     resume: Annotated[bool, typer.Option(
         "--resume", help="Keep the records already in --out; compute only the missing "
         "ones (new rows of the manifest, changed files).")] = False,

@@ -286,6 +286,20 @@ def _unknown(model: type[BaseModel], path: tuple[str, ...], unknown: str, value:
 
 def _allowed_range(metadata: Sequence[Any]) -> str:
     """``"; allowed range (0, 360)"`` from Gt/Ge/Lt/Le bounds; ``""`` if there are none."""
+    text = range_text(metadata)
+    return f"; allowed range {text}" if text else ""
+
+
+def range_text(metadata: Sequence[Any], fmt=str) -> str:
+    """``"(0, 360]"`` from a field's ``annotated_types`` Gt/Ge/Lt/Le bounds (nested
+    metadata included), each bound written by ``fmt``; ``""`` if there are none.
+
+    Examples
+    --------
+    >>> from annotated_types import Ge, Lt
+    >>> range_text([Ge(0), Lt(360)])
+    '[0, 360)'
+    """
     lo = hi = None
     lo_open = hi_open = True
     for m in _flat(metadata):
@@ -301,8 +315,7 @@ def _allowed_range(metadata: Sequence[Any]) -> str:
         return ""
     left = "(" if lo_open or lo is None else "["
     right = ")" if hi_open or hi is None else "]"
-    return (f"; allowed range {left}{'-inf' if lo is None else lo}, "
-            f"{'inf' if hi is None else hi}{right}")
+    return f"{left}{'-inf' if lo is None else fmt(lo)}, {'inf' if hi is None else fmt(hi)}{right}"
 
 
 def _flat(metadata: Sequence[Any]) -> list[Any]:
