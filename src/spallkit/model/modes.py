@@ -17,14 +17,17 @@ from __future__ import annotations
 import math
 from collections.abc import Sequence
 from dataclasses import dataclass
+from typing import TYPE_CHECKING
 
 import numpy as np
-import xarray as xr
 
 from .bearing import DEFAULT_CAGE_STEPS, characteristic_frequencies
 from .params import Assembly, Case
 from .quasistatic import LoadDistribution, load_distribution
 from .stiffness import bearing_damping, bearing_stiffness, contact_damping_constant
+
+if TYPE_CHECKING:  # xarray costs a quarter of a second: imported where used
+    import xarray as xr
 
 #: Columns of the per-mode arrays: the two most x-dominated modes, then the two y modes,
 #: each pair in ascending frequency (Section 4.3).
@@ -199,6 +202,8 @@ class ModalResult:
     def to_xarray(self) -> xr.Dataset:
         """The labelled dataset: coordinates ``cage_angle_rad``, ``ball`` and ``mode``;
         variables from Eqs. (15) to (22), each with its ``units`` attribute."""
+        import xarray as xr
+
         sol, k_b, c_b = self.load, self.stiffness_N_per_m, self.damping_Ns_per_m
         cage, per_mode = ("cage_angle_rad",), ("cage_angle_rad", "mode")
         variables = sol.variables()

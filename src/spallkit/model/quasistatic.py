@@ -12,15 +12,18 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass
+from typing import TYPE_CHECKING
 
 import numpy as np
-import xarray as xr
 
 from ..errors import NoEquilibriumError
 from ._numba.newton import quasi_static_newton
 from .bearing import Bearing, ball_angles
 from .contact import contact_force, reference_deflection
 from .defect import Defect, depth_profile
+
+if TYPE_CHECKING:  # xarray costs a quarter of a second: imported where used
+    import xarray as xr
 
 #: Convergence: the force residual must fall below this fraction of the applied load.
 FORCE_RTOL = 1e-12
@@ -83,6 +86,8 @@ class LoadDistribution:
                 "ball": ("ball", ball, {"long_name": "ball index j of Eq. (3)"})}
 
     def to_xarray(self) -> xr.Dataset:
+        import xarray as xr
+
         return xr.Dataset(self.variables(), coords=self.coords(),
                           attrs={"newton_iterations": self.iterations})
 

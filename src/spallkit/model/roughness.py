@@ -43,8 +43,9 @@ from dataclasses import dataclass
 from functools import cached_property, lru_cache
 
 import numpy as np
-import scipy.ndimage
-from scipy.interpolate import BSpline
+
+# scipy.interpolate and scipy.ndimage are imported where they are used: they cost a
+# quarter of a second, which every command that imports the simulator would pay.
 
 #: Degree of the interpolating spline; the compiled kernel
 #: (:func:`spallkit.model._numba.motion._roughness`) is written for it.
@@ -80,7 +81,9 @@ class RoughnessForce:
         return self._spline(np.asarray(t, dtype=float))
 
     @cached_property
-    def _spline(self) -> BSpline:
+    def _spline(self):
+        from scipy.interpolate import BSpline
+
         n, d = self.coefficient_N.shape[0], DEGREE
         knots = (np.arange(n + d + 1) - 0.5 * (d + 1) - MARGIN_KNOTS) * self.knot_interval_s
         return BSpline(knots, self.coefficient_N, d, extrapolate=False)
@@ -88,6 +91,8 @@ class RoughnessForce:
 
 def _bspline_dtft(nu: np.ndarray, degree: int) -> np.ndarray:
     """``sum_k beta_degree(k) exp(-2 pi i nu k)``: the B-spline sampled at the integers."""
+    from scipy.interpolate import BSpline
+
     half = (degree + 1) // 2
     k = np.arange(-half, half + 1)
     knots = np.arange(degree + 2) - 0.5 * (degree + 1)
@@ -163,6 +168,8 @@ def roughness_force(force_rms_N: float, bandwidth_hz: float, *, duration_s: floa
     n = int(math.ceil(duration_s / dt)) + 1 + 2 * MARGIN_KNOTS
     rng = np.random.default_rng(np.random.SeedSequence(seed, spawn_key=(ROUGHNESS_STREAM,)))
     samples = rng.standard_normal((n, 2)) * (force_rms_N / math.sqrt(_kernel_energy()))
+    import scipy.ndimage
+
     coef = scipy.ndimage.spline_filter1d(samples, order=DEGREE, axis=0, mode="mirror")
     return RoughnessForce(knot_interval_s=dt, coefficient_N=np.ascontiguousarray(coef),
                           force_rms_N=float(force_rms_N), bandwidth_hz=float(bandwidth_hz))

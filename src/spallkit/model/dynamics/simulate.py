@@ -7,9 +7,9 @@ import time
 from collections.abc import Callable, Sequence
 from concurrent.futures import ThreadPoolExecutor
 from dataclasses import dataclass, replace
+from typing import TYPE_CHECKING
 
 import numpy as np
-import xarray as xr
 
 from ...errors import SimulationError, SpallkitError
 from .._numba import dopri5 as dp
@@ -18,6 +18,9 @@ from ..contact import reference_deflection
 from ..params import Case
 from ..quasistatic import load_distribution
 from .system import DynamicSystem, build_system, initial_state
+
+if TYPE_CHECKING:  # xarray costs a quarter of a second: imported where used
+    import xarray as xr
 
 _CAUSES = {
     dp.STATUS_NONFINITE: "the state became non-finite (NaN or inf)",
@@ -268,6 +271,8 @@ def _failed(case: Case, message: str) -> SimulationResult:
 
 
 def _to_dataset(res: SimulationResult, *, static: bool) -> xr.Dataset:
+    import xarray as xr
+
     case = res.system.case
     b = case.bearing
     t = res.time_s
