@@ -42,6 +42,7 @@ from .model.params import (
     SimulationSettings,
     SpectrumSettings,
 )
+from .tomlwrite import toml_text
 from .validation import Wording, describe_error, one_line
 
 MM, UM, DEG = 1e-3, 1e-6, math.pi / 180.0
@@ -483,35 +484,3 @@ def case_to_toml(case_file: CaseFile, *, header: str = "") -> str:
                                           exclude={"calibration"}
                                           if case_file.calibration == CalibrationTable()
                                           else None), header=header)
-
-
-def toml_text(data: dict[str, Any], *, header: str = "") -> str:
-    """TOML for a dictionary of tables of scalars, lists and one level of sub-tables."""
-    lines = [f"# {line}".rstrip() for line in header.splitlines()]
-    if lines:
-        lines.append("")
-    for table, value in data.items():
-        lines.append(f"[{table}]")
-        subs = {k: v for k, v in value.items() if isinstance(v, dict)}
-        for key, item in value.items():
-            if key not in subs:
-                lines.append(f"{key} = {_toml_value(item)}")
-        lines.append("")
-        for key, sub in subs.items():
-            if sub:
-                lines.append(f"[{table}.{key}]")
-                lines.extend(f"{k} = {_toml_value(v)}" for k, v in sub.items())
-                lines.append("")
-    return "\n".join(lines)
-
-
-def _toml_value(item: Any) -> str:
-    if isinstance(item, bool):
-        return "true" if item else "false"
-    if isinstance(item, str):
-        return '"' + item.replace("\\", "\\\\").replace('"', '\\"') + '"'
-    if isinstance(item, float):
-        return repr(item)
-    if isinstance(item, list):
-        return "[" + ", ".join(_toml_value(v) for v in item) + "]"
-    return str(item)

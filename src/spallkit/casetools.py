@@ -97,9 +97,9 @@ def _bounds(info) -> str:
 
 
 def _value(item: Any) -> str:
-    from .casefile import _toml_value
+    from .tomlwrite import toml_value
 
-    return _toml_value(item)
+    return toml_value(item)
 
 
 def case_template() -> str:

@@ -282,3 +282,80 @@ def _note_stale() -> None:
         err.print(f"note: removed {path}, left by an interrupted run", markup=False,
                   highlight=False, soft_wrap=True)
     del removed_stale[:]
+
+
+def wide() -> Console:
+    """The output console; a pipe or file gets whole tables, not ones wrapped to 80."""
+    return out if out.is_terminal else Console(width=160)
+
+
+def print_estimate(result) -> None:
+    if result.extent_deg is None:
+        out.print(result.message, highlight=False)
+        return
+    out.print(f"[bold]{result.extent_deg:.2f} deg[/bold] ({result.extent_mm:.2f} mm on the "
+              f"outer raceway), branch k = {result.order}, Delta t = "
+              f"{result.delta_t_s * 1e3:.3f} +- {result.delta_t_std_s * 1e3:.3f} ms, "
+              f"confidence {result.confidence:.2f}", highlight=False)
+    out.print(result.message, highlight=False)
+    table = Table("extent deg", "k", "entry", "depth um", "score", "p", "peaks Hz",
+                  "measured", "note",
+                  title="candidates (peaks: x/y mode-band PSD maxima, predicted)")
+    for c in result.candidates:
+        p, m = c.predicted, c.measured
+        pk = "/".join(f"{p[k]:.0f}" for k in ("peak_ax_hz", "peak_ay_hz") if k in p)
+        mk = "/".join(f"{m[k]:.0f}" for k in ("peak_ax_hz", "peak_ay_hz") if k in m)
+        table.add_row(f"{c.extent_deg:.2f}", str(c.order), c.family, f"{c.depth_um:.0f}",
+                      "-" if not c.feasible else f"{c.score:.4f}", f"{c.probability:.3f}",
+                      pk, mk, c.note or ("ruled out" if c.probability < 0.01 else ""))
+    # a pipe or file gets the whole table, not one wrapped to 80 columns
+    wide().print(table)
+
+
+def print_calibration(result, out_file) -> None:
+    """The text answer of ``spallkit calibrate``: parameters, modes, verdict."""
+    out.print(result.message + f"; wrote {out_file}", highlight=False, markup=False)
+    table = Table("parameter", "unit", "nominal", "calibrated", "std", "verdict",
+                  title="assembly")
+    for p in result.parameters:
+        table.add_row(p.key, p.unit, f"{p.nominal:.4g}", f"{p.value:.4g}",
+                      "-" if not p.fitted else f"{p.std:.2g}", p.verdict)
+    wide().print(table)
+    modes = Table("mode", "channel", "measured Hz", "zeta", "model Hz", "model zeta", "note",
+                  title="rigid-body modes (measured: fitted spectrum; model: Eq. 22 mean)")
+    for m in result.measured:
+        mm = result.model_modes.get(m.label, {})
+        modes.add_row(m.label, m.channel,
+                      f"{m.frequency_hz:.1f} +- {m.frequency_std_hz:.1f}" if m.visible
+                      else "-", f"{m.damping_ratio:.4f}" if m.visible else "-",
+                      f"{mm.get('frequency_hz', float('nan')):.1f}",
+                      f"{mm.get('damping_ratio', float('nan')):.4f}",
+                      "" if m.visible else m.note)
+    wide().print(modes)
+    out.print("identifiability: " + result.verdict, highlight=False, markup=False)
+
+
+def print_fleet(machines, limit_mm: float | None, rows: int = 15) -> None:
+    import pandas as pd
+
+    def num(v, fmt: str) -> str:
+        return "" if pd.isna(v) else fmt.format(v)
+
+    def day(v) -> str:
+        return "" if pd.isna(v) else str(v)[:10]
+
+    table = Table("#", "machine", "status", "latest mm", "growth mm/day", "90 %",
+                  *(("limit date", "90 %") if limit_mm is not None else ()),
+                  title=f"most urgent machines (of {len(machines)})", title_justify="left")
+    for r in machines.head(rows).itertuples(index=False):
+        cells = [str(r.urgency), r.machine, r.status, num(r.latest_extent_mm, "{:.2f}"),
+                 num(r.growth_mm_per_day, "{:.3f}"),
+                 "" if pd.isna(r.growth_mm_per_day_low) else
+                 f"{num(r.growth_mm_per_day_low, '{:.3f}')} to "
+                 f"{num(r.growth_mm_per_day_high, '{:.3f}')}"]
+        if limit_mm is not None:
+            lo, hi = day(r.limit_date_low), day(r.limit_date_high)
+            cells += [day(r.limit_date),
+                      f"{lo or '?'} to {hi or 'later'}" if lo or day(r.limit_date) else ""]
+        table.add_row(*cells)
+    wide().print(table)

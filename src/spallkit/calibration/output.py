@@ -8,7 +8,8 @@ import math
 import tomllib
 from typing import Any
 
-from ..casefile import read_case_file, toml_text
+from ..casefile import read_case_file
+from ..tomlwrite import toml_text
 from .fit import CalibrationResult
 
 
