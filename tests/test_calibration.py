@@ -181,3 +181,32 @@ def paper_case_text_without_defect() -> str:
     start = text.index("\n[defect]\n")
     end = text.index("\n[simulation]\n")
     return text[:start] + text[end:]
+
+
+def test_cli_estimate_with_a_baseline_calibrates_first_and_says_so(tmp_path, perturbed):
+    from spallkit import simulate
+    from spallkit.model.defect import SquareDefect
+
+    base = gaussian_record(perturbed, seed=9)
+    healthy = tmp_path / "healthy.csv"
+    t = np.arange(base.ay.size) / FS
+    np.savetxt(healthy, np.column_stack([t, base.ax, base.ay]), delimiter=",",
+               header="t,ax,ay", comments="")
+    op = replace(perturbed.operating, slip_percent=1.0, seed=3)
+    faulty = replace(perturbed, operating=op).with_defect(
+        SquareDefect(math.radians(60.0), 60e-6, math.radians(270.0)))
+    a = simulate(faulty, duration_s=1.0).sensor_acceleration
+    rec = tmp_path / "rec.csv"
+    np.savetxt(rec, np.column_stack([np.arange(len(a)) / FS, a[:, 0], a[:, 1]]),
+               delimiter=",", header="t,ax,ay", comments="")
+    case = tmp_path / "machine.toml"
+    case.write_text(paper_case_text_without_defect())
+    r = _cli("estimate", str(rec), "--case", str(case), "--baseline", str(healthy), "--json")
+    assert r.returncode == 0, r.stderr
+    d = json.loads(r.stdout)
+    assert d["calibrated"] is True and "calibrated on" in d["assembly"]
+    # the 60 deg branch, on a machine up to 50 % off its case file; within the 2 deg of
+    # the machines benchmark's 95th percentile (1.6 deg)
+    assert d["order"] == 1 and abs(d["extent_deg"] - 60.0) < 2.0
+    lo, hi = d["extent_interval_deg"]
+    assert lo <= d["extent_deg"] <= hi

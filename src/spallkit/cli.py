@@ -235,14 +235,8 @@ def estimate(
     signal = read_signal(signal_file, sample_rate_hz=sample_rate, channel=channel,
                          calibration=calibration)
     if baseline:
-        from .calibration.fit import calibrate as run_calibration
-        from .calibration.fit import size_faults
-
-        records = [read_signal(b, sample_rate_hz=sample_rate, channel=channel,
-                               calibration=calibration) for b in baseline]
-        defects, _ = size_faults(records, case)
-        cal = run_calibration(records, case, **_calibration_options(case_file),
-                              names=[str(b) for b in baseline], defects=defects)
+        cal = _calibrate_on(baseline, case, case_file, sample_rate=sample_rate,
+                            channel=channel, calibration=calibration)
         case = cal.case
         err.print(f"calibrated: {cal.message}; {cal.verdict}", markup=False,
                   highlight=False, soft_wrap=True)
@@ -262,6 +256,19 @@ def estimate(
         _emit(json.dumps(result.to_dict(), indent=2, default=float) + "\n")
         return
     _print_estimate(result)
+
+
+def _calibrate_on(paths, case, case_file: Path, *, sample_rate, channel, calibration):
+    """Read the records at ``paths`` as ``estimate`` reads a signal, size any fault they
+    show, and calibrate ``case`` on them with the case file's ``[calibration]`` options."""
+    from .calibration.fit import calibrate, size_faults
+    from .estimator.recording import read_signal
+
+    records = [read_signal(r, sample_rate_hz=sample_rate, channel=channel,
+                           calibration=calibration) for r in paths]
+    defects, _ = size_faults(records, case)
+    return calibrate(records, case, **_calibration_options(case_file),
+                     names=[str(r) for r in paths], defects=defects)
 
 
 def _calibration_options(case_file: Path) -> dict:
@@ -295,11 +302,8 @@ def calibrate(
 ) -> None:
     """Calibrate the model's assembly on records of the machine; write a case file."""
     from . import __version__
-    from .calibration.fit import calibrate as run_calibration
-    from .calibration.fit import size_faults
     from .calibration.output import calibrated_case_text
     from .casefile import load_case, load_toml
-    from .estimator.recording import read_signal
     from .files import atomic_write, check_output_file
 
     check_output_file(out_file, force=force, option="--out", suffixes=(".toml",))
@@ -307,12 +311,8 @@ def calibrate(
         check_output_file(plot_file, force=force, option="--plot",
                           suffixes=(".png", ".svg", ".pdf"))
     case = load_case(case_file)
-    options = _calibration_options(case_file)
-    signals = [read_signal(r, sample_rate_hz=sample_rate, channel=channel,
-                           calibration=calibration) for r in records]
-    defects, _ = size_faults(signals, case)
-    result = run_calibration(signals, case, **options, names=[str(r) for r in records],
-                             defects=defects)
+    result = _calibrate_on(records, case, case_file, sample_rate=sample_rate,
+                           channel=channel, calibration=calibration)
     text = calibrated_case_text(load_toml(case_file), result, source_name=str(case_file),
                                 version=__version__)
     with atomic_write(out_file) as tmp:
