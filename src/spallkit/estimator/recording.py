@@ -28,7 +28,14 @@ __all__ = ["Signal", "SignalError", "check_signal", "parse_channel_map", "read_s
 
 @dataclass(frozen=True)
 class Signal:
-    """A housing acceleration record: horizontal ``ax`` and/or vertical ``ay`` in m/s^2."""
+    """A housing acceleration record: horizontal ``ax`` and/or vertical ``ay`` in m/s^2.
+
+    Examples
+    --------
+    >>> sig = Signal(32768.0, ay=np.zeros(32768) + np.random.default_rng(0).normal(size=32768))
+    >>> sig.duration_s, sig.ax is None
+    (1.0, True)
+    """
 
     sample_rate_hz: float
     ax: np.ndarray | None = None
@@ -165,6 +172,17 @@ def read_signal(
         nominal one (an integer number of hertz, or the file's or given rate) when it
         agrees with it to 1e-6, so that the same samples give the same result from any
         format.
+
+    Examples
+    --------
+    >>> import tempfile
+    >>> csv = Path(tempfile.mkdtemp()) / "rec.csv"
+    >>> t = np.arange(4096) / 8192.0
+    >>> np.savetxt(csv, np.column_stack([t, np.sin(900 * t), np.cos(900 * t)]),
+    ...            delimiter=",", header="time_s,acc_x,acc_y", comments="")
+    >>> sig = read_signal(csv)
+    >>> sig.sample_rate_hz, sig.n_samples, sig.ax is not None
+    (8192.0, 4096, True)
     """
     path = Path(path)
     if path.is_dir():

@@ -24,7 +24,15 @@ _DEG = math.pi / 180.0
 
 @dataclass(frozen=True)
 class EstimatorSettings:
-    """The estimator's thresholds (see the module docstring for the three kinds)."""
+    """The estimator's thresholds (see the module docstring for the three kinds).
+
+    Examples
+    --------
+    >>> import math
+    >>> strict = EstimatorSettings(self_calibrate=False, interval_level=0.95)
+    >>> strict.interval_level, round(math.degrees(strict.close_rad), 1)
+    (0.95, 5.0)
+    """
 
     # --- Stage 1: record preparation -----------------------------------------------------
     #: signal: records sampled faster than this multiple of the analysis band's top are
