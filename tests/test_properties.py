@@ -20,7 +20,9 @@ from spallkit.model.params import Assembly
 from spallkit.model.quasistatic import load_distribution
 from spallkit.model.stiffness import bearing_damping, bearing_stiffness
 
-SETTINGS = settings(max_examples=60, deadline=None,
+# derandomize: CI runs the same examples every time (a failure found elsewhere is added
+# with @example, not left to chance)
+SETTINGS = settings(max_examples=60, deadline=None, derandomize=True,
                     suppress_health_check=[HealthCheck.function_scoped_fixture])
 
 
