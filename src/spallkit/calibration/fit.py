@@ -363,6 +363,7 @@ def size_faults(records: Sequence[Signal], case: Case) -> tuple[list, list[str]]
     the assembly are then fitted in turn (defect with the assembly's frequency scale free,
     then the assembly with the defect fixed)."""
     from ..estimator.estimate import estimate_defect
+    from ..model.defect import SquareDefect
 
     defects, notes = [], []
     for rec in records:
@@ -371,8 +372,6 @@ def size_faults(records: Sequence[Signal], case: Case) -> tuple[list, list[str]]
             defects.append(None)
             notes.append("healthy" if not res.fault.get("detected") else res.answer)
             continue
-        from ..model.defect import SquareDefect
-
         center = case.operating.load_angle_rad
         defects.append(SquareDefect(res.extent_rad, res.depth_m, center))
         notes.append(f"outer-race fault sized to {res.extent_deg:.1f} deg")

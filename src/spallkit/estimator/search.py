@@ -121,8 +121,9 @@ class SearchContext:
             features, gap = r
             target = self.meas if c.family == "direct" else self.meas_mirror
             against = self.meas if self.syn.reference is not None else target
-            score, parts = compare(against, features, self.background(1.0))
-            if self.frequency_scales is not None:
+            if self.frequency_scales is None:
+                score, parts = compare(against, features, self.background(1.0))
+            else:  # the grid holds scale 1 too
                 scale, score, parts = self._best_scale(against, features)
                 parts["frequency_scale"] = scale
             if target.gap_target is not None:  # Stage 1's timing, where it can be trusted
