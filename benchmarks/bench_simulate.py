@@ -1,15 +1,20 @@
-"""Benchmark: time-domain simulation of the paper case (issue: fast nonlinear simulation).
+"""Benchmark: time-domain simulation of the paper case (issue 14: fast nonlinear simulation).
 
-In one run, on one core:
-1. spallkit's compiled Dormand-Prince integrator, 2.1 s at 32,768 Hz (20 deg defect);
-2. the baseline: ``scipy.integrate.solve_ivp(method="RK45", rtol=1e-6, atol=1e-12,
-   max_step=1/fs)`` on the plain-numpy right-hand side;
-3. the tight reference: ``solve_ivp(method="DOP853", rtol=1e-10)`` on the same right-hand side;
-and the accuracy of 1 and 2 against 3 (RMS of the acceleration difference over the RMS of
-the signal), the speed ratio, and the batch throughput for 64 cases.
+In one run, on one core, all on the paper case (20 deg square outer-race defect, no slip):
+1. spallkit's compiled integrator, record of ``--duration`` s at 32,768 Hz;
+2. the lean baseline a competent user would write: a vectorised numpy right-hand side for
+   exactly this case (square outer-race defect, no slip, no resonator: Eqs. 7-9, 13, 14
+   with the total-derivative dashpot) under ``scipy.integrate.solve_ivp(method="RK45",
+   rtol=1e-6, atol=1e-12, max_step=1/fs)``, accelerations from one vectorised call at the
+   output states;
+3. spallkit's general plain-numpy twin under the same solve_ivp settings (``--twin``);
+4. the tight reference: ``solve_ivp(method="DOP853", rtol=1e-10, atol=1e-16)`` on the lean
+   right-hand side (checked equal to spallkit's twin before timing);
+and the accuracy of 1-3 against 4 (RMS of the acceleration difference over the RMS of the
+signal), the speed ratios, and the batch throughput for 64 cases.
 
-Run:  python benchmarks/bench_simulate.py [--duration 2.1] [--batch-duration 0.5]
-The reference takes a few minutes for 2.1 s; --duration 0.2 is a quick look.
+Run:  python benchmarks/bench_simulate.py [--duration 2.1] [--batch-duration 0.5] [--twin]
+The reference takes about a minute per simulated second; --duration 0.2 is a quick look.
 """
 
 from __future__ import annotations
@@ -26,11 +31,90 @@ from _common import best_of, pin_one_core  # noqa: E402
 pin_one_core()
 
 import numpy as np  # noqa: E402
+from scipy.integrate import solve_ivp  # noqa: E402
 
 from spallkit.casefile import paper_case  # noqa: E402
-from spallkit.model.defect import SquareDefect  # noqa: E402
-from spallkit.model.dynamics import simulate, simulate_batch  # noqa: E402
+from spallkit.model.bearing import cage_speed  # noqa: E402
+from spallkit.model.defect import SquareDefect, race_radius  # noqa: E402
+from spallkit.model.dynamics import (  # noqa: E402
+    build_system,
+    equations_of_motion,
+    initial_state,
+    simulate,
+    simulate_batch,
+)
 from spallkit.model.dynamics.reference import reference_accelerations  # noqa: E402
+
+TARGET = 1000.0  # issue 14, item 6: speed-up over the lean baseline at equal accuracy
+
+
+def lean_rhs(case):
+    """Right-hand side of Eq. (9) for a square outer-race defect, no slip, no resonator.
+
+    Vectorised over the balls; with ``t`` of shape ``(n,)`` and ``y`` of shape ``(8, n)``
+    also over time, so ``rhs(sol.t, sol.y)`` gives all accelerations in one call.
+    """
+    b, a, op, d = case.bearing, case.assembly, case.operating, case.defect
+    assert isinstance(d, SquareDefect) and d.race == "outer" and op.slip_percent == 0.0
+    assert case.resonator is None and case.damping.rate == "total"
+    system = build_system(case, duration_s=1.0)
+    cd = system.contact_damping_Ns_per_m
+    k_hertz, clear = b.load_deflection_factor, b.clearance_m
+    w_c = cage_speed(b, op.shaft_speed_rad_s)
+    offsets = case.simulation.initial_cage_angle_rad + b.ball_spacing_rad * np.arange(b.n_balls)
+    half, h, rb = 0.5 * d.extent_rad, d.depth_m, b.ball_radius_m
+    r_half = 0.5 * race_radius(b, "outer")
+    assert r_half * half < rb  # the ball never drops through the defect's full width
+    shift = math.pi - d.center_rad
+    mi, mo = a.inner_mass_kg, a.outer_mass_kg
+    kox, koy = a.support_stiffness_x_N_per_m, a.support_stiffness_y_N_per_m
+    cox, coy = a.support_damping_x_Ns_per_m, a.support_damping_y_Ns_per_m
+
+    def rhs(t, y):
+        vec = np.ndim(t) > 0
+        phi = (offsets[:, None] if vec else offsets) + w_c * t  # Eq. (3): (N_b,), (N_b, n)
+        c, s = np.cos(phi), np.sin(phi)
+        psi = (phi + shift) % (2.0 * math.pi) - math.pi
+        x = r_half * np.maximum(half - np.abs(psi), 0.0)  # Eq. (5), ERRATA note 1
+        root = np.sqrt(rb * rb - x * x)
+        drop = x * x / (rb + root)
+        slope = (drop < h) * (-r_half) * x / root * np.sign(psi)
+        dx, dy, dvx, dvy = y[0] - y[2], y[1] - y[3], y[4] - y[6], y[5] - y[7]
+        delta = dx * c + dy * s - (clear + np.minimum(drop, h))  # Eq. (7)
+        dp = np.maximum(delta, 0.0)
+        rate = dvx * c + dvy * s + (dy * c - dx * s - slope) * w_c  # total d(delta)/dt
+        f = (k_hertz * dp * np.sqrt(dp) + cd * rate) * (delta > 0.0)  # Eqs. (8), (9)
+        fx, fy = (np.sum(f * c, axis=0), np.sum(f * s, axis=0)) if vec else (f @ c, f @ s)
+        out = np.empty_like(y)
+        out[:4] = y[4:8]
+        out[4] = (op.load_x_N - fx) / mi  # Eqs. (12) to (14)
+        out[5] = (op.load_y_N - fy) / mi
+        out[6] = (fx - kox * y[2] - cox * y[6]) / mo
+        out[7] = (fy - koy * y[3] - coy * y[7]) / mo
+        return out
+
+    return rhs, system
+
+
+def check_lean_equals_twin(case, rhs, system) -> float:
+    """Largest relative difference of the lean right-hand side from spallkit's twin."""
+    rng = np.random.default_rng(0)
+    y0 = initial_state(system)
+    worst = 0.0
+    for t in np.linspace(0.0, 0.9, 300):
+        y = y0 + np.concatenate([rng.normal(0, 2e-6, 4), rng.normal(0, 1e-3, 4)])
+        ref = equations_of_motion(t, y, system)[0]
+        worst = max(worst, float(np.abs(rhs(t, y) - ref).max() / np.abs(ref).max()))
+    return worst
+
+
+def lean_solve(case, rhs, system, t_out, method, rtol, atol, max_step):
+    """``(accelerations (n, 2), rhs_evaluations)`` of the outer ring from solve_ivp."""
+    sol = solve_ivp(rhs, (0.0, t_out[-1]), initial_state(system), method=method,
+                    t_eval=t_out, rtol=rtol, atol=atol, max_step=max_step)
+    if not sol.success:
+        raise RuntimeError(sol.message)
+    return rhs(sol.t, sol.y)[6:8].T, int(sol.nfev)
 
 
 def rel_rms(a: np.ndarray, ref: np.ndarray) -> np.ndarray:
@@ -41,36 +125,54 @@ def main() -> None:
     ap = argparse.ArgumentParser()
     ap.add_argument("--duration", type=float, default=2.1)
     ap.add_argument("--batch-duration", type=float, default=0.5)
+    ap.add_argument("--twin", action="store_true",
+                    help="also time spallkit's general numpy twin under RK45 (slow)")
     args = ap.parse_args()
     case = paper_case()
     fs = case.simulation.sample_rate_hz
     dur = args.duration
+    n = int(math.ceil(dur * fs - 1e-9))
+    t_out = np.arange(n) / fs
+    rhs, system = lean_rhs(case)
+    mismatch = check_lean_equals_twin(case, rhs, system)
+    assert mismatch < 1e-9, mismatch
     simulate(case, duration_s=0.01)  # warm-up (numba cache load)
 
     t_sk = best_of(lambda: simulate(case, duration_s=dur), repeat=5)
     res = simulate(case, duration_s=dur)
     ours = res.sensor_acceleration
 
-    t0 = time.process_time()
-    _, base, base_nfev = reference_accelerations(case, duration_s=dur, sample_rate_hz=fs,
-                                                 method="RK45", rtol=1e-6, atol=1e-12,
-                                                 max_step=1.0 / fs)
-    t_base = time.process_time() - t0
-    t0 = time.process_time()
-    _, ref, ref_nfev = reference_accelerations(case, duration_s=dur, sample_rate_hz=fs)
-    t_ref = time.process_time() - t0
+    t0 = time.perf_counter()
+    lean, lean_nfev = lean_solve(case, rhs, system, t_out, "RK45", 1e-6, 1e-12, 1.0 / fs)
+    t_lean = time.perf_counter() - t0
+    t0 = time.perf_counter()
+    ref, ref_nfev = lean_solve(case, rhs, system, t_out, "DOP853", 1e-10, 1e-16, np.inf)
+    t_ref = time.perf_counter() - t0
+    e_sk, e_lean = rel_rms(ours, ref), rel_rms(lean, ref)
 
-    e_sk, e_base = rel_rms(ours, ref), rel_rms(base, ref)
     print(f"simulation benchmark: paper case, 20 deg defect, {dur} s at {fs:.0f} Hz, one core")
-    print(f"  spallkit DOPRI5 (rtol {case.simulation.rtol:g}): {t_sk:8.3f} s  "
-          f"{t_sk / dur * 1e3:7.1f} ms per simulated s  {res.steps} steps, "
-          f"{res.rhs_evaluations} RHS  error x {e_sk[0]:.1e}, y {e_sk[1]:.1e}")
-    print(f"  scipy RK45 baseline (rtol 1e-6, max_step 1/fs): {t_base:8.2f} s  "
-          f"{base_nfev} RHS  error x {e_base[0]:.1e}, y {e_base[1]:.1e}")
-    print(f"  scipy DOP853 reference (rtol 1e-10): {t_ref:8.2f} s  {ref_nfev} RHS")
-    met = t_base / t_sk >= 500 and np.all(e_sk <= e_base)
-    print(f"  speed-up over the baseline: {t_base / t_sk:7.0f}x  (target >= 500x at equal or "
-          f"better accuracy: {'met' if met else 'MISSED'})")
+    print(f"  spallkit (rtol {case.simulation.rtol:g}): {t_sk * 1e3:8.1f} ms  "
+          f"{t_sk / dur * 1e3:6.1f} ms per simulated s  {res.steps} steps "
+          f"({res.rejected_steps} rejected), {res.rhs_evaluations} RHS  "
+          f"error x {e_sk[0]:.1e}, y {e_sk[1]:.1e}")
+    print(f"  lean numpy RHS + scipy RK45 (rtol 1e-6, max_step 1/fs): {t_lean:8.2f} s  "
+          f"{lean_nfev} RHS ({t_lean / lean_nfev * 1e6:.1f} us each, solver included)  "
+          f"error x {e_lean[0]:.1e}, y {e_lean[1]:.1e}")
+    if args.twin:
+        t0 = time.perf_counter()
+        _, twin, twin_nfev = reference_accelerations(
+            case, duration_s=dur, sample_rate_hz=fs, method="RK45", rtol=1e-6, atol=1e-12,
+            max_step=1.0 / fs)
+        t_twin = time.perf_counter() - t0
+        e_twin = rel_rms(twin, ref)
+        print(f"  spallkit numpy twin + scipy RK45 (same settings): {t_twin:8.2f} s  "
+              f"{twin_nfev} RHS  error x {e_twin[0]:.1e}, y {e_twin[1]:.1e}  "
+              f"speed-up {t_twin / t_sk:.0f}x")
+    print(f"  reference: lean RHS + scipy DOP853 (rtol 1e-10): {t_ref:8.2f} s  {ref_nfev} RHS")
+    ratio = t_lean / t_sk
+    met = ratio >= TARGET and np.all(e_sk <= e_lean)
+    print(f"  speed-up over the lean baseline: {ratio:7.0f}x  (target >= {TARGET:.0f}x at "
+          f"equal or better accuracy: {'met' if met else 'MISSED'})")
 
     extents = np.linspace(5.0, 120.0, 64)
     cases = [case.with_defect(SquareDefect(math.radians(e), 50e-6, math.radians(270.0)))

@@ -202,3 +202,125 @@ def test_accelerations_match_tight_scipy_reference(paper, extent):
     _, ref, _ = reference_accelerations(case, duration_s=0.2, sample_rate_hz=32768.0)
     rel = np.sqrt(np.mean((ours - ref) ** 2, axis=0)) / np.sqrt(np.mean(ref**2, axis=0))
     assert np.all(rel < 1e-3), rel
+
+
+# --- the 8th-order integrator with event location (spallkit.model._numba.dop853) ----------
+
+def _random_states(system, rng, count):
+    y0 = initial_state(system)
+    n = system.n_state
+    for _ in range(count):
+        y = y0.copy()
+        y[:4] += rng.normal(0, 2e-6, 4)
+        y[n // 2:n // 2 + 4] += rng.normal(0, 1e-3, 4)
+        yield y
+
+
+@pytest.mark.parametrize("name", ["paper", "60deg-slip", "inner", "table", "resonator", "free"])
+def test_held_right_hand_side_with_the_states_own_modes_is_the_right_hand_side(paper, name):
+    # The integrator evaluates Eq. (9) with each ball's contact state and defect piece held
+    # fixed over a step; held at the state's own, it must be the physics exactly, and the
+    # staged form (time terms for a whole step at once) must agree to rounding.
+    from spallkit.model._numba import motion as mo
+    from spallkit.model._numba.dop853_tableau import C
+
+    system = build_system(_variants(paper)[name], duration_s=0.5)
+    par, nb, n = system.par, paper.bearing.n_balls, system.n_state
+    rng = np.random.default_rng(3)
+    mode, d = np.empty(2 * nb), np.empty(nb)
+    terms = np.empty(16 * mo.N_TERMS)
+    for y in _random_states(system, rng, 200):
+        t = rng.uniform(0.0, 0.45)
+        ref, q_ref = np.empty(n), np.empty(nb)
+        mo.equations_of_motion(t, y, par, ref, q_ref)
+        mo.current_mode(t, y, par, mode)
+        got, q = np.empty(n), np.empty(nb)
+        mo.frozen_equations_of_motion(t, y, par, mode, got, q, d)
+        assert np.array_equal(got, ref) and np.array_equal(q, q_ref)
+        h = rng.uniform(1e-6, 2e-4)
+        mo.stage_terms(t - 0.3 * h, h, C, 0, 16, par, terms)  # stage 6 sits at t - 0.05 h
+        mo.current_mode(terms[6 * mo.N_TERMS], y, par, mode)
+        mo.equations_of_motion(terms[6 * mo.N_TERMS], y, par, ref, q_ref)
+        mo.staged_equations_of_motion(terms, 6, y, par, mode, got, q, d)
+        assert np.allclose(got, ref, rtol=1e-12, atol=1e-12 * np.abs(ref).max())
+        fast = np.empty(n)
+        mo.staged_forces(terms, 6, y, par, mode, fast, q)
+        assert np.array_equal(fast, got)
+
+
+def test_held_contact_continues_smoothly_through_contact_loss(paper):
+    # Eq. (9) jumps where a ball leaves contact (its dashpot switches off, ERRATA note 6);
+    # held in contact, the right-hand side must continue continuously past delta = 0.
+    from spallkit.model._numba import motion as mo
+
+    system = build_system(paper.with_defect(None), duration_s=0.1)
+    par, nb = system.par, paper.bearing.n_balls
+    y = initial_state(system)
+    mode, d, q = np.empty(2 * nb), np.empty(nb), np.empty(nb)
+    mo.current_mode(0.0, y, par, mode)
+    mo.frozen_equations_of_motion(0.0, y, par, mode, np.empty(8), q, d)
+    loaded = np.flatnonzero(mode[:nb] > 0)
+    j = loaded[np.argmin(d[loaded])]  # the loaded ball nearest to losing contact
+    phi = paper.bearing.ball_spacing_rad * j
+    y[4], y[5] = 1e-2 * math.cos(phi), 1e-2 * math.sin(phi)  # its dashpot carries 1.6 N
+    out = {}
+    for target in (1e-12, -1e-12):  # delta_j just above and just below zero
+        yy = y.copy()
+        yy[0] -= (d[j] - target) * math.cos(phi)
+        yy[1] -= (d[j] - target) * math.sin(phi)
+        held, free, dd = np.empty(8), np.empty(8), np.empty(nb)
+        mo.frozen_equations_of_motion(0.0, yy, par, mode, held, q, dd)
+        assert math.isclose(dd[j], target, rel_tol=1e-3)
+        mo.equations_of_motion(0.0, yy, par, free, q)
+        out[target] = held, free
+    held_jump = np.abs(out[1e-12][0] - out[-1e-12][0]).max()
+    free_jump = np.abs(out[1e-12][1] - out[-1e-12][1]).max()
+    # held: only the smooth change over the 2e-12 m moved (stiffness ~1e8 N/m)
+    assert free_jump > 1.0 and held_jump < 1e-2, (free_jump, held_jump)
+
+
+def test_dop853_convergence_order_is_eight(paper):
+    # Fixed steps on the linear oscillator of _free_oscillator: halving the step must cut
+    # the global error by 2^8 (accepting 2^7 for pre-asymptotic effects).
+    from spallkit.model._numba.dop853 import integrate_dop853
+
+    b = replace(paper.bearing, clearance_m=1e-3)
+    case = replace(paper.with_defect(None), bearing=b, damping=ContactDamping(None, 0.0),
+                   operating=OperatingPoint(20.0, 0.0, -1e-9))
+    system = build_system(case, duration_s=0.05)
+    y0 = np.zeros(8)
+    y0[2], y0[3], y0[7] = 1e-6, -2e-6, 3e-3
+    a = case.assembly
+    errs = []
+    for h in (1.6e-3, 8e-4, 4e-4):
+        t_out = np.arange(0.0, 0.0448 + h / 2, h)
+        out_y = np.empty((t_out.size, 8))
+        stats = integrate_dop853(system.par, y0, y0, t_out, 1e-2, np.full(8, 1e10), h, h,
+                                 10**7, np.full(18, -1.0), out_y, np.empty((t_out.size, 4)),
+                                 np.empty((t_out.size, 9)))
+        assert stats[3] == STATUS_OK
+        wn = math.sqrt(a.support_stiffness_y_N_per_m / a.outer_mass_kg)
+        z = a.support_damping_y_Ns_per_m / (2 * math.sqrt(a.support_stiffness_y_N_per_m
+                                                         * a.outer_mass_kg))
+        wd = wn * math.sqrt(1 - z * z)
+        tt = t_out[-1]
+        exact = math.exp(-z * wn * tt) * (y0[3] * math.cos(wd * tt)
+                                          + (y0[7] + z * wn * y0[3]) / wd * math.sin(wd * tt))
+        errs.append(abs(out_y[-1, 3] - exact))
+    orders = np.log2(np.array(errs[:-1]) / np.array(errs[1:]))
+    assert np.all(orders > 7.0), orders
+    assert np.all(orders < 9.5), orders
+
+
+@pytest.mark.parametrize("name", ["paper", "60deg-slip", "inner", "table", "relative-rate",
+                                  "resonator", "free"])
+def test_records_converge_with_the_tolerance(paper, name):
+    # At the default tolerance a record stays within 2e-4 (relative RMS) of one integrated
+    # at rtol 1e-11: the events (contact changes, defect edges) are located, not stepped over.
+    # (The 5th-order integrator without events reached 2.1e-4 on the resonator case.)
+    case = _variants(paper)[name]
+    ours = simulate(case, duration_s=0.04)
+    tight = simulate(case, duration_s=0.04, rtol=1e-11)
+    a, b = ours.sensor_acceleration, tight.sensor_acceleration
+    rel = np.sqrt(np.mean((a - b) ** 2, axis=0) / np.mean(b**2, axis=0))
+    assert np.all(rel < 2e-4), rel

@@ -1,5 +1,9 @@
 """Compiled Dormand-Prince 5(4) integrator of Eq. (9) with dense output (paper Section 2.5).
 
+:func:`~spallkit.model.dynamics.simulate` uses :mod:`.dop853` instead, which locates the
+right-hand side's discontinuities; this one steps over them under error control and is kept
+for callers that drive it directly and as a second method in the tests.
+
 :func:`integrate_dopri5` advances the state of :mod:`spallkit.model._numba.motion` with the
 compiled right-hand side and writes the state, accelerations and contact forces at given
 output times; its statuses are the ``STATUS_*`` codes below. ``cache=True`` and no fastmath,

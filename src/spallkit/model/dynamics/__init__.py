@@ -6,11 +6,14 @@ kernels and :func:`initial_state` gives the quasi-static start.
 
 The right-hand side of Eq. (9) exists twice: :func:`equations_of_motion` (plain numpy,
 straight from the paper) and :func:`compiled_equations_of_motion` (the numba kernel of
-:mod:`spallkit.model._numba.motion`); the tests hold them equal. :func:`integrate_dopri5`
-is the compiled Dormand-Prince 5(4) integrator itself (:mod:`spallkit.model._numba.dopri5`),
-for callers that drive it directly; it reports one of the ``STATUS_*`` codes.
+:mod:`spallkit.model._numba.motion`); the tests hold them equal. :func:`integrate_dop853`
+is the compiled Dormand-Prince 8(5,3) integrator with event location that :func:`simulate`
+uses (:mod:`spallkit.model._numba.dop853`), and :func:`integrate_dopri5` the earlier
+Dormand-Prince 5(4) one (:mod:`spallkit.model._numba.dopri5`), for callers that drive an
+integrator directly; both report one of the ``STATUS_*`` codes.
 """
 
+from .._numba.dop853 import integrate_dop853
 from .._numba.dopri5 import (
     STATUS_DIVERGED,
     STATUS_MAX_STEPS,
@@ -35,6 +38,7 @@ __all__ = [
     "compiled_equations_of_motion",
     "equations_of_motion",
     "initial_state",
+    "integrate_dop853",
     "integrate_dopri5",
     "simulate",
     "simulate_batch",

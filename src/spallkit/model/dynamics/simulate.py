@@ -12,7 +12,7 @@ import numpy as np
 import xarray as xr
 
 from ...errors import SimulationError, SpallkitError
-from .._numba import dopri5 as dp
+from .._numba import dop853 as dp
 from ..bearing import ball_angles
 from ..contact import reference_deflection
 from ..params import Case
@@ -89,14 +89,16 @@ def _run(system: DynamicSystem, t_out: np.ndarray, rtol: float, max_steps: int,
     steps = rejected = nfev = 0
     status, t_status = dp.STATUS_OK, t_out[-1]
     per_chunk = max(2, int(round(chunk_s / max(t_out[1] - t_out[0], 1e-12)))) if n > 1 else n
+    mode = np.full(2 * nb, -1.0)  # contact states and defect pieces, carried across chunks
     i = 0
     y = y0
     while i < n:
         j = min(n, i + per_chunk)
         lo = max(i - 1, 0)  # chunks overlap by one sample: the restart point
         sl = slice(lo, j)
-        stats = dp.integrate_dopri5(system.par, y, y0, t_out[sl], rtol, atol, h, h_max,
-                                    max_steps - steps, out_y[sl], out_acc[sl], out_q[sl])
+        stats = dp.integrate_dop853(system.par, y, y0, t_out[sl], rtol, atol, h, h_max,
+                                    max_steps - steps, mode, out_y[sl], out_acc[sl],
+                                    out_q[sl])
         steps += int(stats[0])
         rejected += int(stats[1])
         nfev += int(stats[2])
@@ -137,7 +139,8 @@ def simulate(
 
     The record starts from the quasi-static solution at ``phi_c(0)``, at rest
     (:func:`~spallkit.model.dynamics.initial_state`, Section 4.1), and is integrated by the
-    compiled adaptive Dormand-Prince 5(4) method with dense output. With
+    compiled adaptive Dormand-Prince 8(5,3) method with dense output, which steps exactly
+    onto every contact change and defect edge (:mod:`spallkit.model._numba.dop853`). With
     ``case.operating.roughness_force_N > 0`` the rings are also pushed apart by the random
     roughness force of :mod:`spallkit.model.roughness`, drawn from ``case.operating.seed``.
 

@@ -80,11 +80,14 @@ def build_system(case: Case, *, duration_s: float) -> DynamicSystem:
                                 duration_s=duration_s, seed=op.seed)
     n_rough = 0 if rough is None else rough.coefficient_N.shape[0]
     n_knots = slip.speed_rad_s.size
-    cb, sb, ks, ka, to, td, ro, end = mo.layout(b.n_balls, n_knots, toff.size, n_rough)
+    bounds = _piece_bounds(case)
+    cb, sb, ks, ka, to, td, bo, ro, end = mo.layout(b.n_balls, n_knots, toff.size, bounds.size,
+                                                    n_rough)
     par = np.zeros(end)
     par[mo.P_NB] = b.n_balls
     par[mo.P_NK] = n_knots
     par[mo.P_NT] = toff.size
+    par[mo.P_NBND] = bounds.size
     par[mo.P_NR] = n_rough
     offsets = b.ball_spacing_rad * np.arange(b.n_balls)
     par[cb:sb] = np.cos(offsets)
@@ -92,7 +95,8 @@ def build_system(case: Case, *, duration_s: float) -> DynamicSystem:
     par[ks:ka] = slip.speed_rad_s
     par[ka:to] = slip.angle_rad
     par[to:td] = toff
-    par[td:ro] = tdep
+    par[td:bo] = tdep
+    par[bo:ro] = bounds
     if rough is not None:
         par[ro:end] = rough.coefficient_N.ravel()  # (c_x, c_y) interleaved
         par[mo.P_ROUGH] = 1.0
@@ -135,6 +139,27 @@ def build_system(case: Case, *, duration_s: float) -> DynamicSystem:
         par[mo.P_CR] = r.damping_Ns_per_m
     return DynamicSystem(case=case, par=par, slip=slip, table_offset_rad=toff,
                          contact_damping_Ns_per_m=c_contact, roughness=rough)
+
+
+def _piece_bounds(case: Case) -> np.ndarray:
+    """Boundaries of the smooth pieces of the defect profile in ``psi`` (rad), increasing.
+
+    Square defect (Eq. 5): the edges ``-+ half``, and where the ball centre reaches the floor,
+    ``|psi| = half - x_f / (R / 2)`` with ``R_b - sqrt(R_b^2 - x_f^2) = min(h, R_b)``; if it
+    never does (a defect narrower than the ball's drop) the two ramps meet at ``psi = 0``.
+    Tabulated defect: its points. No defect: none.
+    """
+    d, b = case.defect, case.bearing
+    if isinstance(d, TabulatedDefect):
+        return np.asarray(d.offset_rad, dtype=float)
+    if not isinstance(d, SquareDefect):
+        return np.zeros(0)
+    half = 0.5 * d.extent_rad
+    h = min(d.depth_m, b.ball_radius_m)
+    w = math.sqrt(2.0 * b.ball_radius_m * h - h * h) / (0.5 * race_radius(b, d.race))
+    if w < half:
+        return np.array([-half, -half + w, half - w, half])
+    return np.array([-half, 0.0, half])
 
 
 def initial_state(system: DynamicSystem) -> np.ndarray:

@@ -1,0 +1,466 @@
+"""Compiled Dormand-Prince 8(5,3) integrator of Eq. (9) with dense output and event location.
+
+:func:`integrate_dop853` is what :func:`spallkit.model.dynamics.simulate` uses. Its statuses
+are the ``STATUS_*`` codes of :mod:`.dopri5`; compiled as :mod:`.motion` is (only the
+``contract`` fast-math flag), so results are bit-reproducible across runs. The cache caveat
+of :mod:`.dopri5` applies here too: this file compiles the right-hand side of :mod:`.motion`
+into itself.
+
+Why this and not :func:`.dopri5.integrate_dopri5`
+--------------------------------------------------
+Eq. (9) is smooth between events and not across them: a ball's dashpot switches on and off
+with its contact (``c d(delta_j)/dt`` jumps, ERRATA note 6), ``K delta^1.5`` has no second
+derivative at ``delta = 0``, and the square defect's slope jumps where the ball reaches the
+floor (Eq. 5). An error-controlled step straddling such a point is rejected until it is a
+few nanoseconds long; on the paper case that was about a sixth of the 5th-order method's
+work, and a third of an 8th-order method's. Here the right-hand side is held on one side of
+every event for a whole step (:func:`.motion.frozen_equations_of_motion`: each ball's
+contact state and defect piece are fixed), which keeps it smooth, and the step is cut at
+the first event inside it: defect-piece boundaries are crossed at times found from the
+cage angle alone (Newton on ``phi_c(t)``), contact changes at the root of ``delta_j`` on
+the 7th-order dense output (Illinois). Then the ball's state is switched and the
+integration restarts there. With the events out of the way the 8th-order pair takes steps
+about five times as long as the 5th-order one (Hairer, Norsett and Wanner, *Solving ODEs I*,
+Sec. II.5 for the method, II.6 for dense output; the switching-point treatment of
+discontinuous right-hand sides is that of their Sec. II.6, "Discontinuous systems", and of
+L. F. Shampine and S. Thompson, "Event location for ordinary differential equations",
+Comput. Math. Appl. 39, 2000).
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+from numba import njit
+
+from .dop853_tableau import E3, E5, A, B, C, D
+from .dopri5 import (
+    STATUS_DIVERGED,
+    STATUS_MAX_STEPS,
+    STATUS_NONFINITE,
+    STATUS_OK,
+    STATUS_STEP_UNDERFLOW,
+)
+from .motion import (
+    N_TERMS,
+    P_DEFECT,
+    P_DIVERGE,
+    P_NB,
+    P_NBND,
+    P_SPACING,
+    TWO_PI,
+    current_mode,
+    deflection,
+    equations_of_motion,
+    offsets,
+    relative_angle,
+    stage_terms,
+    wrap,
+)
+from .motion import _piece as piece_of
+from .motion import frozen_equations_of_motion as rhs
+from .motion import staged_equations_of_motion as staged
+from .motion import staged_forces as forces
+
+__all__ = ["STATUS_DIVERGED", "STATUS_MAX_STEPS", "STATUS_NONFINITE", "STATUS_OK",
+           "STATUS_STEP_UNDERFLOW", "integrate_dop853"]
+
+SAFETY = 0.9  # step-size controller (Hairer's DOP853 defaults, with PI control)
+FAC_MIN = 1.0 / 3.0
+FAC_MAX = 6.0
+BETA = 0.04  # PI term: fewer rejections (about a third as many on the paper case)
+EXPO = 1.0 / 8.0 - 0.2 * BETA
+LOG_ERR_FLOOR = math.log(1e-4)  # the previous error enters the PI term at least this large
+EPS = 2.220446049250313e-16
+
+
+@njit(cache=True, nogil=True, inline="always", error_model="numpy", fastmath={"contract"})
+def _interp(f, y, i, x):
+    """Component ``i`` of the dense output at ``x = (t - t_step) / h``."""
+    x1 = 1.0 - x
+    return y[i] + x * (f[0, i] + x1 * (f[1, i] + x * (f[2, i] + x1 * (
+        f[3, i] + x * (f[4, i] + x1 * (f[5, i] + x * f[6, i]))))))
+
+
+@njit(cache=True, nogil=True, error_model="numpy", fastmath={"contract"})
+def _piece_event(t, h, par, mode, j):
+    """Fraction of the step ``[t, t + h]`` at which ball ``j`` leaves its profile piece, and
+    the piece it enters. Only called when the piece at ``t + h`` differs from ``mode``."""
+    nb = int(par[P_NB])
+    nbd = int(par[P_NBND])
+    _, _, _, _, _, _, bo, _, _ = offsets(par)
+    p = int(mode[nb + j])
+    rel0, w0, _, _ = relative_angle(t, par)
+    forward = w0 > 0.0  # the sense of travel never changes (|slip| << 100 %)
+    if forward:
+        b = par[bo] if p == 0 else par[bo + p]
+        nxt = 1 if p == 0 else (p + 1 if p + 1 < nbd else 0)
+    else:
+        b = par[bo + nbd - 1] if p == 0 else par[bo + p - 1]
+        nxt = nbd - 1 if p == 0 else p - 1
+    # the boundary ahead in the sense of travel, as an unwrapped angle change
+    gap = b - wrap(rel0 + j * par[P_SPACING])
+    gap = gap - TWO_PI * math.floor(gap / TWO_PI) if forward else \
+        gap + TWO_PI * math.floor(-gap / TWO_PI)
+    target = rel0 + gap
+    tc = t + gap / w0
+    for _ in range(30):  # Newton on the cage angle (piecewise quadratic, C1)
+        r, w, _, _ = relative_angle(tc, par)
+        step = (r - target) / w
+        tc -= step
+        if abs(step) <= 1e-15 * (1.0 + abs(tc)):
+            break
+    return min(max((tc - t) / h, 0.0), 1.0), nxt
+
+
+@njit(cache=True, nogil=True, error_model="numpy", fastmath={"contract"})
+def _contact_event(t, h, y, f, par, mode, j, g_end):
+    """Fraction of the step at which ball ``j`` changes contact: the root of ``delta_j`` on
+    the dense output, by the Illinois method. Returns the first fraction found on the far
+    side, so that at the switch ``delta_j`` already has the sign of the new state."""
+    nb = int(par[P_NB])
+    piece = int(mode[nb + j])
+    a = 0.0
+    fa = 1e-300 if mode[j] != 0.0 else -1e-300  # the held state's side at the step start
+    b = 1.0
+    fb = g_end
+    side = 0
+    for _ in range(60):
+        x = (a * fb - b * fa) / (fb - fa)
+        dx = _interp(f, y, 0, x) - _interp(f, y, 2, x)
+        dy = _interp(f, y, 1, x) - _interp(f, y, 3, x)
+        fx = deflection(t + x * h, dx, dy, par, piece, j)
+        if (fx > 0.0) == (fb > 0.0):
+            b = x
+            fb = fx
+            if side == -1:
+                fa *= 0.5
+            side = -1
+        else:
+            a = x
+            fa = fx
+            if side == 1:
+                fb *= 0.5
+            side = 1
+        if b - a <= 1e-12:
+            break
+    return b
+
+
+@njit(cache=True, nogil=True, error_model="numpy", fastmath={"contract"})
+def integrate_dop853(par, y0, y_ref, t_out, rtol, atol, h0, h_max, max_steps, mode,
+                     out_y, out_acc, out_q):
+    """Adaptive Dormand-Prince 8(5,3) integration of Eq. (9) with dense output at ``t_out``.
+
+    Error norm and tolerances as in :func:`.dopri5.integrate_dopri5` (``sc = atol + rtol
+    max|y - y_ref|`` per component), combined from the 5th- and 3rd-order estimators as in
+    Hairer's DOP853; PI step control. ``mode`` (float64, ``2 N_b``) holds each ball's
+    contact state and defect piece between calls; pass ``mode[0] = -1`` to start from the
+    state's own (:func:`.motion.current_mode`). Outputs are written from the right-hand
+    side at the interpolated states (:func:`.motion.equations_of_motion`), so accelerations
+    and contact forces are consistent with them.
+
+    Returns ``stats = [steps, rejected, rhs_evals, status, t_status, h_next, events]``
+    (steps counts attempts, as in dopri5); the integration can be continued from
+    ``out_y[-1]`` with ``h0 = h_next`` and the same ``mode``.
+    """
+    n = y0.size
+    nb = int(par[P_NB])
+    nbd = int(par[P_NBND])
+    has_defect = par[P_DEFECT] != 0.0
+    _, _, _, _, _, _, bo, _, _ = offsets(par)
+    b_first = par[bo] if has_defect else 0.0
+    b_last = par[bo + nbd - 1] if has_defect else 0.0
+    spacing = par[P_SPACING]
+    k = np.empty((16, n))
+    # the right-hand side writes here and the stage is copied into k: passing a row k[s]
+    # would make a view, and its reference counting cost more than the copy
+    kd = np.empty(n)
+    terms = np.empty(16 * N_TERMS)  # time terms of the stages (motion.stage_terms)
+    f = np.empty((7, n))
+    y = y0.copy()
+    yt = np.empty(n)
+    ynew = np.empty(n)
+    dydt = np.empty(n)
+    q = np.empty(nb)
+    dl = np.empty(nb)
+    d_end = np.empty(nb)
+    stats = np.zeros(7)
+    t = t_out[0]
+    t_end = t_out[t_out.size - 1]
+    if mode[0] < 0.0:
+        current_mode(t, y, par, mode)
+    rhs(t, y, par, mode, kd, q, dl)
+    for i in range(n):
+        k[0, i] = kd[i]
+    nfev = 1
+    h = min(h_max, h0)
+    i_out = 0
+    steps = 0
+    rejected = 0
+    events = 0
+    log_err_old = LOG_ERR_FLOOR
+    status = STATUS_OK
+    reject_last = False
+    while i_out < t_out.size:
+        # outputs at the current time (within rounding: an event may end a step a hair
+        # before an output time, which no step could then reach)
+        while i_out < t_out.size and t_out[i_out] <= t + 4.0 * EPS * abs(t) + 1e-15:
+            equations_of_motion(t_out[i_out], y, par, dydt, q)
+            nfev += 1
+            for i in range(n):
+                out_y[i_out, i] = y[i]
+            for i in range(n // 2):
+                out_acc[i_out, i] = dydt[n // 2 + i]
+            for j in range(nb):
+                out_q[i_out, j] = q[j]
+            i_out += 1
+        if i_out >= t_out.size:
+            break
+        if steps >= max_steps:
+            status = STATUS_MAX_STEPS
+            break
+        if h > h_max:
+            h = h_max
+        h_used = h
+        if t + 1.01 * h >= t_end:  # land on t_end, never leave a sliver of a step
+            h = t_end - t
+        if h < 1e-15 + 4.0 * EPS * abs(t):
+            status = STATUS_STEP_UNDERFLOW
+            break
+        stage_terms(t, h, C, 1, 13, par, terms)
+        for i in range(n):
+            yt[i] = y[i] + h * (A[1, 0] * k[0, i])
+        forces(terms, 1, yt, par, mode, kd, q)
+        for i in range(n):
+            k[1, i] = kd[i]
+        for i in range(n):
+            yt[i] = y[i] + h * (A[2, 0] * k[0, i] + A[2, 1] * k[1, i])
+        forces(terms, 2, yt, par, mode, kd, q)
+        for i in range(n):
+            k[2, i] = kd[i]
+        for i in range(n):
+            yt[i] = y[i] + h * (A[3, 0] * k[0, i] + A[3, 2] * k[2, i])
+        forces(terms, 3, yt, par, mode, kd, q)
+        for i in range(n):
+            k[3, i] = kd[i]
+        for i in range(n):
+            yt[i] = y[i] + h * (A[4, 0] * k[0, i] + A[4, 2] * k[2, i] + A[4, 3] * k[3, i])
+        forces(terms, 4, yt, par, mode, kd, q)
+        for i in range(n):
+            k[4, i] = kd[i]
+        for i in range(n):
+            yt[i] = y[i] + h * (A[5, 0] * k[0, i] + A[5, 3] * k[3, i] + A[5, 4] * k[4, i])
+        forces(terms, 5, yt, par, mode, kd, q)
+        for i in range(n):
+            k[5, i] = kd[i]
+        for i in range(n):
+            yt[i] = y[i] + h * (A[6, 0] * k[0, i] + A[6, 3] * k[3, i] + A[6, 4] * k[4, i]
+                + A[6, 5] * k[5, i])
+        forces(terms, 6, yt, par, mode, kd, q)
+        for i in range(n):
+            k[6, i] = kd[i]
+        for i in range(n):
+            yt[i] = y[i] + h * (A[7, 0] * k[0, i] + A[7, 3] * k[3, i] + A[7, 4] * k[4, i]
+                + A[7, 5] * k[5, i] + A[7, 6] * k[6, i])
+        forces(terms, 7, yt, par, mode, kd, q)
+        for i in range(n):
+            k[7, i] = kd[i]
+        for i in range(n):
+            yt[i] = y[i] + h * (A[8, 0] * k[0, i] + A[8, 3] * k[3, i] + A[8, 4] * k[4, i]
+                + A[8, 5] * k[5, i] + A[8, 6] * k[6, i] + A[8, 7] * k[7, i])
+        forces(terms, 8, yt, par, mode, kd, q)
+        for i in range(n):
+            k[8, i] = kd[i]
+        for i in range(n):
+            yt[i] = y[i] + h * (A[9, 0] * k[0, i] + A[9, 3] * k[3, i] + A[9, 4] * k[4, i]
+                + A[9, 5] * k[5, i] + A[9, 6] * k[6, i] + A[9, 7] * k[7, i] + A[9, 8] * k[8, i])
+        forces(terms, 9, yt, par, mode, kd, q)
+        for i in range(n):
+            k[9, i] = kd[i]
+        for i in range(n):
+            yt[i] = y[i] + h * (A[10, 0] * k[0, i] + A[10, 3] * k[3, i] + A[10, 4] * k[4, i]
+                + A[10, 5] * k[5, i] + A[10, 6] * k[6, i] + A[10, 7] * k[7, i]
+                + A[10, 8] * k[8, i] + A[10, 9] * k[9, i])
+        forces(terms, 10, yt, par, mode, kd, q)
+        for i in range(n):
+            k[10, i] = kd[i]
+        for i in range(n):
+            yt[i] = y[i] + h * (A[11, 0] * k[0, i] + A[11, 3] * k[3, i] + A[11, 4] * k[4, i]
+                + A[11, 5] * k[5, i] + A[11, 6] * k[6, i] + A[11, 7] * k[7, i]
+                + A[11, 8] * k[8, i] + A[11, 9] * k[9, i] + A[11, 10] * k[10, i])
+        forces(terms, 11, yt, par, mode, kd, q)
+        for i in range(n):
+            k[11, i] = kd[i]
+        for i in range(n):
+            ynew[i] = y[i] + h * (B[0] * k[0, i] + B[5] * k[5, i] + B[6] * k[6, i]
+                + B[7] * k[7, i] + B[8] * k[8, i] + B[9] * k[9, i] + B[10] * k[10, i]
+                + B[11] * k[11, i])
+        staged(terms, 12, ynew, par, mode, kd, q, d_end)  # also the next step's first stage
+        for i in range(n):
+            k[12, i] = kd[i]
+        nfev += 12
+        steps += 1
+        s5 = 0.0
+        s3 = 0.0
+        finite = True
+        for i in range(n):
+            e5 = (E5[0] * k[0, i] + E5[5] * k[5, i] + E5[6] * k[6, i] + E5[7] * k[7, i]
+                + E5[8] * k[8, i] + E5[9] * k[9, i] + E5[10] * k[10, i] + E5[11] * k[11, i])
+            e3 = (E3[0] * k[0, i] + E3[5] * k[5, i] + E3[6] * k[6, i] + E3[7] * k[7, i]
+                + E3[8] * k[8, i] + E3[9] * k[9, i] + E3[10] * k[10, i] + E3[11] * k[11, i])
+            sc = atol[i] + rtol * max(abs(y[i] - y_ref[i]), abs(ynew[i] - y_ref[i]))
+            s5 += (e5 / sc) ** 2
+            s3 += (e3 / sc) ** 2
+            if not math.isfinite(ynew[i]):
+                finite = False
+        den = s5 + 0.01 * s3
+        err = h * s5 / math.sqrt(den * n) if den > 0.0 else 0.0
+        if not finite or not math.isfinite(err):
+            if h < 1e-12:
+                status = STATUS_NONFINITE
+                break
+            h *= 0.1
+            rejected += 1
+            reject_last = True
+            continue
+        if err > 1.0:
+            rejected += 1
+            reject_last = True
+            h *= max(FAC_MIN, SAFETY * err ** -EXPO)
+            continue
+        # accepted: the first event inside the step, if any
+        x_ev = 2.0
+        j_ev = -1
+        new_state = 0.0
+        if has_defect:
+            rel1, _, _, _ = relative_angle(t + h, par)
+            psi1 = wrap(rel1)
+            for j in range(nb):
+                psi = psi1 + j * spacing
+                if psi >= math.pi:
+                    psi -= TWO_PI
+                p = int(mode[nb + j])
+                if p == 0 and (psi < b_first or psi >= b_last):
+                    continue  # outside the defect and staying so: most balls, most steps
+                if piece_of(psi, par, bo, nbd) != p:
+                    x, nxt = _piece_event(t, h, par, mode, j)
+                    if x < x_ev:
+                        x_ev, j_ev, new_state = x, nb + j, float(nxt)
+        mismatch = False
+        for j in range(nb):
+            if (d_end[j] > 0.0) != (mode[j] != 0.0):
+                mismatch = True
+        if mismatch or x_ev < 1.0 or (i_out < t_out.size and t_out[i_out] <= t + h):
+            # dense output of the step (Hairer's contd8): three more stages. Written out
+            # here, not called: a call with a dozen arrays costs its reference counting
+            stage_terms(t, h, C, 13, 16, par, terms)
+            for i in range(n):
+                yt[i] = y[i] + h * (A[13, 0] * k[0, i] + A[13, 6] * k[6, i] + A[13, 7] * k[7, i]
+                    + A[13, 8] * k[8, i] + A[13, 9] * k[9, i] + A[13, 10] * k[10, i]
+                    + A[13, 11] * k[11, i] + A[13, 12] * k[12, i])
+            forces(terms, 13, yt, par, mode, kd, q)
+            for i in range(n):
+                k[13, i] = kd[i]
+            for i in range(n):
+                yt[i] = y[i] + h * (A[14, 0] * k[0, i] + A[14, 5] * k[5, i] + A[14, 6] * k[6, i]
+                    + A[14, 7] * k[7, i] + A[14, 10] * k[10, i] + A[14, 11] * k[11, i]
+                    + A[14, 12] * k[12, i] + A[14, 13] * k[13, i])
+            forces(terms, 14, yt, par, mode, kd, q)
+            for i in range(n):
+                k[14, i] = kd[i]
+            for i in range(n):
+                yt[i] = y[i] + h * (A[15, 0] * k[0, i] + A[15, 5] * k[5, i] + A[15, 6] * k[6, i]
+                    + A[15, 7] * k[7, i] + A[15, 8] * k[8, i] + A[15, 12] * k[12, i]
+                    + A[15, 13] * k[13, i] + A[15, 14] * k[14, i])
+            forces(terms, 15, yt, par, mode, kd, q)
+            for i in range(n):
+                k[15, i] = kd[i]
+            for i in range(n):
+                dy = ynew[i] - y[i]
+                f[0, i] = dy
+                f[1, i] = h * k[0, i] - dy
+                f[2, i] = 2.0 * dy - h * (k[12, i] + k[0, i])
+                f[3, i] = h * (D[0, 0] * k[0, i] + D[0, 5] * k[5, i] + D[0, 6] * k[6, i]
+                    + D[0, 7] * k[7, i] + D[0, 8] * k[8, i] + D[0, 9] * k[9, i]
+                    + D[0, 10] * k[10, i] + D[0, 11] * k[11, i] + D[0, 12] * k[12, i]
+                    + D[0, 13] * k[13, i] + D[0, 14] * k[14, i] + D[0, 15] * k[15, i])
+                f[4, i] = h * (D[1, 0] * k[0, i] + D[1, 5] * k[5, i] + D[1, 6] * k[6, i]
+                    + D[1, 7] * k[7, i] + D[1, 8] * k[8, i] + D[1, 9] * k[9, i]
+                    + D[1, 10] * k[10, i] + D[1, 11] * k[11, i] + D[1, 12] * k[12, i]
+                    + D[1, 13] * k[13, i] + D[1, 14] * k[14, i] + D[1, 15] * k[15, i])
+                f[5, i] = h * (D[2, 0] * k[0, i] + D[2, 5] * k[5, i] + D[2, 6] * k[6, i]
+                    + D[2, 7] * k[7, i] + D[2, 8] * k[8, i] + D[2, 9] * k[9, i]
+                    + D[2, 10] * k[10, i] + D[2, 11] * k[11, i] + D[2, 12] * k[12, i]
+                    + D[2, 13] * k[13, i] + D[2, 14] * k[14, i] + D[2, 15] * k[15, i])
+                f[6, i] = h * (D[3, 0] * k[0, i] + D[3, 5] * k[5, i] + D[3, 6] * k[6, i]
+                    + D[3, 7] * k[7, i] + D[3, 8] * k[8, i] + D[3, 9] * k[9, i]
+                    + D[3, 10] * k[10, i] + D[3, 11] * k[11, i] + D[3, 12] * k[12, i]
+                    + D[3, 13] * k[13, i] + D[3, 14] * k[14, i] + D[3, 15] * k[15, i])
+            nfev += 3
+        if mismatch:
+            for j in range(nb):
+                if (d_end[j] > 0.0) != (mode[j] != 0.0):
+                    x = _contact_event(t, h, y, f, par, mode, j, d_end[j])
+                    if x < x_ev:
+                        x_ev, j_ev, new_state = x, j, 1.0 - mode[j]
+        cut = j_ev >= 0
+        if cut and x_ev < 1.0 - 1e-9:
+            for i in range(n):
+                ynew[i] = _interp(f, y, i, x_ev)
+            t_new = t + x_ev * h
+        else:
+            x_ev = 1.0
+            t_new = t + h
+        while i_out < t_out.size and t_out[i_out] <= t_new:
+            x = (t_out[i_out] - t) / h
+            for i in range(n):
+                yt[i] = _interp(f, y, i, x)
+            equations_of_motion(t_out[i_out], yt, par, dydt, q)
+            nfev += 1
+            for i in range(n):
+                out_y[i_out, i] = yt[i]
+            for i in range(n // 2):
+                out_acc[i_out, i] = dydt[n // 2 + i]
+            for j in range(nb):
+                out_q[i_out, j] = q[j]
+            i_out += 1
+        t = t_new
+        for i in range(n):
+            y[i] = ynew[i]
+        if cut:
+            # switch the ball and restart: the old first-same-as-last stage is stale
+            mode[j_ev] = new_state
+            events += 1
+            rhs(t, y, par, mode, kd, q, dl)
+            for i in range(n):
+                k[0, i] = kd[i]
+            nfev += 1
+        else:
+            for i in range(n):
+                k[0, i] = k[12, i]
+        if (y[0] - y[2]) ** 2 + (y[1] - y[3]) ** 2 > par[P_DIVERGE] ** 2:
+            status = STATUS_DIVERGED
+            break
+        if cut:
+            # the step was fine for the held right-hand side; keep its size
+            reject_last = False
+            continue
+        log_err = math.log(max(err, 1e-10))
+        fac = SAFETY * math.exp(BETA * log_err_old - EXPO * log_err)  # PI control
+        fac = min(FAC_MAX, max(FAC_MIN, fac))
+        if reject_last:
+            fac = min(1.0, fac)
+        log_err_old = max(log_err, LOG_ERR_FLOOR)
+        reject_last = False
+        # a step shortened to land on t_end says nothing new about the next one
+        h = h * fac if h >= h_used else h_used
+    stats[0] = steps
+    stats[1] = rejected
+    stats[2] = nfev
+    stats[3] = status
+    stats[4] = t
+    stats[5] = h
+    stats[6] = events
+    return stats
