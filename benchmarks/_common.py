@@ -20,16 +20,17 @@ def pin_one_core() -> None:
             pass
 
 
-def best_of(fn, *, repeat: int, number: int = 1) -> float:
-    """Median wall time of ``repeat`` runs of ``number`` calls, per call, in seconds.
+def best_of(fn, *, repeat: int, number: int = 1, clock=time.perf_counter) -> float:
+    """Median time of ``repeat`` runs of ``number`` calls, per call, in seconds.
 
     The median is used rather than the minimum so that one lucky run on a noisy machine
-    does not flatter the result.
+    does not flatter the result. ``clock`` is wall time by default; ``time.process_time``
+    (this process's CPU time) is steadier for single-threaded work on a shared machine.
     """
     times = []
     for _ in range(repeat):
-        t0 = time.perf_counter()
+        t0 = clock()
         for _ in range(number):
             fn()
-        times.append((time.perf_counter() - t0) / number)
+        times.append((clock() - t0) / number)
     return statistics.median(times)

@@ -1,7 +1,9 @@
 """Benchmark: time-domain simulation of the paper case (issue 14: fast nonlinear simulation).
 
 In one run, on one core, all on the paper case (20 deg square outer-race defect, no slip):
-1. spallkit's compiled integrator, record of ``--duration`` s at 32,768 Hz;
+1. spallkit's compiled integrator, record of ``--duration`` s at 32,768 Hz, at the case's
+   rtol and at the rtol that matches the accuracy of the former 5th-order integrator, and
+   the compiled right-hand side's cost per call;
 2. the lean baseline a competent user would write: a vectorised numpy right-hand side for
    exactly this case (square outer-race defect, no slip, no resonator: Eqs. 7-9, 13, 14
    with the total-derivative dashpot) under ``scipy.integrate.solve_ivp(method="RK45",
@@ -45,7 +47,58 @@ from spallkit.model.dynamics import (  # noqa: E402
 )
 from spallkit.model.dynamics.reference import reference_accelerations  # noqa: E402
 
+#: all timings are this process's CPU time: the benchmark is single-threaded (pinned to one
+#: core) and CPU time does not count the time other processes hold that core
+CLOCK = time.process_time
 TARGET = 1000.0  # issue 14, item 6: speed-up over the lean baseline at equal accuracy
+#: rtol at which the 8th-order integrator matches the accuracy of the 5th-order one it
+#: replaced (at rtol 5e-7: 2.6e-5 in x, 1.6e-5 in y on this case)
+FORMER_ACCURACY_RTOL = 1e-5
+
+
+def rhs_ns_per_call(system, calls: int = 1_000_000) -> dict:
+    """Nanoseconds per call of the compiled right-hand side over one record's states
+    (``t`` sweeping 0.4 s, so the balls move through the load zone and the defect)."""
+    from numba import njit
+
+    from spallkit.model._numba import motion as mo
+
+    @njit
+    def loop_public(par, y, n, dt):
+        d, q, acc = np.empty(y.size), np.empty(int(par[mo.P_NB])), 0.0
+        for i in range(n):
+            mo.equations_of_motion(i * dt, y, par, d, q)
+            acc += d[5]
+        return acc
+
+    y = initial_state(system)
+    out = {}
+    loop_public(system.par, y, 10, 1e-6)
+    out["equations_of_motion"] = best_of(
+        lambda: loop_public(system.par, y, calls, 0.4 / calls), repeat=5, clock=CLOCK) / calls * 1e9
+    if hasattr(mo, "staged_forces"):  # the parts the 8th-order integrator calls per stage
+        from spallkit.model._numba.dop853_tableau import C
+
+        @njit
+        def loop_staged(par, y, mode, n, dt):
+            d, q, dl, acc = np.empty(y.size), np.empty(mode.size // 2), np.empty(
+                mode.size // 2), 0.0
+            terms = np.empty(16 * mo.N_TERMS)
+            for i in range(n // 12):
+                mo.stage_terms(12 * i * dt, 12 * dt, C, 1, 13, par, terms)
+                for s in range(1, 12):
+                    mo.staged_forces(terms, s, y, par, mode, d, q)
+                    acc += d[5]
+                mo.staged_equations_of_motion(terms, 12, y, par, mode, d, q, dl)
+            return acc
+
+        mode = np.empty(2 * int(system.par[mo.P_NB]))
+        mo.current_mode(0.0, y, system.par, mode)
+        loop_staged(system.par, y, mode, 24, 1e-6)
+        out["stage terms + staged right-hand side"] = best_of(
+            lambda: loop_staged(system.par, y, mode, calls, 0.4 / calls), repeat=5,
+            clock=CLOCK) / calls * 1e9
+    return out
 
 
 def lean_rhs(case):
@@ -138,49 +191,56 @@ def main() -> None:
     assert mismatch < 1e-9, mismatch
     simulate(case, duration_s=0.01)  # warm-up (numba cache load)
 
-    t_sk = best_of(lambda: simulate(case, duration_s=dur), repeat=5)
-    res = simulate(case, duration_s=dur)
-    ours = res.sensor_acceleration
-
-    t0 = time.perf_counter()
+    t0 = CLOCK()
     lean, lean_nfev = lean_solve(case, rhs, system, t_out, "RK45", 1e-6, 1e-12, 1.0 / fs)
-    t_lean = time.perf_counter() - t0
-    t0 = time.perf_counter()
+    t_lean = CLOCK() - t0
+    t0 = CLOCK()
     ref, ref_nfev = lean_solve(case, rhs, system, t_out, "DOP853", 1e-10, 1e-16, np.inf)
-    t_ref = time.perf_counter() - t0
-    e_sk, e_lean = rel_rms(ours, ref), rel_rms(lean, ref)
+    t_ref = CLOCK() - t0
+    e_lean = rel_rms(lean, ref)
 
     print(f"simulation benchmark: paper case, 20 deg defect, {dur} s at {fs:.0f} Hz, one core")
-    print(f"  spallkit (rtol {case.simulation.rtol:g}): {t_sk * 1e3:8.1f} ms  "
-          f"{t_sk / dur * 1e3:6.1f} ms per simulated s  {res.steps} steps "
-          f"({res.rejected_steps} rejected), {res.rhs_evaluations} RHS  "
-          f"error x {e_sk[0]:.1e}, y {e_sk[1]:.1e}")
     print(f"  lean numpy RHS + scipy RK45 (rtol 1e-6, max_step 1/fs): {t_lean:8.2f} s  "
           f"{lean_nfev} RHS ({t_lean / lean_nfev * 1e6:.1f} us each, solver included)  "
           f"error x {e_lean[0]:.1e}, y {e_lean[1]:.1e}")
+    print(f"  reference: lean RHS + scipy DOP853 (rtol 1e-10): {t_ref:8.2f} s  {ref_nfev} RHS")
+    for label, value in rhs_ns_per_call(build_system(case, duration_s=dur)).items():
+        print(f"  compiled {label}: {value:.0f} ns per call ({case.bearing.n_balls} balls)")
+    verdicts = {}
+    for rtol in (case.simulation.rtol, FORMER_ACCURACY_RTOL):
+        t_sk = best_of(lambda rtol=rtol: simulate(case, duration_s=dur, rtol=rtol), repeat=5,
+                       clock=CLOCK)
+        res = simulate(case, duration_s=dur, rtol=rtol)
+        e_sk = rel_rms(res.sensor_acceleration, ref)
+        ratio = t_lean / t_sk
+        verdicts[rtol] = ratio >= TARGET and bool(np.all(e_sk <= e_lean))
+        which = "default" if rtol == case.simulation.rtol else "former accuracy"
+        print(f"  spallkit, rtol {rtol:g} ({which}): {t_sk * 1e3:7.1f} ms  "
+              f"{t_sk / dur * 1e3:5.1f} ms per simulated s  {res.steps} steps "
+              f"({res.rejected_steps} rejected), {res.rhs_evaluations} RHS  "
+              f"error x {e_sk[0]:.1e}, y {e_sk[1]:.1e}  speed-up {ratio:5.0f}x over the lean "
+              "baseline")
     if args.twin:
-        t0 = time.perf_counter()
+        t0 = CLOCK()
         _, twin, twin_nfev = reference_accelerations(
             case, duration_s=dur, sample_rate_hz=fs, method="RK45", rtol=1e-6, atol=1e-12,
             max_step=1.0 / fs)
-        t_twin = time.perf_counter() - t0
+        t_twin = CLOCK() - t0
         e_twin = rel_rms(twin, ref)
+        t_sk = best_of(lambda: simulate(case, duration_s=dur), repeat=3, clock=CLOCK)
         print(f"  spallkit numpy twin + scipy RK45 (same settings): {t_twin:8.2f} s  "
               f"{twin_nfev} RHS  error x {e_twin[0]:.1e}, y {e_twin[1]:.1e}  "
-              f"speed-up {t_twin / t_sk:.0f}x")
-    print(f"  reference: lean RHS + scipy DOP853 (rtol 1e-10): {t_ref:8.2f} s  {ref_nfev} RHS")
-    ratio = t_lean / t_sk
-    met = ratio >= TARGET and np.all(e_sk <= e_lean)
-    print(f"  speed-up over the lean baseline: {ratio:7.0f}x  (target >= {TARGET:.0f}x at "
-          f"equal or better accuracy: {'met' if met else 'MISSED'})")
+              f"spallkit (default rtol) is {t_twin / t_sk:.0f}x faster")
+    print(f"  target >= {TARGET:.0f}x at equal or better accuracy than the lean baseline: "
+          + ", ".join(f"rtol {r:g} {'met' if ok else 'MISSED'}" for r, ok in verdicts.items()))
 
     extents = np.linspace(5.0, 120.0, 64)
     cases = [case.with_defect(SquareDefect(math.radians(e), 50e-6, math.radians(270.0)))
              for e in extents]
     bd = args.batch_duration
-    t0 = time.perf_counter()
+    t0 = CLOCK()
     out = simulate_batch(cases, duration_s=bd, workers=1)
-    wall = time.perf_counter() - t0
+    wall = CLOCK() - t0
     ok = sum(r.success for r in out)
     print(f"  batch: 64 cases (extents 5-120 deg) x {bd} s on one core: {wall:.2f} s, "
           f"{64 * bd / wall:.1f} simulated s per CPU s ({ok}/64 succeeded)")

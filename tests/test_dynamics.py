@@ -317,10 +317,25 @@ def test_dop853_convergence_order_is_eight(paper):
 def test_records_converge_with_the_tolerance(paper, name):
     # At the default tolerance a record stays within 2e-4 (relative RMS) of one integrated
     # at rtol 1e-11: the events (contact changes, defect edges) are located, not stepped over.
-    # (The 5th-order integrator without events reached 2.1e-4 on the resonator case.)
+    # (The 5th-order integrator without events reached 4e-4 on the defect-free case, whose
+    # signal is small, and 2e-4 on the resonator case.)
     case = _variants(paper)[name]
     ours = simulate(case, duration_s=0.04)
     tight = simulate(case, duration_s=0.04, rtol=1e-11)
     a, b = ours.sensor_acceleration, tight.sensor_acceleration
     rel = np.sqrt(np.mean((a - b) ** 2, axis=0) / np.mean(b**2, axis=0))
     assert np.all(rel < 2e-4), rel
+
+
+def test_resonator_motion_is_resolved_at_any_tolerance(paper):
+    # The sensor reads the resonator relative to the outer ring, a motion ~1e-6 of the
+    # rings': the error norm measures it so, with tolerances scaled to its frequency, and
+    # down to the rounding of the positions it is a difference of (rtol 1e-13 must not
+    # collapse the step).
+    case = replace(paper, resonator=Resonator())
+    runs = {r: simulate(case, duration_s=0.02, rtol=r) for r in (5e-7, 1e-9, 1e-13)}
+    ref = runs[1e-13].sensor_acceleration
+    rel = {r: np.sqrt(np.mean((res.sensor_acceleration - ref) ** 2, axis=0)
+                      / np.mean(ref**2, axis=0)).max() for r, res in runs.items()}
+    assert rel[5e-7] < 1e-5 and rel[1e-9] < 1e-7, rel
+    assert runs[1e-13].steps < 20 * runs[5e-7].steps, [r.steps for r in runs.values()]

@@ -20,11 +20,20 @@ the first event inside it: defect-piece boundaries are crossed at times found fr
 cage angle alone (Newton on ``phi_c(t)``), contact changes at the root of ``delta_j`` on
 the 7th-order dense output (Illinois). Then the ball's state is switched and the
 integration restarts there. With the events out of the way the 8th-order pair takes steps
-about five times as long as the 5th-order one (Hairer, Norsett and Wanner, *Solving ODEs I*,
-Sec. II.5 for the method, II.6 for dense output; the switching-point treatment of
-discontinuous right-hand sides is that of their Sec. II.6, "Discontinuous systems", and of
-L. F. Shampine and S. Thompson, "Event location for ordinary differential equations",
-Comput. Math. Appl. 39, 2000).
+about 3.5 times as long as the 5th-order one at the same tolerance (paper case, rtol 5e-7:
+3,700 accepted steps against 12,900 per 0.2 s) and is an order of magnitude more accurate.
+Method and dense output: E. Hairer, S. P. Norsett and G. Wanner, *Solving Ordinary
+Differential Equations I*, Sec. II.5 and II.6 (dense output, discontinuities); locating the
+switching points of a discontinuous right-hand side: L. F. Shampine and S. Thompson, "Event
+location for ordinary differential equations", Comput. Math. Appl. 39 (2000).
+
+Error norm
+----------
+As :mod:`.dopri5`'s, ``err_i / (atol_i + rtol max|y_i - y_ref,i|)``, with two changes: the
+resonator's coordinates enter relative to the outer ring's (what the sensor reads; its
+motion is ~1e-6 of the rings'), and no component is asked for less than the rounding of
+the coordinate itself (``ROUNDING``; for the resonator's velocity, the rounding of its
+position difference over a step), so that rtol down to 1e-13 stays attainable.
 """
 
 from __future__ import annotations
@@ -46,8 +55,11 @@ from .motion import (
     N_TERMS,
     P_DEFECT,
     P_DIVERGE,
+    P_KR,
+    P_MR,
     P_NB,
     P_NBND,
+    P_RES,
     P_SPACING,
     TWO_PI,
     current_mode,
@@ -73,6 +85,39 @@ BETA = 0.04  # PI term: fewer rejections (about a third as many on the paper cas
 EXPO = 1.0 / 8.0 - 0.2 * BETA
 LOG_ERR_FLOOR = math.log(1e-4)  # the previous error enters the PI term at least this large
 EPS = 2.220446049250313e-16
+ROUNDING = 100.0 * EPS  # error scale floor relative to a coordinate (see the error norm)
+
+
+@njit(cache=True, nogil=True, error_model="numpy", fastmath={"contract"})
+def _dense_coefficients(h, y, ynew, k, f):
+    """Coefficients ``f`` (7 rows) of the 7th-order dense output of a step from its 16
+    stages (Hairer's contd8). Apart from the integrator so that its loops vectorise."""
+    n = y.size
+    for i in range(n):
+        dy = ynew[i] - y[i]
+        f[0, i] = dy
+        f[1, i] = h * k[0, i] - dy
+        f[2, i] = 2.0 * dy - h * (k[12, i] + k[0, i])
+    for i in range(n):
+        f[3, i] = h * (D[0, 0] * k[0, i] + D[0, 5] * k[5, i] + D[0, 6] * k[6, i]
+                + D[0, 7] * k[7, i] + D[0, 8] * k[8, i] + D[0, 9] * k[9, i]
+                + D[0, 10] * k[10, i] + D[0, 11] * k[11, i] + D[0, 12] * k[12, i]
+                + D[0, 13] * k[13, i] + D[0, 14] * k[14, i] + D[0, 15] * k[15, i])
+    for i in range(n):
+        f[4, i] = h * (D[1, 0] * k[0, i] + D[1, 5] * k[5, i] + D[1, 6] * k[6, i]
+                + D[1, 7] * k[7, i] + D[1, 8] * k[8, i] + D[1, 9] * k[9, i]
+                + D[1, 10] * k[10, i] + D[1, 11] * k[11, i] + D[1, 12] * k[12, i]
+                + D[1, 13] * k[13, i] + D[1, 14] * k[14, i] + D[1, 15] * k[15, i])
+    for i in range(n):
+        f[5, i] = h * (D[2, 0] * k[0, i] + D[2, 5] * k[5, i] + D[2, 6] * k[6, i]
+                + D[2, 7] * k[7, i] + D[2, 8] * k[8, i] + D[2, 9] * k[9, i]
+                + D[2, 10] * k[10, i] + D[2, 11] * k[11, i] + D[2, 12] * k[12, i]
+                + D[2, 13] * k[13, i] + D[2, 14] * k[14, i] + D[2, 15] * k[15, i])
+    for i in range(n):
+        f[6, i] = h * (D[3, 0] * k[0, i] + D[3, 5] * k[5, i] + D[3, 6] * k[6, i]
+                + D[3, 7] * k[7, i] + D[3, 8] * k[8, i] + D[3, 9] * k[9, i]
+                + D[3, 10] * k[10, i] + D[3, 11] * k[11, i] + D[3, 12] * k[12, i]
+                + D[3, 13] * k[13, i] + D[3, 14] * k[14, i] + D[3, 15] * k[15, i])
 
 
 @njit(cache=True, nogil=True, inline="always", error_model="numpy", fastmath={"contract"})
@@ -173,10 +218,14 @@ def integrate_dop853(par, y0, y_ref, t_out, rtol, atol, h0, h_max, max_steps, mo
     b_first = par[bo] if has_defect else 0.0
     b_last = par[bo + nbd - 1] if has_defect else 0.0
     spacing = par[P_SPACING]
+    w_r2 = par[P_KR] / par[P_MR] if par[P_RES] != 0.0 else 0.0  # resonator's w^2, 1/s^2
     k = np.empty((16, n))
     # the right-hand side writes here and the stage is copied into k: passing a row k[s]
     # would make a view, and its reference counting cost more than the copy
     kd = np.empty(n)
+    pn = np.empty(n)  # partial stage combination
+    e5v = np.empty(n)
+    e3v = np.empty(n)
     terms = np.empty(16 * N_TERMS)  # time terms of the stages (motion.stage_terms)
     f = np.empty((7, n))
     y = y0.copy()
@@ -230,73 +279,84 @@ def integrate_dop853(par, y0, y_ref, t_out, rtol, atol, h0, h_max, max_steps, mo
             status = STATUS_STEP_UNDERFLOW
             break
         stage_terms(t, h, C, 1, 13, par, terms)
+        # each stage's combination is summed, but for the newest stage, while the previous
+        # right-hand side runs: only one multiply-add then waits for it (the calls are the
+        # critical path of a step)
         for i in range(n):
             yt[i] = y[i] + h * (A[1, 0] * k[0, i])
+        for i in range(n):
+            pn[i] = (A[2, 0] * k[0, i])
         forces(terms, 1, yt, par, mode, kd, q)
         for i in range(n):
             k[1, i] = kd[i]
+            yt[i] = y[i] + h * (pn[i] + A[2, 1] * kd[i])
         for i in range(n):
-            yt[i] = y[i] + h * (A[2, 0] * k[0, i] + A[2, 1] * k[1, i])
+            pn[i] = (A[3, 0] * k[0, i])
         forces(terms, 2, yt, par, mode, kd, q)
         for i in range(n):
             k[2, i] = kd[i]
+            yt[i] = y[i] + h * (pn[i] + A[3, 2] * kd[i])
         for i in range(n):
-            yt[i] = y[i] + h * (A[3, 0] * k[0, i] + A[3, 2] * k[2, i])
+            pn[i] = (A[4, 0] * k[0, i] + A[4, 2] * k[2, i])
         forces(terms, 3, yt, par, mode, kd, q)
         for i in range(n):
             k[3, i] = kd[i]
+            yt[i] = y[i] + h * (pn[i] + A[4, 3] * kd[i])
         for i in range(n):
-            yt[i] = y[i] + h * (A[4, 0] * k[0, i] + A[4, 2] * k[2, i] + A[4, 3] * k[3, i])
+            pn[i] = (A[5, 0] * k[0, i] + A[5, 3] * k[3, i])
         forces(terms, 4, yt, par, mode, kd, q)
         for i in range(n):
             k[4, i] = kd[i]
+            yt[i] = y[i] + h * (pn[i] + A[5, 4] * kd[i])
         for i in range(n):
-            yt[i] = y[i] + h * (A[5, 0] * k[0, i] + A[5, 3] * k[3, i] + A[5, 4] * k[4, i])
+            pn[i] = (A[6, 0] * k[0, i] + A[6, 3] * k[3, i] + A[6, 4] * k[4, i])
         forces(terms, 5, yt, par, mode, kd, q)
         for i in range(n):
             k[5, i] = kd[i]
+            yt[i] = y[i] + h * (pn[i] + A[6, 5] * kd[i])
         for i in range(n):
-            yt[i] = y[i] + h * (A[6, 0] * k[0, i] + A[6, 3] * k[3, i] + A[6, 4] * k[4, i]
-                + A[6, 5] * k[5, i])
+            pn[i] = (A[7, 0] * k[0, i] + A[7, 3] * k[3, i] + A[7, 4] * k[4, i] + A[7, 5] * k[5, i])
         forces(terms, 6, yt, par, mode, kd, q)
         for i in range(n):
             k[6, i] = kd[i]
+            yt[i] = y[i] + h * (pn[i] + A[7, 6] * kd[i])
         for i in range(n):
-            yt[i] = y[i] + h * (A[7, 0] * k[0, i] + A[7, 3] * k[3, i] + A[7, 4] * k[4, i]
-                + A[7, 5] * k[5, i] + A[7, 6] * k[6, i])
+            pn[i] = (A[8, 0] * k[0, i] + A[8, 3] * k[3, i] + A[8, 4] * k[4, i] + A[8, 5] * k[5, i]
+                + A[8, 6] * k[6, i])
         forces(terms, 7, yt, par, mode, kd, q)
         for i in range(n):
             k[7, i] = kd[i]
+            yt[i] = y[i] + h * (pn[i] + A[8, 7] * kd[i])
         for i in range(n):
-            yt[i] = y[i] + h * (A[8, 0] * k[0, i] + A[8, 3] * k[3, i] + A[8, 4] * k[4, i]
-                + A[8, 5] * k[5, i] + A[8, 6] * k[6, i] + A[8, 7] * k[7, i])
+            pn[i] = (A[9, 0] * k[0, i] + A[9, 3] * k[3, i] + A[9, 4] * k[4, i] + A[9, 5] * k[5, i]
+                + A[9, 6] * k[6, i] + A[9, 7] * k[7, i])
         forces(terms, 8, yt, par, mode, kd, q)
         for i in range(n):
             k[8, i] = kd[i]
+            yt[i] = y[i] + h * (pn[i] + A[9, 8] * kd[i])
         for i in range(n):
-            yt[i] = y[i] + h * (A[9, 0] * k[0, i] + A[9, 3] * k[3, i] + A[9, 4] * k[4, i]
-                + A[9, 5] * k[5, i] + A[9, 6] * k[6, i] + A[9, 7] * k[7, i] + A[9, 8] * k[8, i])
+            pn[i] = (A[10, 0] * k[0, i] + A[10, 3] * k[3, i] + A[10, 4] * k[4, i]
+                + A[10, 5] * k[5, i] + A[10, 6] * k[6, i] + A[10, 7] * k[7, i]
+                + A[10, 8] * k[8, i])
         forces(terms, 9, yt, par, mode, kd, q)
         for i in range(n):
             k[9, i] = kd[i]
+            yt[i] = y[i] + h * (pn[i] + A[10, 9] * kd[i])
         for i in range(n):
-            yt[i] = y[i] + h * (A[10, 0] * k[0, i] + A[10, 3] * k[3, i] + A[10, 4] * k[4, i]
-                + A[10, 5] * k[5, i] + A[10, 6] * k[6, i] + A[10, 7] * k[7, i]
-                + A[10, 8] * k[8, i] + A[10, 9] * k[9, i])
+            pn[i] = (A[11, 0] * k[0, i] + A[11, 3] * k[3, i] + A[11, 4] * k[4, i]
+                + A[11, 5] * k[5, i] + A[11, 6] * k[6, i] + A[11, 7] * k[7, i]
+                + A[11, 8] * k[8, i] + A[11, 9] * k[9, i])
         forces(terms, 10, yt, par, mode, kd, q)
         for i in range(n):
             k[10, i] = kd[i]
+            yt[i] = y[i] + h * (pn[i] + A[11, 10] * kd[i])
         for i in range(n):
-            yt[i] = y[i] + h * (A[11, 0] * k[0, i] + A[11, 3] * k[3, i] + A[11, 4] * k[4, i]
-                + A[11, 5] * k[5, i] + A[11, 6] * k[6, i] + A[11, 7] * k[7, i]
-                + A[11, 8] * k[8, i] + A[11, 9] * k[9, i] + A[11, 10] * k[10, i])
+            pn[i] = (B[0] * k[0, i] + B[5] * k[5, i] + B[6] * k[6, i] + B[7] * k[7, i]
+                + B[8] * k[8, i] + B[9] * k[9, i] + B[10] * k[10, i])
         forces(terms, 11, yt, par, mode, kd, q)
         for i in range(n):
             k[11, i] = kd[i]
-        for i in range(n):
-            ynew[i] = y[i] + h * (B[0] * k[0, i] + B[5] * k[5, i] + B[6] * k[6, i]
-                + B[7] * k[7, i] + B[8] * k[8, i] + B[9] * k[9, i] + B[10] * k[10, i]
-                + B[11] * k[11, i])
+            ynew[i] = y[i] + h * (pn[i] + B[11] * kd[i])
         staged(terms, 12, ynew, par, mode, kd, q, d_end)  # also the next step's first stage
         for i in range(n):
             k[12, i] = kd[i]
@@ -306,13 +366,32 @@ def integrate_dop853(par, y0, y_ref, t_out, rtol, atol, h0, h_max, max_steps, mo
         s3 = 0.0
         finite = True
         for i in range(n):
-            e5 = (E5[0] * k[0, i] + E5[5] * k[5, i] + E5[6] * k[6, i] + E5[7] * k[7, i]
+            e5v[i] = (E5[0] * k[0, i] + E5[5] * k[5, i] + E5[6] * k[6, i] + E5[7] * k[7, i]
                 + E5[8] * k[8, i] + E5[9] * k[9, i] + E5[10] * k[10, i] + E5[11] * k[11, i])
-            e3 = (E3[0] * k[0, i] + E3[5] * k[5, i] + E3[6] * k[6, i] + E3[7] * k[7, i]
+            e3v[i] = (E3[0] * k[0, i] + E3[5] * k[5, i] + E3[6] * k[6, i] + E3[7] * k[7, i]
                 + E3[8] * k[8, i] + E3[9] * k[9, i] + E3[10] * k[10, i] + E3[11] * k[11, i])
-            sc = atol[i] + rtol * max(abs(y[i] - y_ref[i]), abs(ynew[i] - y_ref[i]))
-            s5 += (e5 / sc) ** 2
-            s3 += (e3 / sc) ** 2
+        for i in range(n):
+            e5 = e5v[i]
+            e3 = e3v[i]
+            d0 = y[i] - y_ref[i]
+            d1 = ynew[i] - y_ref[i]
+            # no tolerance finer than the rounding of the coordinate itself (rtol near 1e-13)
+            floor = ROUNDING * max(abs(y[i]), abs(ynew[i]))
+            if i >= 8:
+                # the resonator relative to the outer ring: the sensor reads that motion,
+                # which is small next to the outer ring's own (ERRATA note 15)
+                p = i - 6 if i < 10 else i - 4
+                e5 -= e5v[p]
+                e3 -= e3v[p]
+                d0 = y[i] - y[p]
+                d1 = ynew[i] - ynew[p]
+                if i >= 10:
+                    # its acceleration is k_r / m_r times a small difference of large
+                    # positions: over a step that rounding becomes velocity
+                    floor = ROUNDING * h * w_r2 * max(abs(y[i - 2]), abs(ynew[i - 2]))
+            inv = 1.0 / (atol[i] + rtol * max(abs(d0), abs(d1)) + floor)
+            s5 += (e5 * inv) * (e5 * inv)
+            s3 += (e3 * inv) * (e3 * inv)
             if not math.isfinite(ynew[i]):
                 finite = False
         den = s5 + 0.01 * s3
@@ -360,44 +439,26 @@ def integrate_dop853(par, y0, y_ref, t_out, rtol, atol, h0, h_max, max_steps, mo
                 yt[i] = y[i] + h * (A[13, 0] * k[0, i] + A[13, 6] * k[6, i] + A[13, 7] * k[7, i]
                     + A[13, 8] * k[8, i] + A[13, 9] * k[9, i] + A[13, 10] * k[10, i]
                     + A[13, 11] * k[11, i] + A[13, 12] * k[12, i])
+            for i in range(n):
+                pn[i] = (A[14, 0] * k[0, i] + A[14, 5] * k[5, i] + A[14, 6] * k[6, i]
+                    + A[14, 7] * k[7, i] + A[14, 10] * k[10, i] + A[14, 11] * k[11, i]
+                    + A[14, 12] * k[12, i])
             forces(terms, 13, yt, par, mode, kd, q)
             for i in range(n):
                 k[13, i] = kd[i]
+                yt[i] = y[i] + h * (pn[i] + A[14, 13] * kd[i])
             for i in range(n):
-                yt[i] = y[i] + h * (A[14, 0] * k[0, i] + A[14, 5] * k[5, i] + A[14, 6] * k[6, i]
-                    + A[14, 7] * k[7, i] + A[14, 10] * k[10, i] + A[14, 11] * k[11, i]
-                    + A[14, 12] * k[12, i] + A[14, 13] * k[13, i])
+                pn[i] = (A[15, 0] * k[0, i] + A[15, 5] * k[5, i] + A[15, 6] * k[6, i]
+                    + A[15, 7] * k[7, i] + A[15, 8] * k[8, i] + A[15, 12] * k[12, i]
+                    + A[15, 13] * k[13, i])
             forces(terms, 14, yt, par, mode, kd, q)
             for i in range(n):
                 k[14, i] = kd[i]
-            for i in range(n):
-                yt[i] = y[i] + h * (A[15, 0] * k[0, i] + A[15, 5] * k[5, i] + A[15, 6] * k[6, i]
-                    + A[15, 7] * k[7, i] + A[15, 8] * k[8, i] + A[15, 12] * k[12, i]
-                    + A[15, 13] * k[13, i] + A[15, 14] * k[14, i])
+                yt[i] = y[i] + h * (pn[i] + A[15, 14] * kd[i])
             forces(terms, 15, yt, par, mode, kd, q)
             for i in range(n):
                 k[15, i] = kd[i]
-            for i in range(n):
-                dy = ynew[i] - y[i]
-                f[0, i] = dy
-                f[1, i] = h * k[0, i] - dy
-                f[2, i] = 2.0 * dy - h * (k[12, i] + k[0, i])
-                f[3, i] = h * (D[0, 0] * k[0, i] + D[0, 5] * k[5, i] + D[0, 6] * k[6, i]
-                    + D[0, 7] * k[7, i] + D[0, 8] * k[8, i] + D[0, 9] * k[9, i]
-                    + D[0, 10] * k[10, i] + D[0, 11] * k[11, i] + D[0, 12] * k[12, i]
-                    + D[0, 13] * k[13, i] + D[0, 14] * k[14, i] + D[0, 15] * k[15, i])
-                f[4, i] = h * (D[1, 0] * k[0, i] + D[1, 5] * k[5, i] + D[1, 6] * k[6, i]
-                    + D[1, 7] * k[7, i] + D[1, 8] * k[8, i] + D[1, 9] * k[9, i]
-                    + D[1, 10] * k[10, i] + D[1, 11] * k[11, i] + D[1, 12] * k[12, i]
-                    + D[1, 13] * k[13, i] + D[1, 14] * k[14, i] + D[1, 15] * k[15, i])
-                f[5, i] = h * (D[2, 0] * k[0, i] + D[2, 5] * k[5, i] + D[2, 6] * k[6, i]
-                    + D[2, 7] * k[7, i] + D[2, 8] * k[8, i] + D[2, 9] * k[9, i]
-                    + D[2, 10] * k[10, i] + D[2, 11] * k[11, i] + D[2, 12] * k[12, i]
-                    + D[2, 13] * k[13, i] + D[2, 14] * k[14, i] + D[2, 15] * k[15, i])
-                f[6, i] = h * (D[3, 0] * k[0, i] + D[3, 5] * k[5, i] + D[3, 6] * k[6, i]
-                    + D[3, 7] * k[7, i] + D[3, 8] * k[8, i] + D[3, 9] * k[9, i]
-                    + D[3, 10] * k[10, i] + D[3, 11] * k[11, i] + D[3, 12] * k[12, i]
-                    + D[3, 13] * k[13, i] + D[3, 14] * k[14, i] + D[3, 15] * k[15, i])
+            _dense_coefficients(h, y, ynew, k, f)
             nfev += 3
         if mismatch:
             for j in range(nb):

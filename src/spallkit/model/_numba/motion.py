@@ -312,10 +312,27 @@ def stage_terms(t, h, c, first, last, par, terms):
     rel0, _, phic0, _ = relative_angle(t, par)
     sin0, cos0 = sincos(phic0)
     psi00 = wrap(rel0)
+    # within one slip-knot segment the cage angle is a quadratic in time (SlipModel)
+    nk = int(par[P_NK])
+    inv = par[P_INV_KNOT_DT]
+    k0 = min(max(int(t * inv), 0), nk - 2)
+    same_segment = min(max(int((t + h) * inv), 0), nk - 2) == k0
+    _, _, ks, _, _, _, _, _, _ = offsets(par)
+    tau0 = t - k0 * par[P_KNOT_DT]
+    acc = (par[ks + k0 + 1] - par[ks + k0]) * inv
+    w_t = par[ks + k0] + acc * tau0
+    w_f = par[P_INNER] * par[P_WSHAFT]
     for s in range(first, last):
-        ts = t + c[s] * h
-        rel, wrel, phic, wc = relative_angle(ts, par)
-        d = phic - phic0
+        tau = c[s] * h
+        ts = t + tau
+        if same_segment:
+            d = tau * (w_t + 0.5 * acc * tau)
+            wc = w_t + acc * tau
+            wrel = wc - w_f
+            rel = rel0 + (d - w_f * tau)
+        else:
+            rel, wrel, phic, wc = relative_angle(ts, par)
+            d = phic - phic0
         if abs(d) < 0.05:
             z = d * d
             sd = d + d * z * (_T3 + z * (_T5 + z * (_T7 + z * _T9)))
@@ -323,7 +340,7 @@ def stage_terms(t, h, c, first, last, par, terms):
             s0 = sin0 * cd + cos0 * sd
             c0 = cos0 * cd - sin0 * sd
         else:
-            s0, c0 = sincos(phic)
+            s0, c0 = sincos(phic0 + d)
         psi0 = psi00 + (rel - rel0)
         if psi0 >= math.pi:
             psi0 -= TWO_PI

@@ -59,7 +59,10 @@ class SimulationResult:
 def _tolerances(system: DynamicSystem, rtol: float) -> np.ndarray:
     """Absolute tolerances scaled to the physics: ``rtol`` times 1e-3 of the Hertz deflection
     of the most loaded ball for positions, and that times the bearing mode's angular
-    frequency for velocities."""
+    frequency for velocities. The resonator's motion is measured relative to the outer
+    ring (the integrator's error norm does so, it is what the sensor reads): it carries
+    the same accelerations at its own frequency ``w_r``, so its displacement and velocity
+    tolerances are the rings' times ``(w_ref / w_r)^2`` and ``w_ref / w_r``."""
     case = system.case
     f = math.hypot(case.operating.load_x_N, case.operating.load_y_N)
     d_ref = reference_deflection(f, case.bearing.n_balls, case.bearing.load_deflection_factor)
@@ -67,11 +70,14 @@ def _tolerances(system: DynamicSystem, rtol: float) -> np.ndarray:
     m = case.assembly
     w_ref = math.sqrt(k_ref * (1.0 / m.inner_mass_kg + 1.0 / m.outer_mass_kg))
     pos = rtol * 1e-3 * d_ref
-    n = system.n_state
-    atol = np.empty(n)
-    half = n // 2
-    atol[:half] = pos
-    atol[half:] = pos * w_ref
+    # state layout of Eq. (10): ring positions, ring velocities, then the resonator's
+    # positions and velocities
+    atol = np.full(system.n_state, pos * w_ref)
+    atol[0:4] = pos
+    if case.resonator is not None:
+        w_r = 2.0 * math.pi * case.resonator.frequency_hz
+        atol[8:10] = pos * (w_ref / w_r) ** 2
+        atol[10:12] = pos * w_ref * (w_ref / w_r)
     return atol
 
 
