@@ -9,13 +9,11 @@ compiled right-hand side and writes the state, accelerations and contact forces 
 output times; its statuses are the ``STATUS_*`` codes below. ``cache=True`` and no fastmath,
 so results are bit-reproducible across runs.
 
-Numba's on-disk cache of a function is invalidated only by changes to its own source file,
-not to the files of the functions it calls (a documented numba limitation). The integrator
-compiles :func:`~spallkit.model._numba.motion.equations_of_motion` into itself, so after an
-edit of ``motion.py`` its cache here would be stale; ``tests/test_dynamics.py`` checks that
-the integrator's accelerations equal the right-hand side at its own output states, which
-fails on a stale cache. Delete ``__pycache__/dopri5.*.nb[ic]`` (or set
-``NUMBA_CACHE_DIR``) after editing ``motion.py``.
+The integrator compiles :func:`~spallkit.model._numba.motion.equations_of_motion` into
+itself, which numba's cache does not track; the package drops stale caches on import (see
+:mod:`spallkit.model._numba`), and ``tests/test_dynamics.py`` checks that the integrators'
+accelerations equal the right-hand side at their own output states, which a stale cache
+would fail.
 """
 
 from __future__ import annotations

@@ -16,14 +16,9 @@ helpers inlined into a kernel take no arrays unless they are branch-free with on
 Either a possible exception or such a helper makes numba keep the reference counting of
 every array argument, several atomic operations per call.
 
-Parameter vector ``par``
-------------------------
-All constants travel in one float64 vector: the scalars at the indices ``P_*`` below, then
-the arrays at the offsets returned by :func:`layout`. This module is the one definition of
-that layout: the kernels read ``par`` through these names and
-:func:`spallkit.model.dynamics.system.build_system` writes it through them. One array, not
-eight: every array argument of a non-inlined numba call is passed as a seven-word struct,
-and with eight of them the call overhead was larger than the physics.
+The constants travel in one vector ``par`` laid out by :mod:`.layout` (its names are
+re-exported here); the time-only part of Eq. (9), the cage and defect angles, is
+:mod:`.kinematics`.
 
 State vector ``y``
 ------------------
@@ -38,89 +33,48 @@ import math
 
 from numba import njit
 
-P_K = 0  # load-deflection factor, N/m^1.5
-P_CLEAR = 1  # radial clearance c, m
-P_CDAMP = 2  # contact damping constant, N s/m
-P_MI = 3  # inner ring mass m_i, kg (Eq. 13)
-P_MO = 4  # outer ring mass m_o, kg
-P_KOX = 5  # support stiffness k_ox, N/m (Eq. 14)
-P_KOY = 6  # support stiffness k_oy, N/m
-P_COX = 7  # support damping c_ox, N s/m
-P_COY = 8  # support damping c_oy, N s/m
-P_FX = 9  # static load F_x on the inner ring, N (Eq. 1)
-P_FY = 10  # static load F_y, N
-P_SPACING = 11  # ball spacing, rad
-P_KNOT_DT = 12  # cage-speed knot interval, s
-P_DEFECT = 13  # 0 none, 1 square, 2 tabulated
-P_INNER = 14  # 1 for an inner-race defect
-P_CENTER = 15  # phi_f(0), rad
-P_HALF = 16  # half extent, rad (square)
-P_DEPTH = 17  # h, m (square)
-P_RRACE = 18  # radius of the defective race, m
-P_RBALL = 19  # ball radius R_b, m
-P_WSHAFT = 20  # shaft speed, rad/s (inner-race defect rotation)
-P_TOTAL_RATE = 21  # 1: dashpot sees the total d(delta_j)/dt, 0: ring velocities only
-P_RES = 22  # 1 with resonator
-P_MR = 23  # resonator mass, kg
-P_KR = 24  # resonator stiffness, N/m
-P_CR = 25  # resonator damping, N s/m
-P_DIVERGE = 26  # |delta| beyond which the state is declared diverged, m
-P_NB = 27  # number of balls
-P_NK = 28  # number of slip knots
-P_NT = 29  # number of table points
-P_INV_KNOT_DT = 30  # 1 / P_KNOT_DT, 1/s: a multiply, not a divide, per call
-P_ROUGH = 31  # 1 with the roughness force (spallkit.model.roughness)
-P_NR = 32  # number of roughness knots
-P_INV_ROUGH_DT = 33  # 1 / roughness knot interval, 1/s
-P_ROUGH_MARGIN = 34  # roughness knots before t = 0
-P_NBND = 35  # number of defect piece boundaries (see _piece)
-N_PAR = 36  # number of scalars; the arrays of layout() follow them
-
-TWO_PI = 2.0 * math.pi
-
-
-@njit(cache=True, inline="always", error_model="numpy", fastmath={"contract"})
-def layout(n_balls, n_knots, n_table, n_bounds, n_rough):
-    """Offsets of the arrays packed after the ``N_PAR`` scalars of ``par``.
-
-    Returns ``(cos_off, sin_off, knot_speed, knot_angle, table_offset, table_depth, bounds,
-    rough, end)``: ``cos`` and ``sin`` of the ball offsets ``j 2 pi / N_b`` (``n_balls``
-    each, Eq. 3), the cage-speed knots in rad/s and the cage angles at them in rad
-    (``n_knots`` each, slip), the tabulated defect's angles in rad and depths in m
-    (``n_table`` each), the defect's piece boundaries in rad (``n_bounds``, increasing, see
-    :func:`_piece`), the roughness force's B-spline coefficients in N (``n_rough`` pairs
-    ``(c_x, c_y)``, interleaved), and the total length of ``par``. The counts are stored in
-    ``par[P_NB]``, ``par[P_NK]``, ``par[P_NT]``, ``par[P_NBND]``, ``par[P_NR]``.
-    """
-    cb = N_PAR
-    sb = cb + n_balls
-    ks = sb + n_balls
-    ka = ks + n_knots
-    to = ka + n_knots
-    td = to + n_table
-    bo = td + n_table
-    ro = bo + n_bounds
-    return cb, sb, ks, ka, to, td, bo, ro, ro + 2 * n_rough
-
-
-@njit(cache=True, inline="always", error_model="numpy", fastmath={"contract"})
-def offsets(par):
-    """:func:`layout` of this ``par``, from the counts stored in it."""
-    return layout(int(par[P_NB]), int(par[P_NK]), int(par[P_NT]), int(par[P_NBND]),
-                  int(par[P_NR]))
-
-
-@njit(cache=True, inline="always", error_model="numpy", fastmath={"contract"})
-def _cage(t, par):
-    """Cage angle and speed from the piecewise-linear speed knots (SlipModel)."""
-    nk = int(par[P_NK])
-    _, _, ks, ka, _, _, _, _, _ = offsets(par)
-    dt = par[P_KNOT_DT]
-    k = min(max(int(t * par[P_INV_KNOT_DT]), 0), nk - 2)
-    tau = t - k * dt
-    w0 = par[ks + k]
-    acc = (par[ks + k + 1] - w0) * par[P_INV_KNOT_DT]
-    return par[ka + k] + w0 * tau + 0.5 * acc * tau * tau, w0 + acc * tau
+from .kinematics import (  # noqa: F401  (re-exported: one import for the kernels' users)
+    N_TERMS,
+    TWO_PI,
+    ball_psi,
+    relative_angle,
+    sincos,
+    stage_terms,
+    time_terms,
+    wrap,
+)
+from .layout import *  # noqa: F403  (the P_* indices, layout, offsets)
+from .layout import (
+    P_CDAMP,
+    P_CLEAR,
+    P_COX,
+    P_COY,
+    P_CR,
+    P_DEFECT,
+    P_DEPTH,
+    P_FX,
+    P_FY,
+    P_HALF,
+    P_INV_ROUGH_DT,
+    P_K,
+    P_KOX,
+    P_KOY,
+    P_KR,
+    P_MI,
+    P_MO,
+    P_MR,
+    P_NB,
+    P_NBND,
+    P_NR,
+    P_RBALL,
+    P_RES,
+    P_ROUGH,
+    P_ROUGH_MARGIN,
+    P_RRACE,
+    P_SPACING,
+    P_TOTAL_RATE,
+    offsets,
+)
 
 
 @njit(cache=True, inline="always", error_model="numpy", fastmath={"contract"})
@@ -152,72 +106,6 @@ def _roughness(t, par, ro):
     fy = (w0 * par[j + 1] + w1 * par[j + 3] + w2 * par[j + 5] + w3 * par[j + 7]
           + w4 * par[j + 9] + w5 * par[j + 11])
     return fx * (1.0 / 120.0), fy * (1.0 / 120.0)
-
-
-# fdlibm's split of pi/2 (33 + 53 bits; k pi/2 exact for |k| < 2^20, i.e. any cage angle of a
-# record up to hours long) and its minimax kernels for sin and cos on [-pi/4, pi/4]
-_PIO2_1 = 1.57079632673412561417e00
-_PIO2_1T = 6.07710050650619224932e-11
-_S1, _S2, _S3 = -1.66666666666666324348e-01, 8.33333333332248946124e-03, -1.98412698298579493134e-04
-_S4, _S5, _S6 = 2.75573137070700676789e-06, -2.50507602534068634195e-08, 1.58969099521155010221e-10
-_C1, _C2, _C3 = 4.16666666666666019037e-02, -1.38888888888741095749e-03, 2.48015872894767294178e-05
-_C4, _C5, _C6 = -2.75573143513906633035e-07, 2.08757232129817482790e-09, -1.13596475577881948265e-11
-
-
-@njit(cache=True, inline="always", error_model="numpy", fastmath={"contract"})
-def sincos(x):
-    """``(sin x, cos x)`` to about one ulp (fdlibm's kernels after Cody-Waite reduction).
-
-    Why not ``math.sin`` and ``math.cos``: the libm calls were a quarter of the right-hand
-    side's time; these polynomials are inlined and pipelined with the ball loop.
-    """
-    k = math.floor(x * 0.63661977236758134308 + 0.5)  # nearest multiple of pi/2
-    r = (x - k * _PIO2_1) - k * _PIO2_1T
-    z = r * r
-    v = z * r
-    sn = r + v * (_S1 + z * (_S2 + z * (_S3 + z * (_S4 + z * (_S5 + z * _S6)))))
-    hz = 0.5 * z
-    w = 1.0 - hz
-    cs = w + (((1.0 - w) - hz) + z * z * (_C1 + z * (_C2 + z * (_C3 + z * (
-        _C4 + z * (_C5 + z * _C6))))))
-    # the quadrant's swap and signs as exact multiplications by 0 and +-1, not branches: a
-    # branch in an inlined helper stops numba from pruning its reference counting
-    quadrant = int(k) & 3
-    swap = float(quadrant & 1)
-    keep = 1.0 - swap
-    sign_s = 1.0 - 2.0 * float(quadrant >> 1)
-    sign_c = 1.0 - 2.0 * float(((quadrant + 1) >> 1) & 1)
-    return sign_s * (sn * keep + cs * swap), sign_c * (cs * keep + sn * swap)
-
-
-@njit(cache=True, inline="always", error_model="numpy", fastmath={"contract"})
-def relative_angle(t, par):
-    """Defect-relative angle of ball 1 and the rates (Eqs. 3 and 5).
-
-    Returns ``(rel, w_rel, phi_c, w_c)``: ``rel = phi_c - phi_f(t)`` unwrapped in rad (for an
-    inner-race defect ``phi_f`` turns with the shaft), its rate ``w_rel`` in rad/s, the cage
-    angle and the cage speed. Ball ``j`` (0-based) sits at ``wrap(rel + j spacing)``.
-    """
-    phic, wc = _cage(t, par)
-    # branch-free (P_INNER is 0 or 1, exact either way): a branch here would stop numba
-    # from pruning the reference counting of par in every caller
-    w_f = par[P_INNER] * par[P_WSHAFT]
-    return phic - par[P_CENTER] - w_f * t, wc - w_f, phic, wc
-
-
-@njit(cache=True, inline="always", error_model="numpy", fastmath={"contract"})
-def wrap(a):
-    """``a`` wrapped to ``[-pi, pi)`` (ERRATA note 2)."""
-    return a - TWO_PI * math.floor((a + math.pi) / TWO_PI)
-
-
-@njit(cache=True, inline="always", error_model="numpy", fastmath={"contract"})
-def ball_psi(psi0, j, spacing):
-    """``psi`` of ball ``j`` from ball 1's wrapped ``psi0``, itself in ``[-pi, pi)``."""
-    psi = psi0 + j * spacing
-    if psi >= math.pi:
-        psi -= TWO_PI
-    return psi
 
 
 @njit(cache=True, error_model="numpy", fastmath={"contract"})
@@ -273,86 +161,6 @@ def _profile(p, psi, par, to, td, nbd):
     d0 = par[td + p - 1]
     slope = (par[td + p] - d0) / (par[to + p] - o0)
     return d0 + slope * (psi - o0), slope
-
-
-@njit(cache=True, inline="always", error_model="numpy", fastmath={"contract"})
-def time_terms(t, par):
-    """The cage's part of Eq. (9), which depends on time alone: ``(sin phi_c, cos phi_c,
-    w_c, psi_1, w_rel)``, the cage angle's sine and cosine and its speed (Eq. 3), and ball
-    1's defect-relative angle wrapped to ``[-pi, pi)`` and its rate (Eq. 5).
-
-    Why apart: it is most of the latency of a right-hand side call and none of it depends
-    on the state, so the integrator evaluates it for all stages of a step at once
-    (:func:`stage_terms`), where the evaluations overlap, instead of one after the other.
-    """
-    rel, wrel, phic, wc = relative_angle(t, par)
-    s0, c0 = sincos(phic)
-    return s0, c0, wc, wrap(rel), wrel
-
-
-#: Entries per stage in the array of :func:`stage_terms`: the time, then :func:`time_terms`.
-N_TERMS = 6
-
-
-# Taylor coefficients (-1)^k / n! of sin and cos
-_T3, _T5, _T7, _T9 = -1.0 / 6.0, 1.0 / 120.0, -1.0 / 5040.0, 1.0 / 362880.0
-_T4, _T6, _T8, _T10 = 1.0 / 24.0, -1.0 / 720.0, 1.0 / 40320.0, -1.0 / 3628800.0
-
-
-@njit(cache=True, error_model="numpy", fastmath={"contract"})
-def stage_terms(t, h, c, first, last, par, terms):
-    """The time ``t + c[s] h`` and its :func:`time_terms` for ``s`` in ``[first, last)``,
-    into ``terms[N_TERMS s:N_TERMS (s + 1)]``.
-
-    The stage angles are the angle at ``t`` turned by the small increments ``d`` of a step:
-    ``sin(phi + d) = sin phi cos d + cos phi sin d`` with ``sin d``, ``cos d`` from their
-    series (to 1e-22 for ``|d| < 0.05``), a few multiplications instead of a reduction
-    and two kernels per stage; within an ulp or two of :func:`time_terms`.
-    """
-    rel0, _, phic0, _ = relative_angle(t, par)
-    sin0, cos0 = sincos(phic0)
-    psi00 = wrap(rel0)
-    # within one slip-knot segment the cage angle is a quadratic in time (SlipModel)
-    nk = int(par[P_NK])
-    inv = par[P_INV_KNOT_DT]
-    k0 = min(max(int(t * inv), 0), nk - 2)
-    same_segment = min(max(int((t + h) * inv), 0), nk - 2) == k0
-    _, _, ks, _, _, _, _, _, _ = offsets(par)
-    tau0 = t - k0 * par[P_KNOT_DT]
-    acc = (par[ks + k0 + 1] - par[ks + k0]) * inv
-    w_t = par[ks + k0] + acc * tau0
-    w_f = par[P_INNER] * par[P_WSHAFT]
-    for s in range(first, last):
-        tau = c[s] * h
-        ts = t + tau
-        if same_segment:
-            d = tau * (w_t + 0.5 * acc * tau)
-            wc = w_t + acc * tau
-            wrel = wc - w_f
-            rel = rel0 + (d - w_f * tau)
-        else:
-            rel, wrel, phic, wc = relative_angle(ts, par)
-            d = phic - phic0
-        if abs(d) < 0.05:
-            z = d * d
-            sd = d + d * z * (_T3 + z * (_T5 + z * (_T7 + z * _T9)))
-            cd = 1.0 + z * (-0.5 + z * (_T4 + z * (_T6 + z * (_T8 + z * _T10))))
-            s0 = sin0 * cd + cos0 * sd
-            c0 = cos0 * cd - sin0 * sd
-        else:
-            s0, c0 = sincos(phic0 + d)
-        psi0 = psi00 + (rel - rel0)
-        if psi0 >= math.pi:
-            psi0 -= TWO_PI
-        elif psi0 < -math.pi:
-            psi0 += TWO_PI
-        b = N_TERMS * s
-        terms[b] = ts
-        terms[b + 1] = s0
-        terms[b + 2] = c0
-        terms[b + 3] = wc
-        terms[b + 4] = psi0
-        terms[b + 5] = wrel
 
 
 @njit(cache=True, inline="always", error_model="numpy", fastmath={"contract"})
