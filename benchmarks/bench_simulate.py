@@ -52,7 +52,7 @@ from spallkit.model.dynamics.reference import reference_accelerations  # noqa: E
 CLOCK = time.process_time
 TARGET = 1000.0  # issue 14, item 6: speed-up over the lean baseline at equal accuracy
 #: rtol at which the 8th-order integrator matches the accuracy of the 5th-order one it
-#: replaced (at rtol 5e-7: 2.6e-5 in x, 1.6e-5 in y on this case)
+#: replaced (at rtol 5e-7: 3.1e-5 in x, 2.5e-5 in y on this case over 2.1 s)
 FORMER_ACCURACY_RTOL = 1e-5
 
 
