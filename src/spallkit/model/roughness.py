@@ -26,10 +26,12 @@ quintic spline through the samples, whose kernel is close to the ideal band-limi
 interpolator (M. Unser, "Splines: a perfect fit for signal and image processing", IEEE
 Signal Process. Mag. 16(6), 1999). Why quintic: the Dormand-Prince 5(4) integrator's error
 estimate sees jumps in the force's low derivatives at every knot (25 us apart at 20 kHz).
-On 0.2 s of the healthy paper case with 1 N at the default tolerance, linear interpolation
-took 74,000 steps (28,000 rejected), a cubic spline 29,800 (2,200) and the quintic 27,700
-(1,100), each more accurate than the last. The spline is stored as B-spline coefficients,
-so the compiled right-hand side evaluates it with six multiply-adds per direction.
+On 0.2 s of the healthy paper case with 1 N at the default tolerance (measured with the
+5th-order integrator of the time; the 8th-order one is, if anything, more sensitive),
+linear interpolation took 74,000 steps (28,000 rejected), a cubic spline 29,800 (2,200)
+and the quintic 27,700 (1,100), each more accurate than the last. The spline is stored as
+B-spline coefficients, so the compiled right-hand side evaluates it with six multiply-adds
+per direction.
 
 The samples are scaled so that the time-averaged mean square of the continuous force is
 ``force_rms_N**2``; its spectrum is :func:`force_psd`, flat to within a few percent up to
