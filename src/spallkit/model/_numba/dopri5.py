@@ -1,17 +1,19 @@
 """Compiled Dormand-Prince 5(4) integrator of Eq. (9) with dense output (paper Section 2.5).
 
+:func:`~spallkit.model.dynamics.simulate` uses :mod:`.dop853` instead, which locates the
+right-hand side's discontinuities; this one steps over them under error control and is kept
+for callers that drive it directly and as a second method in the tests.
+
 :func:`integrate_dopri5` advances the state of :mod:`spallkit.model._numba.motion` with the
 compiled right-hand side and writes the state, accelerations and contact forces at given
 output times; its statuses are the ``STATUS_*`` codes below. ``cache=True`` and no fastmath,
 so results are bit-reproducible across runs.
 
-Numba's on-disk cache of a function is invalidated only by changes to its own source file,
-not to the files of the functions it calls (a documented numba limitation). The integrator
-compiles :func:`~spallkit.model._numba.motion.equations_of_motion` into itself, so after an
-edit of ``motion.py`` its cache here would be stale; ``tests/test_dynamics.py`` checks that
-the integrator's accelerations equal the right-hand side at its own output states, which
-fails on a stale cache. Delete ``__pycache__/dopri5.*.nb[ic]`` (or set
-``NUMBA_CACHE_DIR``) after editing ``motion.py``.
+The integrator compiles :func:`~spallkit.model._numba.motion.equations_of_motion` into
+itself, which numba's cache does not track; the package drops stale caches on import (see
+:mod:`spallkit.model._numba`), and ``tests/test_dynamics.py`` checks that the integrators'
+accelerations equal the right-hand side at their own output states, which a stale cache
+would fail.
 """
 
 from __future__ import annotations

@@ -6,16 +6,19 @@ of Eq. (9); with ``par[P_ROUGH] == 0`` it costs one test per call and changes no
 The right-hand side is evaluated hundreds of thousands of times per simulated second, for
 only ``N_b`` balls, so interpreted numpy would spend its time on dispatch. Its plain-numpy
 twin is :func:`spallkit.model.dynamics.equations.equations_of_motion`; the tests hold the two
-equal. ``cache=True`` and no fastmath, so results are bit-reproducible across runs.
+equal. ``cache=True``; of the fast-math flags only ``contract`` (a multiply and an add may
+fuse into one FMA, as IEEE 754 allows; no reassociation, no finite-math assumptions), so
+results are bit-reproducible across runs.
 
-Parameter vector ``par``
-------------------------
-All constants travel in one float64 vector: the scalars at the indices ``P_*`` below, then
-the arrays at the offsets returned by :func:`layout`. This module is the one definition of
-that layout: the kernels read ``par`` through these names and
-:func:`spallkit.model.dynamics.system.build_system` writes it through them. One array, not
-eight: every array argument of a non-inlined numba call is passed as a seven-word struct,
-and with eight of them the call overhead was larger than the physics.
+Two numba rules the kernels follow, each worth a large part of a call's time:
+``error_model="numpy"`` (a division by zero gives inf, as in numpy, instead of raising), and
+helpers inlined into a kernel take no arrays unless they are branch-free with one return.
+Either a possible exception or such a helper makes numba keep the reference counting of
+every array argument, several atomic operations per call.
+
+The constants travel in one vector ``par`` laid out by :mod:`.layout` (its names are
+re-exported here); the time-only part of Eq. (9), the cage and defect angles, is
+:mod:`.kinematics`.
 
 State vector ``y``
 ------------------
@@ -30,81 +33,51 @@ import math
 
 from numba import njit
 
-P_K = 0  # load-deflection factor, N/m^1.5
-P_CLEAR = 1  # radial clearance c, m
-P_CDAMP = 2  # contact damping constant, N s/m
-P_MI = 3  # inner ring mass m_i, kg (Eq. 13)
-P_MO = 4  # outer ring mass m_o, kg
-P_KOX = 5  # support stiffness k_ox, N/m (Eq. 14)
-P_KOY = 6  # support stiffness k_oy, N/m
-P_COX = 7  # support damping c_ox, N s/m
-P_COY = 8  # support damping c_oy, N s/m
-P_FX = 9  # static load F_x on the inner ring, N (Eq. 1)
-P_FY = 10  # static load F_y, N
-P_SPACING = 11  # ball spacing, rad
-P_KNOT_DT = 12  # cage-speed knot interval, s
-P_DEFECT = 13  # 0 none, 1 square, 2 tabulated
-P_INNER = 14  # 1 for an inner-race defect
-P_CENTER = 15  # phi_f(0), rad
-P_HALF = 16  # half extent, rad (square)
-P_DEPTH = 17  # h, m (square)
-P_RRACE = 18  # radius of the defective race, m
-P_RBALL = 19  # ball radius R_b, m
-P_WSHAFT = 20  # shaft speed, rad/s (inner-race defect rotation)
-P_TOTAL_RATE = 21  # 1: dashpot sees the total d(delta_j)/dt, 0: ring velocities only
-P_RES = 22  # 1 with resonator
-P_MR = 23  # resonator mass, kg
-P_KR = 24  # resonator stiffness, N/m
-P_CR = 25  # resonator damping, N s/m
-P_DIVERGE = 26  # |delta| beyond which the state is declared diverged, m
-P_NB = 27  # number of balls
-P_NK = 28  # number of slip knots
-P_NT = 29  # number of table points
-P_INV_KNOT_DT = 30  # 1 / P_KNOT_DT, 1/s: a multiply, not a divide, per call
-P_ROUGH = 31  # 1 with the roughness force (spallkit.model.roughness)
-P_NR = 32  # number of roughness knots
-P_INV_ROUGH_DT = 33  # 1 / roughness knot interval, 1/s
-P_ROUGH_MARGIN = 34  # roughness knots before t = 0
-N_PAR = 35  # number of scalars; the arrays of layout() follow them
+from .kinematics import (  # noqa: F401  (re-exported: one import for the kernels' users)
+    N_TERMS,
+    TWO_PI,
+    ball_psi,
+    relative_angle,
+    sincos,
+    stage_terms,
+    time_terms,
+    wrap,
+)
+from .layout import *  # noqa: F403  (the P_* indices, layout, offsets)
+from .layout import (
+    P_CDAMP,
+    P_CLEAR,
+    P_COX,
+    P_COY,
+    P_CR,
+    P_DEFECT,
+    P_DEPTH,
+    P_FX,
+    P_FY,
+    P_HALF,
+    P_INV_ROUGH_DT,
+    P_K,
+    P_KOX,
+    P_KOY,
+    P_KR,
+    P_MI,
+    P_MO,
+    P_MR,
+    P_NB,
+    P_NBND,
+    P_NR,
+    P_RBALL,
+    P_RES,
+    P_ROUGH,
+    P_ROUGH_MARGIN,
+    P_RRACE,
+    P_SPACING,
+    P_TOTAL_RATE,
+    offsets,
+)
 
 
-@njit(cache=True, inline="always")
-def layout(n_balls, n_knots, n_table, n_rough):
-    """Offsets of the arrays packed after the ``N_PAR`` scalars of ``par``.
-
-    Returns ``(cos_off, sin_off, knot_speed, knot_angle, table_offset, table_depth, rough,
-    end)``:
-    ``cos`` and ``sin`` of the ball offsets ``j 2 pi / N_b`` (``n_balls`` each, Eq. 3), the
-    cage-speed knots in rad/s and the cage angles at them in rad (``n_knots`` each, slip),
-    the tabulated defect's angles in rad and depths in m (``n_table`` each), the roughness
-    force's B-spline coefficients in N (``n_rough`` pairs ``(c_x, c_y)``, interleaved), and
-    the total length of ``par``. The counts are stored in ``par[P_NB]``, ``par[P_NK]``,
-    ``par[P_NT]``, ``par[P_NR]``.
-    """
-    cb = N_PAR
-    sb = cb + n_balls
-    ks = sb + n_balls
-    ka = ks + n_knots
-    to = ka + n_knots
-    td = to + n_table
-    ro = td + n_table
-    return cb, sb, ks, ka, to, td, ro, ro + 2 * n_rough
-
-
-@njit(cache=True, inline="always")
-def _cage(t, par):
-    """Cage angle and speed from the piecewise-linear speed knots (SlipModel)."""
-    nk = int(par[P_NK])
-    _, _, ks, ka, _, _, _, _ = layout(int(par[P_NB]), nk, int(par[P_NT]), int(par[P_NR]))
-    dt = par[P_KNOT_DT]
-    k = min(max(int(t * par[P_INV_KNOT_DT]), 0), nk - 2)
-    tau = t - k * dt
-    w0 = par[ks + k]
-    acc = (par[ks + k + 1] - w0) * par[P_INV_KNOT_DT]
-    return par[ka + k] + w0 * tau + 0.5 * acc * tau * tau, w0 + acc * tau
-
-
-@njit(cache=True, inline="always")
+@njit(cache=True, inline="always", error_model="numpy", fastmath={"contract"})
 def _roughness(t, par, ro):
     """Roughness force ``(F_x, F_y)`` in N at ``t``: the quintic B-spline of
     :class:`spallkit.model.roughness.RoughnessForce` (its ``force_N`` is the twin).
@@ -135,39 +108,74 @@ def _roughness(t, par, ro):
     return fx * (1.0 / 120.0), fy * (1.0 / 120.0)
 
 
-@njit(cache=True)
-def _table_depth(psi, par, to, td, n):
-    """Linear interpolation of a tabulated profile (``n`` offsets at ``par[to:]``, depths at
-    ``par[td:]``) and its slope d(depth)/d(psi)."""
-    if psi <= par[to] or psi >= par[to + n - 1]:
-        return 0.0, 0.0
+@njit(cache=True, error_model="numpy", fastmath={"contract"})
+def _piece(psi, par, bo, nbd):
+    """Piece of the defect profile at ``psi``: 0 outside ``[b_0, b_last)``, else ``k`` for
+    ``b_(k-1) <= psi < b_k`` (boundaries ``b`` at ``par[bo:bo + nbd]``).
+
+    On each piece the profile of Eq. (5) is smooth; its slope (square defect: where the
+    ball reaches the floor) or value (a table starting or ending above zero) may jump at a
+    boundary. The integrator steps exactly onto boundaries (:mod:`.dop853`).
+    """
+    if psi < par[bo] or psi >= par[bo + nbd - 1]:
+        return 0
     lo = 0
-    hi = n - 1
+    hi = nbd - 1
     while hi - lo > 1:
         mid = (lo + hi) >> 1
-        if par[to + mid] <= psi:
+        if par[bo + mid] <= psi:
             lo = mid
         else:
             hi = mid
-    slope = (par[td + hi] - par[td + lo]) / (par[to + hi] - par[to + lo])
-    return par[td + lo] + slope * (psi - par[to + lo]), slope
+    return hi
 
 
-@njit(cache=True)
-def equations_of_motion(t, y, par, dydt, q_out):
-    """Right-hand side of Eq. (9) in first-order form; also writes ``Q_j`` (Eq. 8) to q_out.
+@njit(cache=True, error_model="numpy", fastmath={"contract"})
+def _profile(p, psi, par, to, td, nbd):
+    """Depth in m and slope d(depth)/d(psi) in m/rad of piece ``p`` at ``psi``.
 
-    Twin of :func:`spallkit.model.dynamics.equations.equations_of_motion`. Ball angles advance
-    together (Eq. 3): ``cos phi_j, sin phi_j`` are the cage angle's rotated by the fixed
-    offsets, so only one sine and one cosine are evaluated per call; the defect profile
-    (Eq. 5) is only evaluated for balls over the defect.
+    Square defect (Eq. 5, ERRATA note 1): pieces ``1`` and ``nbd - 1`` are the ramps where
+    the ball centre drops by ``R_b - sqrt(R_b^2 - x^2)``, ``x = R (half - |psi|) / 2`` (in
+    the form ``x^2 / (R_b + root)``, free of cancellation); with four boundaries piece 2 is
+    the floor at depth ``h``. Tabulated defect: piece ``p`` interpolates linearly between
+    points ``p - 1`` and ``p``. Each formula continues smoothly past its piece, which is
+    what the integrator evaluates while it locates the crossing.
+    """
+    if p == 0:
+        return 0.0, 0.0
+    if par[P_DEFECT] == 1.0:
+        if nbd == 4 and p == 2:
+            return par[P_DEPTH], 0.0
+        rr = 0.5 * par[P_RRACE]
+        rb = par[P_RBALL]
+        half = par[P_HALF]
+        left = p == 1
+        x = rr * (half + psi) if left else rr * (half - psi)
+        arg = rb * rb - x * x
+        # beyond x = R_b (deeper than a ball radius) the drop is capped: only reached by
+        # the continuation past the floor boundary
+        root = math.sqrt(arg) if arg > 1e-30 * rb * rb else 1e-15 * rb
+        slope = x / root * rr
+        return x * x / (rb + root), slope if left else -slope
+    o0 = par[to + p - 1]
+    d0 = par[td + p - 1]
+    slope = (par[td + p] - d0) / (par[to + p] - o0)
+    return d0 + slope * (psi - o0), slope
+
+
+@njit(cache=True, inline="always", error_model="numpy", fastmath={"contract"})
+def _core(t, y, par, s0, c0, wc, psi0, wrel, mode, frozen, deltas, dydt, q_out, d_out):
+    """Eq. (9) in first-order form, given the :func:`time_terms`. ``frozen`` and ``deltas``
+    are compile-time constants at every call site. ``frozen`` selects where each ball's
+    contact state and profile piece come from: the state itself (the physics), or ``mode``
+    (``mode[j]`` 1 in contact, ``mode[N_b + j]`` the piece), which the integrator holds
+    fixed over a step so that the right-hand side it sees is smooth; then, with ``deltas``,
+    ``d_out[j]`` receives ``delta_j``; without, balls held out of contact are skipped (no
+    force, and the integrator only needs their ``delta_j`` at the end of a step).
     """
     nb = int(par[P_NB])
-    nt = int(par[P_NT])
-    cb, sb, _, _, to, td, ro, _ = layout(nb, int(par[P_NK]), nt, int(par[P_NR]))
-    phic, wc = _cage(t, par)
-    c0 = math.cos(phic)
-    s0 = math.sin(phic)
+    nbd = int(par[P_NBND])
+    cb, sb, _, _, to, td, bo, ro, _ = offsets(par)
     dx = y[0] - y[2]
     dy = y[1] - y[3]
     dvx = y[4] - y[6]
@@ -178,48 +186,35 @@ def equations_of_motion(t, y, par, dydt, q_out):
     clear = par[P_CLEAR]
     cd = par[P_CDAMP]
     spacing = par[P_SPACING]
-    psi0 = 0.0
-    wrel = wc
-    if kind != 0:
-        rel = phic - par[P_CENTER]
-        if par[P_INNER] != 0.0:
-            rel -= par[P_WSHAFT] * t
-            wrel = wc - par[P_WSHAFT]
-        psi0 = rel - 2.0 * math.pi * math.floor((rel + math.pi) / (2.0 * math.pi))
-    half = par[P_HALF]
-    h = par[P_DEPTH]
-    rr = 0.5 * par[P_RRACE]
-    rb = par[P_RBALL]
     fx = 0.0
     fy = 0.0
     for j in range(nb):
+        if frozen and not deltas and mode[j] == 0.0:
+            q_out[j] = 0.0
+            continue
         cj = c0 * par[cb + j] - s0 * par[sb + j]
         sj = s0 * par[cb + j] + c0 * par[sb + j]
         depth = 0.0
         slope = 0.0
         if kind != 0:
-            psi = psi0 + j * spacing
-            if psi >= math.pi:
-                psi -= 2.0 * math.pi
-            if kind == 1:
-                apsi = abs(psi)
-                if apsi < half:
-                    x = rr * (half - apsi)  # Eq. (5) with ERRATA note 1
-                    arg = rb * rb - x * x
-                    if arg > 0.0:
-                        root = math.sqrt(arg)
-                        drop = x * x / (rb + root)
-                        if drop < h:
-                            depth = drop
-                            slope = -x / root * rr * (1.0 if psi > 0.0 else -1.0)
-                        else:
-                            depth = h
-                    else:
-                        depth = h
+            if frozen:
+                p = int(mode[nb + j])
+                if p != 0:
+                    depth, slope = _profile(p, ball_psi(psi0, j, spacing), par, to, td, nbd)
             else:
-                depth, slope = _table_depth(psi, par, to, td, nt)
+                psi = ball_psi(psi0, j, spacing)
+                if par[bo] <= psi < par[bo + nbd - 1]:  # over the defect
+                    depth, slope = _profile(_piece(psi, par, bo, nbd), psi, par, to, td, nbd)
         delta = dx * cj + dy * sj - clear - depth  # Eq. (7)
-        if delta > 0.0:
+        if frozen:
+            if deltas:
+                d_out[j] = delta
+            contact = mode[j] != 0.0
+            if delta < 0.0:  # continued past contact loss: the dashpot alone
+                delta = 0.0
+        else:
+            contact = delta > 0.0
+        if contact:
             root = math.sqrt(delta)
             q = K * delta * root  # Eqs. (8), (11): k_j delta_j = K delta_j^1.5
             rate = dvx * cj + dvy * sj
@@ -258,3 +253,89 @@ def equations_of_motion(t, y, par, dydt, q_out):
         dydt[11] = -ry / par[P_MR]
     dydt[6] = (ox - par[P_KOX] * y[2] - par[P_COX] * y[6] + rx) / par[P_MO]
     dydt[7] = (oy - par[P_KOY] * y[3] - par[P_COY] * y[7] + ry) / par[P_MO]
+
+
+@njit(cache=True, error_model="numpy", fastmath={"contract"})
+def equations_of_motion(t, y, par, dydt, q_out):
+    """Right-hand side of Eq. (9) in first-order form; also writes ``Q_j`` (Eq. 8) to q_out.
+
+    Twin of :func:`spallkit.model.dynamics.equations.equations_of_motion`. Ball angles advance
+    together (Eq. 3): ``cos phi_j, sin phi_j`` are the cage angle's rotated by the fixed
+    offsets, so only one sine and one cosine are evaluated per call; the defect profile
+    (Eq. 5) is only evaluated for balls over the defect.
+    """
+    s0, c0, wc, psi0, wrel = time_terms(t, par)
+    # q_out stands in for the unused mode and d_out: frozen=False never touches them
+    _core(t, y, par, s0, c0, wc, psi0, wrel, q_out, False, True, dydt, q_out, q_out)
+
+
+@njit(cache=True, error_model="numpy", fastmath={"contract"})
+def frozen_equations_of_motion(t, y, par, mode, dydt, q_out, d_out):
+    """:func:`equations_of_motion` with each ball's contact state and defect piece held at
+    ``mode`` (float64, ``2 N_b``), and ``delta_j`` written to ``d_out``.
+
+    A ball held in contact is pushed by its dashpot, and by ``K max(delta, 0)^1.5``, even
+    where ``delta_j < 0``; one held out of contact carries no force. With ``mode`` equal to
+    :func:`current_mode` of the state it is :func:`equations_of_motion` exactly.
+    """
+    s0, c0, wc, psi0, wrel = time_terms(t, par)
+    _core(t, y, par, s0, c0, wc, psi0, wrel, mode, True, True, dydt, q_out, d_out)
+
+
+@njit(cache=True, error_model="numpy", fastmath={"contract"})
+def staged_equations_of_motion(terms, s, y, par, mode, dydt, q_out, d_out):
+    """:func:`frozen_equations_of_motion` at the time of stage ``s`` of
+    :func:`stage_terms`."""
+    b = N_TERMS * s
+    _core(terms[b], y, par, terms[b + 1], terms[b + 2], terms[b + 3], terms[b + 4],
+          terms[b + 5], mode, True, True, dydt, q_out, d_out)
+
+
+@njit(cache=True, error_model="numpy", fastmath={"contract"})
+def staged_forces(terms, s, y, par, mode, dydt, q_out):
+    """:func:`staged_equations_of_motion` without ``delta_j``: what the integrator needs at
+    the stages inside a step, where balls held out of contact cost nothing."""
+    b = N_TERMS * s
+    _core(terms[b], y, par, terms[b + 1], terms[b + 2], terms[b + 3], terms[b + 4],
+          terms[b + 5], mode, True, False, dydt, q_out, q_out)
+
+
+@njit(cache=True, error_model="numpy", fastmath={"contract"})
+def current_mode(t, y, par, mode):
+    """Write the contact states and profile pieces of the state ``(t, y)`` to ``mode``."""
+    nb = int(par[P_NB])
+    nbd = int(par[P_NBND])
+    cb, sb, _, _, to, td, bo, _, _ = offsets(par)
+    rel, _, phic, _ = relative_angle(t, par)
+    s0, c0 = sincos(phic)
+    kind = int(par[P_DEFECT])
+    spacing = par[P_SPACING]
+    psi0 = wrap(rel) if kind != 0 else 0.0
+    for j in range(nb):
+        cj = c0 * par[cb + j] - s0 * par[sb + j]
+        sj = s0 * par[cb + j] + c0 * par[sb + j]
+        p = 0
+        depth = 0.0
+        if kind != 0:
+            psi = ball_psi(psi0, j, spacing)
+            p = _piece(psi, par, bo, nbd)
+            depth, _ = _profile(p, psi, par, to, td, nbd)
+        delta = (y[0] - y[2]) * cj + (y[1] - y[3]) * sj - par[P_CLEAR] - depth
+        mode[j] = 1.0 if delta > 0.0 else 0.0
+        mode[nb + j] = p
+
+
+@njit(cache=True, error_model="numpy", fastmath={"contract"})
+def deflection(t, dx, dy, par, piece, j):
+    """``delta_j`` of Eq. (7) at time ``t`` for the relative displacement ``(dx, dy)`` in m,
+    with ball ``j`` on profile piece ``piece`` (the integrator's event function)."""
+    cb, sb, _, _, to, td, _, _, _ = offsets(par)
+    rel, _, phic, _ = relative_angle(t, par)
+    s0, c0 = sincos(phic)
+    cj = c0 * par[cb + j] - s0 * par[sb + j]
+    sj = s0 * par[cb + j] + c0 * par[sb + j]
+    depth = 0.0
+    if piece != 0:
+        psi = ball_psi(wrap(rel), j, par[P_SPACING])
+        depth, _ = _profile(piece, psi, par, to, td, int(par[P_NBND]))
+    return dx * cj + dy * sj - par[P_CLEAR] - depth

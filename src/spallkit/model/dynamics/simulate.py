@@ -12,7 +12,7 @@ from typing import TYPE_CHECKING
 import numpy as np
 
 from ...errors import SimulationError, SpallkitError
-from .._numba import dopri5 as dp
+from .._numba import dop853 as dp
 from ..bearing import ball_angles
 from ..contact import reference_deflection
 from ..params import Case
@@ -62,7 +62,10 @@ class SimulationResult:
 def _tolerances(system: DynamicSystem, rtol: float) -> np.ndarray:
     """Absolute tolerances scaled to the physics: ``rtol`` times 1e-3 of the Hertz deflection
     of the most loaded ball for positions, and that times the bearing mode's angular
-    frequency for velocities."""
+    frequency for velocities. The resonator's motion is measured relative to the outer
+    ring (the integrator's error norm does so, it is what the sensor reads): it carries
+    the same accelerations at its own frequency ``w_r``, so its displacement and velocity
+    tolerances are the rings' times ``(w_ref / w_r)^2`` and ``w_ref / w_r``."""
     case = system.case
     f = math.hypot(case.operating.load_x_N, case.operating.load_y_N)
     d_ref = reference_deflection(f, case.bearing.n_balls, case.bearing.load_deflection_factor)
@@ -70,11 +73,14 @@ def _tolerances(system: DynamicSystem, rtol: float) -> np.ndarray:
     m = case.assembly
     w_ref = math.sqrt(k_ref * (1.0 / m.inner_mass_kg + 1.0 / m.outer_mass_kg))
     pos = rtol * 1e-3 * d_ref
-    n = system.n_state
-    atol = np.empty(n)
-    half = n // 2
-    atol[:half] = pos
-    atol[half:] = pos * w_ref
+    # state layout of Eq. (10): ring positions, ring velocities, then the resonator's
+    # positions and velocities
+    atol = np.full(system.n_state, pos * w_ref)
+    atol[0:4] = pos
+    if case.resonator is not None:
+        w_r = 2.0 * math.pi * case.resonator.frequency_hz
+        atol[8:10] = pos * (w_ref / w_r) ** 2
+        atol[10:12] = pos * w_ref * (w_ref / w_r)
     return atol
 
 
@@ -92,14 +98,16 @@ def _run(system: DynamicSystem, t_out: np.ndarray, rtol: float, max_steps: int,
     steps = rejected = nfev = 0
     status, t_status = dp.STATUS_OK, t_out[-1]
     per_chunk = max(2, int(round(chunk_s / max(t_out[1] - t_out[0], 1e-12)))) if n > 1 else n
+    mode = np.full(2 * nb, -1.0)  # contact states and defect pieces, carried across chunks
     i = 0
     y = y0
     while i < n:
         j = min(n, i + per_chunk)
         lo = max(i - 1, 0)  # chunks overlap by one sample: the restart point
         sl = slice(lo, j)
-        stats = dp.integrate_dopri5(system.par, y, y0, t_out[sl], rtol, atol, h, h_max,
-                                    max_steps - steps, out_y[sl], out_acc[sl], out_q[sl])
+        stats = dp.integrate_dop853(system.par, y, y0, t_out[sl], rtol, atol, h, h_max,
+                                    max_steps - steps, mode, out_y[sl], out_acc[sl],
+                                    out_q[sl])
         steps += int(stats[0])
         rejected += int(stats[1])
         nfev += int(stats[2])
@@ -140,7 +148,8 @@ def simulate(
 
     The record starts from the quasi-static solution at ``phi_c(0)``, at rest
     (:func:`~spallkit.model.dynamics.initial_state`, Section 4.1), and is integrated by the
-    compiled adaptive Dormand-Prince 5(4) method with dense output. With
+    compiled adaptive Dormand-Prince 8(5,3) method with dense output, which steps exactly
+    onto every contact change and defect edge (:mod:`spallkit.model._numba.dop853`). With
     ``case.operating.roughness_force_N > 0`` the rings are also pushed apart by the random
     roughness force of :mod:`spallkit.model.roughness`, drawn from ``case.operating.seed``.
 
