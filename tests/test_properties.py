@@ -7,7 +7,7 @@ import math
 import tomllib
 
 import numpy as np
-from hypothesis import HealthCheck, given, settings
+from hypothesis import HealthCheck, example, given, settings
 from hypothesis import strategies as st
 
 from spallkit.casefile import case_to_toml, read_case_file
@@ -41,6 +41,9 @@ loads = st.tuples(st.floats(-2000, 2000), st.floats(-2000, -50))
 
 @SETTINGS
 @given(b=bearings(), f=loads, extent=st.none() | st.floats(2.0, 60.0))
+# found by a random run: warm-started, the line search stalled a hair short of the tolerance
+@example(b=Bearing(14, 0.006953779186134825, 0.0625, -1e-06, 0.0, 11282082432.0),
+         f=(29.5, -56.0), extent=28.0)
 def test_quasi_static_balances_the_load(b, f, extent):
     fx, fy = f
     d = None if extent is None else SquareDefect(math.radians(extent), 50e-6,

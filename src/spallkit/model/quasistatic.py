@@ -17,7 +17,7 @@ from typing import TYPE_CHECKING
 import numpy as np
 
 from ..errors import NoEquilibriumError
-from ._numba.newton import quasi_static_newton
+from ._numba.newton import RESOLVED, quasi_static_newton
 from .bearing import Bearing, ball_angles
 from .contact import contact_force, reference_deflection
 from .defect import Defect, depth_profile
@@ -102,31 +102,35 @@ def _start(bearing: Bearing, load_x_N: float, load_y_N: float) -> np.ndarray:
 
 
 def _newton(cos, sin, gap, stiffness_K, load, q0, max_iter):
-    """Damped Newton on ``V(q) - F.q`` for all rows at once. Returns ``(q, iterations, ok)``."""
+    """Damped Newton on ``V(q) - F.q`` for all rows at once. Returns ``(q, iterations, ok)``.
+
+    Twin of :func:`spallkit.model._numba.newton.quasi_static_newton`, with the same line
+    search (Armijo on the potential, the residual norm where the potential cannot resolve
+    the decrease: :data:`~spallkit.model._numba.newton.RESOLVED`)."""
     n = cos.shape[0]
     q = np.broadcast_to(q0, (n, 2)).copy()
     fx, fy = load
     scale = max(math.hypot(fx, fy), 1e-300)
     K = stiffness_K
 
-    def state(qq):
-        delta = qq[:, :1] * cos + qq[:, 1:] * sin - gap
+    def balance(qq, rows):
+        """Residual ``(rx, ry)``, the contact terms ``max(delta, 0)`` and their square roots,
+        and the potential, at the given rows."""
+        delta = qq[:, :1] * cos[rows] + qq[:, 1:] * sin[rows] - gap[rows]
         dp = np.maximum(delta, 0.0)
         sq = np.sqrt(dp)
-        return dp, sq
-
-    def objective(qq):
-        dp, sq = state(qq)
-        return (K / 2.5) * np.sum(dp * dp * sq, axis=1) - fx * qq[:, 0] - fy * qq[:, 1]
+        Q = K * dp * sq
+        rx = np.sum(Q * cos[rows], axis=1) - fx
+        ry = np.sum(Q * sin[rows], axis=1) - fy
+        pot = (K / 2.5) * np.sum(dp * dp * sq, axis=1) - fx * qq[:, 0] - fy * qq[:, 1]
+        return rx, ry, sq, pot
 
     d_ref = (scale / K) ** (2.0 / 3.0)
-    done = np.zeros(n, dtype=bool)
+    every = np.arange(n)
     for it in range(1, max_iter + 1):
-        dp, sq = state(q)
-        Q = K * dp * sq
-        rx = np.sum(Q * cos, axis=1) - fx
-        ry = np.sum(Q * sin, axis=1) - fy
-        done = np.hypot(rx, ry) <= FORCE_RTOL * scale
+        rx, ry, sq, phi0 = balance(q, every)
+        r0 = np.hypot(rx, ry)
+        done = r0 <= FORCE_RTOL * scale
         if done.all():
             return q, it - 1, done
         k = 1.5 * K * sq
@@ -136,30 +140,30 @@ def _newton(cos, sin, gap, stiffness_K, load, q0, max_iter):
         kyy = np.sum(k * sin * sin, axis=1)
         # Levenberg term keeps the step finite when fewer than two balls touch; it scales
         # with the residual, so it vanishes at the solution and convergence stays quadratic.
-        mu = 1e-10 * (kxx + kyy) + np.hypot(rx, ry) / d_ref
+        mu = 1e-10 * (kxx + kyy) + r0 / d_ref
         kxx = kxx + mu
         kyy = kyy + mu
         det = kxx * kyy - kxy * kxy
-        sx = -(kyy * rx - kxy * ry) / det
-        sy = -(kxx * ry - kxy * rx) / det
-        step = np.stack([sx, sy], axis=1)
+        step = np.stack([-(kyy * rx - kxy * ry) / det, -(kxx * ry - kxy * rx) / det], axis=1)
         step[done] = 0.0
-        phi0 = objective(q)
-        slope = rx * sx + ry * sy
+        slope = np.sum(np.stack([rx, ry], axis=1) * step, axis=1)
+        size = np.abs(fx * q[:, 0]) + np.abs(fy * q[:, 1])  # magnitude of the potential's terms
         t = np.ones(n)
         trial = q + step
-        bad = objective(trial) > phi0 + 1e-4 * t * slope + 1e-15 * np.abs(phi0)
-        for _ in range(40):
-            if not bad.any():
+
+        rows = every
+        for halvings in range(41):
+            trx, try_, _, pot = balance(trial[rows], rows)
+            worse = pot > phi0[rows] + 1e-4 * t[rows] * slope[rows] + 1e-15 * np.abs(phi0[rows])
+            unresolved = -t[rows] * slope[rows] <= RESOLVED * size[rows]
+            rows = rows[worse & ~(unresolved & (np.hypot(trx, try_) < r0[rows]))]
+            if rows.size == 0 or halvings == 40:
                 break
-            t[bad] *= 0.5
-            trial[bad] = q[bad] + t[bad, None] * step[bad]
-            bad[bad] = objective(trial[bad]) > (phi0 + 1e-4 * t * slope + 1e-15 * np.abs(phi0))[bad]
+            t[rows] *= 0.5
+            trial[rows] = q[rows] + t[rows, None] * step[rows]
         q = trial
-    dp, sq = state(q)
-    Q = K * dp * sq
-    res = np.hypot(np.sum(Q * cos, axis=1) - fx, np.sum(Q * sin, axis=1) - fy)
-    return q, max_iter, res <= FORCE_RTOL * scale
+    rx, ry, _, _ = balance(q, every)
+    return q, max_iter, np.hypot(rx, ry) <= FORCE_RTOL * scale
 
 
 def load_distribution(

@@ -14,6 +14,15 @@ import math
 import numpy as np
 from numba import njit
 
+#: Near the solution the potential's predicted decrease falls below its rounding error
+#: (the terms ``F.q`` and ``K d^2.5 / 2.5`` cancel), and an Armijo test on it rejects even
+#: the exact Newton step, so the search stalls a hair short of the force tolerance (found by
+#: hypothesis: 14 balls, preload, a 28 deg defect). Where the predicted decrease is below
+#: this fraction of the potential's terms, a step is accepted when it lowers the residual
+#: norm instead: the usual switch of merit function of a globalised Newton method
+#: (Nocedal & Wright, Numerical Optimization, 2nd ed., Sec. 11.2).
+RESOLVED = 1e-8
+
 
 @njit(cache=True)
 def _balance(cos, sin, gap, K, qx, qy, fx, fy):
@@ -84,11 +93,16 @@ def quasi_static_newton(cos, sin, gap, K, fx, fy, q0x, q0y, rtol, max_iter):
             sx = -(ayy * rx - kxy * ry) / det
             sy = -(axx * ry - kxy * rx) / det
             slope = rx * sx + ry * sy
+            size = abs(fx * qx) + abs(fy * qy)  # magnitude of the potential's terms
             t = 1.0
             for _ in range(40):
                 trial = _potential(c, s, g, K, qx + t * sx, qy + t * sy, fx, fy)
                 if trial <= pot + 1e-4 * t * slope + 1e-15 * abs(pot):
                     break
+                if -t * slope <= RESOLVED * size:  # see RESOLVED: the residual decides
+                    tr = _balance(c, s, g, K, qx + t * sx, qy + t * sy, fx, fy)
+                    if math.hypot(tr[0], tr[1]) < r:
+                        break
                 t *= 0.5
             qx += t * sx
             qy += t * sy
