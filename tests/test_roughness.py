@@ -226,3 +226,26 @@ def test_accuracy_with_roughness_against_a_tight_integration(paper):
     ref = simulate(case, duration_s=0.1, rtol=1e-10).sensor_acceleration
     rel = np.sqrt(np.mean((ours - ref) ** 2, axis=0) / np.mean(ref**2, axis=0))
     assert np.all(rel < 1e-3), rel
+
+
+@pytest.mark.parametrize("defect", [None, 20.0, 60.0])
+@pytest.mark.parametrize("damped_balls", ["all", "loaded"])
+def test_modal_response_equals_the_direct_solve(paper, defect, damped_balls):
+    """The diagonalised state-space form of RoughnessResponse against the dynamic stiffness
+    solved at every frequency (K - w^2 M + i w C)^-1, the definition of Eq. (18)."""
+    from spallkit.model.response import _FORCES, RoughnessResponse, linearised_system
+
+    case = paper.with_defect(None if defect is None else square(defect))
+    f = np.linspace(50.0, 12000.0, 397)
+    resp = RoughnessResponse(case, damped_balls=damped_balls)
+    assert resp._modal
+    phi = np.linspace(0.0, case.bearing.ball_spacing_rad, 12, endpoint=False)
+    m, k, c = linearised_system(case, phi, damped_balls=damped_balls)
+    w = 2 * np.pi * f
+    z = k[:, None] - (w ** 2)[None, :, None, None] * m + 1j * w[None, :, None, None] * c[:, None]
+    disp = np.linalg.solve(z, np.broadcast_to(_FORCES, z.shape[:-2] + _FORCES.shape))
+    direct = np.mean(np.sum(np.abs((w ** 2)[None, :, None, None] * disp[..., 2:, :]) ** 2,
+                            axis=-1), axis=0)
+    np.testing.assert_allclose(resp.psd(f), direct, rtol=1e-9)
+    resp._modal = False  # the fallback path is the same solve
+    np.testing.assert_allclose(resp.psd(f), direct, rtol=1e-12)

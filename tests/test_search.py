@@ -130,3 +130,48 @@ def test_candidates_are_si_and_convert_only_for_display():
     d = c.to_dict()
     assert d["extent_deg"] == pytest.approx(60.0) and d["depth_um"] == pytest.approx(50.0)
     assert np.isnan(c.score) and d["score"] is None
+
+
+def _scipy_log_distance(measured, model, background=None):
+    """The definition: Lawson-Hanson NNLS (scipy) of the relative residuals."""
+    from scipy.optimize import nnls
+
+    w = 1.0 / measured
+    cols = [model * w, w] + ([] if background is None else [background * w])
+    design = np.column_stack(cols)
+    coef, _ = nnls(design, np.ones_like(measured))
+    return float(np.mean(np.log(measured / np.maximum(design @ coef / w, 1e-300)) ** 2))
+
+
+def test_batched_log_distances_equal_scipy_nnls():
+    """Spectra like the estimator's: resonances over a floor, with each fitted column
+    sometimes useless (its coefficient then sits on the bound), in batches."""
+    from spallkit.estimator._nnls import log_distances_numpy
+    from spallkit.estimator.compare import log_distance, log_distances
+
+    rng = np.random.default_rng(7)
+    f = np.linspace(1000.0, 6000.0, 240)
+
+    def peak(f0, zeta):
+        r = f / f0
+        return 1.0 / ((1 - r ** 2) ** 2 + (2 * zeta * r) ** 2)
+
+    for trial in range(40):
+        meas = (peak(rng.uniform(2000, 4000), 0.02) * rng.uniform(0.5, 2)
+                + rng.uniform(0, 5) * rng.random() + rng.exponential(0.2, f.size))
+        models = np.array([peak(rng.uniform(2000, 4000), rng.uniform(0.005, 0.05))
+                           for _ in range(6)])
+        bgs = np.array([peak(3000.0, 0.1) * (trial % 3 != 0) + 1e-12 for _ in range(6)])
+        got = log_distances(meas, models, bgs)
+        want = [_scipy_log_distance(meas, m, b) for m, b in zip(models, bgs, strict=True)]
+        np.testing.assert_allclose(got, want, rtol=1e-9, atol=1e-12)
+        # the numpy twin of the compiled kernel: the same numbers
+        np.testing.assert_allclose(log_distances_numpy(meas, models, bgs), got, rtol=1e-12,
+                                   atol=1e-15)
+        # two columns (no background), and the single-problem form
+        want2 = _scipy_log_distance(meas, models[0])
+        assert log_distance(meas, models[0]) == pytest.approx(want2, rel=1e-9, abs=1e-12)
+    # a model that explains nothing but its level: the floor alone fits a flat record
+    flat = np.full(f.size, 3.0)
+    assert log_distance(flat, peak(3000.0, 0.01)) == pytest.approx(
+        _scipy_log_distance(flat, peak(3000.0, 0.01)), rel=1e-9, abs=1e-15)

@@ -18,9 +18,9 @@ import math
 from dataclasses import dataclass, replace
 
 import numpy as np
-from scipy.optimize import nnls
 
 from ..dsp import circular_peak, combined_envelope, welch_spectrum
+from ._nnls import log_distances_kernel
 from .settings import DEFAULT_SETTINGS, EstimatorSettings
 from .stage1 import EventTiming, Stage1Result, time_events, track_passes
 
@@ -171,8 +171,8 @@ def log_distance(measured: np.ndarray, model: np.ndarray,
     """Mean squared natural-log difference after the best fit
     ``a model + b + c background`` (a, b, c >= 0): the scale absorbs the unknown level,
     ``b`` a white-noise floor and ``c`` a stationary background of known shape (the
-    machine's response to roughness); non-negative least squares (Lawson and Hanson 1974,
-    ``scipy.optimize.nnls``) on relative residuals.
+    machine's response to roughness); non-negative least squares on relative residuals
+    (Lawson and Hanson 1974; :func:`log_distances` does many at once).
 
     Examples
     --------
@@ -180,13 +180,20 @@ def log_distance(measured: np.ndarray, model: np.ndarray,
     >>> log_distance(m, 3.0 * m) < 1e-12  # a scale is free
     True
     """
-    m = np.maximum(measured, 1e-300)
-    w = 1.0 / m
-    columns = [model * w, w] + ([] if background is None else [background * w])
-    design = np.column_stack(columns)
-    coef, _ = nnls(design, np.ones_like(m))
-    fit = np.maximum(design @ coef / w, 1e-300)
-    return float(np.mean(np.log(m / fit) ** 2))
+    bg = None if background is None else np.asarray(background)[None]
+    return float(log_distances(measured, np.asarray(model)[None], bg)[0])
+
+
+def log_distances(measured: np.ndarray, models: np.ndarray,
+                  backgrounds: np.ndarray | None = None) -> np.ndarray:
+    """:func:`log_distance` of one measured spectrum, shape ``(n,)``, against each row of
+    ``models``, shape ``(B, n)``, each with its row of ``backgrounds`` (or none): the
+    compiled kernel of :mod:`spallkit.estimator._nnls` (exact NNLS of two or three
+    columns by their active sets)."""
+    models = np.ascontiguousarray(models, dtype=float)
+    bgs = (np.zeros((0, models.shape[1])) if backgrounds is None
+           else np.ascontiguousarray(backgrounds, dtype=float))
+    return log_distances_kernel(np.ascontiguousarray(measured, dtype=float), models, bgs)
 
 
 def compare(meas: Features, syn: Features, background: dict | None = None
@@ -198,22 +205,41 @@ def compare(meas: Features, syn: Features, background: dict | None = None
     ``background`` maps a channel to the shapes ``(band, events)`` of a stationary
     background on the measured grids (:meth:`ForwardModel.background`), fitted with a free
     non-negative level alongside each candidate."""
-    parts = {}
+    return compare_many(meas, [syn], [background])[0]
+
+
+def compare_many(meas: Features, syns: list[Features], backgrounds: list[dict | None]
+                 ) -> list[tuple[float, dict]]:
+    """:func:`compare` of the record against each of ``syns`` (with its background), the
+    fits of each part done together (:func:`log_distances`)."""
+    parts: list[dict] = [{} for _ in syns]
+
+    def score_part(name, measured, rows, models, bgs):
+        if not rows:
+            return
+        bg = None if any(b is None for b in bgs) else np.array(bgs)
+        for r, v in zip(rows, log_distances(measured, np.array(models), bg), strict=True):
+            parts[r][name] = float(v)
+
     for ch, name in ((0, "x"), (1, "y")):
         if meas.band_psd[ch] is None:
             continue
-        bg_band, bg_events = (None, None) if background is None else background[ch]
         fm, pm = meas.band_psd[ch]
-        fs_, ps = syn.band_psd[ch]
-        parts[f"psd_{name}"] = log_distance(pm, np.interp(fm, fs_, ps), bg_band)
+        bands = [None if b is None else b[ch][0] for b in backgrounds]
+        score_part(f"psd_{name}", pm, list(range(len(syns))),
+                   [np.interp(fm, s.band_psd[ch][0], s.band_psd[ch][1]) for s in syns], bands)
         if meas.entry_spec[ch] is None:
             continue
         both_m = np.concatenate([meas.entry_spec[ch], meas.exit_spec[ch]])
-        both_s = np.concatenate([syn.entry_spec[ch], syn.exit_spec[ch]])
-        if both_m.size == both_s.size:
-            parts[f"events_{name}"] = log_distance(
-                both_m, both_s, None if bg_events is None else np.tile(bg_events, 2))
-    return float(np.mean(list(parts.values()))), parts
+        rows, models, bgs = [], [], []
+        for r, (s, b) in enumerate(zip(syns, backgrounds, strict=True)):
+            both_s = np.concatenate([s.entry_spec[ch], s.exit_spec[ch]])
+            if both_s.size == both_m.size:
+                rows.append(r)
+                models.append(both_s)
+                bgs.append(None if b is None else np.tile(b[ch][1], 2))
+        score_part(f"events_{name}", both_m, rows, models, bgs)
+    return [(float(np.mean(list(p.values()))), p) for p in parts]
 
 
 def band_peak(freq_psd) -> float:

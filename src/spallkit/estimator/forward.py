@@ -30,7 +30,7 @@ from ..model.dynamics import simulate_batch
 from ..model.modes import modal_analysis
 from ..model.params import Case
 from ..model.quasistatic import load_distribution
-from ..model.response import roughness_response_psd
+from ..model.response import RoughnessResponse
 from .compare import Features, measure
 from .settings import DEFAULT_SETTINGS, EstimatorSettings
 from .stage1 import EventTiming, time_events
@@ -63,6 +63,7 @@ class ForwardModel:
         self.spacing_rad = case.bearing.ball_spacing_rad
         self._static_cache: dict = {}
         self._background_cache: dict = {}
+        self._response: RoughnessResponse | None = None
 
     # --- frequencies and bands ----------------------------------------------------------
     def bearing_mode_range(self) -> tuple[float, float]:
@@ -169,7 +170,7 @@ class ForwardModel:
 
     def background(self, meas: Features, scale: float = 1.0) -> dict:
         """Shapes of the machine's stationary response to roughness
-        (:func:`~spallkit.model.response.roughness_response_psd`, dashpots on loaded balls)
+        (:class:`~spallkit.model.response.RoughnessResponse`, dashpots on loaded balls)
         on the measured grids: ``channel -> (band PSD shape, ring-down shape)``. With
         ``scale``, that of an assembly whose frequencies are ``scale`` times these."""
         out = {}
@@ -181,8 +182,9 @@ class ForwardModel:
             f = np.concatenate([f_band, f_ev]) / scale
             key = (ch, scale, f.size, float(f[0]) if f.size else 0.0)
             if key not in self._background_cache:
-                psd = roughness_response_psd(self.case, np.maximum(f, 1.0),
-                                             damped_balls="loaded")[:, ch]
+                if self._response is None:
+                    self._response = RoughnessResponse(self.case, damped_balls="loaded")
+                psd = self._response.psd(np.maximum(f, 1.0))[:, ch]
                 self._background_cache[key] = (psd[:f_band.size], psd[f_band.size:])
             out[ch] = self._background_cache[key]
         return out

@@ -24,7 +24,7 @@ from dataclasses import dataclass, field, replace
 import numpy as np
 
 from ..dsp import parabolic_vertex
-from .compare import Features, compare, tsa_distance
+from .compare import Features, compare, compare_many, tsa_distance
 from .forward import ForwardModel, Synthesizer
 from .settings import EstimatorSettings
 
@@ -139,8 +139,8 @@ class SearchContext:
         record with this candidate, on the grid of ``frequency_scales`` refined by a
         parabola through the best and its neighbours (in log scale)."""
         grid = self.frequency_scales
-        trials = [compare(against, features.warped(float(a)), self.background(float(a)))
-                  for a in grid]
+        trials = compare_many(against, [features.warped(float(a)) for a in grid],
+                              [self.background(float(a)) for a in grid])
         scores = np.array([s for s, _ in trials])
         i = int(np.argmin(scores))
         if 0 < i < grid.size - 1:

@@ -54,6 +54,68 @@ def linearised_system(case: Case, cage_angle_rad: np.ndarray, *, damped_balls: s
     return mass_matrix(asm), linearised_stiffness(k_b, asm), linearised_damping(c_b, asm)
 
 
+class RoughnessResponse:
+    """The assembly's response to roughness, prepared once: evaluate it with :meth:`psd`.
+
+    At each frozen cage angle the linearised system of Eq. (18) is written in first-order
+    form, ``A = [[0, I], [-M^-1 K, -M^-1 C]]``, and diagonalised once (LAPACK ``geev``), so
+    that ``H(w) = V diag(1 / (i w - lambda)) V^-1 B`` costs a few multiply-adds per
+    frequency instead of a linear solve (modal superposition of the state-space form;
+    e.g. D. J. Ewins, *Modal Testing*, 2nd ed., 2000, Sec. 2.7). Where the eigenvectors
+    are too ill-conditioned for that (repeated, defective modes), the dynamic stiffness
+    ``K - w^2 M + i w C`` is solved at every frequency instead. The two agree to ~1e-10
+    (tested).
+
+    Parameters are those of :func:`roughness_response_psd`.
+    """
+
+    #: condition number of the eigenvector matrix above which the direct solve is used
+    MAX_CONDITION = 1e8
+
+    def __init__(self, case: Case, *, cage_steps: int = RESPONSE_CAGE_STEPS,
+                 damped_balls: str = "all") -> None:
+        phi = np.linspace(0.0, case.bearing.ball_spacing_rad, cage_steps, endpoint=False)
+        self._mkc = linearised_system(case, phi, damped_balls=damped_balls)
+        m, k, c = self._mkc
+        n = k.shape[0]
+        minv = np.linalg.inv(m)
+        a = np.zeros((n, 8, 8))
+        a[:, :4, 4:] = np.eye(4)
+        a[:, 4:, :4] = -minv @ k
+        a[:, 4:, 4:] = -minv @ c
+        b = np.zeros((n, 8, 2))
+        b[:, 4:, :] = minv @ _FORCES
+        lam, v = np.linalg.eig(a)
+        self._modal = bool(np.all(np.linalg.cond(v) < self.MAX_CONDITION))
+        if self._modal:
+            self._lam = lam  # (n, 8)
+            right = np.linalg.solve(v, b.astype(complex))  # (n, 8, 2): V^-1 B
+            left = v[:, 2:4, :]  # (n, 2, 8): outer-ring displacements x_o, y_o
+            self._residues = left[:, :, :, None] * right[:, None, :, :]  # (n, 2, 8, 2)
+
+    def psd(self, frequency_hz: np.ndarray) -> np.ndarray:
+        """Outer-ring acceleration PSD, shape ``(n_f, 2)``: see
+        :func:`roughness_response_psd`."""
+        f = np.asarray(frequency_hz, dtype=float)
+        w = 2.0 * np.pi * f
+        if self._modal:
+            g = 1.0 / (1j * w[None, :, None] - self._lam[:, None, :])  # (n, n_f, 8)
+            disp = np.einsum("nfk,nokj->nfoj", g, self._residues)  # (n, n_f, 2, 2)
+        else:
+            m, k, c = self._mkc
+            z = (k[:, None] - (w ** 2)[None, :, None, None] * m
+                 + 1j * w[None, :, None, None] * c[:, None])
+            disp = np.linalg.solve(z, np.broadcast_to(_FORCES, z.shape[:-2] + _FORCES.shape)
+                                   )[..., 2:, :]
+        acc = (w ** 2)[None, :, None, None] * disp  # outer ring, per force direction
+        return np.mean(np.sum(np.abs(acc) ** 2, axis=-1), axis=0)
+
+
+#: The roughness force, one column per direction: ``+F`` on the inner ring, ``-F`` on the
+#: outer ring (degrees of freedom of Eq. 10).
+_FORCES = np.array([[1.0, 0.0], [0.0, 1.0], [-1.0, 0.0], [0.0, -1.0]])
+
+
 def roughness_response_psd(case: Case, frequency_hz: np.ndarray, *,
                            cage_steps: int = RESPONSE_CAGE_STEPS,
                            damped_balls: str = "all") -> np.ndarray:
@@ -84,14 +146,5 @@ def roughness_response_psd(case: Case, frequency_hz: np.ndarray, *,
     >>> bool(2800 < f[np.argmax(p[:, 1])] < 3800)  # the bearing mode y2 of Fig. 3(d)
     True
     """
-    f = np.asarray(frequency_hz, dtype=float)
-    phi = np.linspace(0.0, case.bearing.ball_spacing_rad, cage_steps, endpoint=False)
-    m, k, c = linearised_system(case, phi, damped_balls=damped_balls)
-    w = 2.0 * np.pi * f
-    # dynamic stiffness at every (angle, frequency): (n, n_f, 4, 4)
-    z = (k[:, None] - (w ** 2)[None, :, None, None] * m
-         + 1j * w[None, :, None, None] * c[:, None])
-    forces = np.array([[1.0, 0.0], [0.0, 1.0], [-1.0, 0.0], [0.0, -1.0]])  # +F in, -F out
-    disp = np.linalg.solve(z, np.broadcast_to(forces, z.shape[:-2] + forces.shape))
-    acc = (w ** 2)[None, :, None, None] * disp[..., 2:, :]  # outer ring, per force direction
-    return np.mean(np.sum(np.abs(acc) ** 2, axis=-1), axis=0)
+    return RoughnessResponse(case, cage_steps=cage_steps, damped_balls=damped_balls).psd(
+        frequency_hz)
