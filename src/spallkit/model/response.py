@@ -91,7 +91,9 @@ class RoughnessResponse:
             self._lam = lam  # (n, 8)
             right = np.linalg.solve(v, b.astype(complex))  # (n, 8, 2): V^-1 B
             left = v[:, 2:4, :]  # (n, 2, 8): outer-ring displacements x_o, y_o
-            self._residues = left[:, :, :, None] * right[:, None, :, :]  # (n, 2, 8, 2)
+            # residues of mode k, (n, 8, 4): outer-ring direction o and force j as o * 2 + j
+            self._residues = (left[:, :, :, None] * right[:, None, :, :]).transpose(
+                0, 2, 1, 3).reshape(n, 8, 4)
 
     def psd(self, frequency_hz: np.ndarray) -> np.ndarray:
         """Outer-ring acceleration PSD, shape ``(n_f, 2)``: see
@@ -100,15 +102,15 @@ class RoughnessResponse:
         w = 2.0 * np.pi * f
         if self._modal:
             g = 1.0 / (1j * w[None, :, None] - self._lam[:, None, :])  # (n, n_f, 8)
-            disp = np.einsum("nfk,nokj->nfoj", g, self._residues)  # (n, n_f, 2, 2)
+            disp = (g @ self._residues).reshape(g.shape[0], f.size, 2, 2)  # (n, n_f, o, j)
         else:
             m, k, c = self._mkc
             z = (k[:, None] - (w ** 2)[None, :, None, None] * m
                  + 1j * w[None, :, None, None] * c[:, None])
             disp = np.linalg.solve(z, np.broadcast_to(_FORCES, z.shape[:-2] + _FORCES.shape)
                                    )[..., 2:, :]
-        acc = (w ** 2)[None, :, None, None] * disp  # outer ring, per force direction
-        return np.mean(np.sum(np.abs(acc) ** 2, axis=-1), axis=0)
+        power = disp.real ** 2 + disp.imag ** 2  # outer ring, per force direction
+        return (w ** 4)[:, None] * np.mean(np.sum(power, axis=-1), axis=0)  # accelerations
 
 
 #: The roughness force, one column per direction: ``+F`` on the inner ring, ``-F`` on the
