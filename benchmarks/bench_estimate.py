@@ -16,7 +16,7 @@ within 3 deg of 0 or the spacing), the median and 95th percentile of the extent 
 calibration of the confidence, and the time per estimate.
 
 Run:  python benchmarks/bench_estimate.py [--cases 100] [--tune] [--rate HZ] [--channel ay]
-      [--case CASE.toml]
+      [--case CASE.toml] [--set self_calibrate=false ...]
 """
 
 from __future__ import annotations
@@ -66,6 +66,22 @@ def draw(rng, base, rate=32768.0):
     return truth, unknown, extent, snr
 
 
+def _settings(assignments: list[str]):
+    """DEFAULT_SETTINGS with ``field=value`` changes (values parsed as Python literals;
+    ``true``/``false`` as booleans)."""
+    import ast
+
+    changes = {}
+    for item in assignments:
+        name, _, text = item.partition("=")
+        if not hasattr(DEFAULT_SETTINGS, name):
+            raise SystemExit(f"--set {item}: EstimatorSettings has no field {name!r}")
+        low = text.strip().lower()
+        changes[name] = {"true": True, "false": False}.get(low) if low in (
+            "true", "false") else ast.literal_eval(text)
+    return replace(DEFAULT_SETTINGS, **changes)
+
+
 def main() -> None:
     ap = argparse.ArgumentParser()
     ap.add_argument("--cases", type=int, default=100)
@@ -76,7 +92,11 @@ def main() -> None:
                     help="channels given to the estimator")
     ap.add_argument("--case", help="bearing, assembly and damping from this case file "
                     "(default the paper's)")
+    ap.add_argument("--set", nargs="*", default=[], metavar="FIELD=VALUE",
+                    help="estimator settings to change, e.g. self_calibrate=false "
+                    "(a tuning experiment, or the estimator without self-calibration)")
     args = ap.parse_args()
+    settings = _settings(args.set)
     stream = 1 if args.tune else 20261213
     base = paper_case() if args.case is None else load_case(args.case)
     s = 360.0 / base.bearing.n_balls
@@ -91,7 +111,7 @@ def main() -> None:
         try:
             ax = None if args.channel == "ay" else a[:, 0]
             ay = None if args.channel == "ax" else a[:, 1]
-            res = estimate_defect(Signal(args.rate, ax, ay), unknown)
+            res = estimate_defect(Signal(args.rate, ax, ay), unknown, settings=settings)
             est, conf, order = res.extent_deg, res.confidence, res.order
         except SpallkitError as exc:
             est, conf, order = None, 0.0, None
@@ -118,7 +138,8 @@ def main() -> None:
     errs = r[valid & (r[:, 2] == 1), 3]
     print(f"\nestimator benchmark ({'tuning' if args.tune else 'evaluation'} stream, "
           f"{len(rows)} cases, {int(valid.sum())} outside the degenerate zone, "
-          f"{args.rate:g} Hz, channels: {args.channel})")
+          f"{args.rate:g} Hz, channels: {args.channel}"
+          f"{', settings changed: ' + ' '.join(args.set) if args.set else ''})")
     print(f"  correct branch k: {acc * 100:.1f} % (target >= 95 %)")
     if errs.size:
         print(f"  |extent error|, correct branch: median {np.median(errs):.3f} deg "

@@ -2,8 +2,9 @@
 
 In one run, on one core, all on the paper case (20 deg square outer-race defect, no slip):
 1. spallkit's compiled integrator, record of ``--duration`` s at 32,768 Hz, at the case's
-   rtol and at the rtol that matches the accuracy of the former 5th-order integrator, and
-   the compiled right-hand side's cost per call;
+   rtol, at the rtol that matches the accuracy of the former 5th-order integrator and at
+   looser ones (a work-precision comparison: the speed-up that counts is the best one at
+   an accuracy at least the baseline's), and the compiled right-hand side's cost per call;
 2. the lean baseline a competent user would write: a vectorised numpy right-hand side for
    exactly this case (square outer-race defect, no slip, no resonator: Eqs. 7-9, 13, 14
    with the total-derivative dashpot) under ``scipy.integrate.solve_ivp(method="RK45",
@@ -54,6 +55,10 @@ TARGET = 1000.0  # issue 14, item 6: speed-up over the lean baseline at equal ac
 #: rtol at which the 8th-order integrator matches the accuracy of the 5th-order one it
 #: replaced (at rtol 5e-7: 3.1e-5 in x, 2.5e-5 in y on this case over 2.1 s)
 FORMER_ACCURACY_RTOL = 1e-5
+#: looser tolerances of the work-precision comparison: speed-up is compared at equal
+#: accuracy, so the integrator is also run at tolerances nearer the baseline's error
+#: (E. Hairer and G. Wanner, Solving ODEs II, Sec. IV.10, "work-precision diagrams")
+WORK_PRECISION_RTOLS = (2e-5, 3e-5, 5e-5, 1e-4)
 
 
 def rhs_ns_per_call(system, calls: int = 1_000_000) -> dict:
@@ -207,19 +212,21 @@ def main() -> None:
     for label, value in rhs_ns_per_call(build_system(case, duration_s=dur)).items():
         print(f"  compiled {label}: {value:.0f} ns per call ({case.bearing.n_balls} balls)")
     verdicts = {}
-    for rtol in (case.simulation.rtol, FORMER_ACCURACY_RTOL):
+    for rtol in (case.simulation.rtol, FORMER_ACCURACY_RTOL, *WORK_PRECISION_RTOLS):
         t_sk = best_of(lambda rtol=rtol: simulate(case, duration_s=dur, rtol=rtol), repeat=5,
                        clock=CLOCK)
         res = simulate(case, duration_s=dur, rtol=rtol)
         e_sk = rel_rms(res.sensor_acceleration, ref)
         ratio = t_lean / t_sk
-        verdicts[rtol] = ratio >= TARGET and bool(np.all(e_sk <= e_lean))
-        which = "default" if rtol == case.simulation.rtol else "former accuracy"
+        as_accurate = bool(np.all(e_sk <= e_lean))
+        verdicts[rtol] = (ratio, as_accurate)
+        which = ("default" if rtol == case.simulation.rtol else "former accuracy"
+                 if rtol == FORMER_ACCURACY_RTOL else "work-precision")
         print(f"  spallkit, rtol {rtol:g} ({which}): {t_sk * 1e3:7.1f} ms  "
               f"{t_sk / dur * 1e3:5.1f} ms per simulated s  {res.steps} steps "
               f"({res.rejected_steps} rejected), {res.rhs_evaluations} RHS  "
               f"error x {e_sk[0]:.1e}, y {e_sk[1]:.1e}  speed-up {ratio:5.0f}x over the lean "
-              "baseline")
+              f"baseline{'' if as_accurate else ' (LESS accurate than the baseline)'}")
     if args.twin:
         t0 = CLOCK()
         _, twin, twin_nfev = reference_accelerations(
@@ -231,8 +238,14 @@ def main() -> None:
         print(f"  spallkit numpy twin + scipy RK45 (same settings): {t_twin:8.2f} s  "
               f"{twin_nfev} RHS  error x {e_twin[0]:.1e}, y {e_twin[1]:.1e}  "
               f"spallkit (default rtol) is {t_twin / t_sk:.0f}x faster")
+    fair = {r: v[0] for r, v in verdicts.items() if v[1]}
+    best = max(fair, key=fair.get)
+    default = verdicts[case.simulation.rtol][0]
     print(f"  target >= {TARGET:.0f}x at equal or better accuracy than the lean baseline: "
-          + ", ".join(f"rtol {r:g} {'met' if ok else 'MISSED'}" for r, ok in verdicts.items()))
+          f"{'met' if fair[best] >= TARGET else 'MISSED'} (work-precision: {fair[best]:.0f}x "
+          f"at rtol {best:g}, the loosest tolerance still at least as accurate as the "
+          f"baseline); at the default rtol {case.simulation.rtol:g}, "
+          f"{'met' if default >= TARGET else 'missed'} ({default:.0f}x, and more accurate)")
 
     extents = np.linspace(5.0, 120.0, 64)
     cases = [case.with_defect(SquareDefect(math.radians(e), 50e-6, math.radians(270.0)))

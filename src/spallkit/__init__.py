@@ -21,12 +21,6 @@ Examples
 """
 
 from importlib import import_module
-from importlib.metadata import PackageNotFoundError, version
-
-try:
-    __version__ = version("spallkit")
-except PackageNotFoundError:  # pragma: no cover - running from a source tree
-    __version__ = "0.0.0+unknown"
 
 # public name -> module that defines it
 _API = {
@@ -51,7 +45,20 @@ _API = {
 __all__ = sorted(_API)
 
 
+def _version() -> str:
+    # importlib.metadata costs ~40 ms, a tenth of a command's start-up: only when asked
+    from importlib.metadata import PackageNotFoundError, version
+
+    try:
+        return version("spallkit")
+    except PackageNotFoundError:  # pragma: no cover - running from a source tree
+        return "0.0.0+unknown"
+
+
 def __getattr__(name: str):
+    if name == "__version__":
+        globals()[name] = value = _version()
+        return value
     if name in _API:
         value = getattr(import_module(_API[name]), name)
         globals()[name] = value  # later lookups skip this function

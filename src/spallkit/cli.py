@@ -17,9 +17,8 @@ from pathlib import Path
 from typing import Annotated
 
 import typer
-from rich.table import Table
 
-from .console import _state, err, out, run
+from .console import Table, _state, err, out, run
 from .console import emit as _emit
 from .console import print_calibration as _print_calibration
 from .console import print_case as _print_case

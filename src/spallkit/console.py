@@ -19,7 +19,6 @@ import traceback
 from pathlib import Path
 
 from rich.console import Console
-from rich.table import Table
 
 from .errors import SpallkitError
 
@@ -36,6 +35,14 @@ class _Console(Console):
 out = _Console()
 err = _Console(stderr=True)
 
+
+
+def Table(*columns, **options):  # noqa: N802 - stands in for the class it builds
+    """A ``rich.table.Table``, imported on first use (rich.table costs ~15 ms of start-up,
+    and most commands print no table)."""
+    from rich.table import Table as _Table
+
+    return _Table(*columns, **options)
 
 
 def emit(text: str) -> None:

@@ -268,6 +268,28 @@ class ModalResult:
         return out
 
 
+def bearing_matrices(case: Case, cage_angle_rad: np.ndarray, *, damped_balls: str = "all"):
+    """``(load distribution, c, K_b, C_b)`` at each cage angle: the quasi-static solution of
+    Eq. (15), the contact damping constant ``c``, and the bearing stiffness (Eq. 17) and
+    damping (Eq. 20) matrices, ``(n, 2, 2)`` each.
+
+    ``damped_balls``: ``"all"`` sums the contact dashpots of Eq. (20) over all balls, as
+    printed; ``"loaded"`` over the balls in contact only, which is what the time-domain
+    simulator's dashpot does (ERRATA note 6) and so what its records show.
+    """
+    if damped_balls not in ("all", "loaded"):
+        raise ValueError(f"damped_balls = {damped_balls!r} must be 'all' or 'loaded'")
+    b, op = case.bearing, case.operating
+    c_contact = contact_damping_constant(
+        b, case.damping, load_x_N=op.load_x_N, load_y_N=op.load_y_N)
+    sol = load_distribution(b, load_x_N=op.load_x_N, load_y_N=op.load_y_N,
+                            cage_angle_rad=np.atleast_1d(cage_angle_rad), defect=case.defect)
+    k_b = bearing_stiffness(sol, b.load_deflection_factor)
+    c_b = bearing_damping(sol.ball_angle_rad, c_contact, deformation_m=(
+        sol.deformation_m if damped_balls == "loaded" else None))
+    return sol, c_contact, k_b, c_b
+
+
 def modal_analysis(
     case: Case,
     *,
@@ -316,12 +338,7 @@ def modal_analysis(
     b, op, asm = case.bearing, case.operating, case.assembly
     phi_c = cage_angle_grid(case, cage_steps) if cage_angle_rad is None else np.atleast_1d(
         np.asarray(cage_angle_rad, dtype=float))
-    c_contact = contact_damping_constant(
-        b, case.damping, load_x_N=op.load_x_N, load_y_N=op.load_y_N)
-    sol = load_distribution(
-        b, load_x_N=op.load_x_N, load_y_N=op.load_y_N, cage_angle_rad=phi_c, defect=case.defect)
-    k_b = bearing_stiffness(sol, b.load_deflection_factor)
-    c_b = bearing_damping(sol.ball_angle_rad, c_contact)
+    sol, c_contact, k_b, c_b = bearing_matrices(case, phi_c)
     omega, zeta, x_frac = eigen_modes(
         mass_matrix(asm), linearised_stiffness(k_b, asm), linearised_damping(c_b, asm))
     return ModalResult(

@@ -22,10 +22,8 @@ from __future__ import annotations
 
 import numpy as np
 
-from .modes import linearised_damping, linearised_stiffness, mass_matrix
+from .modes import bearing_matrices, linearised_damping, linearised_stiffness, mass_matrix
 from .params import Case
-from .quasistatic import load_distribution
-from .stiffness import bearing_damping, bearing_stiffness, contact_damping_constant
 
 #: Cage angles over one ball spacing at which the frozen spectra are averaged.
 RESPONSE_CAGE_STEPS = 12
@@ -39,18 +37,10 @@ def linearised_system(case: Case, cage_angle_rad: np.ndarray, *, damped_balls: s
     printed; ``"loaded"`` over the balls in contact only, which is what the time-domain
     simulator's dashpot does (ERRATA note 6) and so what its records show: with zero
     clearance about half the balls are loaded, and the bearing modes' damping from the
-    contacts is about half that of ``"all"``.
+    contacts is about half that of ``"all"`` (:func:`~spallkit.model.modes.bearing_matrices`).
     """
-    if damped_balls not in ("all", "loaded"):
-        raise ValueError(f"damped_balls = {damped_balls!r} must be 'all' or 'loaded'")
-    b, op, asm = case.bearing, case.operating, case.assembly
-    sol = load_distribution(b, load_x_N=op.load_x_N, load_y_N=op.load_y_N,
-                            cage_angle_rad=np.atleast_1d(cage_angle_rad), defect=case.defect)
-    c_contact = contact_damping_constant(b, case.damping, load_x_N=op.load_x_N,
-                                         load_y_N=op.load_y_N)
-    k_b = bearing_stiffness(sol, b.load_deflection_factor)
-    c_b = bearing_damping(sol.ball_angle_rad, c_contact, deformation_m=(
-        sol.deformation_m if damped_balls == "loaded" else None))
+    _, _, k_b, c_b = bearing_matrices(case, cage_angle_rad, damped_balls=damped_balls)
+    asm = case.assembly
     return mass_matrix(asm), linearised_stiffness(k_b, asm), linearised_damping(c_b, asm)
 
 
