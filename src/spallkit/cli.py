@@ -222,7 +222,6 @@ def estimate(
     = None,
 ) -> None:
     """Estimate the size of an outer-race defect from a housing vibration record."""
-    from .casefile import load_case
     from .estimator.recording import read_signal
 
     if plot_file is not None:
@@ -230,11 +229,12 @@ def estimate(
 
         check_output_file(plot_file, force=force, option="--plot",
                           suffixes=(".png", ".svg", ".pdf"))
-    case = load_case(case_file)
+    _, validated = _read_case(case_file)
+    case = validated.to_case()
     signal = read_signal(signal_file, sample_rate_hz=sample_rate, channel=channel,
                          calibration=calibration)
     if baseline:
-        cal = _calibrate_on(baseline, case, case_file, sample_rate=sample_rate,
+        cal = _calibrate_on(baseline, validated, sample_rate=sample_rate,
                             channel=channel, calibration=calibration)
         case = cal.case
         err.print(f"calibrated: {cal.message}; {cal.verdict}", markup=False,
@@ -257,25 +257,28 @@ def estimate(
     _print_estimate(result)
 
 
-def _calibrate_on(paths, case, case_file: Path, *, sample_rate, channel, calibration):
+def _read_case(case_file: Path):
+    """``(raw TOML table, validated case file)``: each command reads its case file once."""
+    from .casefile import load_toml, read_case_file
+
+    raw = load_toml(case_file)
+    return raw, read_case_file(raw, source=str(case_file))
+
+
+def _calibrate_on(paths, case_file, *, sample_rate, channel, calibration):
     """Read the records at ``paths`` as ``estimate`` reads a signal, size any fault they
-    show, and calibrate ``case`` on them with the case file's ``[calibration]`` options."""
+    show, and calibrate the case of ``case_file`` (a validated case file) on them with its
+    ``[calibration]`` options (``fixed``, ``priors``)."""
     from .calibration.fit import calibrate, size_faults
     from .estimator.recording import read_signal
 
+    case = case_file.to_case()
     records = [read_signal(r, sample_rate_hz=sample_rate, channel=channel,
                            calibration=calibration) for r in paths]
     defects, _ = size_faults(records, case)
-    return calibrate(records, case, **_calibration_options(case_file),
+    table = case_file.calibration
+    return calibrate(records, case, fixed=list(table.fixed), priors=dict(table.priors),
                      names=[str(r) for r in paths], defects=defects)
-
-
-def _calibration_options(case_file: Path) -> dict:
-    """``fixed`` and ``priors`` of a case file's ``[calibration]`` table."""
-    from .casefile import load_toml, read_case_file
-
-    table = read_case_file(load_toml(case_file), source=str(case_file)).calibration
-    return {"fixed": list(table.fixed), "priors": dict(table.priors)}
 
 
 @app.command()
@@ -302,17 +305,16 @@ def calibrate(
     """Calibrate the model's assembly on records of the machine; write a case file."""
     from . import __version__
     from .calibration.output import calibrated_case_text
-    from .casefile import load_case, load_toml
     from .files import atomic_write, check_output_file
 
     check_output_file(out_file, force=force, option="--out", suffixes=(".toml",))
     if plot_file is not None:
         check_output_file(plot_file, force=force, option="--plot",
                           suffixes=(".png", ".svg", ".pdf"))
-    case = load_case(case_file)
-    result = _calibrate_on(records, case, case_file, sample_rate=sample_rate,
+    raw, validated = _read_case(case_file)
+    result = _calibrate_on(records, validated, sample_rate=sample_rate,
                            channel=channel, calibration=calibration)
-    text = calibrated_case_text(load_toml(case_file), result, source_name=str(case_file),
+    text = calibrated_case_text(raw, result, source_name=str(case_file),
                                 version=__version__)
     with atomic_write(out_file) as tmp:
         tmp.write_text(text, encoding="utf-8")
