@@ -339,3 +339,38 @@ def test_resonator_motion_is_resolved_at_any_tolerance(paper):
                       / np.mean(ref**2, axis=0)).max() for r, res in runs.items()}
     assert rel[5e-7] < 1e-5 and rel[1e-9] < 1e-7, rel
     assert runs[1e-13].steps < 20 * runs[5e-7].steps, [r.steps for r in runs.values()]
+
+
+@pytest.mark.parametrize("resonator", [False, True])
+def test_segments_join_to_the_whole_record(paper, resonator):
+    """simulate_segments restarts nothing of its own: its pieces, joined, are simulate()'s
+    record bit for bit, whatever their size (a piece boundary inside, at or beside the
+    integrator's own chunk boundaries)."""
+    from dataclasses import replace as _replace
+
+    from spallkit.model.dynamics import simulate_segments
+    from spallkit.model.params import Resonator
+
+    case = paper if not resonator else _replace(
+        paper, resonator=Resonator(mass_kg=0.01, frequency_hz=9000.0, damping_ratio=0.02))
+    whole = simulate(case, duration_s=0.12)
+    for size in (1, 1638, 1639, 1640, 2500, whole.time_s.size, 10 ** 6):
+        pieces = list(simulate_segments(case, duration_s=0.12, segment_samples=size))
+        assert all(p.time_s.size == size for p in pieces[:-1])
+        for field in ("time_s", "state", "acceleration", "contact_force_N"):
+            joined = np.concatenate([getattr(p, field) for p in pieces])
+            assert np.array_equal(joined, getattr(whole, field)), (size, field)
+        last = pieces[-1]
+        assert (last.steps, last.rejected_steps, last.rhs_evaluations, last.message) == (
+            whole.steps, whole.rejected_steps, whole.rhs_evaluations, whole.message)
+
+
+def test_segments_raise_where_the_integration_fails(paper):
+    from spallkit.errors import SimulationError
+    from spallkit.model.dynamics import simulate_segments
+
+    got = []
+    with pytest.raises(SimulationError, match="step limit"):
+        for p in simulate_segments(paper, duration_s=0.1, segment_samples=500, max_steps=1000):
+            got.append(p)
+    assert got and all(p.time_s.size == 500 for p in got)

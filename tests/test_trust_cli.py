@@ -157,3 +157,46 @@ def test_case_check_prints_what_a_case_implies(case, tmp_path):
     from spallkit.casefile import load_case
 
     assert load_case(diam).bearing == load_case(case).bearing
+
+
+def test_long_records_stream_to_disk_in_pieces(case, tmp_path, monkeypatch):
+    """Item 14: the command writes a record in pieces as it is computed, so its length is
+    bounded by the disk, not by memory; the file is the one the whole record would give."""
+    import xarray as xr
+
+    from spallkit import casetools
+    from spallkit.casefile import load_case
+    from spallkit.cli import _with_provenance
+    from spallkit.files import write_csv, write_netcdf
+    from spallkit.model.dynamics import simulate
+
+    whole = simulate(load_case(case), duration_s=0.2)
+    a = whole.sensor_acceleration
+    write_csv(tmp_path / "whole.csv", {"t": whole.time_s, "ax": a[:, 0], "ay": a[:, 1]})
+    write_netcdf(tmp_path / "whole.nc", _with_provenance(whole.to_xarray(), case))
+    # pieces of ~0.03 s: seven of them, the last one short
+    monkeypatch.setattr(casetools, "segment_samples", lambda *a, **k: 1000)
+    from typer.testing import CliRunner
+
+    from spallkit.cli import app
+
+    for name in ("piece.csv", "piece.nc"):
+        r = CliRunner().invoke(app, ["simulate", str(case), "--duration", "0.2", "--out",
+                                     str(tmp_path / name)])
+        assert r.exit_code == 0, r.output
+    assert (tmp_path / "piece.csv").read_text() == (tmp_path / "whole.csv").read_text()
+    with xr.open_dataset(tmp_path / "piece.nc") as got, \
+            xr.open_dataset(tmp_path / "whole.nc") as want:
+        assert set(got.variables) == set(want.variables)
+        for name in want.variables:
+            assert np.array_equal(got[name].values, want[name].values), name
+            assert got[name].attrs == want[name].attrs, name
+        skip = {"wall_time_s"}
+        assert ({k: v for k, v in got.attrs.items() if k not in skip}
+                == {k: v for k, v in want.attrs.items() if k not in skip})
+
+
+def test_a_record_the_disk_cannot_hold_is_refused_before_work(case, tmp_path):
+    r = run("simulate", case, "--duration", "3600", "--sample-rate", "1e7", "--out",
+            tmp_path / "big.nc")
+    assert r.returncode == 2 and "free" in r.stderr and not list(tmp_path.glob("*big*"))

@@ -209,10 +209,19 @@ def record_bytes(case, n_samples: int, *, netcdf: bool) -> float:
     return 8.0 * per_sample * n_samples * 1.2  # and the temporaries of the writers
 
 
+def segment_samples(case, n_samples: int, *, netcdf: bool) -> int:
+    """Samples per piece of a record streamed to disk: at most 256 MiB of memory, or a
+    quarter of what is available."""
+    free = _available_memory()
+    budget = min(2.0 ** 28, free / 4.0) if free is not None else 2.0 ** 28
+    per_sample = record_bytes(case, 1, netcdf=netcdf)
+    return int(max(2, min(n_samples, budget // per_sample)))
+
+
 def check_record(case, duration_s: float, sample_rate_hz: float, *, duration_from: str,
-                 rate_from: str, netcdf: bool = False) -> int:
-    """Refuse a record that would be empty, aliased or too large for memory; return its
-    number of samples.
+                 rate_from: str, netcdf: bool = False, streamed: bool = False) -> int:
+    """Refuse a record that would be empty, aliased or (unless it is ``streamed`` to disk
+    in pieces) too large for memory; return its number of samples.
 
     ``duration_from`` and ``rate_from`` name where the values came from
     (``"--duration"``, ``"[simulation] sample_rate_hz"``) for the message.
@@ -229,7 +238,7 @@ def check_record(case, duration_s: float, sample_rate_hz: float, *, duration_fro
             f"to {f_top:.0f} Hz): the record would be aliased; give at least "
             f"{2.0 * f_top:.0f} Hz (the paper uses 32768)")
     need = record_bytes(case, n, netcdf=netcdf)
-    free = _available_memory()
+    free = None if streamed else _available_memory()
     if free is not None and need > free:
         fit = duration_s * free / need
         raise SpallkitError(

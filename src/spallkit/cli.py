@@ -138,9 +138,9 @@ def simulate(
     import numpy as np
 
     from .casefile import load_case
-    from .casetools import check_record, record_bytes
-    from .files import check_free_space, check_output_file, write_csv, write_netcdf
-    from .model.dynamics import simulate as run_simulation
+    from .casetools import check_record, record_bytes, segment_samples
+    from .files import check_free_space, check_output_file, write_csv_pieces, write_netcdf_pieces
+    from .model.dynamics import simulate_segments
 
     if out_file is not None:
         check_output_file(out_file, force=force, suffixes=(".csv", ".nc"))
@@ -148,7 +148,7 @@ def simulate(
     total = case.simulation.duration_s if duration is None else duration
     fs = case.simulation.sample_rate_hz if sample_rate is None else sample_rate
     netcdf = out_file is not None and out_file.suffix.lower() == ".nc"
-    n = check_record(case, total, fs, netcdf=netcdf,
+    n = check_record(case, total, fs, netcdf=netcdf, streamed=True,
                      duration_from="--duration" if duration is not None
                      else "[simulation] duration_s",
                      rate_from="--sample-rate" if sample_rate is not None
@@ -158,25 +158,43 @@ def simulate(
                          else record_bytes(case, n, netcdf=True) / 3.0, what=str(out_file))
     _state["interrupted"] = "nothing was written"
     start = time.perf_counter()
+    # the record is computed and written in pieces, so its length is bounded by the disk,
+    # not by memory
+    sum_sq = np.zeros(2)
+    last = None
+
+    def pieces():
+        nonlocal last
+        for piece in simulate_segments(case, duration_s=duration, sample_rate_hz=sample_rate,
+                                       segment_samples=segment_samples(case, n, netcdf=netcdf),
+                                       progress=advance):
+            sum_sq[:] += np.sum(piece.sensor_acceleration ** 2, axis=0)
+            last = piece
+            yield piece
+
     with _progress(f"simulating {total:g} s", total) as advance:
-        result = run_simulation(case, duration_s=duration, sample_rate_hz=sample_rate,
-                                progress=advance)
-    wall = time.perf_counter() - start
-    a = result.sensor_acceleration
-    if out_file is not None:
-        if not netcdf:
-            write_csv(out_file, {"t": result.time_s, "ax": a[:, 0], "ay": a[:, 1]})
+        if out_file is None:
+            for _ in pieces():
+                pass
+        elif netcdf:
+            write_netcdf_pieces(out_file, (_with_provenance(p.to_xarray(), case_file)
+                                           for p in pieces()), n=n, dim="time_s")
         else:
-            write_netcdf(out_file, _with_provenance(result.to_xarray(), case_file))
+            write_csv_pieces(out_file, ["t", "ax", "ay"],
+                             ({"t": p.time_s, "ax": p.sensor_acceleration[:, 0],
+                               "ay": p.sensor_acceleration[:, 1]} for p in pieces()))
+    wall = time.perf_counter() - start
+    result = last
+    rms = np.sqrt(sum_sq / n)
     summary = {
-        "samples": int(result.time_s.size),
-        "duration_s": float(result.time_s.size / fs),
+        "samples": n,
+        "duration_s": float(n / fs),
         "steps": result.steps,
         "rejected_steps": result.rejected_steps,
         "rhs_evaluations": result.rhs_evaluations,
         "wall_time_s": wall,
-        "rms_ax_m_per_s2": float(np.sqrt(np.mean(a[:, 0] ** 2))),
-        "rms_ay_m_per_s2": float(np.sqrt(np.mean(a[:, 1] ** 2))),
+        "rms_ax_m_per_s2": float(rms[0]),
+        "rms_ay_m_per_s2": float(rms[1]),
         "success": result.success,
         "message": result.message,
         "out": None if out_file is None else str(out_file),

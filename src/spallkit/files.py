@@ -297,12 +297,38 @@ def held_interrupts() -> Iterator[Callable[[], None]]:
 def write_csv(path: str | Path, columns: dict[str, np.ndarray], *, overwrite: bool = True,
               fmt: str = "%.9e") -> None:
     """Write equal-length columns with a header line (e.g. ``t,ax,ay``)."""
-    names = list(columns)
-    data = np.column_stack([np.asarray(columns[n], dtype=float) for n in names])
-    if not np.all(np.isfinite(data)):
-        raise SpallkitError(f"refusing to write non-finite values to {path}")
-    with atomic_write(path, overwrite=overwrite) as tmp:
-        np.savetxt(tmp, data, delimiter=",", header=",".join(names), comments="", fmt=fmt)
+    write_csv_pieces(path, list(columns), [columns], overwrite=overwrite, fmt=fmt)
+
+
+def write_csv_pieces(path: str | Path, names: list[str], pieces, *, overwrite: bool = True,
+                     fmt: str = "%.9e") -> None:
+    """Write a CSV of the columns ``names`` from consecutive pieces (each a dict of
+    equal-length columns), each piece as it comes: a record longer than memory streams to
+    disk. Atomic: on an error or interrupt nothing is left but what was there before."""
+    with atomic_write(path, overwrite=overwrite) as tmp, open(tmp, "w", encoding="ascii") as fh:
+        fh.write(",".join(names) + "\n")
+        for columns in pieces:
+            data = np.column_stack([np.asarray(columns[n], dtype=float) for n in names])
+            if not np.all(np.isfinite(data)):
+                raise SpallkitError(f"refusing to write non-finite values to {path}")
+            np.savetxt(fh, data, delimiter=",", fmt=fmt)
+
+
+def _netcdf_encoding(var) -> dict:
+    """Compression of a variable: zlib level 1, floats kept to :data:`NETCDF_DIGITS`
+    significant digits (granular bit rounding, which compresses)."""
+    if var.dtype.kind not in "fiu":
+        return {}
+    enc = {"zlib": True, "complevel": 1}
+    if var.dtype.kind == "f":
+        enc.update(significant_digits=NETCDF_DIGITS, quantize_mode="GranularBitRound")
+    return enc
+
+
+def _check_finite(ds: xr.Dataset, path) -> None:
+    for name, var in ds.data_vars.items():
+        if var.dtype.kind == "f" and not np.all(np.isfinite(var.values)):
+            raise SpallkitError(f"refusing to write non-finite values of {name} to {path}")
 
 
 def write_netcdf(path: str | Path, ds: xr.Dataset, *, overwrite: bool = True,
@@ -314,9 +340,7 @@ def write_netcdf(path: str | Path, ds: xr.Dataset, *, overwrite: bool = True,
     (:func:`held_interrupts`), so Ctrl-C ends the write promptly and leaves nothing.
     """
     if not allow_nan:
-        for name, var in ds.data_vars.items():
-            if var.dtype.kind == "f" and not np.all(np.isfinite(var.values)):
-                raise SpallkitError(f"refusing to write non-finite values of {name} to {path}")
+        _check_finite(ds, path)
     ds = cf_attributes(ds)
     with atomic_write(path, overwrite=overwrite) as tmp, held_interrupts() as check:
         ds.drop_vars(list(ds.data_vars)).to_netcdf(tmp, engine="netcdf4")
@@ -324,14 +348,55 @@ def write_netcdf(path: str | Path, ds: xr.Dataset, *, overwrite: bool = True,
             check()
             one = ds[[name]]
             one = one.drop_vars(list(one.coords))
-            enc = {}
-            if one[name].dtype.kind in "fiu":
-                enc = {"zlib": True, "complevel": 1}
-                if one[name].dtype.kind == "f":
-                    enc.update(significant_digits=NETCDF_DIGITS,
-                               quantize_mode="GranularBitRound")
-            one.to_netcdf(tmp, mode="a", engine="netcdf4", encoding={name: enc})
+            one.to_netcdf(tmp, mode="a", engine="netcdf4",
+                          encoding={name: _netcdf_encoding(one[name])})
         check()
+
+
+def write_netcdf_pieces(path: str | Path, pieces, *, n: int, dim: str,
+                        overwrite: bool = True) -> None:
+    """Write consecutive pieces along ``dim`` of one dataset of ``n`` samples into one
+    netCDF4 file, each piece as it comes (a record longer than memory streams to disk):
+    the same file as :func:`write_netcdf` of the joined dataset, whose global attributes
+    are the last piece's.
+
+    The file is laid out from the first piece (variables, encodings, CF attributes) with
+    the netCDF4 library, which xarray's writer cannot append to along a dimension.
+    Interrupts are held while a piece is being written and honoured between pieces.
+    """
+    import netCDF4
+
+    with atomic_write(path, overwrite=overwrite) as tmp, held_interrupts() as check:
+        nc = None
+        offset = 0
+        try:
+            for ds in pieces:
+                _check_finite(ds, path)
+                ds = cf_attributes(ds)
+                if nc is None:
+                    nc = netCDF4.Dataset(tmp, "w", format="NETCDF4")
+                    for d, size in ds.sizes.items():
+                        nc.createDimension(d, n if d == dim else size)
+                    for name, var in ds.variables.items():
+                        enc = _netcdf_encoding(var) if name in ds.data_vars else {}
+                        v = nc.createVariable(name, var.dtype, var.dims, **enc)
+                        v.setncatts(var.attrs)
+                        if dim not in var.dims:
+                            v[...] = var.values
+                size = ds.sizes[dim]
+                for name, var in ds.variables.items():
+                    if dim in var.dims:
+                        where = tuple(slice(offset, offset + size) if d == dim else slice(None)
+                                      for d in var.dims)
+                        nc[name][where] = var.values
+                offset += size
+                nc.setncatts(ds.attrs)
+                check()
+            if offset != n:
+                raise SpallkitError(f"{path}: {offset} of {n} samples were written")
+        finally:
+            if nc is not None:
+                nc.close()
 
 
 # --- CF conventions ------------------------------------------------------------------------

@@ -1,8 +1,9 @@
 """Nonlinear time-domain simulation of the defective bearing (paper Section 2.5, Eqs. 9-14).
 
 :func:`simulate` integrates one case; :func:`simulate_batch` integrates many (different
-extents, loads or speeds) in one call. :func:`build_system` packs a case for the compiled
-kernels and :func:`initial_state` gives the quasi-static start.
+extents, loads or speeds) in one call; :func:`simulate_segments` delivers one long record
+in pieces, for writing it to a file as it is computed. :func:`build_system` packs a case
+for the compiled kernels and :func:`initial_state` gives the quasi-static start.
 
 The right-hand side of Eq. (9) exists twice: :func:`equations_of_motion` (plain numpy,
 straight from the paper) and :func:`compiled_equations_of_motion` (the numba kernel of
@@ -23,7 +24,7 @@ from .._numba.dopri5 import (
     integrate_dopri5,
 )
 from .equations import compiled_equations_of_motion, equations_of_motion
-from .simulate import SimulationResult, simulate, simulate_batch
+from .simulate import SimulationResult, simulate, simulate_batch, simulate_segments
 from .system import DynamicSystem, build_system, initial_state
 
 __all__ = [
@@ -42,4 +43,5 @@ __all__ = [
     "integrate_dopri5",
     "simulate",
     "simulate_batch",
+    "simulate_segments",
 ]

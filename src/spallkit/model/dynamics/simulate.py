@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import math
 import time
-from collections.abc import Callable, Sequence
+from collections.abc import Callable, Iterator, Sequence
 from concurrent.futures import ThreadPoolExecutor
 from dataclasses import dataclass, replace
 from typing import TYPE_CHECKING
@@ -21,6 +21,10 @@ from .system import DynamicSystem, build_system, initial_state
 
 if TYPE_CHECKING:  # xarray costs a quarter of a second: imported where used
     import xarray as xr
+
+#: simulated time (s) between restarts of the compiled integrator: the granularity of
+#: progress reports and interrupts
+CHUNK_S = 0.05
 
 _CAUSES = {
     dp.STATUS_NONFINITE: "the state became non-finite (NaN or inf)",
@@ -45,6 +49,7 @@ class SimulationResult:
     success: bool
     message: str
     wall_time_s: float
+    sample_rate_hz: float = float("nan")  # of the output samples, Hz
 
     @property
     def sensor_acceleration(self) -> np.ndarray:
@@ -84,54 +89,96 @@ def _tolerances(system: DynamicSystem, rtol: float) -> np.ndarray:
     return atol
 
 
-def _run(system: DynamicSystem, t_out: np.ndarray, rtol: float, max_steps: int,
-         progress: Callable[[float], None] | None, chunk_s: float) -> SimulationResult:
-    start = time.perf_counter()
-    n, nb = t_out.size, system.case.bearing.n_balls
-    ns = system.n_state
+@dataclass
+class _Progress:
+    """Counters of an integration in chunks, and how it ended."""
+
+    steps: int = 0
+    rejected: int = 0
+    nfev: int = 0
+    status: int = dp.STATUS_OK
+    t_status: float = 0.0
+    last_state: np.ndarray | None = None
+
+
+def _chunks(system: DynamicSystem, n: int, fs: float, rtol: float, max_steps: int,
+            chunk_s: float, counters: _Progress):
+    """The integration of ``n`` samples at ``fs``, in chunks of about ``chunk_s``.
+
+    Yields ``(i, t, state, acceleration, contact_force)`` for samples ``i, i + 1, ...`` of
+    the record. Each chunk restarts the integrator at the previous chunk's last sample
+    with its step size and ball modes, so the samples do not depend on how the caller
+    gathers the chunks (one array, or segments streamed to a file). Stops early where the
+    integration fails (``counters.status``)."""
+    nb, ns = system.case.bearing.n_balls, system.n_state
     y0 = initial_state(system)
     atol = _tolerances(system, rtol)
-    out_y = np.empty((n, ns))
-    out_acc = np.empty((n, ns // 2))
-    out_q = np.empty((n, nb))
     h, h_max = 1e-6, system.max_step_s()
-    steps = rejected = nfev = 0
-    status, t_status = dp.STATUS_OK, t_out[-1]
-    per_chunk = max(2, int(round(chunk_s / max(t_out[1] - t_out[0], 1e-12)))) if n > 1 else n
+    per_chunk = max(2, int(round(chunk_s * fs))) if n > 1 else n
     mode = np.full(2 * nb, -1.0)  # contact states and defect pieces, carried across chunks
+    out_y = np.empty((per_chunk + 1, ns))
+    out_acc = np.empty((per_chunk + 1, ns // 2))
+    out_q = np.empty((per_chunk + 1, nb))
+    counters.t_status = (n - 1) / fs
     i = 0
     y = y0
     while i < n:
         j = min(n, i + per_chunk)
         lo = max(i - 1, 0)  # chunks overlap by one sample: the restart point
-        sl = slice(lo, j)
-        stats = dp.integrate_dop853(system.par, y, y0, t_out[sl], rtol, atol, h, h_max,
-                                    max_steps - steps, mode, out_y[sl], out_acc[sl],
-                                    out_q[sl])
-        steps += int(stats[0])
-        rejected += int(stats[1])
-        nfev += int(stats[2])
+        m = j - lo
+        t_out = np.arange(lo, j) / fs
+        stats = dp.integrate_dop853(system.par, y, y0, t_out, rtol, atol, h, h_max,
+                                    max_steps - counters.steps, mode, out_y[:m], out_acc[:m],
+                                    out_q[:m])
+        counters.steps += int(stats[0])
+        counters.rejected += int(stats[1])
+        counters.nfev += int(stats[2])
         h = stats[5]
+        first = i - lo  # the overlap sample was yielded with the previous chunk
         if int(stats[3]) != dp.STATUS_OK:
-            status, t_status = int(stats[3]), float(stats[4])
-            break
-        y = out_y[j - 1].copy()
+            counters.status, counters.t_status = int(stats[3]), float(stats[4])
+            done = max(first, min(m, int(np.searchsorted(t_out, counters.t_status))))
+            if done > first:
+                yield (i, t_out[first:done], out_y[first:done], out_acc[first:done],
+                       out_q[first:done])
+            counters.last_state = out_y[max(done - 1, 0), :4].copy()
+            return
+        yield i, t_out[first:m], out_y[first:m], out_acc[first:m], out_q[first:m]
+        y = out_y[m - 1].copy()
+        counters.last_state = y[:4].copy()
         i = j
+
+
+def _message(counters: _Progress, t0: float, t1: float) -> tuple[bool, str]:
+    if counters.status == dp.STATUS_OK:
+        return True, f"integrated {t1 - t0:.6g} s in {counters.steps} steps"
+    state = ("initial" if counters.last_state is None
+             else ", ".join(f"{v:.3e}" for v in counters.last_state))
+    return False, (f"simulation failed at t = {counters.t_status:.6g} s: "
+                   f"{_CAUSES[counters.status]}; ring positions [x_i, y_i, x_o, y_o] = "
+                   f"[{state}] m; check the stiffness, masses and load in the case file")
+
+
+def _run(system: DynamicSystem, n: int, fs: float, rtol: float, max_steps: int,
+         progress: Callable[[float], None] | None, chunk_s: float) -> SimulationResult:
+    start = time.perf_counter()
+    nb, ns = system.case.bearing.n_balls, system.n_state
+    t_out = np.arange(n) / fs
+    out_y = np.empty((n, ns))
+    out_acc = np.empty((n, ns // 2))
+    out_q = np.empty((n, nb))
+    counters = _Progress()
+    for i, t, y, acc, q in _chunks(system, n, fs, rtol, max_steps, chunk_s, counters):
+        k = i + t.size
+        out_y[i:k], out_acc[i:k], out_q[i:k] = y, acc, q
         if progress is not None:
-            progress(float(t_out[j - 1]))
-    ok = status == dp.STATUS_OK
-    if ok:
-        message = f"integrated {t_out[-1] - t_out[0]:.6g} s in {steps} steps"
-    else:
-        k = max(0, min(n - 1, int(np.searchsorted(t_out, t_status)) - 1))
-        state = ", ".join(f"{v:.3e}" for v in out_y[k, :4]) if k > 0 else "initial"
-        message = (f"simulation failed at t = {t_status:.6g} s: {_CAUSES[status]}; ring "
-                   f"positions [x_i, y_i, x_o, y_o] = [{state}] m; check the stiffness, "
-                   "masses and load in the case file")
+            progress(float(t[-1]))
+    ok, message = _message(counters, t_out[0], t_out[-1])
     return SimulationResult(system=system, time_s=t_out, state=out_y, acceleration=out_acc,
-                            contact_force_N=out_q, steps=steps, rejected_steps=rejected,
-                            rhs_evaluations=nfev, success=ok, message=message,
-                            wall_time_s=time.perf_counter() - start)
+                            contact_force_N=out_q, steps=counters.steps,
+                            rejected_steps=counters.rejected, rhs_evaluations=counters.nfev,
+                            success=ok, message=message,
+                            wall_time_s=time.perf_counter() - start, sample_rate_hz=fs)
 
 
 def simulate(
@@ -203,12 +250,82 @@ def simulate(
         raise SimulationError("duration_s and sample_rate_hz must be > 0 and rtol in "
                               "[1e-13, 1e-2]")
     n = int(math.ceil(duration * fs - 1e-9))
-    t_out = np.arange(n) / fs
     system = build_system(case, duration_s=duration)
-    result = _run(system, t_out, tol, max_steps, progress, chunk_s=0.05)
+    result = _run(system, n, fs, tol, max_steps, progress, chunk_s=CHUNK_S)
     if raise_on_failure and not result.success:
         raise SimulationError(result.message)
     return result
+
+
+def simulate_segments(
+    case: Case,
+    *,
+    segment_samples: int,
+    duration_s: float | None = None,
+    sample_rate_hz: float | None = None,
+    rtol: float | None = None,
+    max_steps: int = 20_000_000,
+    progress: Callable[[float], None] | None = None,
+) -> Iterator[SimulationResult]:
+    """:func:`simulate`, delivered in consecutive pieces of ``segment_samples`` samples
+    (the last one shorter), so that a record too long for memory can be written to a file
+    as it is computed. The pieces joined are bit-identical to :func:`simulate`'s record.
+
+    Each piece is a :class:`SimulationResult` of its own samples (``time_s`` from the
+    start of the record) with the integrator's counts so far. A failed integration raises
+    :class:`~spallkit.errors.SimulationError` after the last good piece.
+
+    Examples
+    --------
+    >>> from spallkit.casefile import paper_case
+    >>> pieces = list(simulate_segments(paper_case(), duration_s=0.05, segment_samples=1000))
+    >>> [p.time_s.size for p in pieces], pieces[-1].success
+    ([1000, 639], True)
+    """
+    sim = case.simulation
+    duration = sim.duration_s if duration_s is None else float(duration_s)
+    fs = sim.sample_rate_hz if sample_rate_hz is None else float(sample_rate_hz)
+    tol = sim.rtol if rtol is None else float(rtol)
+    if not (duration > 0 and fs > 0 and 1e-13 <= tol <= 1e-2) or segment_samples < 1:
+        raise SimulationError("duration_s and sample_rate_hz must be > 0, rtol in "
+                              "[1e-13, 1e-2] and segment_samples >= 1")
+    n = int(math.ceil(duration * fs - 1e-9))
+    system = build_system(case, duration_s=duration)
+    nb, ns = case.bearing.n_balls, system.n_state
+    counters = _Progress()
+    start = time.perf_counter()
+    buf = None
+    filled = 0
+
+    def piece(upto: int) -> SimulationResult:
+        ok, message = _message(counters, 0.0, (n - 1) / fs)
+        t_buf, y_buf, a_buf, q_buf = buf
+        return SimulationResult(system=system, time_s=t_buf[:upto].copy(),
+                                state=y_buf[:upto].copy(), acceleration=a_buf[:upto].copy(),
+                                contact_force_N=q_buf[:upto].copy(), steps=counters.steps,
+                                rejected_steps=counters.rejected,
+                                rhs_evaluations=counters.nfev, success=ok, message=message,
+                                wall_time_s=time.perf_counter() - start, sample_rate_hz=fs)
+
+    size = min(segment_samples, n)
+    buf = (np.empty(size), np.empty((size, ns)), np.empty((size, ns // 2)), np.empty((size, nb)))
+    for _, t, y, acc, q in _chunks(system, n, fs, tol, max_steps, CHUNK_S, counters):
+        k = 0
+        while k < t.size:
+            take = min(t.size - k, size - filled)
+            for dst, src in zip(buf, (t, y, acc, q), strict=True):
+                dst[filled:filled + take] = src[k:k + take]
+            filled += take
+            k += take
+            if filled == size:
+                yield piece(size)
+                filled = 0
+        if progress is not None:
+            progress(float(t[-1]))
+    if counters.status != dp.STATUS_OK:
+        raise SimulationError(_message(counters, 0.0, (n - 1) / fs)[1])
+    if filled:
+        yield piece(filled)
 
 
 def simulate_batch(
@@ -329,7 +446,7 @@ def _to_dataset(res: SimulationResult, *, static: bool) -> xr.Dataset:
         "message": res.message,
         "wall_time_s": res.wall_time_s,
         "contact_damping_Ns_per_m": res.system.contact_damping_Ns_per_m,
-        "sample_rate_hz": float(1.0 / (t[1] - t[0])) if t.size > 1 else 0.0,
+        "sample_rate_hz": res.sample_rate_hz,
         "sensor": "resonator" if case.resonator is not None else "outer ring",
     }
     return xr.Dataset(v, coords={"time_s": ("time_s", t, {"units": "s"}),
