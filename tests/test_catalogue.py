@@ -194,8 +194,8 @@ def test_failing_simulation_writes_nothing(tmp_path, capsys, paper_text, monkeyp
 
     # a case the integrator cannot finish (absurd stiffnesses are refused by the case file's
     # bounds now): too few steps allowed
-    monkeypatch.setattr(dynamics, "simulate", functools.partial(dynamics.simulate,
-                                                                max_steps=50))
+    monkeypatch.setattr(dynamics, "simulate_segments", functools.partial(
+        dynamics.simulate_segments, max_steps=50))
     case = _case(tmp_path, paper_text)
     out = tmp_path / "sig.nc"
     code, _, err = run(["simulate", str(case), "--duration", "0.01", "--out", str(out)],
