@@ -172,7 +172,10 @@ def integrate_dop853(par, y0, y_ref, t_out, rtol, atol, h0, h_max, max_steps, mo
         if h < 1e-15 + 4.0 * EPS * abs(t):
             status = STATUS_STEP_UNDERFLOW
             break
-        stage_terms(t, h, C, 1, 13, par, terms)
+        # stage indices go to the callees as int64 values, not literals: numba compiles a
+        # callee once per literal argument (it did: fifteen copies of the right-hand side,
+        # half of a first run's compile time)
+        stage_terms(t, h, C, np.int64(1), np.int64(13), par, terms)
         # each stage's combination is summed, but for the newest stage, while the previous
         # right-hand side runs: only one multiply-add then waits for it (the calls are the
         # critical path of a step)
@@ -180,51 +183,51 @@ def integrate_dop853(par, y0, y_ref, t_out, rtol, atol, h0, h_max, max_steps, mo
             yt[i] = y[i] + h * (A[1, 0] * k[0, i])
         for i in range(n):
             pn[i] = (A[2, 0] * k[0, i])
-        forces(terms, 1, yt, par, mode, kd, q)
+        forces(terms, np.int64(1), yt, par, mode, kd, q)
         for i in range(n):
             k[1, i] = kd[i]
             yt[i] = y[i] + h * (pn[i] + A[2, 1] * kd[i])
         for i in range(n):
             pn[i] = (A[3, 0] * k[0, i])
-        forces(terms, 2, yt, par, mode, kd, q)
+        forces(terms, np.int64(2), yt, par, mode, kd, q)
         for i in range(n):
             k[2, i] = kd[i]
             yt[i] = y[i] + h * (pn[i] + A[3, 2] * kd[i])
         for i in range(n):
             pn[i] = (A[4, 0] * k[0, i] + A[4, 2] * k[2, i])
-        forces(terms, 3, yt, par, mode, kd, q)
+        forces(terms, np.int64(3), yt, par, mode, kd, q)
         for i in range(n):
             k[3, i] = kd[i]
             yt[i] = y[i] + h * (pn[i] + A[4, 3] * kd[i])
         for i in range(n):
             pn[i] = (A[5, 0] * k[0, i] + A[5, 3] * k[3, i])
-        forces(terms, 4, yt, par, mode, kd, q)
+        forces(terms, np.int64(4), yt, par, mode, kd, q)
         for i in range(n):
             k[4, i] = kd[i]
             yt[i] = y[i] + h * (pn[i] + A[5, 4] * kd[i])
         for i in range(n):
             pn[i] = (A[6, 0] * k[0, i] + A[6, 3] * k[3, i] + A[6, 4] * k[4, i])
-        forces(terms, 5, yt, par, mode, kd, q)
+        forces(terms, np.int64(5), yt, par, mode, kd, q)
         for i in range(n):
             k[5, i] = kd[i]
             yt[i] = y[i] + h * (pn[i] + A[6, 5] * kd[i])
         for i in range(n):
             pn[i] = (A[7, 0] * k[0, i] + A[7, 3] * k[3, i] + A[7, 4] * k[4, i] + A[7, 5] * k[5, i])
-        forces(terms, 6, yt, par, mode, kd, q)
+        forces(terms, np.int64(6), yt, par, mode, kd, q)
         for i in range(n):
             k[6, i] = kd[i]
             yt[i] = y[i] + h * (pn[i] + A[7, 6] * kd[i])
         for i in range(n):
             pn[i] = (A[8, 0] * k[0, i] + A[8, 3] * k[3, i] + A[8, 4] * k[4, i] + A[8, 5] * k[5, i]
                 + A[8, 6] * k[6, i])
-        forces(terms, 7, yt, par, mode, kd, q)
+        forces(terms, np.int64(7), yt, par, mode, kd, q)
         for i in range(n):
             k[7, i] = kd[i]
             yt[i] = y[i] + h * (pn[i] + A[8, 7] * kd[i])
         for i in range(n):
             pn[i] = (A[9, 0] * k[0, i] + A[9, 3] * k[3, i] + A[9, 4] * k[4, i] + A[9, 5] * k[5, i]
                 + A[9, 6] * k[6, i] + A[9, 7] * k[7, i])
-        forces(terms, 8, yt, par, mode, kd, q)
+        forces(terms, np.int64(8), yt, par, mode, kd, q)
         for i in range(n):
             k[8, i] = kd[i]
             yt[i] = y[i] + h * (pn[i] + A[9, 8] * kd[i])
@@ -232,7 +235,7 @@ def integrate_dop853(par, y0, y_ref, t_out, rtol, atol, h0, h_max, max_steps, mo
             pn[i] = (A[10, 0] * k[0, i] + A[10, 3] * k[3, i] + A[10, 4] * k[4, i]
                 + A[10, 5] * k[5, i] + A[10, 6] * k[6, i] + A[10, 7] * k[7, i]
                 + A[10, 8] * k[8, i])
-        forces(terms, 9, yt, par, mode, kd, q)
+        forces(terms, np.int64(9), yt, par, mode, kd, q)
         for i in range(n):
             k[9, i] = kd[i]
             yt[i] = y[i] + h * (pn[i] + A[10, 9] * kd[i])
@@ -240,18 +243,18 @@ def integrate_dop853(par, y0, y_ref, t_out, rtol, atol, h0, h_max, max_steps, mo
             pn[i] = (A[11, 0] * k[0, i] + A[11, 3] * k[3, i] + A[11, 4] * k[4, i]
                 + A[11, 5] * k[5, i] + A[11, 6] * k[6, i] + A[11, 7] * k[7, i]
                 + A[11, 8] * k[8, i] + A[11, 9] * k[9, i])
-        forces(terms, 10, yt, par, mode, kd, q)
+        forces(terms, np.int64(10), yt, par, mode, kd, q)
         for i in range(n):
             k[10, i] = kd[i]
             yt[i] = y[i] + h * (pn[i] + A[11, 10] * kd[i])
         for i in range(n):
             pn[i] = (B[0] * k[0, i] + B[5] * k[5, i] + B[6] * k[6, i] + B[7] * k[7, i]
                 + B[8] * k[8, i] + B[9] * k[9, i] + B[10] * k[10, i])
-        forces(terms, 11, yt, par, mode, kd, q)
+        forces(terms, np.int64(11), yt, par, mode, kd, q)
         for i in range(n):
             k[11, i] = kd[i]
             ynew[i] = y[i] + h * (pn[i] + B[11] * kd[i])
-        staged(terms, 12, ynew, par, mode, kd, q, d_end)  # also the next step's first stage
+        staged(terms, np.int64(12), ynew, par, mode, kd, q, d_end)  # also the next step's first stage
         for i in range(n):
             k[12, i] = kd[i]
         nfev += 12
@@ -328,7 +331,7 @@ def integrate_dop853(par, y0, y_ref, t_out, rtol, atol, h0, h_max, max_steps, mo
         if mismatch or x_ev < 1.0 or (i_out < t_out.size and t_out[i_out] <= t + h):
             # dense output of the step (Hairer's contd8): three more stages. Written out
             # here, not called: a call with a dozen arrays costs its reference counting
-            stage_terms(t, h, C, 13, 16, par, terms)
+            stage_terms(t, h, C, np.int64(13), np.int64(16), par, terms)
             for i in range(n):
                 yt[i] = y[i] + h * (A[13, 0] * k[0, i] + A[13, 6] * k[6, i] + A[13, 7] * k[7, i]
                     + A[13, 8] * k[8, i] + A[13, 9] * k[9, i] + A[13, 10] * k[10, i]
@@ -337,7 +340,7 @@ def integrate_dop853(par, y0, y_ref, t_out, rtol, atol, h0, h_max, max_steps, mo
                 pn[i] = (A[14, 0] * k[0, i] + A[14, 5] * k[5, i] + A[14, 6] * k[6, i]
                     + A[14, 7] * k[7, i] + A[14, 10] * k[10, i] + A[14, 11] * k[11, i]
                     + A[14, 12] * k[12, i])
-            forces(terms, 13, yt, par, mode, kd, q)
+            forces(terms, np.int64(13), yt, par, mode, kd, q)
             for i in range(n):
                 k[13, i] = kd[i]
                 yt[i] = y[i] + h * (pn[i] + A[14, 13] * kd[i])
@@ -345,11 +348,11 @@ def integrate_dop853(par, y0, y_ref, t_out, rtol, atol, h0, h_max, max_steps, mo
                 pn[i] = (A[15, 0] * k[0, i] + A[15, 5] * k[5, i] + A[15, 6] * k[6, i]
                     + A[15, 7] * k[7, i] + A[15, 8] * k[8, i] + A[15, 12] * k[12, i]
                     + A[15, 13] * k[13, i])
-            forces(terms, 14, yt, par, mode, kd, q)
+            forces(terms, np.int64(14), yt, par, mode, kd, q)
             for i in range(n):
                 k[14, i] = kd[i]
                 yt[i] = y[i] + h * (pn[i] + A[15, 14] * kd[i])
-            forces(terms, 15, yt, par, mode, kd, q)
+            forces(terms, np.int64(15), yt, par, mode, kd, q)
             for i in range(n):
                 k[15, i] = kd[i]
             dense_coefficients(h, y, ynew, k, f)
