@@ -14,7 +14,7 @@ from spallkit.model.dynamics import (
     compiled_equations_of_motion,
     equations_of_motion,
     initial_state,
-    integrate_dopri5,
+    integrate_dop853,
     simulate,
     simulate_batch,
 )
@@ -91,9 +91,9 @@ def test_initial_state_is_static_equilibrium(paper):
 
 
 def _free_oscillator(paper, *, h, t_end):
-    """Hertz contact switched off by a huge clearance: the outer ring is two independent
+    """Fixed steps of ``h`` on a case whose outer ring and supports are two independent
     linear damped oscillators with an exact solution (the inner ring floats freely under a
-    negligible load)."""
+    negligible load): ``(computed, exact)`` outer-ring positions at the output times."""
     b = replace(paper.bearing, clearance_m=1e-3)
     case = replace(paper.with_defect(None), bearing=b, damping=ContactDamping(None, 0.0),
                    operating=OperatingPoint(20.0, 0.0, -1e-9))
@@ -102,9 +102,9 @@ def _free_oscillator(paper, *, h, t_end):
     y0[2], y0[3], y0[7] = 1e-6, -2e-6, 3e-3
     t_out = np.arange(0.0, t_end + h / 2, h)
     out_y = np.empty((t_out.size, 8))
-    stats = integrate_dopri5(system.par, y0, y0, t_out, 1e-2, np.full(8, 1e10), h, h,
-                                10**7, out_y, np.empty((t_out.size, 4)),
-                                np.empty((t_out.size, 9)))
+    stats = integrate_dop853(system.par, y0, y0, t_out, 1e-2, np.full(8, 1e10), h, h,
+                             10**7, np.full(18, -1.0), out_y, np.empty((t_out.size, 4)),
+                             np.empty((t_out.size, 9)))
     assert stats[3] == STATUS_OK
     a = case.assembly
     exact = []
@@ -121,16 +121,16 @@ def _free_oscillator(paper, *, h, t_end):
     return out_y[:, 2:4], np.stack(exact, axis=1)
 
 
-def test_convergence_order_is_five(paper):
-    # Dormand-Prince 5(4) advances the 5th-order solution: halving a fixed step must cut the
-    # global error by 2^5 = 32 (accepting 2^4.5 for pre-asymptotic effects).
+def test_convergence_order_is_eight(paper):
+    # Dormand-Prince 8(5,3) advances the 8th-order solution: halving a fixed step must cut
+    # the global error by 2^8 (accepting 2^7 for pre-asymptotic effects).
     errs = []
-    for h in (4e-4, 2e-4, 1e-4):
-        y, exact = _free_oscillator(paper, h=h, t_end=0.02)
+    for h in (1.6e-3, 8e-4, 4e-4):
+        y, exact = _free_oscillator(paper, h=h, t_end=0.0448)
         errs.append(np.abs(y[-1] - exact[-1]).max())
     orders = np.log2(np.array(errs[:-1]) / np.array(errs[1:]))
-    assert np.all(orders > 4.5), orders
-    assert np.all(orders < 6.0), orders
+    assert np.all(orders > 7.0), orders
+    assert np.all(orders < 9.5), orders
 
 
 def test_seed_gives_bit_identical_output(paper):
@@ -277,39 +277,6 @@ def test_held_contact_continues_smoothly_through_contact_loss(paper):
     free_jump = np.abs(out[1e-12][1] - out[-1e-12][1]).max()
     # held: only the smooth change over the 2e-12 m moved (stiffness ~1e8 N/m)
     assert free_jump > 1.0 and held_jump < 1e-2, (free_jump, held_jump)
-
-
-def test_dop853_convergence_order_is_eight(paper):
-    # Fixed steps on the linear oscillator of _free_oscillator: halving the step must cut
-    # the global error by 2^8 (accepting 2^7 for pre-asymptotic effects).
-    from spallkit.model._numba.dop853 import integrate_dop853
-
-    b = replace(paper.bearing, clearance_m=1e-3)
-    case = replace(paper.with_defect(None), bearing=b, damping=ContactDamping(None, 0.0),
-                   operating=OperatingPoint(20.0, 0.0, -1e-9))
-    system = build_system(case, duration_s=0.05)
-    y0 = np.zeros(8)
-    y0[2], y0[3], y0[7] = 1e-6, -2e-6, 3e-3
-    a = case.assembly
-    errs = []
-    for h in (1.6e-3, 8e-4, 4e-4):
-        t_out = np.arange(0.0, 0.0448 + h / 2, h)
-        out_y = np.empty((t_out.size, 8))
-        stats = integrate_dop853(system.par, y0, y0, t_out, 1e-2, np.full(8, 1e10), h, h,
-                                 10**7, np.full(18, -1.0), out_y, np.empty((t_out.size, 4)),
-                                 np.empty((t_out.size, 9)))
-        assert stats[3] == STATUS_OK
-        wn = math.sqrt(a.support_stiffness_y_N_per_m / a.outer_mass_kg)
-        z = a.support_damping_y_Ns_per_m / (2 * math.sqrt(a.support_stiffness_y_N_per_m
-                                                         * a.outer_mass_kg))
-        wd = wn * math.sqrt(1 - z * z)
-        tt = t_out[-1]
-        exact = math.exp(-z * wn * tt) * (y0[3] * math.cos(wd * tt)
-                                          + (y0[7] + z * wn * y0[3]) / wd * math.sin(wd * tt))
-        errs.append(abs(out_y[-1, 3] - exact))
-    orders = np.log2(np.array(errs[:-1]) / np.array(errs[1:]))
-    assert np.all(orders > 7.0), orders
-    assert np.all(orders < 9.5), orders
 
 
 @pytest.mark.parametrize("name", ["paper", "60deg-slip", "inner", "table", "relative-rate",

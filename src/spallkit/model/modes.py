@@ -65,6 +65,18 @@ def linearised_damping(c_b: np.ndarray, assembly: Assembly) -> np.ndarray:
     return _couple(c_b, c_o)
 
 
+def state_matrix(mass: np.ndarray, stiffness: np.ndarray, damping: np.ndarray) -> np.ndarray:
+    """First-order form of Eq. (18), ``A = [[0, I], [-M^-1 K, -M^-1 C]]``, shape
+    ``(n, 8, 8)``, for ``mass (4, 4)`` and ``stiffness, damping (n, 4, 4)``: ``dz/dt = A z``
+    with ``z = [q, dq/dt]``, whose eigenvalues are the ``lambda`` of Eq. (21)."""
+    minv = np.linalg.inv(mass)
+    a = np.zeros((stiffness.shape[0], 8, 8))
+    a[:, :4, 4:] = np.eye(4)
+    a[:, 4:, :4] = -minv @ stiffness
+    a[:, 4:, 4:] = -minv @ damping
+    return a
+
+
 def eigen_modes(mass: np.ndarray, stiffness: np.ndarray, damping: np.ndarray):
     """Solve Eq. (21) and apply Eq. (22) at every cage angle.
 
@@ -92,12 +104,7 @@ def eigen_modes(mass: np.ndarray, stiffness: np.ndarray, damping: np.ndarray):
     eight eigenvectors of the state matrix.
     """
     n = stiffness.shape[0]
-    minv = np.linalg.inv(mass)
-    a = np.zeros((n, 8, 8))
-    a[:, :4, 4:] = np.eye(4)
-    a[:, 4:, :4] = -minv @ stiffness
-    a[:, 4:, 4:] = -minv @ damping
-    lam = np.linalg.eigvals(a)
+    lam = np.linalg.eigvals(state_matrix(mass, stiffness, damping))
     # One of each conjugate pair: the four with the largest imaginary part.
     order = np.argsort(-lam.imag, axis=1)[:, :4]
     lam = np.take_along_axis(lam, order, axis=1)

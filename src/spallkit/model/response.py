@@ -22,7 +22,13 @@ from __future__ import annotations
 
 import numpy as np
 
-from .modes import bearing_matrices, linearised_damping, linearised_stiffness, mass_matrix
+from .modes import (
+    bearing_matrices,
+    linearised_damping,
+    linearised_stiffness,
+    mass_matrix,
+    state_matrix,
+)
 from .params import Case
 
 #: Cage angles over one ball spacing at which the frozen spectra are averaged.
@@ -68,14 +74,9 @@ class RoughnessResponse:
         self._mkc = linearised_system(case, phi, damped_balls=damped_balls)
         m, k, c = self._mkc
         n = k.shape[0]
-        minv = np.linalg.inv(m)
-        a = np.zeros((n, 8, 8))
-        a[:, :4, 4:] = np.eye(4)
-        a[:, 4:, :4] = -minv @ k
-        a[:, 4:, 4:] = -minv @ c
         b = np.zeros((n, 8, 2))
-        b[:, 4:, :] = minv @ _FORCES
-        lam, v = np.linalg.eig(a)
+        b[:, 4:, :] = np.linalg.inv(m) @ _FORCES
+        lam, v = np.linalg.eig(state_matrix(m, k, c))
         self._modal = bool(np.all(np.linalg.cond(v) < self.MAX_CONDITION))
         if self._modal:
             self._lam = lam  # (n, 8)

@@ -6,11 +6,10 @@
 - :mod:`.motion`: right-hand side of Eq. (9);
 - :mod:`.dop853`: the Dormand-Prince 8(5,3) integrator with dense output and event location
   (what ``simulate`` uses; coefficients in :mod:`.dop853_tableau`, dense output and event
-  location in :mod:`.events`);
-- :mod:`.dopri5`: the Dormand-Prince 5(4) integrator with dense output.
+  location in :mod:`.events`).
 
-The integrators are tested against scipy's ``solve_ivp`` on the numpy twin of the
-right-hand side (``tests/test_dynamics.py``) rather than against a twin of their own.
+The integrator is tested against scipy's ``solve_ivp`` on the numpy twin of the
+right-hand side (``tests/test_dynamics.py``) rather than against a twin of its own.
 
 Numba invalidates the on-disk cache of a function only when its own file changes, not when
 a function it compiled in from another file does (a documented numba limitation): after an

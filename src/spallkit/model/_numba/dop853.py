@@ -1,12 +1,12 @@
 """Compiled Dormand-Prince 8(5,3) integrator of Eq. (9) with dense output and event location.
 
 :func:`integrate_dop853` is what :func:`spallkit.model.dynamics.simulate` uses. Its statuses
-are the ``STATUS_*`` codes of :mod:`.dopri5`; compiled as :mod:`.motion` is (only the
+are the ``STATUS_*`` codes below; compiled as :mod:`.motion` is (only the
 ``contract`` fast-math flag), so results are bit-reproducible across runs. It compiles the
 right-hand side of :mod:`.motion` into itself: see the cache note of :mod:`spallkit.model._numba`.
 
-Why this and not :func:`.dopri5.integrate_dopri5`
---------------------------------------------------
+Why an 8th-order method with event location
+-------------------------------------------
 Eq. (9) is smooth between events and not across them: a ball's dashpot switches on and off
 with its contact (``c d(delta_j)/dt`` jumps, ERRATA note 6), ``K delta^1.5`` has no second
 derivative at ``delta = 0``, and the square defect's slope jumps where the ball reaches the
@@ -28,7 +28,7 @@ location for ordinary differential equations", Comput. Math. Appl. 39 (2000).
 
 Error norm
 ----------
-As :mod:`.dopri5`'s, ``err_i / (atol_i + rtol max|y_i - y_ref,i|)``, with two changes: the
+``err_i / (atol_i + rtol max|y_i - y_ref,i|)`` (Hairer's, with ``y_ref`` the start), except: the
 resonator's coordinates enter relative to the outer ring's (what the sensor reads; its
 motion is ~1e-6 of the rings'), and no component is asked for less than the rounding of
 the coordinate itself (``ROUNDING``; for the resonator's velocity, the rounding of its
@@ -43,13 +43,6 @@ import numpy as np
 from numba import njit
 
 from .dop853_tableau import E3, E5, A, B, C
-from .dopri5 import (
-    STATUS_DIVERGED,
-    STATUS_MAX_STEPS,
-    STATUS_NONFINITE,
-    STATUS_OK,
-    STATUS_STEP_UNDERFLOW,
-)
 from .events import contact_event, dense_coefficients, interpolate, piece_event
 from .motion import (
     N_TERMS,
@@ -77,6 +70,13 @@ from .motion import staged_forces as forces
 __all__ = ["STATUS_DIVERGED", "STATUS_MAX_STEPS", "STATUS_NONFINITE", "STATUS_OK",
            "STATUS_STEP_UNDERFLOW", "integrate_dop853"]
 
+# Outcome of integrate_dop853, in stats[3].
+STATUS_OK = 0
+STATUS_NONFINITE = 1  # the state or the error estimate became NaN or inf
+STATUS_STEP_UNDERFLOW = 2  # the step fell below the floating-point resolution of t
+STATUS_MAX_STEPS = 3  # max_steps steps were taken before reaching t_out[-1]
+STATUS_DIVERGED = 4  # the rings moved apart by more than par[P_DIVERGE]
+
 SAFETY = 0.9  # step-size controller (Hairer's DOP853 defaults, with PI control)
 FAC_MIN = 1.0 / 3.0
 FAC_MAX = 6.0
@@ -92,7 +92,7 @@ def integrate_dop853(par, y0, y_ref, t_out, rtol, atol, h0, h_max, max_steps, mo
                      out_y, out_acc, out_q):
     """Adaptive Dormand-Prince 8(5,3) integration of Eq. (9) with dense output at ``t_out``.
 
-    Error norm and tolerances as in :func:`.dopri5.integrate_dopri5` (``sc = atol + rtol
+    Error norm and tolerances as in the module's notes (``sc = atol + rtol
     max|y - y_ref|`` per component), combined from the 5th- and 3rd-order estimators as in
     Hairer's DOP853; PI step control. ``mode`` (float64, ``2 N_b``) holds each ball's
     contact state and defect piece between calls; pass ``mode[0] = -1`` to start from the
@@ -101,7 +101,7 @@ def integrate_dop853(par, y0, y_ref, t_out, rtol, atol, h0, h_max, max_steps, mo
     and contact forces are consistent with them.
 
     Returns ``stats = [steps, rejected, rhs_evals, status, t_status, h_next, events]``
-    (steps counts attempts, as in dopri5); the integration can be continued from
+    (steps counts attempts, rejected ones included); the integration can be continued from
     ``out_y[-1]`` with ``h0 = h_next`` and the same ``mode``.
     """
     n = y0.size
@@ -254,7 +254,8 @@ def integrate_dop853(par, y0, y_ref, t_out, rtol, atol, h0, h_max, max_steps, mo
         for i in range(n):
             k[11, i] = kd[i]
             ynew[i] = y[i] + h * (pn[i] + B[11] * kd[i])
-        staged(terms, np.int64(12), ynew, par, mode, kd, q, d_end)  # also the next step's first stage
+        # also the next step's first stage
+        staged(terms, np.int64(12), ynew, par, mode, kd, q, d_end)
         for i in range(n):
             k[12, i] = kd[i]
         nfev += 12

@@ -9,19 +9,17 @@ The right-hand side of Eq. (9) exists twice: :func:`equations_of_motion` (plain 
 straight from the paper) and :func:`compiled_equations_of_motion` (the numba kernel of
 :mod:`spallkit.model._numba.motion`); the tests hold them equal. :func:`integrate_dop853`
 is the compiled Dormand-Prince 8(5,3) integrator with event location that :func:`simulate`
-uses (:mod:`spallkit.model._numba.dop853`), and :func:`integrate_dopri5` the earlier
-Dormand-Prince 5(4) one (:mod:`spallkit.model._numba.dopri5`), for callers that drive an
-integrator directly; both report one of the ``STATUS_*`` codes.
+uses (:mod:`spallkit.model._numba.dop853`), for callers that drive the integrator
+directly; it reports one of the ``STATUS_*`` codes.
 """
 
-from .._numba.dop853 import integrate_dop853
-from .._numba.dopri5 import (
+from .._numba.dop853 import (
     STATUS_DIVERGED,
     STATUS_MAX_STEPS,
     STATUS_NONFINITE,
     STATUS_OK,
     STATUS_STEP_UNDERFLOW,
-    integrate_dopri5,
+    integrate_dop853,
 )
 from .equations import compiled_equations_of_motion, equations_of_motion
 from .simulate import SimulationResult, simulate, simulate_batch, simulate_segments
@@ -40,7 +38,6 @@ __all__ = [
     "equations_of_motion",
     "initial_state",
     "integrate_dop853",
-    "integrate_dopri5",
     "simulate",
     "simulate_batch",
     "simulate_segments",
