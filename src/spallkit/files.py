@@ -353,6 +353,10 @@ def write_netcdf(path: str | Path, ds: xr.Dataset, *, overwrite: bool = True,
         check()
 
 
+#: chunk length along the streamed dimension of :func:`write_netcdf_pieces`
+CHUNK_SAMPLES = 1 << 17
+
+
 def write_netcdf_pieces(path: str | Path, pieces, *, n: int, dim: str,
                         overwrite: bool = True) -> None:
     """Write consecutive pieces along ``dim`` of one dataset of ``n`` samples into one
@@ -379,7 +383,17 @@ def write_netcdf_pieces(path: str | Path, pieces, *, n: int, dim: str,
                         nc.createDimension(d, n if d == dim else size)
                     for name, var in ds.variables.items():
                         enc = _netcdf_encoding(var) if name in ds.data_vars else {}
+                        chunk = tuple(min(n, CHUNK_SAMPLES) if d == dim else ds.sizes[d]
+                                      for d in var.dims)
+                        if var.dims:
+                            enc["chunksizes"] = chunk
                         v = nc.createVariable(name, var.dtype, var.dims, **enc)
+                        if var.dims:
+                            # HDF5 caches chunks per variable (16 MiB each by default, and
+                            # the memory grew by that much for every variable as a long
+                            # record was written): one chunk, the one being filled, is enough
+                            v.set_var_chunk_cache(size=int(np.prod(chunk)) * var.dtype.itemsize
+                                                  + 4096, nelems=7, preemption=1.0)
                         v.setncatts(var.attrs)
                         if dim not in var.dims:
                             v[...] = var.values
