@@ -110,3 +110,46 @@ def test_run_stage1_decimates_fast_records():
     s1 = run_stage1(rec, model)
     assert s1.sample_rate_hz < fs / 2  # analysed at a rate set by the band, not the file
     assert s1.band_hz[1] <= 0.45 * s1.sample_rate_hz
+
+
+def _onsets_one_by_one(env, cycles, t, centers, half_win, onset_level, fs):
+    """The definition, window by window (the loop the vectorised _onsets replaced)."""
+    out = np.full(centers.shape, np.nan)
+    for idx, c in np.ndenumerate(centers):
+        i0, i1 = np.searchsorted(cycles, [c - half_win, c + half_win])
+        if i1 - i0 < 3:
+            continue
+        seg = env[i0:i1]
+        j = int(np.argmax(seg))
+        thr = onset_level * (seg[j] + float(np.min(seg[:j + 1])))
+        k = int(np.argmax(seg[:j + 1] >= thr))
+        if k == 0:
+            out[idx] = t[i0]
+            continue
+        frac = (thr - seg[k - 1]) / max(seg[k] - seg[k - 1], 1e-300)
+        out[idx] = t[i0 + k] - (1.0 - frac) / fs
+    return out
+
+
+def test_vectorised_onsets_equal_the_window_by_window_definition():
+    from spallkit.estimator.stage1 import _onsets
+
+    rng = np.random.default_rng(3)
+    fs = 32768.0
+    for trial in range(20):
+        n = int(rng.integers(200, 6000))
+        t = np.arange(n) / fs
+        f_pass = rng.uniform(40.0, 200.0)
+        cycles = f_pass * t + 0.01 * np.sin(2 * np.pi * 3.0 * t) + rng.uniform(0, 1)
+        # impulsive events with ring-down over noise; flat stretches too (ties)
+        env = rng.exponential(0.2, n)
+        env[rng.integers(0, n, 30)] += rng.uniform(1, 20, 30)
+        if trial % 4 == 0:
+            env[: n // 3] = 1.0
+        pa, pb = np.sort(rng.uniform(0, 1, 2))
+        bases = np.ceil(cycles[0]) + np.arange(max(int(cycles[-1] - cycles[0]) - 1, 0))
+        centers = bases[:, None] + np.array([pa, pb])
+        half = 0.5 * min(pb - pa, 1 - (pb - pa)) * 0.8
+        got = _onsets(env, cycles, t, centers, half, 0.5, fs)
+        want = _onsets_one_by_one(env, cycles, t, centers, half, 0.5, fs)
+        assert np.array_equal(got, want, equal_nan=True), trial

@@ -86,7 +86,7 @@ def bandpass(x: np.ndarray, sample_rate_hz: float, low_hz: float, high_hz: float
 
     Parameters
     ----------
-    x : ndarray, shape (n,)
+    x : ndarray, shape (n,) or (channels, n)
     sample_rate_hz : float
     low_hz, high_hz : float
         Pass band; ``high_hz`` is capped at 95 % of Nyquist.
@@ -95,8 +95,9 @@ def bandpass(x: np.ndarray, sample_rate_hz: float, low_hz: float, high_hz: float
 
     Returns
     -------
-    ndarray, shape (n,)
-        ``scipy.signal.sosfiltfilt`` of the design, with its initial conditions cached.
+    ndarray, the shape of ``x``
+        ``scipy.signal.sosfiltfilt`` of the design along the last axis, with its initial
+        conditions cached.
 
     Examples
     --------
@@ -120,24 +121,30 @@ def butter_band(order: int, low_hz: float, high_hz: float, sample_rate_hz: float
 
 
 def filtfilt(design, x: np.ndarray) -> np.ndarray:
-    """``scipy.signal.sosfiltfilt(sos, x)`` (odd padding of three filter lengths) for 1-D
-    ``x`` and a :func:`butter_band` design.
+    """``scipy.signal.sosfiltfilt(sos, x)`` (odd padding of three filter lengths) along the
+    last axis of ``x`` (a signal, or channels as rows) for a :func:`butter_band` design.
 
     Why not scipy itself: it recomputes the initial conditions on every call, a tenth of
     an estimate's time. Tested equal to scipy."""
     sos, zi = design
     ntaps = 2 * sos.shape[0] + 1 - min(int((sos[:, 2] == 0).sum()),
                                        int((sos[:, 5] == 0).sum()))
-    edge = min(3 * ntaps, x.size - 1)
-    ext = np.concatenate([2 * x[0] - x[edge:0:-1], x, 2 * x[-1] - x[-2:-edge - 2:-1]])
-    y, _ = scipy.signal.sosfilt(sos, ext, zi=zi * ext[0])
-    y, _ = scipy.signal.sosfilt(sos, y[::-1], zi=zi * y[-1])
-    return y[::-1][edge:ext.size - edge]
+    n = x.shape[-1]
+    edge = min(3 * ntaps, n - 1)
+    ext = np.concatenate([2 * x[..., :1] - x[..., edge:0:-1], x,
+                          2 * x[..., -1:] - x[..., -2:-edge - 2:-1]], axis=-1)
+    # rows (channels) at once: sosfilt filters each row as it would filter it alone
+    lead = (slice(None),) + (None,) * (x.ndim - 1)
+    y, _ = scipy.signal.sosfilt(sos, ext, axis=-1, zi=zi[lead] * ext[..., 0][None, ..., None])
+    y = y[..., ::-1]
+    y, _ = scipy.signal.sosfilt(sos, y, axis=-1, zi=zi[lead] * y[..., 0][None, ..., None])
+    return y[..., ::-1][..., edge:ext.shape[-1] - edge]
 
 
 def squared_envelope(x: np.ndarray) -> np.ndarray:
-    """``|hilbert(x)|^2``: the squared envelope of a band-passed signal."""
-    return np.abs(scipy.signal.hilbert(x)) ** 2
+    """``|hilbert(x)|^2`` along the last axis: the squared envelope of a band-passed
+    signal (or of each row)."""
+    return np.abs(scipy.signal.hilbert(x, axis=-1)) ** 2
 
 
 def combined_envelope(channels, sample_rate_hz: float, band_hz: tuple[float, float]):
@@ -151,17 +158,20 @@ def combined_envelope(channels, sample_rate_hz: float, band_hz: tuple[float, flo
     envelope : ndarray, shape (n,)
         Sum over the present channels of ``squared_envelope / mean``.
     """
-    filtered = []
+    present = [i for i, x in enumerate(channels) if x is not None]
+    # the channels as rows of one array, filtered and transformed together (each row as
+    # it would be alone)
+    rows = np.array([np.asarray(channels[i], dtype=float) - np.mean(channels[i])
+                     for i in present])
+    xf = bandpass(rows, sample_rate_hz, *band_hz)
+    e = squared_envelope(xf)
     env = None
-    for x in channels:
-        if x is None:
-            filtered.append(None)
-            continue
-        xf = bandpass(np.asarray(x, dtype=float) - np.mean(x), sample_rate_hz, *band_hz)
-        e = squared_envelope(xf)
-        e = e / max(float(e.mean()), 1e-300)
-        env = e if env is None else env + e
-        filtered.append(xf)
+    for r in range(len(present)):
+        er = e[r] / max(float(e[r].mean()), 1e-300)
+        env = er if env is None else env + er
+    filtered = [None] * len(channels)
+    for r, i in enumerate(present):
+        filtered[i] = xf[r]
     return filtered, env
 
 

@@ -247,30 +247,12 @@ def time_events(env: np.ndarray, sample_rate_hz: float, f_pass_hz: float, *,
     pa, pb = sorted((p1 % 1.0, p2 % 1.0))
     t = np.arange(env.size) / sample_rate_hz
     n_full = int(np.floor(cycles[-1] - cycles[0]))
-    start = np.ceil(cycles[0])
     half_win = 0.5 * min(pb - pa, 1.0 - (pb - pa)) * st.event_window_fraction
-    ta, tb, periods = [], [], []
-    for n in range(n_full - 1):
-        base_c = start + n
-        out = []
-        for p in (pa, pb):
-            lo, hi = base_c + p - half_win, base_c + p + half_win
-            i0, i1 = np.searchsorted(cycles, [lo, hi])
-            if i1 - i0 < 3:
-                out.append(np.nan)
-                continue
-            seg = env[i0:i1]
-            j = int(np.argmax(seg))
-            thr = st.onset_level * (seg[j] + float(np.min(seg[:j + 1])))
-            k = int(np.argmax(seg[:j + 1] >= thr))
-            if k == 0:
-                out.append(t[i0])
-                continue
-            frac = (thr - seg[k - 1]) / max(seg[k] - seg[k - 1], 1e-300)
-            out.append(t[i0 + k] - (1.0 - frac) / sample_rate_hz)
-        ta.append(out[0])
-        tb.append(out[1])
-    ta, tb = np.array(ta), np.array(tb)
+    bases = np.ceil(cycles[0]) + np.arange(max(n_full - 1, 0))
+    onsets = _onsets(env, cycles, t, bases[:, None] + np.array([pa, pb]), half_win,
+                     st.onset_level, sample_rate_hz)
+    ta, tb = onsets[:, 0], onsets[:, 1]
+    periods = []
     ok = np.isfinite(ta) & np.isfinite(tb)
     period = np.median(np.diff(ta[np.isfinite(ta)])) if np.isfinite(ta).sum() > 2 else (
         1.0 / f_pass_hz)
@@ -290,6 +272,35 @@ def time_events(env: np.ndarray, sample_rate_hz: float, f_pass_hz: float, *,
                        n_passes=int(ok.sum()), times_a_s=ta, times_b_s=tb, tsa=tsa,
                        peak_a=pa, peak_b=pb, phase_a=_mean_phase(ta, t, cycles, pa),
                        phase_b=_mean_phase(tb, t, cycles, pb), separation=separation)
+
+
+def _onsets(env, cycles, t, centers, half_win, onset_level, fs) -> np.ndarray:
+    """Onset time of the envelope maximum in the window of ``half_win`` passes either side
+    of each center (pass count), shape of ``centers``: the first crossing of
+    ``onset_level`` of the way from the minimum before the maximum to the maximum,
+    interpolated between samples; NaN where a window holds fewer than 3 samples.
+
+    All windows at once: each is a row of a padded matrix of envelope samples."""
+    flat = centers.ravel()
+    i0 = np.searchsorted(cycles, flat - half_win)
+    i1 = np.searchsorted(cycles, flat + half_win)
+    width = i1 - i0
+    out = np.full(flat.size, np.nan)
+    rows = np.flatnonzero(width >= 3)
+    if rows.size:
+        col = np.arange(int(width[rows].max()))
+        inside = col < width[rows, None]
+        seg = env[np.minimum(i0[rows, None] + col, env.size - 1)]
+        j = np.argmax(np.where(inside, seg, -np.inf), axis=1)
+        r = np.arange(rows.size)
+        before = col <= j[:, None]
+        thr = onset_level * (seg[r, j] + np.min(np.where(before, seg, np.inf), axis=1))
+        k = np.argmax((seg >= thr[:, None]) & before, axis=1)
+        first = i0[rows]
+        prev = seg[r, np.maximum(k - 1, 0)]
+        frac = (thr - prev) / np.maximum(seg[r, k] - prev, 1e-300)
+        out[rows] = np.where(k == 0, t[first], t[first + k] - (1.0 - frac) / fs)
+    return out.reshape(centers.shape)
 
 
 def _mean_phase(times, t, cycles, default: float) -> float:
