@@ -175,3 +175,16 @@ def test_batched_log_distances_equal_scipy_nnls():
     flat = np.full(f.size, 3.0)
     assert log_distance(flat, peak(3000.0, 0.01)) == pytest.approx(
         _scipy_log_distance(flat, peak(3000.0, 0.01)), rel=1e-9, abs=1e-15)
+
+
+def test_log_distances_check_what_the_kernel_cannot():
+    from spallkit.estimator.compare import log_distance, log_distances
+
+    m = np.linspace(1.0, 2.0, 50)
+    with pytest.raises(ValueError, match="do not match"):
+        log_distance(m, m[:40])  # the compiled kernel would read past the array
+    with pytest.raises(ValueError, match="do not match"):
+        log_distances(m, np.stack([m, m]), m[None])  # one background for two models
+    broken = m.copy()
+    broken[3] = np.nan
+    assert np.isinf(log_distances(m, np.stack([m, broken]))).tolist() == [False, True]

@@ -166,14 +166,14 @@ def test_long_records_stream_to_disk_in_pieces(case, tmp_path, monkeypatch):
 
     from spallkit import casetools
     from spallkit.casefile import load_case
-    from spallkit.cli import _with_provenance
+    from spallkit.cli import _provenance
     from spallkit.files import write_csv, write_netcdf
     from spallkit.model.dynamics import simulate
 
     whole = simulate(load_case(case), duration_s=0.2)
     a = whole.sensor_acceleration
     write_csv(tmp_path / "whole.csv", {"t": whole.time_s, "ax": a[:, 0], "ay": a[:, 1]})
-    write_netcdf(tmp_path / "whole.nc", _with_provenance(whole.to_xarray(), case))
+    write_netcdf(tmp_path / "whole.nc", whole.to_xarray().assign_attrs(_provenance(case)))
     # pieces of ~0.03 s: seven of them, the last one short
     monkeypatch.setattr(casetools, "segment_samples", lambda *a, **k: 1000)
     from typer.testing import CliRunner
@@ -200,3 +200,29 @@ def test_a_record_the_disk_cannot_hold_is_refused_before_work(case, tmp_path):
     r = run("simulate", case, "--duration", "3600", "--sample-rate", "1e7", "--out",
             tmp_path / "big.nc")
     assert r.returncode == 2 and "free" in r.stderr and not list(tmp_path.glob("*big*"))
+
+
+def test_netcdf_pieces_must_continue_the_record(tmp_path):
+    """A piece with other variables or sizes, or one past the end, is refused in one line
+    and leaves nothing behind."""
+    import xarray as xr
+
+    from spallkit.errors import SpallkitError
+    from spallkit.files import write_netcdf_pieces
+
+    def piece(t0, n, extra=False, balls=3):
+        t = np.arange(t0, t0 + n) / 10.0
+        v = {"ax": (("time_s",), np.sin(t)), "q_N": (("time_s", "ball"), np.ones((n, balls)))}
+        if extra:
+            v["ay"] = (("time_s",), np.cos(t))
+        return xr.Dataset(v, coords={"time_s": t, "ball": np.arange(balls)})
+
+    out = tmp_path / "p.nc"
+    write_netcdf_pieces(out, [piece(0, 4), piece(4, 3)], n=7, dim="time_s")
+    with xr.open_dataset(out) as ds:
+        assert ds.sizes["time_s"] == 7 and np.allclose(ds.ax, np.sin(np.arange(7) / 10.0))
+    for bad in ([piece(0, 4), piece(4, 3, extra=True)], [piece(0, 4), piece(4, 3, balls=2)],
+                [piece(0, 4), piece(4, 5)], [piece(0, 4)]):
+        with pytest.raises(SpallkitError):
+            write_netcdf_pieces(tmp_path / "bad.nc", bad, n=7, dim="time_s")
+        assert not list(tmp_path.glob("*bad.nc*"))

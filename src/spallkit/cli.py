@@ -148,6 +148,7 @@ def simulate(
     total = case.simulation.duration_s if duration is None else duration
     fs = case.simulation.sample_rate_hz if sample_rate is None else sample_rate
     netcdf = out_file is not None and out_file.suffix.lower() == ".nc"
+    origin = _provenance(case_file) if netcdf else {}
     n = check_record(case, total, fs, netcdf=netcdf, streamed=True,
                      duration_from="--duration" if duration is not None
                      else "[simulation] duration_s",
@@ -161,49 +162,50 @@ def simulate(
     # the record is computed and written in pieces, so its length is bounded by the disk,
     # not by memory
     sum_sq = np.zeros(2)
-    last = None
+    last: dict = {}  # the counts and message of the newest piece (not the piece itself)
 
     def pieces():
-        nonlocal last
         for piece in simulate_segments(case, duration_s=duration, sample_rate_hz=sample_rate,
                                        segment_samples=segment_samples(case, n, netcdf=netcdf),
                                        progress=advance):
             sum_sq[:] += np.sum(piece.sensor_acceleration ** 2, axis=0)
-            last = piece
+            last.update(steps=piece.steps, rejected_steps=piece.rejected_steps,
+                        rhs_evaluations=piece.rhs_evaluations, success=piece.success,
+                        message=piece.message)
             yield piece
+            del piece
 
     with _progress(f"simulating {total:g} s", total) as advance:
         if out_file is None:
             for _ in pieces():
                 pass
         elif netcdf:
-            write_netcdf_pieces(out_file, (_with_provenance(p.to_xarray(), case_file)
+            write_netcdf_pieces(out_file, (p.to_xarray().assign_attrs(origin)
                                            for p in pieces()), n=n, dim="time_s")
         else:
             write_csv_pieces(out_file, ["t", "ax", "ay"],
                              ({"t": p.time_s, "ax": p.sensor_acceleration[:, 0],
                                "ay": p.sensor_acceleration[:, 1]} for p in pieces()))
     wall = time.perf_counter() - start
-    result = last
     rms = np.sqrt(sum_sq / n)
     summary = {
         "samples": n,
         "duration_s": float(n / fs),
-        "steps": result.steps,
-        "rejected_steps": result.rejected_steps,
-        "rhs_evaluations": result.rhs_evaluations,
+        "steps": last["steps"],
+        "rejected_steps": last["rejected_steps"],
+        "rhs_evaluations": last["rhs_evaluations"],
         "wall_time_s": wall,
         "rms_ax_m_per_s2": float(rms[0]),
         "rms_ay_m_per_s2": float(rms[1]),
-        "success": result.success,
-        "message": result.message,
+        "success": last["success"],
+        "message": last["message"],
         "out": None if out_file is None else str(out_file),
     }
     if as_json:
         _emit(json.dumps(summary, indent=2) + "\n")
     else:
-        out.print(f"{summary['samples']} samples, {result.steps} steps "
-                  f"({result.rejected_steps} rejected) in {wall:.3g} s; RMS ax = "
+        out.print(f"{summary['samples']} samples, {summary['steps']} steps "
+                  f"({summary['rejected_steps']} rejected) in {wall:.3g} s; RMS ax = "
                   f"{summary['rms_ax_m_per_s2']:.4g} m/s^2, ay = "
                   f"{summary['rms_ay_m_per_s2']:.4g} m/s^2"
                   + ("" if out_file is None else f"; wrote {out_file}"), highlight=False,
@@ -552,14 +554,15 @@ def case_check(
     _print_case(case_file, report)
 
 
-def _with_provenance(ds, case_file: Path):
+def _provenance(case_file: Path) -> dict:
+    """Attributes that say where a result came from: version, and the case file's path,
+    hash and text (read once, before the work: the file may change while it runs)."""
     from . import __version__
     from .casefile import case_hash, read_case_text
 
     raw = Path(case_file).read_bytes()
-    ds.attrs.update(spallkit_version=__version__, case_sha256=case_hash(raw),
-                    case_toml=read_case_text(case_file), case_file=str(case_file))
-    return ds
+    return {"spallkit_version": __version__, "case_sha256": case_hash(raw),
+            "case_toml": read_case_text(case_file), "case_file": str(case_file)}
 
 
 def main() -> None:

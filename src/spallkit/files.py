@@ -360,57 +360,78 @@ CHUNK_SAMPLES = 1 << 17
 def write_netcdf_pieces(path: str | Path, pieces, *, n: int, dim: str,
                         overwrite: bool = True) -> None:
     """Write consecutive pieces along ``dim`` of one dataset of ``n`` samples into one
-    netCDF4 file, each piece as it comes (a record longer than memory streams to disk):
-    the same file as :func:`write_netcdf` of the joined dataset, whose global attributes
-    are the last piece's.
+    netCDF4 file, each piece as it comes (a record longer than memory streams to disk).
 
-    The file is laid out from the first piece (variables, encodings, CF attributes) with
-    the netCDF4 library, which xarray's writer cannot append to along a dimension.
-    Interrupts are held while a piece is being written and honoured between pieces.
+    Values, attributes and encodings are those :func:`write_netcdf` gives the joined
+    dataset, with the global attributes of the last piece; the layout differs (chunks of
+    :data:`CHUNK_SAMPLES` along ``dim``). Every piece must have the first one's variables
+    and sizes. The file is laid out from the first piece with the netCDF4 library, which
+    xarray's writer cannot append to along a dimension. Interrupts are held while a piece
+    is written, not while the next one is computed.
     """
-    import netCDF4
-
-    with atomic_write(path, overwrite=overwrite) as tmp, held_interrupts() as check:
+    if n < 1:
+        raise SpallkitError(f"{path}: nothing to write (0 samples)")
+    with atomic_write(path, overwrite=overwrite) as tmp:
         nc = None
+        layout = None
         offset = 0
         try:
             for ds in pieces:
                 _check_finite(ds, path)
                 ds = cf_attributes(ds)
-                if nc is None:
-                    nc = netCDF4.Dataset(tmp, "w", format="NETCDF4")
-                    for d, size in ds.sizes.items():
-                        nc.createDimension(d, n if d == dim else size)
+                shape = ({k: v.dims for k, v in ds.variables.items()},
+                         {d: z for d, z in ds.sizes.items() if d != dim})
+                size = ds.sizes.get(dim, 0)
+                if layout is not None and shape != layout or offset + size > n:
+                    raise SpallkitError(
+                        f"{path}: piece at sample {offset} does not continue the record "
+                        "(other variables or sizes, or past its end); nothing was written")
+                with held_interrupts() as check:
+                    if nc is None:
+                        layout = shape
+                        nc = _netcdf_layout(tmp, ds, n=n, dim=dim)
                     for name, var in ds.variables.items():
-                        enc = _netcdf_encoding(var) if name in ds.data_vars else {}
-                        chunk = tuple(min(n, CHUNK_SAMPLES) if d == dim else ds.sizes[d]
-                                      for d in var.dims)
-                        if var.dims:
-                            enc["chunksizes"] = chunk
-                        v = nc.createVariable(name, var.dtype, var.dims, **enc)
-                        if var.dims:
-                            # HDF5 caches chunks per variable (16 MiB each by default, and
-                            # the memory grew by that much for every variable as a long
-                            # record was written): one chunk, the one being filled, is enough
-                            v.set_var_chunk_cache(size=int(np.prod(chunk)) * var.dtype.itemsize
-                                                  + 4096, nelems=7, preemption=1.0)
-                        v.setncatts(var.attrs)
-                        if dim not in var.dims:
-                            v[...] = var.values
-                size = ds.sizes[dim]
-                for name, var in ds.variables.items():
-                    if dim in var.dims:
-                        where = tuple(slice(offset, offset + size) if d == dim else slice(None)
-                                      for d in var.dims)
-                        nc[name][where] = var.values
+                        if dim in var.dims:
+                            where = tuple(slice(offset, offset + size) if d == dim
+                                          else slice(None) for d in var.dims)
+                            nc[name][where] = var.values
+                    nc.setncatts(ds.attrs)
+                    check()
                 offset += size
-                nc.setncatts(ds.attrs)
-                check()
+                del ds
             if offset != n:
                 raise SpallkitError(f"{path}: {offset} of {n} samples were written")
         finally:
             if nc is not None:
                 nc.close()
+
+
+def _netcdf_layout(tmp: Path, ds: xr.Dataset, *, n: int, dim: str):
+    """An open netCDF4 file with the dimensions and variables of ``ds`` (``dim`` of size
+    ``n``), their encodings (:func:`_netcdf_encoding`, ``_FillValue`` NaN for floats as
+    xarray writes) and attributes, and the variables without ``dim`` written."""
+    import netCDF4
+
+    nc = netCDF4.Dataset(tmp, "w", format="NETCDF4")
+    for d, size in ds.sizes.items():
+        nc.createDimension(d, n if d == dim else size)
+    for name, var in ds.variables.items():
+        enc = _netcdf_encoding(var) if name in ds.data_vars else {}
+        chunk = tuple(min(n, CHUNK_SAMPLES) if d == dim else ds.sizes[d] for d in var.dims)
+        if var.dims:
+            enc["chunksizes"] = chunk
+        fill = np.nan if var.dtype.kind == "f" else None
+        v = nc.createVariable(name, var.dtype, var.dims, fill_value=fill, **enc)
+        if var.dims:
+            # HDF5 caches chunks per variable (16 MiB each by default, and the memory grew
+            # by that much for every variable as a long record was written): one chunk,
+            # the one being filled, is enough
+            v.set_var_chunk_cache(size=int(np.prod(chunk)) * var.dtype.itemsize + 4096,
+                                  nelems=7, preemption=1.0)
+        v.setncatts(var.attrs)
+        if dim not in var.dims:
+            v[...] = var.values
+    return nc
 
 
 # --- CF conventions ------------------------------------------------------------------------

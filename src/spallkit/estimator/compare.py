@@ -190,10 +190,23 @@ def log_distances(measured: np.ndarray, models: np.ndarray,
     ``models``, shape ``(B, n)``, each with its row of ``backgrounds`` (or none): the
     compiled kernel of :mod:`spallkit.estimator._nnls` (exact NNLS of two or three
     columns by their active sets)."""
+    measured = np.ascontiguousarray(measured, dtype=float)
     models = np.ascontiguousarray(models, dtype=float)
-    bgs = (np.zeros((0, models.shape[1])) if backgrounds is None
+    n = measured.size
+    bgs = (np.zeros((0, n)) if backgrounds is None
            else np.ascontiguousarray(backgrounds, dtype=float))
-    return log_distances_kernel(np.ascontiguousarray(measured, dtype=float), models, bgs)
+    # the compiled kernel does not check bounds: shapes are checked here
+    if measured.ndim != 1 or models.ndim != 2 or models.shape[1] != n or not (
+            bgs.shape == models.shape or bgs.shape == (0, n)):
+        raise ValueError(f"log_distances: measured {measured.shape}, models {models.shape} "
+                         f"and backgrounds {bgs.shape} do not match: (n,), (B, n), (B, n)")
+    out = log_distances_kernel(measured, models, bgs)
+    # a broken spectrum explains nothing (the kernel would drop the column and fit the rest)
+    bad = ~np.isfinite(models).all(axis=1)
+    if bgs.shape[0]:
+        bad |= ~np.isfinite(bgs).all(axis=1)
+    out[bad] = np.inf
+    return out
 
 
 def compare(meas: Features, syn: Features, background: dict | None = None
@@ -217,7 +230,9 @@ def compare_many(meas: Features, syns: list[Features], backgrounds: list[dict | 
     def score_part(name, measured, rows, models, bgs):
         if not rows:
             return
-        bg = None if any(b is None for b in bgs) else np.array(bgs)
+        if any(b is None for b in bgs) and not all(b is None for b in bgs):
+            raise ValueError("compare_many: give a background for every candidate or none")
+        bg = None if bgs[0] is None else np.array(bgs)
         for r, v in zip(rows, log_distances(measured, np.array(models), bg), strict=True):
             parts[r][name] = float(v)
 

@@ -147,7 +147,7 @@ def _newton(cos, sin, gap, stiffness_K, load, q0, max_iter):
         step = np.stack([-(kyy * rx - kxy * ry) / det, -(kxx * ry - kxy * rx) / det], axis=1)
         step[done] = 0.0
         slope = np.sum(np.stack([rx, ry], axis=1) * step, axis=1)
-        size = np.abs(fx * q[:, 0]) + np.abs(fy * q[:, 1])  # magnitude of the potential's terms
+        size = np.abs(fx * q[:, 0]) + np.abs(fy * q[:, 1])  # magnitude of the load terms
         t = np.ones(n)
         trial = q + step
 

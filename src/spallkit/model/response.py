@@ -59,8 +59,9 @@ class RoughnessResponse:
     frequency instead of a linear solve (modal superposition of the state-space form;
     e.g. D. J. Ewins, *Modal Testing*, 2nd ed., 2000, Sec. 2.7). Where the eigenvectors
     are too ill-conditioned for that (repeated, defective modes), the dynamic stiffness
-    ``K - w^2 M + i w C`` is solved at every frequency instead. The two agree to ~1e-10
-    (tested).
+    ``K - w^2 M + i w C`` is solved at every frequency instead. The two agree to ~1e-15
+    in the mode band and to ~1e-9 down to 1 Hz; below that the modal sum loses digits
+    (as 1/f^2: 1e-5 at 0.01 Hz), far outside any band spallkit analyses (tested from 50 Hz).
 
     Parameters are those of :func:`roughness_response_psd`.
     """

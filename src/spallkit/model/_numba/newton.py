@@ -18,9 +18,10 @@ from numba import njit
 #: (the terms ``F.q`` and ``K d^2.5 / 2.5`` cancel), and an Armijo test on it rejects even
 #: the exact Newton step, so the search stalls a hair short of the force tolerance (found by
 #: hypothesis: 14 balls, preload, a 28 deg defect). Where the predicted decrease is below
-#: this fraction of the potential's terms, a step is accepted when it lowers the residual
-#: norm instead: the usual switch of merit function of a globalised Newton method
-#: (Nocedal & Wright, Numerical Optimization, 2nd ed., Sec. 11.2).
+#: this fraction of the load terms ``|F_x q_x| + |F_y q_y|`` (a margin of ~1e7 roundings
+#: of them, so the switch comes early rather than late), a step is accepted when it lowers
+#: the residual norm instead: the usual switch of merit function of a globalised Newton
+#: method (Nocedal & Wright, Numerical Optimization, 2nd ed., Sec. 11.2).
 RESOLVED = 1e-8
 
 
@@ -93,7 +94,7 @@ def quasi_static_newton(cos, sin, gap, K, fx, fy, q0x, q0y, rtol, max_iter):
             sx = -(ayy * rx - kxy * ry) / det
             sy = -(axx * ry - kxy * rx) / det
             slope = rx * sx + ry * sy
-            size = abs(fx * qx) + abs(fy * qy)  # magnitude of the potential's terms
+            size = abs(fx * qx) + abs(fy * qy)  # magnitude of the load terms
             t = 1.0
             for _ in range(40):
                 trial = _potential(c, s, g, K, qx + t * sx, qy + t * sy, fx, fy)

@@ -149,6 +149,16 @@ def _chunks(system: DynamicSystem, n: int, fs: float, rtol: float, max_steps: in
         i = j
 
 
+def _samples(duration_s: float, fs: float) -> int:
+    """Output samples ``t_k = k / fs < duration_s`` (the rounding guard keeps a duration of
+    a whole number of samples from gaining one)."""
+    n = int(math.ceil(duration_s * fs - 1e-9))
+    if n < 1:
+        raise SimulationError(f"duration_s {duration_s:g} s at {fs:g} Hz gives no sample; "
+                              f"give at least {1.0 / fs:.3g} s")
+    return n
+
+
 def _message(counters: _Progress, t0: float, t1: float) -> tuple[bool, str]:
     if counters.status == dp.STATUS_OK:
         return True, f"integrated {t1 - t0:.6g} s in {counters.steps} steps"
@@ -164,9 +174,10 @@ def _run(system: DynamicSystem, n: int, fs: float, rtol: float, max_steps: int,
     start = time.perf_counter()
     nb, ns = system.case.bearing.n_balls, system.n_state
     t_out = np.arange(n) / fs
-    out_y = np.empty((n, ns))
-    out_acc = np.empty((n, ns // 2))
-    out_q = np.empty((n, nb))
+    # NaN where a failed integration did not reach
+    out_y = np.full((n, ns), np.nan)
+    out_acc = np.full((n, ns // 2), np.nan)
+    out_q = np.full((n, nb), np.nan)
     counters = _Progress()
     for i, t, y, acc, q in _chunks(system, n, fs, rtol, max_steps, chunk_s, counters):
         k = i + t.size
@@ -249,7 +260,7 @@ def simulate(
     if not (duration > 0 and fs > 0 and 1e-13 <= tol <= 1e-2):
         raise SimulationError("duration_s and sample_rate_hz must be > 0 and rtol in "
                               "[1e-13, 1e-2]")
-    n = int(math.ceil(duration * fs - 1e-9))
+    n = _samples(duration, fs)
     system = build_system(case, duration_s=duration)
     result = _run(system, n, fs, tol, max_steps, progress, chunk_s=CHUNK_S)
     if raise_on_failure and not result.success:
@@ -272,8 +283,10 @@ def simulate_segments(
     as it is computed. The pieces joined are bit-identical to :func:`simulate`'s record.
 
     Each piece is a :class:`SimulationResult` of its own samples (``time_s`` from the
-    start of the record) with the integrator's counts so far. A failed integration raises
-    :class:`~spallkit.errors.SimulationError` after the last good piece.
+    start of the record) with the integrator's counts so far, and the message of the whole
+    record as it stands. Where the integration fails, the pieces already complete are
+    yielded (the last ones with ``success = False``), the samples of an incomplete piece are
+    dropped, and :class:`~spallkit.errors.SimulationError` is raised with the cause.
 
     Examples
     --------
@@ -289,7 +302,7 @@ def simulate_segments(
     if not (duration > 0 and fs > 0 and 1e-13 <= tol <= 1e-2) or segment_samples < 1:
         raise SimulationError("duration_s and sample_rate_hz must be > 0, rtol in "
                               "[1e-13, 1e-2] and segment_samples >= 1")
-    n = int(math.ceil(duration * fs - 1e-9))
+    n = _samples(duration, fs)
     system = build_system(case, duration_s=duration)
     nb, ns = case.bearing.n_balls, system.n_state
     counters = _Progress()
