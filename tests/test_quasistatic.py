@@ -88,3 +88,18 @@ def test_warm_start_is_accepted(paper):
     t = solve(paper.bearing, square(20.0), initial_q_m=[s.delta_x_m[0], s.delta_y_m[0]])
     assert np.allclose(s.delta_y_m, t.delta_y_m, rtol=0, atol=1e-16)
     assert t.iterations <= s.iterations
+
+
+@pytest.mark.parametrize("compiled", [True, False])
+@pytest.mark.parametrize("clearance_m, load_N", [(-5e-6, 0.014), (-100e-6, 1.4), (-2e-6, 400.0)])
+def test_preload_far_above_the_load_converges(compiled, clearance_m, load_N):
+    """A preload (negative clearance) much larger than the load: the start is the
+    zero-clearance one, and the force tolerance never asks for less than the rounding of
+    the ball loads it sums (it did: no equilibrium was found)."""
+    b = Bearing(14, 0.00695, 0.0625, clearance_m, 0.0, 1.13e10)
+    fx, fy = load_N / 2 ** 0.5, -load_N / 2 ** 0.5
+    phi = np.linspace(0.0, b.ball_spacing_rad, 16, endpoint=False)
+    s = load_distribution(b, load_x_N=fx, load_y_N=fy, cage_angle_rad=phi, compiled=compiled)
+    floor = 64 * np.finfo(float).eps * s.load_N.sum(axis=1)
+    assert np.all(np.abs(s.force_y_N.sum(axis=1) - fy) <= np.maximum(1e-12 * load_N, floor))
+    assert s.iterations <= 20

@@ -17,7 +17,7 @@ from typing import TYPE_CHECKING
 import numpy as np
 
 from ..errors import NoEquilibriumError
-from ._numba.newton import RESOLVED, quasi_static_newton
+from ._numba.newton import LOAD_ROUNDINGS, RESOLVED, quasi_static_newton
 from .bearing import Bearing, ball_angles
 from .contact import contact_force, reference_deflection
 from .defect import Defect, depth_profile
@@ -94,10 +94,12 @@ class LoadDistribution:
 
 def _start(bearing: Bearing, load_x_N: float, load_y_N: float) -> np.ndarray:
     """Stribeck-based start: the most loaded ball carries ``5 F / N_b`` (an over-estimate,
-    so the start is on the compressed side where Newton converges monotonically)."""
+    so the start is on the compressed side where Newton converges monotonically). A
+    preload (negative clearance) only stiffens the bearing, so the start stays the
+    zero-clearance one then; with a clearance, the rings first close it."""
     f = math.hypot(load_x_N, load_y_N)
-    d0 = bearing.clearance_m + reference_deflection(f, bearing.n_balls,
-                                                    bearing.load_deflection_factor)
+    d0 = max(bearing.clearance_m, 0.0) + reference_deflection(f, bearing.n_balls,
+                                                              bearing.load_deflection_factor)
     return np.array([d0 * load_x_N / f, d0 * load_y_N / f])
 
 
@@ -123,14 +125,14 @@ def _newton(cos, sin, gap, stiffness_K, load, q0, max_iter):
         rx = np.sum(Q * cos[rows], axis=1) - fx
         ry = np.sum(Q * sin[rows], axis=1) - fy
         pot = (K / 2.5) * np.sum(dp * dp * sq, axis=1) - fx * qq[:, 0] - fy * qq[:, 1]
-        return rx, ry, sq, pot
+        return rx, ry, sq, pot, np.sum(Q, axis=1)
 
     d_ref = (scale / K) ** (2.0 / 3.0)
     every = np.arange(n)
     for it in range(1, max_iter + 1):
-        rx, ry, sq, phi0 = balance(q, every)
+        rx, ry, sq, phi0, qsum = balance(q, every)
         r0 = np.hypot(rx, ry)
-        done = r0 <= FORCE_RTOL * scale
+        done = r0 <= np.maximum(FORCE_RTOL * scale, LOAD_ROUNDINGS * qsum)
         if done.all():
             return q, it - 1, done
         k = 1.5 * K * sq
@@ -153,7 +155,7 @@ def _newton(cos, sin, gap, stiffness_K, load, q0, max_iter):
 
         rows = every
         for halvings in range(41):
-            trx, try_, _, pot = balance(trial[rows], rows)
+            trx, try_, _, pot, _ = balance(trial[rows], rows)
             worse = pot > phi0[rows] + 1e-4 * t[rows] * slope[rows] + 1e-15 * np.abs(phi0[rows])
             unresolved = -t[rows] * slope[rows] <= RESOLVED * size[rows]
             rows = rows[worse & ~(unresolved & (np.hypot(trx, try_) < r0[rows]))]
@@ -162,8 +164,8 @@ def _newton(cos, sin, gap, stiffness_K, load, q0, max_iter):
             t[rows] *= 0.5
             trial[rows] = q[rows] + t[rows, None] * step[rows]
         q = trial
-    rx, ry, _, _ = balance(q, every)
-    return q, max_iter, np.hypot(rx, ry) <= FORCE_RTOL * scale
+    rx, ry, _, _, qsum = balance(q, every)
+    return q, max_iter, np.hypot(rx, ry) <= np.maximum(FORCE_RTOL * scale, LOAD_ROUNDINGS * qsum)
 
 
 def load_distribution(
@@ -249,11 +251,16 @@ def load_distribution(
     if not ok.all():
         bad = np.flatnonzero(~ok)
         where = np.degrees(phi_c[bad[0]])
+        if defect is not None:
+            why = (f"the balls outside the defect cannot carry the load of "
+                   f"{math.hypot(*load):.4g} N; use a smaller defect or check the load")
+        else:
+            why = (f"Newton's method did not converge for the load of {math.hypot(*load):.4g} N "
+                   "and clearance of the case; check the load, clearance and load-deflection "
+                   "factor")
         raise NoEquilibriumError(
             f"no quasi-static equilibrium at cage angle {where:.2f} deg "
-            f"({bad.size} of {phi_c.size} angles): the balls outside the defect cannot carry "
-            f"the load of {math.hypot(*load):.4g} N; use a smaller defect or check the load"
-        )
+            f"({bad.size} of {phi_c.size} angles): {why}")
     return LoadDistribution(
         cage_angle_rad=phi_c,
         ball_angle_rad=phi,

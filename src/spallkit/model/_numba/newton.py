@@ -24,15 +24,23 @@ from numba import njit
 #: method (Nocedal & Wright, Numerical Optimization, 2nd ed., Sec. 11.2).
 RESOLVED = 1e-8
 
+#: The residual of Eq. (15) cannot be computed finer than the rounding of the ball loads
+#: it sums: under a preload far above the load, ``1e-12 F`` lies below that floor and
+#: Newton could never converge. The tolerance is therefore at least this many roundings
+#: of ``sum_j Q_j``.
+LOAD_ROUNDINGS = 32.0 * 2.220446049250313e-16
+
 
 @njit(cache=True)
 def _balance(cos, sin, gap, K, qx, qy, fx, fy):
-    """Residual of Eq. (15), tangent stiffness (Eq. 17) and potential at one cage angle."""
+    """Residual of Eq. (15), tangent stiffness (Eq. 17), potential and ``sum_j Q_j`` at one
+    cage angle."""
     rx = -fx
     ry = -fy
     kxx = 0.0
     kxy = 0.0
     kyy = 0.0
+    qsum = 0.0
     pot = -fx * qx - fy * qy
     for j in range(cos.size):
         d = qx * cos[j] + qy * sin[j] - gap[j]
@@ -41,12 +49,13 @@ def _balance(cos, sin, gap, K, qx, qy, fx, fy):
             Q = K * d * s
             rx += Q * cos[j]
             ry += Q * sin[j]
+            qsum += Q
             k = 1.5 * K * s
             kxx += k * cos[j] * cos[j]
             kxy += k * cos[j] * sin[j]
             kyy += k * sin[j] * sin[j]
             pot += (K / 2.5) * d * d * s
-    return rx, ry, kxx, kxy, kyy, pot
+    return rx, ry, kxx, kxy, kyy, pot, qsum
 
 
 @njit(cache=True)
@@ -79,9 +88,9 @@ def quasi_static_newton(cos, sin, gap, K, fx, fy, q0x, q0y, rtol, max_iter):
         g = gap[i]
         it = 0
         while True:
-            rx, ry, kxx, kxy, kyy, pot = _balance(c, s, g, K, qx, qy, fx, fy)
+            rx, ry, kxx, kxy, kyy, pot, qsum = _balance(c, s, g, K, qx, qy, fx, fy)
             r = math.hypot(rx, ry)
-            if r <= rtol * scale:
+            if r <= max(rtol * scale, LOAD_ROUNDINGS * qsum):
                 ok[i] = True
                 break
             if it == max_iter:
