@@ -141,6 +141,9 @@ def test_vectorised_onsets_equal_the_window_by_window_definition():
         t = np.arange(n) / fs
         f_pass = rng.uniform(40.0, 200.0)
         cycles = f_pass * t + 0.01 * np.sin(2 * np.pi * 3.0 * t) + rng.uniform(0, 1)
+        if trial % 3 == 1:  # a tracking glitch: the pass count steps back for a while
+            k = int(rng.integers(n // 4, n // 2))
+            cycles[k:] -= rng.uniform(0.1, 0.6)
         # impulsive events with ring-down over noise; flat stretches too (ties)
         env = rng.exponential(0.2, n)
         env[rng.integers(0, n, 30)] += rng.uniform(1, 20, 30)

@@ -282,8 +282,12 @@ def _onsets(env, cycles, t, centers, half_win, onset_level, fs) -> np.ndarray:
 
     All windows at once: each is a row of a padded matrix of envelope samples."""
     flat = centers.ravel()
-    i0 = np.searchsorted(cycles, flat - half_win)
-    i1 = np.searchsorted(cycles, flat + half_win)
+    # one search per window, of its two ends together: where tracking glitches make the
+    # pass count step back, numpy's search of several keys depends on how they are
+    # grouped, and this is the grouping that defines the windows
+    ends = np.array([np.searchsorted(cycles, (c - half_win, c + half_win)) for c in flat],
+                    dtype=np.int64).reshape(-1, 2)
+    i0, i1 = ends[:, 0], ends[:, 1]
     width = i1 - i0
     out = np.full(flat.size, np.nan)
     rows = np.flatnonzero(width >= 3)

@@ -149,14 +149,22 @@ def _chunks(system: DynamicSystem, n: int, fs: float, rtol: float, max_steps: in
         i = j
 
 
-def _samples(duration_s: float, fs: float) -> int:
-    """Output samples ``t_k = k / fs < duration_s`` (the rounding guard keeps a duration of
-    a whole number of samples from gaining one)."""
-    n = int(math.ceil(duration_s * fs - 1e-9))
+def _settings(case: Case, duration_s, sample_rate_hz, rtol) -> tuple[float, float, float, int]:
+    """``(duration, rate, rtol, samples)``: the arguments, or the case's settings where
+    they are None, checked. Output samples are ``t_k = k / rate < duration`` (the rounding
+    guard keeps a duration of a whole number of samples from gaining one)."""
+    sim = case.simulation
+    duration = sim.duration_s if duration_s is None else float(duration_s)
+    fs = sim.sample_rate_hz if sample_rate_hz is None else float(sample_rate_hz)
+    tol = sim.rtol if rtol is None else float(rtol)
+    if not (duration > 0 and fs > 0 and 1e-13 <= tol <= 1e-2):
+        raise SimulationError("duration_s and sample_rate_hz must be > 0 and rtol in "
+                              "[1e-13, 1e-2]")
+    n = int(math.ceil(duration * fs - 1e-9))
     if n < 1:
-        raise SimulationError(f"duration_s {duration_s:g} s at {fs:g} Hz gives no sample; "
+        raise SimulationError(f"duration_s {duration:g} s at {fs:g} Hz gives no sample; "
                               f"give at least {1.0 / fs:.3g} s")
-    return n
+    return duration, fs, tol, n
 
 
 def _message(counters: _Progress, t0: float, t1: float) -> tuple[bool, str]:
@@ -253,14 +261,7 @@ def simulate(
     >>> ds.ay.dims, ds.ay.attrs["units"], ds.Q_N.dims
     (('time_s',), 'm/s^2', ('time_s', 'ball'))
     """
-    sim = case.simulation
-    duration = sim.duration_s if duration_s is None else float(duration_s)
-    fs = sim.sample_rate_hz if sample_rate_hz is None else float(sample_rate_hz)
-    tol = sim.rtol if rtol is None else float(rtol)
-    if not (duration > 0 and fs > 0 and 1e-13 <= tol <= 1e-2):
-        raise SimulationError("duration_s and sample_rate_hz must be > 0 and rtol in "
-                              "[1e-13, 1e-2]")
-    n = _samples(duration, fs)
+    duration, fs, tol, n = _settings(case, duration_s, sample_rate_hz, rtol)
     system = build_system(case, duration_s=duration)
     result = _run(system, n, fs, tol, max_steps, progress, chunk_s=CHUNK_S)
     if raise_on_failure and not result.success:
@@ -295,14 +296,9 @@ def simulate_segments(
     >>> [p.time_s.size for p in pieces], pieces[-1].success
     ([1000, 639], True)
     """
-    sim = case.simulation
-    duration = sim.duration_s if duration_s is None else float(duration_s)
-    fs = sim.sample_rate_hz if sample_rate_hz is None else float(sample_rate_hz)
-    tol = sim.rtol if rtol is None else float(rtol)
-    if not (duration > 0 and fs > 0 and 1e-13 <= tol <= 1e-2) or segment_samples < 1:
-        raise SimulationError("duration_s and sample_rate_hz must be > 0, rtol in "
-                              "[1e-13, 1e-2] and segment_samples >= 1")
-    n = _samples(duration, fs)
+    if segment_samples < 1:
+        raise SimulationError(f"segment_samples = {segment_samples} must be >= 1")
+    duration, fs, tol, n = _settings(case, duration_s, sample_rate_hz, rtol)
     system = build_system(case, duration_s=duration)
     nb, ns = case.bearing.n_balls, system.n_state
     counters = _Progress()
