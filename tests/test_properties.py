@@ -104,7 +104,7 @@ toml_values = st.recursive(
     max_leaves=12)
 
 
-@settings(max_examples=300, deadline=None)
+@settings(max_examples=300, deadline=None, derandomize=True)
 @given(data=st.dictionaries(st.sampled_from(
     ["bearing", "assembly", "operating", "damping", "defect", "simulation", "spectrum",
      "resonator", "other"]), toml_values, max_size=8))
@@ -122,9 +122,11 @@ def test_fuzz_case_reader(paper_dict, data):
         assert "\n" not in str(exc)
 
 
-@settings(max_examples=200, deadline=None,
+@settings(max_examples=200, deadline=None, derandomize=True,
           suppress_health_check=[HealthCheck.function_scoped_fixture])
 @given(text=st.text(alphabet="0123456789.,-+eE \tnaift#\n", max_size=300))
+# found by a random run: a time column and nothing else
+@example(text="t\n0")
 def test_fuzz_csv_reader(tmp_path, text):
     p = tmp_path / "fuzz.csv"
     p.write_text(text)

@@ -130,6 +130,10 @@ def _choose(path: Path, cols: Columns, mapping: dict[str, str]) -> dict[str, str
     if wanted and len(cols.data) == 0:
         raise SignalError(cols.records[wanted[0]])
     names = list(cols.data)
+    if not names:
+        besides = f" besides the time column {cols.time_name!r}" if cols.time_name else ""
+        raise SignalError(f"{path}: no signal column{besides}; a recording needs a column "
+                          "of acceleration samples (e.g. a header t,ax,ay)")
     if len(names) == 1:
         return {"ay": names[0]}
     if len(names) == 2 and not cols.named:
