@@ -303,21 +303,24 @@ def simulate_segments(
     nb, ns = case.bearing.n_balls, system.n_state
     counters = _Progress()
     start = time.perf_counter()
-    buf = None
     filled = 0
+    size = min(segment_samples, n)
+
+    def new_buffers():
+        return (np.empty(size), np.empty((size, ns)), np.empty((size, ns // 2)),
+                np.empty((size, nb)))
 
     def piece(upto: int) -> SimulationResult:
+        # the buffers themselves go out (a fresh set is made for the next piece): no copy
         ok, message = _message(counters, 0.0, (n - 1) / fs)
         t_buf, y_buf, a_buf, q_buf = buf
-        return SimulationResult(system=system, time_s=t_buf[:upto].copy(),
-                                state=y_buf[:upto].copy(), acceleration=a_buf[:upto].copy(),
-                                contact_force_N=q_buf[:upto].copy(), steps=counters.steps,
-                                rejected_steps=counters.rejected,
+        return SimulationResult(system=system, time_s=t_buf[:upto], state=y_buf[:upto],
+                                acceleration=a_buf[:upto], contact_force_N=q_buf[:upto],
+                                steps=counters.steps, rejected_steps=counters.rejected,
                                 rhs_evaluations=counters.nfev, success=ok, message=message,
                                 wall_time_s=time.perf_counter() - start, sample_rate_hz=fs)
 
-    size = min(segment_samples, n)
-    buf = (np.empty(size), np.empty((size, ns)), np.empty((size, ns // 2)), np.empty((size, nb)))
+    buf = new_buffers()
     for _, t, y, acc, q in _chunks(system, n, fs, tol, max_steps, CHUNK_S, counters):
         k = 0
         while k < t.size:
@@ -328,6 +331,7 @@ def simulate_segments(
             k += take
             if filled == size:
                 yield piece(size)
+                buf = new_buffers()
                 filled = 0
         if progress is not None:
             progress(float(t[-1]))
