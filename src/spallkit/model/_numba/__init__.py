@@ -13,7 +13,7 @@ right-hand side (``tests/test_dynamics.py``) rather than against a twin of its o
 
 Numba invalidates the on-disk cache of a function only when its own file changes, not when
 a function it compiled in from another file does (a documented numba limitation): after an
-edit of ``motion.py`` the integrators' caches would still run the old right-hand side. So
+edit of ``motion.py`` the integrator's cache would still run the old right-hand side. So
 on import the package stamps its kernels' sources and drops its cache files when the stamp
 changes (not with ``NUMBA_CACHE_DIR`` set: a cache placed there is the user's to manage).
 """
