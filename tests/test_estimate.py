@@ -168,7 +168,7 @@ def test_a_tiled_steady_pass_has_the_features_of_a_long_record(paper, unknown, e
     syn = model.synthesizer(sample_rate_hz=FS, band=band, channels=chans,
                             window_s=long.window_s)
     (one,) = syn.records([math.radians(extent)], [50e-6])
-    tiled = measure(one, FS, band, syn.f_pass_read, window_s=long.window_s)
+    tiled = measure(one, FS, band, syn.f_pass_read, window_s=long.window_s, tile=syn.n_tile)
     score, parts = compare(long, tiled)
     assert score < 0.03, parts
     s = 360.0 / paper.bearing.n_balls

@@ -35,3 +35,29 @@ def test_cached_filtfilt_equals_scipy(n):
     design = butter_band(4, 700.0, 6000.0, 32768.0)
     np.testing.assert_allclose(filtfilt(design, x),
                                scipy.signal.sosfiltfilt(design[0], x), rtol=1e-9, atol=1e-12)
+
+
+def test_periodic_filtfilt_is_the_steady_state_of_a_long_repetition():
+    # Far from the ends of a long repetition, filtfilt's start-up (padding) has decayed:
+    # its slowest pole at 700 Hz decays by e^-1 in well under 100 samples at 32 kHz, so
+    # 40 periods of 456 samples leave it below rounding in the middle ones.
+    from spallkit.dsp import bandpass, combined_envelope
+
+    m = 456
+    one = np.random.default_rng(4).normal(size=(2, m))
+    mid = slice(20 * m, 21 * m)
+    np.testing.assert_allclose(bandpass(one, 32768.0, 700.0, 6000.0, periodic=True),
+                               bandpass(np.tile(one, 40), 32768.0, 700.0, 6000.0)[:, mid],
+                               atol=1e-9)
+    # The Hilbert transform is not local (its kernel decays as 1 / time), so the filter
+    # edges of a finite record leak into the middle of its envelope: the periodic envelope
+    # is the limit, which longer records approach as 1 / length.
+    filt_p, env_p = combined_envelope(list(one), 32768.0, (700.0, 6000.0), periodic=True)
+    errors = []
+    for periods in (40, 160):
+        filt_l, env_l = combined_envelope(list(np.tile(one, periods)), 32768.0,
+                                          (700.0, 6000.0))
+        mid = slice(periods // 2 * m, (periods // 2 + 1) * m)
+        np.testing.assert_allclose(filt_p[1], filt_l[1][mid], atol=1e-9)
+        errors.append(np.abs(env_p / env_p.mean() - env_l[mid] / env_l[mid].mean()).max())
+    assert errors[0] < 2e-3 and errors[1] < 0.4 * errors[0], errors

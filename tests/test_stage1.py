@@ -6,12 +6,14 @@ import numpy as np
 import pytest
 
 from spallkit import Signal, paper_case
+from spallkit.dsp import combined_envelope
 from spallkit.estimator.forward import ForwardModel
 from spallkit.estimator.stage1 import (
     chance_db,
     fault_check,
     run_stage1,
     settled_start,
+    tiled_envelope,
     time_events,
     track_passes,
 )
@@ -65,6 +67,32 @@ def test_track_passes_counts_one_cycle_per_pass():
     mid = slice(int(0.2 * FS), int(0.8 * FS))
     rate = np.polyfit(np.arange(env.size)[mid] / FS, cycles[mid], 1)[0]
     assert rate == pytest.approx(F_PASS, rel=2e-3)
+
+
+def test_a_tiled_pass_is_tracked_as_the_middle_of_a_long_repetition():
+    # One pass of a synthetic record, handled as a periodic steady state, against the same
+    # pass tiled into a long record and analysed as a recording: the middle passes agree
+    # (filter start-up long decayed; the tracking band's slowest pole, at 0.75 f_pass,
+    # decays within a few passes), and the pass count turns once a pass.
+    m = 456
+    fs = F_PASS * m
+    one = pulse_envelope(0.3, seconds=1.0 / F_PASS)[:m]
+    period = [np.sin(2 * np.pi * 3000.0 * np.arange(m) / fs) * one, None]
+    n = 60 * m
+    chans, filtered, env, cycles = tiled_envelope(period, fs, (1000.0, 6000.0), n)
+    assert chans[1] is None and filtered[1] is None and env.size == cycles.size == n
+    long = np.tile(period[0], 60)
+    _, env_l = combined_envelope([long, None], fs, (1000.0, 6000.0))
+    cyc_l = track_passes(env_l, fs, F_PASS)
+    mid = slice(28 * m, 32 * m)
+    # the long record's filter edges leak into its envelope through the Hilbert transform
+    # (see tests/test_signal.py): 1e-4 of the level at this length
+    np.testing.assert_allclose(env[mid] / env[mid].mean(), env_l[mid] / env_l[mid].mean(),
+                               rtol=0, atol=1e-4 * env[mid].max() / env[mid].mean())
+    # the same leak moves the long record's tracked phase by ~3e-5 of a pass
+    offset = cyc_l[mid] - cycles[mid]
+    np.testing.assert_allclose(offset, np.round(offset[0]), atol=1e-4)
+    np.testing.assert_allclose(np.diff(cycles[::m]), 1.0)
 
 
 def test_fault_check_sees_a_pulse_train_and_not_noise():

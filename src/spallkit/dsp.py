@@ -81,7 +81,7 @@ def _welch_frames(x: np.ndarray, fs: float, window: str, nperseg: int):
 
 
 def bandpass(x: np.ndarray, sample_rate_hz: float, low_hz: float, high_hz: float, *,
-             order: int = 4) -> np.ndarray:
+             order: int = 4, periodic: bool = False) -> np.ndarray:
     """Zero-phase Butterworth band-pass of a 1-D signal (no delay, so event times stay put).
 
     Parameters
@@ -92,6 +92,9 @@ def bandpass(x: np.ndarray, sample_rate_hz: float, low_hz: float, high_hz: float
         Pass band; ``high_hz`` is capped at 95 % of Nyquist.
     order : int
         Order of the Butterworth prototype (the forward-backward pass doubles it).
+    periodic : bool
+        ``x`` is one period of a periodic signal: its steady state
+        (:func:`periodic_filtfilt`).
 
     Returns
     -------
@@ -108,6 +111,8 @@ def bandpass(x: np.ndarray, sample_rate_hz: float, low_hz: float, high_hz: float
     True
     """
     high = min(high_hz, 0.95 * 0.5 * sample_rate_hz)
+    if periodic:
+        return periodic_filtfilt(order, low_hz, high, sample_rate_hz, x)
     return filtfilt(butter_band(order, low_hz, high, sample_rate_hz), x)
 
 
@@ -141,15 +146,57 @@ def filtfilt(design, x: np.ndarray) -> np.ndarray:
     return y[..., ::-1][..., edge:ext.shape[-1] - edge]
 
 
+@lru_cache(maxsize=64)
+def _periodic_gain(order: int, low_hz: float, high_hz: float, sample_rate_hz: float,
+                   n: int) -> np.ndarray:
+    """``|H|^2`` of a :func:`butter_band` design at the DFT bins of an ``n``-sample period."""
+    sos, _ = butter_band(order, low_hz, high_hz, sample_rate_hz)
+    _, h = scipy.signal.freqz_sos(sos, worN=np.fft.rfftfreq(n, 1.0 / sample_rate_hz),
+                                  fs=sample_rate_hz)
+    return np.abs(h) ** 2
+
+
+def periodic_filtfilt(order: int, low_hz: float, high_hz: float, sample_rate_hz: float,
+                      x: np.ndarray) -> np.ndarray:
+    """What :func:`filtfilt` with ``butter_band(order, low_hz, high_hz, sample_rate_hz)``
+    gives far from the ends of an endless repetition of ``x`` (one period along the last
+    axis): the periodic steady state, exactly.
+
+    An LTI filter's steady response to a periodic input multiplies each harmonic by the
+    filter's frequency response there, and the forward-backward pass by its squared
+    magnitude; the DFT of one period holds the harmonics (the discrete Fourier series:
+    A. V. Oppenheim and R. W. Schafer, *Discrete-Time Signal Processing*, 3rd ed.,
+    Secs. 8.1 to 8.3). One period costs a few FFTs of its
+    length instead of two recursive passes over a long tiled record, and has no filter
+    edges.
+
+    Examples
+    --------
+    >>> fs, m = 8192.0, 128
+    >>> x = np.sin(2 * np.pi * 5 * np.arange(m) / m) + np.sin(2 * np.pi * 40 * np.arange(m) / m)
+    >>> y = periodic_filtfilt(4, 2000.0, 3000.0, fs, x)  # harmonic 40 is 2560 Hz
+    >>> bool(np.allclose(y, np.sin(2 * np.pi * 40 * np.arange(m) / m), atol=1e-3))
+    True
+    """
+    n = x.shape[-1]
+    gain = _periodic_gain(order, low_hz, high_hz, sample_rate_hz, n)
+    return np.fft.irfft(np.fft.rfft(x, axis=-1) * gain, n, axis=-1)
+
+
 def squared_envelope(x: np.ndarray) -> np.ndarray:
     """``|hilbert(x)|^2`` along the last axis: the squared envelope of a band-passed
     signal (or of each row)."""
     return np.abs(scipy.signal.hilbert(x, axis=-1)) ** 2
 
 
-def combined_envelope(channels, sample_rate_hz: float, band_hz: tuple[float, float]):
+def combined_envelope(channels, sample_rate_hz: float, band_hz: tuple[float, float], *,
+                      periodic: bool = False):
     """Band-passed channels and the sum of their squared envelopes, each normalised by its
     mean, so that a weak channel counts as much as a strong one.
+
+    With ``periodic``, each channel is one period of a periodic signal and the results are
+    their periodic steady states (:func:`periodic_filtfilt`; the Hilbert transform of one
+    period by the DFT is that of the periodic signal).
 
     Returns
     -------
@@ -163,7 +210,7 @@ def combined_envelope(channels, sample_rate_hz: float, band_hz: tuple[float, flo
     # it would be alone)
     rows = np.array([np.asarray(channels[i], dtype=float) - np.mean(channels[i])
                      for i in present])
-    xf = bandpass(rows, sample_rate_hz, *band_hz)
+    xf = bandpass(rows, sample_rate_hz, *band_hz, periodic=periodic)
     e = squared_envelope(xf)
     env = None
     for r in range(len(present)):

@@ -22,7 +22,7 @@ import numpy as np
 from ..dsp import circular_peak, combined_envelope, welch_spectrum
 from ._nnls import log_distances_kernel
 from .settings import DEFAULT_SETTINGS, EstimatorSettings
-from .stage1 import EventTiming, Stage1Result, time_events, track_passes
+from .stage1 import EventTiming, Stage1Result, tiled_envelope, time_events, track_passes
 
 
 @dataclass(frozen=True)
@@ -138,9 +138,15 @@ def measure_record(stage1: Stage1Result, *,
 def measure(channels, fs, band, timing_ref_hz, *, window_s=None,
             align_to: Features | None = None,
             edges: tuple[float, float, float] | None = None,
+            tile: int | None = None,
             settings: EstimatorSettings = DEFAULT_SETTINGS) -> Features:
     """Features of a record given as channels; ``window_s`` (ring-down window) defaults
     from its timing.
+
+    With ``tile``, the channels are one pass of a periodic record (``timing_ref_hz`` is
+    then ``fs`` over its length), and the features are those of ``tile`` samples of its
+    endless repetition: filtered and tracked as a periodic steady state
+    (:func:`~spallkit.estimator.stage1.tiled_envelope`), with no filter edges.
 
     ``edges = (t_entry_s, extent_passes, reach_passes)`` gives a synthetic record's
     geometry: a ball at the entry edge at ``t_entry_s`` (mod a pass), the exit edge
@@ -152,8 +158,12 @@ def measure(channels, fs, band, timing_ref_hz, *, window_s=None,
     shift that best matches the two averages (:func:`tsa_shift`), instead of at this
     record's own detected events: detection can pick another beat of a ringing event as a
     candidate changes by a fraction of a degree, which made the scores jump."""
-    filtered, env = combined_envelope(channels, fs, band)
-    cycles = track_passes(env, fs, timing_ref_hz, settings=settings)
+    if tile is None:
+        filtered, env = combined_envelope(channels, fs, band)
+        cycles = track_passes(env, fs, timing_ref_hz, settings=settings)
+    else:
+        channels, filtered, env, cycles = tiled_envelope(channels, fs, band, tile,
+                                                         settings=settings)
     edges_phase = None
     if edges is not None:
         t_entry, extent_passes, reach = edges

@@ -33,7 +33,7 @@ from ..model.quasistatic import load_distribution
 from ..model.response import RoughnessResponse
 from .compare import Features, measure
 from .settings import DEFAULT_SETTINGS, EstimatorSettings
-from .stage1 import EventTiming, time_events
+from .stage1 import EventTiming, tiled_envelope, time_events
 
 _HEALTHY_CACHE: dict = {}
 _MODE_RANGE_CACHE: dict = {}
@@ -279,8 +279,9 @@ class Synthesizer:
         self.runs = 0
 
     def records(self, extents_rad, depths_m) -> list:
-        """The record's channels of each candidate's tiled steady pass, or None where the
-        simulation failed. Sample 0 is at a whole number of passes after t = 0."""
+        """The record's channels over each candidate's steady pass (``M`` samples), or None
+        where the simulation failed; the features are those of the pass tiled into
+        ``n_tile`` samples. Sample 0 is at a whole number of passes after t = 0."""
         cases = [self.base.with_defect(self.model.defect(e, d))
                  for e, d in zip(extents_rad, depths_m, strict=True)]
         self.runs += len(cases)
@@ -294,8 +295,7 @@ class Synthesizer:
                 out.append(None)
                 continue
             one = r.sensor_acceleration[q * m:(q + 1) * m]
-            a = np.tile(one, (self.n_tile // m + 1, 1))[:self.n_tile]
-            out.append([a[:, i] if self.present[i] else None for i in range(2)])
+            out.append([one[:, i].copy() if self.present[i] else None for i in range(2)])
         return out
 
     def tsa(self, extents_rad, depths_m) -> list:
@@ -305,8 +305,10 @@ class Synthesizer:
             if chans is None:
                 out.append(None)
                 continue
-            _, env = combined_envelope(chans, self.fs, self.band)
-            out.append(time_events(env, self.fs, self.f_pass_read, settings=self.settings).tsa)
+            _, _, env, cycles = tiled_envelope(chans, self.fs, self.band, self.n_tile,
+                                               settings=self.settings)
+            out.append(time_events(env, self.fs, self.f_pass_read, cycles=cycles,
+                                   settings=self.settings).tsa)
         return out
 
     def run(self, extents_rad, depths_m) -> list:
@@ -326,7 +328,8 @@ class Synthesizer:
             t_edge = edge / (2 * math.pi * self.f_cage) * self.f_bpo / self.f_pass_read
             syn = measure(chans, self.fs, self.band, self.f_pass_read,
                           window_s=self.window_s, align_to=self.reference,
-                          edges=(t_edge, e / spacing, reach), settings=self.settings)
+                          edges=(t_edge, e / spacing, reach), tile=self.n_tile,
+                          settings=self.settings)
             entry_first = _entry_is_a(syn.timing, t_edge, 1.0 / self.f_pass_read)
             if not entry_first and self.reference is None:
                 syn = syn.mirrored()

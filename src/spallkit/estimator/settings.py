@@ -110,8 +110,11 @@ class EstimatorSettings:
     #: physics: settling time of a simulation started at the static equilibrium: the
     #: support modes' start-up transient (~0.03 s) has died out by then.
     settle_s: float = 0.04
-    #: signal: length of the tiled synthetic records (rounded to a power of two samples).
-    tile_s: float = 0.25
+    #: tuned: length of the tiled synthetic records (rounded to a power of two samples).
+    #: Their features are periodic steady states with no filter edges, so the length only
+    #: sets how many passes the Welch segments and event spectra see: 0.0625, 0.125 and
+    #: 0.25 s gave the same answers on the tuning stream; 0.125 s keeps >= 6 passes.
+    tile_s: float = 0.125
     #: physics: a synthetic event is sought this far inside its geometric edge: balls de-
     #: and restress a few degrees inside the edges, up to ~7 deg where they sink gradually
     #: into a large defect (10 deg).

@@ -31,6 +31,7 @@ from ..dsp import (
     combined_envelope,
     envelope_spectrum,
     filtfilt,
+    periodic_filtfilt,
     synchronous_average,
 )
 from .recording import Signal, check_signal
@@ -173,13 +174,52 @@ def fault_check(env: np.ndarray, sample_rate_hz: float, *, f_bpo_hz: float, f_bp
 
 
 def track_passes(env: np.ndarray, sample_rate_hz: float, f_pass_hz: float, *,
-                 settings: EstimatorSettings = DEFAULT_SETTINGS) -> np.ndarray:
+                 settings: EstimatorSettings = DEFAULT_SETTINGS,
+                 periodic: bool = False) -> np.ndarray:
     """Ball-pass count against time (order tracking): the unwrapped phase of the envelope's
-    fundamental at the measured pass frequency, in cycles."""
+    fundamental at the measured pass frequency, in cycles.
+
+    With ``periodic``, ``env`` is one pass of a periodic envelope (``f_pass_hz`` its
+    repetition rate) and the result that of the endless repetition over that pass
+    (:func:`~spallkit.dsp.periodic_filtfilt`); :func:`tile_cycles` extends it."""
     w = settings.tracking_width
-    fund = filtfilt(butter_band(2, (1 - w) * f_pass_hz, (1 + w) * f_pass_hz, sample_rate_hz),
-                    env - env.mean())
+    band = (2, (1 - w) * f_pass_hz, (1 + w) * f_pass_hz, sample_rate_hz)
+    if periodic:
+        fund = periodic_filtfilt(*band, env - env.mean())
+    else:
+        fund = filtfilt(butter_band(*band), env - env.mean())
     return np.unwrap(np.angle(ss.hilbert(fund))) / (2 * np.pi)
+
+
+def tile_cycles(cycles: np.ndarray, n: int) -> np.ndarray:
+    """The pass count of ``n`` samples of an endless repetition of one tracked pass
+    (:func:`track_passes` with ``periodic``): each repetition adds the pass's winding
+    number (1 where the fundamental dominates the tracking band)."""
+    m = cycles.size
+    # from a pass's start to the next's the phase turns by a whole number of cycles, and
+    # the last sample of the pass lies one sample short of it
+    winding = round(float(cycles[-1] - cycles[0]))
+    i = np.arange(n)
+    return cycles[i % m] + winding * (i // m)
+
+
+def tiled_envelope(period, sample_rate_hz: float, band_hz, n: int, *,
+                   settings: EstimatorSettings = DEFAULT_SETTINGS):
+    """``(channels, filtered, envelope, cycles)`` of ``n`` samples of an endless repetition
+    of one pass (``period``: channels of ``m`` samples, or None; the pass rate is
+    ``sample_rate_hz / m``), computed on the pass alone: the steady states of
+    :func:`~spallkit.dsp.combined_envelope` and :func:`track_passes`, tiled."""
+    m = len(next(x for x in period if x is not None))
+    filtered, env = combined_envelope(period, sample_rate_hz, band_hz, periodic=True)
+    cycles = track_passes(env, sample_rate_hz, sample_rate_hz / m, settings=settings,
+                          periodic=True)
+    reps = n // m + 1
+
+    def tile(x):
+        return None if x is None else np.tile(x, reps)[:n]
+
+    return ([tile(x) for x in period], [tile(x) for x in filtered], tile(env),
+            tile_cycles(cycles, n))
 
 
 def _peak_in(tsa: np.ndarray, lo: float, hi: float) -> int:
