@@ -188,3 +188,30 @@ def test_log_distances_check_what_the_kernel_cannot():
     broken = m.copy()
     broken[3] = np.nan
     assert np.isinf(log_distances(m, np.stack([m, broken]))).tolist() == [False, True]
+
+
+def test_the_scaled_comparison_equals_comparing_each_warped_candidate():
+    # Self-calibration scores a candidate at every scale of its grid with compare_scaled;
+    # it must give what compare_many of the warped features gives, to rounding.
+    from spallkit.estimator.compare import Features, compare_many, compare_scaled
+
+    rng = np.random.default_rng(7)
+    fb, fe = np.linspace(2000.0, 6000.0, 32), np.linspace(2000.0, 6000.0, 20)
+
+    def features(shift):
+        def spec(f):
+            return np.exp(-((f - 3500.0 - shift) / 600.0) ** 2) + 0.05 * rng.random(f.size)
+        return Features(timing=None, band_psd=[(fb, spec(fb)), (fb, spec(fb))],
+                        entry_spec=[spec(fe), None], exit_spec=[spec(fe), None],
+                        window_s=1e-3, event_freq_hz=fe)
+
+    meas, syn = features(0.0), features(300.0)
+    scales = np.geomspace(0.5, 2.0, 13)
+    bgs = [{0: (0.1 + rng.random(32), 0.1 + rng.random(20)),
+            1: (0.1 + rng.random(32), 0.1 + rng.random(20))} for _ in scales]
+    for backgrounds in (bgs, [None] * scales.size):
+        got = compare_scaled(meas, syn, scales, backgrounds)
+        want = compare_many(meas, [syn.warped(float(a)) for a in scales], backgrounds)
+        for (s_got, p_got), (s_want, p_want) in zip(got, want, strict=True):
+            assert p_got.keys() == p_want.keys() == {"psd_x", "psd_y", "events_x"}
+            assert s_got == pytest.approx(s_want, rel=1e-12, abs=1e-15)

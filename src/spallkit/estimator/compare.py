@@ -236,23 +236,13 @@ def compare_many(meas: Features, syns: list[Features], backgrounds: list[dict | 
     """:func:`compare` of the record against each of ``syns`` (with its background), the
     fits of each part done together (:func:`log_distances`)."""
     parts: list[dict] = [{} for _ in syns]
-
-    def score_part(name, measured, rows, models, bgs):
-        if not rows:
-            return
-        if any(b is None for b in bgs) and not all(b is None for b in bgs):
-            raise ValueError("compare_many: give a background for every candidate or none")
-        bg = None if bgs[0] is None else np.array(bgs)
-        for r, v in zip(rows, log_distances(measured, np.array(models), bg), strict=True):
-            parts[r][name] = float(v)
-
     for ch, name in ((0, "x"), (1, "y")):
         if meas.band_psd[ch] is None:
             continue
         fm, pm = meas.band_psd[ch]
-        bands = [None if b is None else b[ch][0] for b in backgrounds]
-        score_part(f"psd_{name}", pm, list(range(len(syns))),
-                   [np.interp(fm, s.band_psd[ch][0], s.band_psd[ch][1]) for s in syns], bands)
+        _score_part(parts, f"psd_{name}", pm, list(range(len(syns))),
+                    [np.interp(fm, s.band_psd[ch][0], s.band_psd[ch][1]) for s in syns],
+                    [None if b is None else b[ch][0] for b in backgrounds])
         if meas.entry_spec[ch] is None:
             continue
         both_m = np.concatenate([meas.entry_spec[ch], meas.exit_spec[ch]])
@@ -263,8 +253,52 @@ def compare_many(meas: Features, syns: list[Features], backgrounds: list[dict | 
                 rows.append(r)
                 models.append(both_s)
                 bgs.append(None if b is None else np.tile(b[ch][1], 2))
-        score_part(f"events_{name}", both_m, rows, models, bgs)
+        _score_part(parts, f"events_{name}", both_m, rows, models, bgs)
     return [(float(np.mean(list(p.values()))), p) for p in parts]
+
+
+def compare_scaled(meas: Features, syn: Features, scales: np.ndarray,
+                   backgrounds: list[dict | None]) -> list[tuple[float, dict]]:
+    """``compare_many(meas, [syn.warped(a) for a in scales], backgrounds)``, the same
+    numbers, with each spectrum warped to all the scales in one interpolation (the
+    self-calibration grid of every candidate)."""
+    scales = np.asarray(scales, dtype=float)
+
+    def warp(f, p):  # row i: p read at f / scales[i], as Features.warped reads it
+        return np.interp((f[None, :] / scales[:, None]).ravel(), f, p).reshape(
+            scales.size, f.size)
+
+    parts: list[dict] = [{} for _ in scales]
+    for ch, name in ((0, "x"), (1, "y")):
+        if meas.band_psd[ch] is None:
+            continue
+        fm, pm = meas.band_psd[ch]
+        f_syn = syn.band_psd[ch][0]
+        _score_part(parts, f"psd_{name}", pm, list(range(scales.size)),
+                    [np.interp(fm, f_syn, row) for row in warp(f_syn, syn.band_psd[ch][1])],
+                    [None if b is None else b[ch][0] for b in backgrounds])
+        if meas.entry_spec[ch] is None:
+            continue
+        both_m = np.concatenate([meas.entry_spec[ch], meas.exit_spec[ch]])
+        f = syn.event_freq_hz
+        both_s = np.concatenate([warp(f, syn.entry_spec[ch]), warp(f, syn.exit_spec[ch])],
+                                axis=1)
+        if both_s.shape[1] == both_m.size:
+            _score_part(parts, f"events_{name}", both_m, list(range(scales.size)), both_s,
+                        [None if b is None else np.tile(b[ch][1], 2) for b in backgrounds])
+    return [(float(np.mean(list(p.values()))), p) for p in parts]
+
+
+def _score_part(parts: list[dict], name: str, measured, rows, models, bgs) -> None:
+    """``parts[r][name]``: the log distance of ``measured`` from each model row (with its
+    background: one for every row or none)."""
+    if not len(rows):
+        return
+    if any(b is None for b in bgs) and not all(b is None for b in bgs):
+        raise ValueError("compare_many: give a background for every candidate or none")
+    bg = None if bgs[0] is None else np.array(bgs)
+    for r, v in zip(rows, log_distances(measured, np.asarray(models), bg), strict=True):
+        parts[r][name] = float(v)
 
 
 def band_peak(freq_psd) -> float:

@@ -24,7 +24,7 @@ from dataclasses import dataclass, field, replace
 import numpy as np
 
 from ..dsp import parabolic_vertex
-from .compare import Features, compare, compare_many, tsa_distance
+from .compare import Features, compare, compare_scaled, tsa_distance
 from .forward import ForwardModel, Synthesizer
 from .settings import EstimatorSettings
 
@@ -80,6 +80,8 @@ class SearchContext:
     max_order: int | None = None
     #: self-calibration: frequency scale factors tried for each candidate (None: off)
     frequency_scales: np.ndarray | None = None
+    #: the roughness backgrounds at ``frequency_scales`` (the same for every candidate)
+    _grid_backgrounds: list | None = field(default=None, repr=False)
 
     @property
     def settings(self) -> EstimatorSettings:
@@ -139,8 +141,9 @@ class SearchContext:
         record with this candidate, on the grid of ``frequency_scales`` refined by a
         parabola through the best and its neighbours (in log scale)."""
         grid = self.frequency_scales
-        trials = compare_many(against, [features.warped(float(a)) for a in grid],
-                              [self.background(float(a)) for a in grid])
+        if self._grid_backgrounds is None:
+            self._grid_backgrounds = [self.background(float(a)) for a in grid]
+        trials = compare_scaled(against, features, grid, self._grid_backgrounds)
         scores = np.array([s for s, _ in trials])
         i = int(np.argmin(scores))
         if 0 < i < grid.size - 1:
