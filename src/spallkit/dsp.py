@@ -65,6 +65,15 @@ def welch_spectrum(
     return Spectrum(frequency_hz=f, psd=p)
 
 
+@lru_cache(maxsize=32)
+def window_of(window: str, n: int) -> np.ndarray:
+    """``scipy.signal.get_window(window, n)`` (periodic, as Welch uses it), computed once
+    per name and length (read-only: it is shared)."""
+    w = scipy.signal.get_window(window, n)
+    w.setflags(write=False)
+    return w
+
+
 def _welch_frames(x: np.ndarray, fs: float, window: str, nperseg: int):
     """``scipy.signal.welch(..., detrend=False)`` with all segments in one FFT call.
 
@@ -73,7 +82,7 @@ def _welch_frames(x: np.ndarray, fs: float, window: str, nperseg: int):
     (``tests/test_signal.py``)."""
     step = nperseg - nperseg // 2  # scipy: noverlap = nperseg // 2
     n_seg = (x.size - nperseg) // step + 1
-    w = scipy.signal.get_window(window, nperseg)
+    w = window_of(window, nperseg)
     frames = np.lib.stride_tricks.sliding_window_view(x, nperseg)[::step][:n_seg]
     p = np.mean(np.abs(np.fft.rfft(frames * w, axis=1)) ** 2, axis=0) / (fs * np.sum(w * w))
     p[1:-1 if nperseg % 2 == 0 else None] *= 2.0  # one-sided: all but DC (and Nyquist)

@@ -16,6 +16,7 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass, replace
+from functools import lru_cache
 
 import numpy as np
 
@@ -68,13 +69,21 @@ class Features:
                 for i, n in ((0, "ax"), (1, "ay")) if self.band_psd[i] is not None}
 
 
+@lru_cache(maxsize=16)
+def _hann(n: int) -> np.ndarray:
+    """``np.hanning(n)`` (symmetric), computed once per length (read-only: shared)."""
+    w = np.hanning(n)
+    w.setflags(write=False)
+    return w
+
+
 def event_spectra(filtered, times_s: np.ndarray, sample_rate_hz: float, window_s: float,
                   n_fft: int):
     """Mean power spectrum of the band-passed signal in a window starting at each event,
     per channel: what each event rings at (the modes of the configuration the event
     leaves behind, Section 3.4). Returns ``(freq, [spectrum or None per channel])``."""
     n_win = max(16, int(round(window_s * sample_rate_hz)))
-    w = np.hanning(n_win)
+    w = _hann(n_win)
     freq = np.fft.rfftfreq(n_fft, 1.0 / sample_rate_hz)
     out = []
     starts = np.round(np.asarray(times_s)[np.isfinite(times_s)] * sample_rate_hz).astype(int)
