@@ -332,6 +332,36 @@ def test_segments_join_to_the_whole_record(paper, resonator):
             whole.steps, whole.rejected_steps, whole.rhs_evaluations, whole.message)
 
 
+@pytest.mark.parametrize("resonator", [False, True])
+def test_a_late_start_keeps_the_samples_of_the_whole_record(paper, resonator):
+    """start_s integrates the settling part without output, with the same restarts: the
+    samples kept are the whole record's bit for bit, for a start inside the first chunk,
+    at and beside a chunk boundary (1639 samples at 32768 Hz) and several chunks in."""
+    from spallkit.errors import SimulationError
+    from spallkit.model.params import Resonator
+
+    case = paper if not resonator else replace(
+        paper, resonator=Resonator(mass_kg=0.01, frequency_hz=9000.0, damping_ratio=0.02))
+    whole = simulate(case, duration_s=0.12)
+    fs = case.simulation.sample_rate_hz
+    for k in (1, 700, 1638, 1639, 1640, 3500, whole.time_s.size - 1):
+        late = simulate(case, duration_s=0.12, start_s=k / fs)
+        for field in ("time_s", "state", "acceleration", "contact_force_N"):
+            assert np.array_equal(getattr(late, field), getattr(whole, field)[k:]), (k, field)
+        assert late.steps == whole.steps and late.success
+        # no output before the start (the start point itself is one: k = 1 saves none)
+        assert late.rhs_evaluations <= whole.rhs_evaluations - (k > 1) * k
+    with pytest.raises(SimulationError, match="start_s"):
+        simulate(case, duration_s=0.12, start_s=0.12)
+    # a failure before the start: no samples, and the whole record's time and cause (the
+    # ring positions it quotes are those of the last output, here the last restart)
+    failed = simulate(case, duration_s=0.12, start_s=0.1, max_steps=200,
+                      raise_on_failure=False)
+    assert not failed.success and np.isnan(failed.state).all()
+    cause = simulate(case, duration_s=0.12, max_steps=200, raise_on_failure=False).message
+    assert failed.message.split("; ring")[0] == cause.split("; ring")[0]
+
+
 def test_segments_raise_where_the_integration_fails(paper):
     from spallkit.errors import SimulationError
     from spallkit.model.dynamics import simulate_segments

@@ -287,14 +287,16 @@ class Synthesizer:
         self.runs += len(cases)
         m, q = self.samples_per_pass, self.settle_passes
         fs_sim = m * self.f_bpo
+        # the settling passes are integrated without output
         res = simulate_batch(cases, duration_s=(q + 1) / self.f_bpo + 0.5 / fs_sim,
-                             sample_rate_hz=fs_sim, rtol=self.settings.synth_rtol)
+                             sample_rate_hz=fs_sim, rtol=self.settings.synth_rtol,
+                             start_s=q * m / fs_sim)
         out = []
         for r in res:
-            if not r.success or r.sensor_acceleration.shape[0] < (q + 1) * m:
+            if not r.success or r.sensor_acceleration.shape[0] < m:
                 out.append(None)
                 continue
-            one = r.sensor_acceleration[q * m:(q + 1) * m]
+            one = r.sensor_acceleration[:m]
             out.append([one[:, i].copy() if self.present[i] else None for i in range(2)])
         return out
 

@@ -102,14 +102,16 @@ class _Progress:
 
 
 def _chunks(system: DynamicSystem, n: int, fs: float, rtol: float, max_steps: int,
-            chunk_s: float, counters: _Progress):
+            chunk_s: float, counters: _Progress, start: int = 0):
     """The integration of ``n`` samples at ``fs``, in chunks of about ``chunk_s``.
 
     Yields ``(i, t, state, acceleration, contact_force)`` for samples ``i, i + 1, ...`` of
-    the record. Each chunk restarts the integrator at the previous chunk's last sample
-    with its step size and ball modes, so the samples do not depend on how the caller
-    gathers the chunks (one array, or segments streamed to a file). Stops early where the
-    integration fails (``counters.status``)."""
+    the record from sample ``start`` on. Each chunk restarts the integrator at the previous
+    chunk's last sample with its step size and ball modes, so the samples do not depend on
+    how the caller gathers the chunks (one array, or segments streamed to a file), nor on
+    ``start``: samples before it are integrated over without output (no dense output
+    there), with the same restarts. Stops early where the integration fails
+    (``counters.status``)."""
     nb, ns = system.case.bearing.n_balls, system.n_state
     y0 = initial_state(system)
     atol = _tolerances(system, rtol)
@@ -125,8 +127,15 @@ def _chunks(system: DynamicSystem, n: int, fs: float, rtol: float, max_steps: in
     while i < n:
         j = min(n, i + per_chunk)
         lo = max(i - 1, 0)  # chunks overlap by one sample: the restart point
-        m = j - lo
-        t_out = np.arange(lo, j) / fs
+        keep = max(i, start)  # the first sample this chunk yields
+        if keep == i:
+            t_out = np.arange(lo, j) / fs
+            first = i - lo  # the overlap sample was yielded with the previous chunk
+        else:  # the restart point, then the samples from keep (only the chunk's last one
+            # where it yields none: the next restart point)
+            t_out = np.concatenate(([lo / fs], np.arange(min(keep, j - 1), j) / fs))
+            first = 1
+        m = t_out.size
         stats = dp.integrate_dop853(system.par, y, y0, t_out, rtol, atol, h, h_max,
                                     max_steps - counters.steps, mode, out_y[:m], out_acc[:m],
                                     out_q[:m])
@@ -134,16 +143,16 @@ def _chunks(system: DynamicSystem, n: int, fs: float, rtol: float, max_steps: in
         counters.rejected += int(stats[1])
         counters.nfev += int(stats[2])
         h = stats[5]
-        first = i - lo  # the overlap sample was yielded with the previous chunk
         if int(stats[3]) != dp.STATUS_OK:
             counters.status, counters.t_status = int(stats[3]), float(stats[4])
             done = max(first, min(m, int(np.searchsorted(t_out, counters.t_status))))
-            if done > first:
-                yield (i, t_out[first:done], out_y[first:done], out_acc[first:done],
+            if done > first and keep < j:
+                yield (keep, t_out[first:done], out_y[first:done], out_acc[first:done],
                        out_q[first:done])
             counters.last_state = out_y[max(done - 1, 0), :4].copy()
             return
-        yield i, t_out[first:m], out_y[first:m], out_acc[first:m], out_q[first:m]
+        if keep < j:
+            yield keep, t_out[first:m], out_y[first:m], out_acc[first:m], out_q[first:m]
         y = out_y[m - 1].copy()
         counters.last_state = y[:4].copy()
         i = j
@@ -178,26 +187,29 @@ def _message(counters: _Progress, t0: float, t1: float) -> tuple[bool, str]:
 
 
 def _run(system: DynamicSystem, n: int, fs: float, rtol: float, max_steps: int,
-         progress: Callable[[float], None] | None, chunk_s: float) -> SimulationResult:
-    start = time.perf_counter()
+         progress: Callable[[float], None] | None, chunk_s: float,
+         start: int = 0) -> SimulationResult:
+    t0 = time.perf_counter()
     nb, ns = system.case.bearing.n_balls, system.n_state
-    t_out = np.arange(n) / fs
+    t_out = np.arange(start, n) / fs
+    kept = n - start
     # NaN where a failed integration did not reach
-    out_y = np.full((n, ns), np.nan)
-    out_acc = np.full((n, ns // 2), np.nan)
-    out_q = np.full((n, nb), np.nan)
+    out_y = np.full((kept, ns), np.nan)
+    out_acc = np.full((kept, ns // 2), np.nan)
+    out_q = np.full((kept, nb), np.nan)
     counters = _Progress()
-    for i, t, y, acc, q in _chunks(system, n, fs, rtol, max_steps, chunk_s, counters):
-        k = i + t.size
-        out_y[i:k], out_acc[i:k], out_q[i:k] = y, acc, q
+    for i, t, y, acc, q in _chunks(system, n, fs, rtol, max_steps, chunk_s, counters,
+                                   start):
+        a, b = i - start, i - start + t.size
+        out_y[a:b], out_acc[a:b], out_q[a:b] = y, acc, q
         if progress is not None:
             progress(float(t[-1]))
-    ok, message = _message(counters, t_out[0], t_out[-1])
+    ok, message = _message(counters, 0.0, (n - 1) / fs)
     return SimulationResult(system=system, time_s=t_out, state=out_y, acceleration=out_acc,
                             contact_force_N=out_q, steps=counters.steps,
                             rejected_steps=counters.rejected, rhs_evaluations=counters.nfev,
                             success=ok, message=message,
-                            wall_time_s=time.perf_counter() - start, sample_rate_hz=fs)
+                            wall_time_s=time.perf_counter() - t0, sample_rate_hz=fs)
 
 
 def simulate(
@@ -209,6 +221,7 @@ def simulate(
     max_steps: int = 20_000_000,
     progress: Callable[[float], None] | None = None,
     raise_on_failure: bool = True,
+    start_s: float = 0.0,
 ) -> SimulationResult:
     """Integrate the nonlinear equations of motion (Eqs. 9 to 14) of one case.
 
@@ -234,11 +247,17 @@ def simulate(
     raise_on_failure : bool
         Raise :class:`~spallkit.errors.SimulationError` (default) or return the partial
         result with ``success = False`` and a ``message``.
+    start_s : float
+        Keep only the samples at ``t_k >= start_s`` (``0 <= start_s < duration_s``): the
+        integration still starts at ``t = 0``, and the samples are bit-identical to those
+        of the whole record, but the part before is integrated without output, which costs
+        less (a settling time that will be thrown away).
 
     Returns
     -------
     SimulationResult
-        ``n = ceil(duration_s * sample_rate_hz)`` samples: ``time_s (n,)`` in s, ``state
+        ``n = ceil(duration_s * sample_rate_hz)`` samples (with ``start_s``, those from
+        it on, ``time_s`` from the start of the record): ``time_s (n,)`` in s, ``state
         (n, 8)`` in m and m/s (``(n, 12)`` with the resonator), ``acceleration (n, 4)``
         (``(n, 6)``) in m/s^2, ``contact_force_N (n, N_b)`` (``Q_j``, Eq. 8), and
         ``sensor_acceleration (n, 2)``; ``.to_xarray()`` gives the labelled dataset.
@@ -262,8 +281,12 @@ def simulate(
     (('time_s',), 'm/s^2', ('time_s', 'ball'))
     """
     duration, fs, tol, n = _settings(case, duration_s, sample_rate_hz, rtol)
+    start = int(math.ceil(start_s * fs - 1e-9))
+    if not 0 <= start < n:
+        raise SimulationError(f"start_s {start_s:g} s must lie in [0, duration_s = "
+                              f"{duration:g} s)")
     system = build_system(case, duration_s=duration)
-    result = _run(system, n, fs, tol, max_steps, progress, chunk_s=CHUNK_S)
+    result = _run(system, n, fs, tol, max_steps, progress, chunk_s=CHUNK_S, start=start)
     if raise_on_failure and not result.success:
         raise SimulationError(result.message)
     return result
@@ -349,6 +372,7 @@ def simulate_batch(
     rtol: float | None = None,
     workers: int = 1,
     max_steps: int = 20_000_000,
+    start_s: float = 0.0,
 ) -> list[SimulationResult]:
     """Integrate many cases (different extents, loads, speeds...) in one call.
 
@@ -365,6 +389,8 @@ def simulate_batch(
         Threads to run cases on.
     max_steps : int
         Step limit per case.
+    start_s : float
+        As in :func:`simulate`: keep the samples from this time on.
 
     Returns
     -------
@@ -390,7 +416,8 @@ def simulate_batch(
     def one(case: Case) -> SimulationResult:
         try:
             return simulate(case, duration_s=duration_s, sample_rate_hz=sample_rate_hz,
-                            rtol=rtol, max_steps=max_steps, raise_on_failure=False)
+                            rtol=rtol, max_steps=max_steps, raise_on_failure=False,
+                            start_s=start_s)
         except SpallkitError as exc:  # e.g. no initial equilibrium: report, do not raise
             return _failed(case, str(exc))
 
