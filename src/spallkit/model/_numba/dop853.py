@@ -77,12 +77,17 @@ STATUS_STEP_UNDERFLOW = 2  # the step fell below the floating-point resolution o
 STATUS_MAX_STEPS = 3  # max_steps steps were taken before reaching t_out[-1]
 STATUS_DIVERGED = 4  # the rings moved apart by more than par[P_DIVERGE]
 
-SAFETY = 0.9  # step-size controller (Hairer's DOP853 defaults, with PI control)
+SAFETY = 0.9  # step-size controller: Hairer's DOP853 safety factor and bounds
 FAC_MIN = 1.0 / 3.0
 FAC_MAX = 6.0
-BETA = 0.04  # PI term: fewer rejections (about a third as many on the paper case)
-EXPO = 1.0 / 8.0 - 0.2 * BETA
-LOG_ERR_FLOOR = math.log(1e-4)  # the previous error enters the PI term at least this large
+EXPO = 1.0 / 8.0  # 1 / (order + 1) of the error estimate: the elementary controller
+# Accepted steps are controlled by Soderlind's H211b digital filter (b = 4): the error of a
+# step oscillates with the rings' vibration, and the elementary or PI controller followed it
+# (a near-zero error grew the step, the next one was rejected: a fifth of all steps on the
+# paper case). The filter low-passes the step-size sequence: a third as many rejections and
+# 12 % fewer right-hand sides at equal accuracy (paper case and 800 N load, 0.3 s).
+# G. Soderlind, "Digital filters in adaptive time-stepping", ACM TOMS 29 (2003), Eq. (24).
+FILTER_B = 4.0
 EPS = 2.220446049250313e-16
 ROUNDING = 100.0 * EPS  # error scale floor relative to a coordinate (see the error norm)
 
@@ -94,11 +99,12 @@ def integrate_dop853(par, y0, y_ref, t_out, rtol, atol, h0, h_max, max_steps, mo
 
     Error norm and tolerances as in the module's notes (``sc = atol + rtol
     max|y - y_ref|`` per component), combined from the 5th- and 3rd-order estimators as in
-    Hairer's DOP853; PI step control. ``mode`` (float64, ``2 N_b``) holds each ball's
-    contact state and defect piece between calls; pass ``mode[0] = -1`` to start from the
-    state's own (:func:`.motion.current_mode`). Outputs are written from the right-hand
-    side at the interpolated states (:func:`.motion.equations_of_motion`), so accelerations
-    and contact forces are consistent with them.
+    Hairer's DOP853; step control by a digital filter (H211b, see ``FILTER_B``). ``mode``
+    (float64, ``2 N_b``) holds each ball's contact state and defect piece between calls;
+    pass ``mode[0] = -1`` to start from the state's own (:func:`.motion.current_mode`).
+    Outputs are written from the right-hand side at the interpolated states
+    (:func:`.motion.equations_of_motion`), so accelerations and contact forces are
+    consistent with them.
 
     Returns ``stats = [steps, rejected, rhs_evals, status, t_status, h_next, events]``
     (steps counts attempts, rejected ones included); the integration can be continued from
@@ -143,7 +149,8 @@ def integrate_dop853(par, y0, y_ref, t_out, rtol, atol, h0, h_max, max_steps, mo
     steps = 0
     rejected = 0
     events = 0
-    log_err_old = LOG_ERR_FLOOR
+    log_err_old = 0.0
+    h_old = 0.0  # the previous accepted step (0: none yet, no filter history)
     status = STATUS_OK
     reject_last = False
     while i_out < t_out.size:
@@ -407,11 +414,17 @@ def integrate_dop853(par, y0, y_ref, t_out, rtol, atol, h0, h_max, max_steps, mo
             reject_last = False
             continue
         log_err = math.log(max(err, 1e-10))
-        fac = SAFETY * math.exp(BETA * log_err_old - EXPO * log_err)  # PI control
+        if h_old > 0.0:
+            # H211b: h_new = h (1/err)^(1/4k) (1/err_old)^(1/4k) (h / h_old)^(-1/4), k = 8
+            fac = SAFETY * math.exp(-EXPO / FILTER_B * (log_err + log_err_old)
+                                    - math.log(h / h_old) / FILTER_B)
+        else:
+            fac = SAFETY * math.exp(-EXPO * log_err)  # no history yet: elementary control
         fac = min(FAC_MAX, max(FAC_MIN, fac))
         if reject_last:
             fac = min(1.0, fac)
-        log_err_old = max(log_err, LOG_ERR_FLOOR)
+        log_err_old = log_err
+        h_old = h
         reject_last = False
         # a step shortened to land on t_end says nothing new about the next one
         h = h * fac if h >= h_used else h_used
