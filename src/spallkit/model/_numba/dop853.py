@@ -88,6 +88,7 @@ EXPO = 1.0 / 8.0  # 1 / (order + 1) of the error estimate: the elementary contro
 # 12 % fewer right-hand sides at equal accuracy (paper case and 800 N load, 0.3 s).
 # G. Soderlind, "Digital filters in adaptive time-stepping", ACM TOMS 29 (2003), Eq. (24).
 FILTER_B = 4.0
+ONSET_FAC = 0.5
 EPS = 2.220446049250313e-16
 ROUNDING = 100.0 * EPS  # error scale floor relative to a coordinate (see the error norm)
 
@@ -410,7 +411,11 @@ def integrate_dop853(par, y0, y_ref, t_out, rtol, atol, h0, h_max, max_steps, mo
             status = STATUS_DIVERGED
             break
         if cut:
-            # the step was fine for the held right-hand side; keep its size
+            # the step was fine for the held right-hand side; keep its size, but after a
+            # contact onset: K delta^1.5 is only C1 there, which the error estimate of the
+            # next step (an 8th-order pair assumes smoothness) can miss
+            if j_ev < nb and new_state != 0.0:
+                h *= ONSET_FAC
             reject_last = False
             continue
         log_err = math.log(max(err, 1e-10))
