@@ -28,7 +28,7 @@ from .conftest import square
 
 FS = 32768.0
 # vy_inner at the last sample and the sum of vy_outer of the paper case over 0.05 s
-PINNED = (-0.005586864205766175, 0.05520228503453137)
+PINNED = (-0.0055868651920939665, 0.05520226834821048)  # H211b step control
 
 
 def rough(case, force_N=1.0, **kw):
