@@ -63,15 +63,20 @@ def test_integrator_outputs_are_the_right_hand_side_at_its_states(paper):
     # The integrator writes accelerations and Q_j from the right-hand side at each output
     # state. It compiles that right-hand side into itself, and numba does not invalidate a
     # cached function when a function it calls changes in another file: this catches an
-    # integrator cached against an older motion.py.
+    # integrator cached against an older motion.py. Tolerance: its outputs take their
+    # sines and cosines turned from the step's start (within an ulp or two), which moves
+    # each ball's force by ~1e-15 of the largest, and the net acceleration, a difference
+    # of such forces, by as much in absolute terms; a stale kernel differs at 1e-6 or more.
     table = _variants(paper)["table"]
     for case in (paper, table, replace(paper, resonator=Resonator())):
         res = simulate(case, duration_s=0.01)
         half = res.system.n_state // 2
+        lighter = min(case.assembly.inner_mass_kg, case.assembly.outer_mass_kg)
         for k in (0, res.time_s.size // 2, res.time_s.size - 1):
             dydt, q = compiled_equations_of_motion(res.time_s[k], res.state[k], res.system)
-            assert np.allclose(dydt[half:], res.acceleration[k], rtol=1e-13, atol=0)
-            assert np.allclose(q, res.contact_force_N[k], rtol=1e-13, atol=0)
+            assert np.allclose(dydt[half:], res.acceleration[k], rtol=0,
+                               atol=1e-12 * q.max() / lighter)
+            assert np.allclose(q, res.contact_force_N[k], rtol=0, atol=1e-12 * q.max())
 
 
 def test_initial_state_is_static_equilibrium(paper):

@@ -90,6 +90,7 @@ EXPO = 1.0 / 8.0  # 1 / (order + 1) of the error estimate: the elementary contro
 FILTER_B = 4.0
 ONSET_FAC = 0.5
 EPS = 2.220446049250313e-16
+OUT_BATCH = 16  # output samples whose time terms are computed together
 ROUNDING = 100.0 * EPS  # error scale floor relative to a coordinate (see the error norm)
 
 
@@ -103,9 +104,11 @@ def integrate_dop853(par, y0, y_ref, t_out, rtol, atol, h0, h_max, max_steps, mo
     Hairer's DOP853; step control by a digital filter (H211b, see ``FILTER_B``). ``mode``
     (float64, ``2 N_b``) holds each ball's contact state and defect piece between calls;
     pass ``mode[0] = -1`` to start from the state's own (:func:`.motion.current_mode`).
-    Outputs are written from the right-hand side at the interpolated states
-    (:func:`.motion.equations_of_motion`), so accelerations and contact forces are
-    consistent with them.
+    Outputs are written from the right-hand side each step integrated, at the interpolated
+    states (:func:`.motion.staged_forces`: each ball's contact state and defect piece held
+    over the step), so accelerations and contact forces are consistent with them; it is
+    :func:`.motion.equations_of_motion` but within the event location's tolerance of a
+    switch, and for sines and cosines within an ulp or two.
 
     Returns ``stats = [steps, rejected, rhs_evals, status, t_status, h_next, events]``
     (steps counts attempts, rejected ones included); the integration can be continued from
@@ -128,6 +131,8 @@ def integrate_dop853(par, y0, y_ref, t_out, rtol, atol, h0, h_max, max_steps, mo
     e5v = np.empty(n)
     e3v = np.empty(n)
     terms = np.empty(16 * N_TERMS)  # time terms of the stages (motion.stage_terms)
+    xs = np.empty(OUT_BATCH)  # fractions of the step at its outputs
+    out_terms = np.empty(OUT_BATCH * N_TERMS)  # and their time terms
     f = np.empty((7, n))
     y = y0.copy()
     yt = np.empty(n)
@@ -381,18 +386,30 @@ def integrate_dop853(par, y0, y_ref, t_out, rtol, atol, h0, h_max, max_steps, mo
             x_ev = 1.0
             t_new = t + h
         while i_out < t_out.size and t_out[i_out] <= t_new:
-            x = (t_out[i_out] - t) / h
-            for i in range(n):
-                yt[i] = interpolate(f, y, i, x)
-            equations_of_motion(t_out[i_out], yt, par, dydt, q)
-            nfev += 1
-            for i in range(n):
-                out_y[i_out, i] = yt[i]
-            for i in range(n // 2):
-                out_acc[i_out, i] = dydt[n // 2 + i]
-            for j in range(nb):
-                out_q[i_out, j] = q[j]
-            i_out += 1
+            # the outputs in the step, up to OUT_BATCH at a time, from the right-hand side
+            # the step integrated (each ball's contact and piece held): their time terms
+            # turned from the step's start as the stages' are, and balls held out of
+            # contact skipped (the physical right-hand side afresh at each sample was a
+            # tenth of an integration at 32 kHz)
+            k_out = 0
+            while (k_out < OUT_BATCH and i_out + k_out < t_out.size
+                   and t_out[i_out + k_out] <= t_new):
+                xs[k_out] = (t_out[i_out + k_out] - t) / h
+                k_out += 1
+            stage_terms(t, h, xs, np.int64(0), k_out, par, out_terms)
+            for s in range(k_out):
+                x = xs[s]
+                for i in range(n):
+                    yt[i] = interpolate(f, y, i, x)
+                forces(out_terms, s, yt, par, mode, dydt, q)
+                for i in range(n):
+                    out_y[i_out, i] = yt[i]
+                for i in range(n // 2):
+                    out_acc[i_out, i] = dydt[n // 2 + i]
+                for j in range(nb):
+                    out_q[i_out, j] = q[j]
+                i_out += 1
+            nfev += k_out
         t = t_new
         for i in range(n):
             y[i] = ynew[i]

@@ -193,17 +193,19 @@ def _run(system: DynamicSystem, n: int, fs: float, rtol: float, max_steps: int,
     nb, ns = system.case.bearing.n_balls, system.n_state
     t_out = np.arange(start, n) / fs
     kept = n - start
-    # NaN where a failed integration did not reach
-    out_y = np.full((kept, ns), np.nan)
-    out_acc = np.full((kept, ns // 2), np.nan)
-    out_q = np.full((kept, nb), np.nan)
+    out_y = np.empty((kept, ns))
+    out_acc = np.empty((kept, ns // 2))
+    out_q = np.empty((kept, nb))
     counters = _Progress()
+    b = 0
     for i, t, y, acc, q in _chunks(system, n, fs, rtol, max_steps, chunk_s, counters,
                                    start):
         a, b = i - start, i - start + t.size
         out_y[a:b], out_acc[a:b], out_q[a:b] = y, acc, q
         if progress is not None:
             progress(float(t[-1]))
+    for out in (out_y, out_acc, out_q):  # NaN where a failed integration did not reach
+        out[b:] = np.nan
     ok, message = _message(counters, 0.0, (n - 1) / fs)
     return SimulationResult(system=system, time_s=t_out, state=out_y, acceleration=out_acc,
                             contact_force_N=out_q, steps=counters.steps,
