@@ -56,7 +56,6 @@ from .motion import (
     P_SPACING,
     TWO_PI,
     current_mode,
-    equations_of_motion,
     offsets,
     relative_angle,
     stage_terms,
@@ -163,7 +162,11 @@ def integrate_dop853(par, y0, y_ref, t_out, rtol, atol, h0, h_max, max_steps, mo
         # outputs at the current time (within rounding: an event may end a step a hair
         # before an output time, which no step could then reach)
         while i_out < t_out.size and t_out[i_out] <= t + 4.0 * EPS * abs(t) + 1e-15:
-            equations_of_motion(t_out[i_out], y, par, dydt, q)
+            # the held right-hand side, as at every output (its terms at a fraction 0 of
+            # a step are time_terms(t) exactly)
+            xs[0] = 0.0
+            stage_terms(t, h, xs, np.int64(0), np.int64(1), par, out_terms)
+            forces(out_terms, np.int64(0), y, par, mode, dydt, q)
             nfev += 1
             for i in range(n):
                 out_y[i_out, i] = y[i]
