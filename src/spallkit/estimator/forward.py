@@ -249,11 +249,14 @@ class Synthesizer:
     slip (its features are averages, which slip does not move).
 
     Without slip the steady response is periodic in the ball pass (ball ``j + 1`` takes
-    the place of ball ``j``), so each candidate is integrated for ``settle_s`` plus one pass
-    at ``M`` samples per pass (``M = round(fs / f_bpo)``), and that pass is tiled into a
-    ``tile_s`` record. This costs a tenth of simulating the whole record and gives the same
-    features (tested). The tiled record is analysed as if sampled at ``fs``: a frequency
-    scale error of at most ``1 / (2 M)`` (0.1 % at 32 kHz), well inside the resolution.
+    the place of ball ``j``), so each candidate is integrated for ``settle_s`` (without
+    output) plus one pass at ``M`` samples per pass (``M = round(fs / f_bpo)``), and its
+    features are those of that pass repeated without end: filtered, enveloped and tracked
+    as a periodic steady state, then tiled into a ``tile_s`` record
+    (:func:`~spallkit.estimator.stage1.tiled_envelope`). This costs a tenth of simulating
+    the whole record and gives the same features (tested), without filter edges. The
+    tiled record is analysed as if sampled at ``fs``: a frequency scale error of at most
+    ``1 / (2 M)`` (0.1 % at 32 kHz), well inside the resolution.
     """
 
     def __init__(self, model: ForwardModel, *, sample_rate_hz: float, band, channels,
