@@ -79,6 +79,26 @@ def test_integrator_outputs_are_the_right_hand_side_at_its_states(paper):
             assert np.allclose(q, res.contact_force_N[k], rtol=0, atol=1e-12 * q.max())
 
 
+@pytest.mark.parametrize("extent_deg", [40.0, 80.0])
+def test_balls_on_both_edges_at_once_switch_together(paper, extent_deg):
+    # An extent of a whole number of ball spacings (40 deg for 9 balls) puts one ball on
+    # each edge at the same instant: the first one's event ends the step with the other a
+    # rounding error from its own edge, on either side. Both must switch there, or the
+    # integration holds a ball on the wrong profile piece for a step (it did, by 1 % of the
+    # force). Every output is then the physical right-hand side at its state, within the
+    # rounding of the outputs' sines and cosines (see the test above).
+    from spallkit.model.defect import SquareDefect
+
+    case = paper.with_defect(SquareDefect(math.radians(extent_deg), 50e-6,
+                                          math.radians(270.0)))
+    res = simulate(case, duration_s=0.3)
+    worst = 0.0
+    for k in range(res.time_s.size):
+        _, q = compiled_equations_of_motion(res.time_s[k], res.state[k], res.system)
+        worst = max(worst, float(np.abs(q - res.contact_force_N[k]).max() / q.max()))
+    assert worst < 1e-12, worst
+
+
 def test_initial_state_is_static_equilibrium(paper):
     # With the dashpot on ring velocities only, the quasi-static state is an exact rest point.
     case = replace(paper, damping=ContactDamping(ratio=1e-5, rate="relative"))
@@ -365,6 +385,15 @@ def test_a_late_start_keeps_the_samples_of_the_whole_record(paper, resonator):
     assert not failed.success and np.isnan(failed.state).all()
     cause = simulate(case, duration_s=0.12, max_steps=200, raise_on_failure=False).message
     assert failed.message.split("; ring")[0] == cause.split("; ring")[0]
+    # a failure after the start: the whole record's samples up to it, NaN beyond
+    k, limit = 1000, simulate(case, duration_s=0.12).steps // 2  # fails half way
+    whole = simulate(case, duration_s=0.12, max_steps=limit, raise_on_failure=False)
+    late = simulate(case, duration_s=0.12, max_steps=limit, raise_on_failure=False,
+                    start_s=k / fs)
+    assert not whole.success and not late.success and late.message == whole.message
+    reached = np.isfinite(whole.state[:, 0])
+    assert 0 < reached[k:].sum() < late.time_s.size  # the failure lies after the start
+    assert np.array_equal(late.state, whole.state[k:], equal_nan=True)
 
 
 def test_segments_raise_where_the_integration_fails(paper):

@@ -18,6 +18,8 @@ from .motion import (
     P_NBND,
     P_SPACING,
     TWO_PI,
+    _piece,
+    ball_psi,
     deflection,
     offsets,
     relative_angle,
@@ -81,8 +83,14 @@ def piece_event(t, h, par, mode, j):
     else:
         b = par[bo + nbd - 1] if p == 0 else par[bo + p - 1]
         nxt = nbd - 1 if p == 0 else p - 1
+    # the ball's angle as the right-hand side and the piece tests compute it (the same
+    # rounding: where another ball's event ended the last step as this one reaches its own
+    # edge, an extent a whole number of ball spacings, the two must agree on its side)
+    psi0 = ball_psi(wrap(rel0), j, par[P_SPACING])
+    if _piece(psi0, par, bo, nbd) != p:
+        return 0.0, nxt  # already a hair past the boundary: switch at once
     # the boundary ahead in the sense of travel, as an unwrapped angle change
-    gap = b - wrap(rel0 + j * par[P_SPACING])
+    gap = b - psi0
     gap = gap - TWO_PI * math.floor(gap / TWO_PI) if forward else \
         gap + TWO_PI * math.floor(-gap / TWO_PI)
     target = rel0 + gap
