@@ -215,3 +215,7 @@ def test_the_scaled_comparison_equals_comparing_each_warped_candidate():
         for (s_got, p_got), (s_want, p_want) in zip(got, want, strict=True):
             assert p_got.keys() == p_want.keys() == {"psd_x", "psd_y", "events_x"}
             assert s_got == pytest.approx(s_want, rel=1e-12, abs=1e-15)
+            for part, v in p_want.items():
+                assert p_got[part] == pytest.approx(v, rel=1e-12, abs=1e-15), part
+    with pytest.raises(ValueError, match="13 scales"):
+        compare_scaled(meas, syn, scales, [None])

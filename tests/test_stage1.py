@@ -82,9 +82,13 @@ def test_a_tiled_pass_is_tracked_as_the_middle_of_a_long_repetition():
     chans, filtered, env, cycles = tiled_envelope(period, fs, (1000.0, 6000.0), n)
     assert chans[1] is None and filtered[1] is None and env.size == cycles.size == n
     long = np.tile(period[0], 60)
-    _, env_l = combined_envelope([long, None], fs, (1000.0, 6000.0))
+    filt_l, env_l = combined_envelope([long, None], fs, (1000.0, 6000.0))
     cyc_l = track_passes(env_l, fs, F_PASS)
     mid = slice(28 * m, 32 * m)
+    np.testing.assert_array_equal(chans[0], long[:n])
+    # the band-passed signal is local: the long record's filter edges have decayed here
+    np.testing.assert_allclose(filtered[0][mid], filt_l[0][mid], rtol=0,
+                               atol=1e-9 * np.abs(filt_l[0][mid]).max())
     # the long record's filter edges leak into its envelope through the Hilbert transform
     # (see tests/test_signal.py): 1e-4 of the level at this length
     np.testing.assert_allclose(env[mid] / env[mid].mean(), env_l[mid] / env_l[mid].mean(),

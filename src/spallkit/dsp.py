@@ -158,11 +158,14 @@ def filtfilt(design, x: np.ndarray) -> np.ndarray:
 @lru_cache(maxsize=64)
 def _periodic_gain(order: int, low_hz: float, high_hz: float, sample_rate_hz: float,
                    n: int) -> np.ndarray:
-    """``|H|^2`` of a :func:`butter_band` design at the DFT bins of an ``n``-sample period."""
+    """``|H|^2`` of a :func:`butter_band` design at the DFT bins of an ``n``-sample period
+    (read-only: cached)."""
     sos, _ = butter_band(order, low_hz, high_hz, sample_rate_hz)
     _, h = scipy.signal.freqz_sos(sos, worN=np.fft.rfftfreq(n, 1.0 / sample_rate_hz),
                                   fs=sample_rate_hz)
-    return np.abs(h) ** 2
+    gain = np.abs(h) ** 2
+    gain.setflags(write=False)  # shared by every call with this design and length
+    return gain
 
 
 def periodic_filtfilt(order: int, low_hz: float, high_hz: float, sample_rate_hz: float,

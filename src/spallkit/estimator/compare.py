@@ -244,6 +244,9 @@ def compare_many(meas: Features, syns: list[Features], backgrounds: list[dict | 
                  ) -> list[tuple[float, dict]]:
     """:func:`compare` of the record against each of ``syns`` (with its background), the
     fits of each part done together (:func:`log_distances`)."""
+    if len(backgrounds) != len(syns):
+        raise ValueError(f"compare_many: {len(backgrounds)} backgrounds for {len(syns)} "
+                         "candidates; give one (or None) per candidate")
     parts: list[dict] = [{} for _ in syns]
     for ch, name in ((0, "x"), (1, "y")):
         if meas.band_psd[ch] is None:
@@ -272,6 +275,9 @@ def compare_scaled(meas: Features, syn: Features, scales: np.ndarray,
     numbers, with each spectrum warped to all the scales in one interpolation (the
     self-calibration grid of every candidate)."""
     scales = np.asarray(scales, dtype=float)
+    if len(backgrounds) != scales.size:
+        raise ValueError(f"compare_scaled: {len(backgrounds)} backgrounds for "
+                         f"{scales.size} scales; give one (or None) per scale")
 
     def warp(f, p):  # row i: p read at f / scales[i], as Features.warped reads it
         return np.interp((f[None, :] / scales[:, None]).ravel(), f, p).reshape(
@@ -304,7 +310,7 @@ def _score_part(parts: list[dict], name: str, measured, rows, models, bgs) -> No
     if not len(rows):
         return
     if any(b is None for b in bgs) and not all(b is None for b in bgs):
-        raise ValueError("compare_many: give a background for every candidate or none")
+        raise ValueError(f"{name}: give a background for every candidate or none")
     bg = None if bgs[0] is None else np.array(bgs)
     for r, v in zip(rows, log_distances(measured, np.asarray(models), bg), strict=True):
         parts[r][name] = float(v)

@@ -296,7 +296,7 @@ class Synthesizer:
                              start_s=q * m / fs_sim)
         out = []
         for r in res:
-            if not r.success or r.sensor_acceleration.shape[0] < m:
+            if not r.success:
                 out.append(None)
                 continue
             one = r.sensor_acceleration[:m]

@@ -81,7 +81,7 @@ class SearchContext:
     #: self-calibration: frequency scale factors tried for each candidate (None: off)
     frequency_scales: np.ndarray | None = None
     #: the roughness backgrounds at ``frequency_scales`` (the same for every candidate)
-    _grid_backgrounds: list | None = field(default=None, repr=False)
+    _grid_backgrounds: list | None = field(default=None, init=False, repr=False)
 
     @property
     def settings(self) -> EstimatorSettings:

@@ -183,9 +183,9 @@ class EstimatorSettings:
     # --- Search: polish -----------------------------------------------------------------
     #: tuned: candidates polished, half-width of the line scan (2 deg), its step and the
     #: compass search's first extent step (0.25 deg), the log-depth step that goes with
-    #: it, and most iterations. Two are kept: the best and its strongest rival, whose
-    #: score gap sets the confidence (on the tuning stream a third changed no answer and
-    #: no confidence; polishing only the best raised four confidences).
+    #: it, and most iterations. The two best scores are kept: the gap between the best and
+    #: the runner-up sets the confidence (on the tuning stream a third changed no answer
+    #: and no confidence; polishing only the best raised four confidences).
     polish_keep: int = 2
     polish_scan_rad: float = 2.0 * _DEG
     polish_step_rad: float = 0.25 * _DEG

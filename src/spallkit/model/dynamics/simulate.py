@@ -250,7 +250,8 @@ def simulate(
         Raise :class:`~spallkit.errors.SimulationError` (default) or return the partial
         result with ``success = False`` and a ``message``.
     start_s : float
-        Keep only the samples at ``t_k >= start_s`` (``0 <= start_s < duration_s``): the
+        Keep only the samples at ``t_k >= start_s`` (``start_s`` from 0 up to the last
+        sample's time ``(n - 1) / sample_rate_hz``): the
         integration still starts at ``t = 0``, and the samples are bit-identical to those
         of the whole record, but the part before is integrated without output, which costs
         less (a settling time that will be thrown away).
@@ -285,8 +286,8 @@ def simulate(
     duration, fs, tol, n = _settings(case, duration_s, sample_rate_hz, rtol)
     start = int(math.ceil(start_s * fs - 1e-9))
     if not 0 <= start < n:
-        raise SimulationError(f"start_s {start_s:g} s must lie in [0, duration_s = "
-                              f"{duration:g} s)")
+        raise SimulationError(f"start_s {start_s:g} s must lie between 0 and the last "
+                              f"sample's time, {(n - 1) / fs:g} s")
     system = build_system(case, duration_s=duration)
     result = _run(system, n, fs, tol, max_steps, progress, chunk_s=CHUNK_S, start=start)
     if raise_on_failure and not result.success:
