@@ -203,7 +203,7 @@ def test_dataset_labels_and_static_solution(paper):
 def test_spectral_peaks_move_as_in_section_4_5(paper):
     # Fig. 5: from 20 to 60 deg the 1-5 kHz peak rises in x and falls in y. 0.5 s gives
     # 127 averaged 256-sample segments, plenty for a stable peak at 128 Hz resolution.
-    from spallkit.dsp import welch_spectrum
+    from spallkit.signal import welch_spectrum
 
     peaks = {}
     for extent in (20.0, 60.0):

@@ -8,11 +8,11 @@ import math
 import numpy as np
 import pytest
 
-from spallkit.dsp import combined_envelope
 from spallkit.estimator.estimate import estimate_defect
 from spallkit.estimator.recording import Signal
 from spallkit.estimator.stage1 import fault_check
 from spallkit.model.bearing import characteristic_frequencies
+from spallkit.signal import combined_envelope
 
 
 def impulse_record(fs, f_fault, f_shaft, *, seconds=2.0, f_res=3000.0, zeta=0.05,

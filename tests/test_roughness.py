@@ -9,7 +9,6 @@ import pytest
 import scipy.signal
 
 from spallkit.casefile import paper_case_text, parse_case
-from spallkit.dsp import welch_spectrum
 from spallkit.errors import CaseFileError
 from spallkit.model._numba import motion as mo
 from spallkit.model.dynamics import (
@@ -23,6 +22,7 @@ from spallkit.model.dynamics import (
 from spallkit.model.params import OperatingPoint
 from spallkit.model.response import roughness_response_psd
 from spallkit.model.roughness import force_psd, roughness_force
+from spallkit.signal import welch_spectrum
 
 from .conftest import square
 

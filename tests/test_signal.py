@@ -4,7 +4,7 @@ import numpy as np
 import pytest
 import scipy.signal
 
-from spallkit.dsp import welch_spectrum
+from spallkit.signal import welch_spectrum
 
 
 @pytest.mark.parametrize("n, nperseg", [(8192, 256), (5000, 256), (3001, 101)])
@@ -29,7 +29,7 @@ def test_welch_of_a_sine_integrates_to_its_power():
 
 @pytest.mark.parametrize("n", [9000, 40])
 def test_cached_filtfilt_equals_scipy(n):
-    from spallkit.dsp import butter_band, filtfilt
+    from spallkit.signal import butter_band, filtfilt
 
     x = np.random.default_rng(n).normal(size=n)
     design = butter_band(4, 700.0, 6000.0, 32768.0)
@@ -41,7 +41,7 @@ def test_periodic_filtfilt_is_the_steady_state_of_a_long_repetition():
     # Far from the ends of a long repetition, filtfilt's start-up (padding) has decayed:
     # its slowest pole at 700 Hz decays by e^-1 in well under 100 samples at 32 kHz, so
     # 40 periods of 456 samples leave it below rounding in the middle ones.
-    from spallkit.dsp import bandpass, combined_envelope
+    from spallkit.signal import bandpass, combined_envelope
 
     m = 456
     one = np.random.default_rng(4).normal(size=(2, m))

@@ -6,7 +6,6 @@ import numpy as np
 import pytest
 
 from spallkit import Signal, paper_case
-from spallkit.dsp import combined_envelope
 from spallkit.estimator.forward import ForwardModel
 from spallkit.estimator.stage1 import (
     chance_db,
@@ -17,6 +16,7 @@ from spallkit.estimator.stage1 import (
     time_events,
     track_passes,
 )
+from spallkit.signal import combined_envelope
 
 FS = 32768.0
 F_PASS = 71.8

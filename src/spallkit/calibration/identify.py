@@ -33,7 +33,7 @@ from dataclasses import dataclass, field
 import numpy as np
 from scipy.optimize import least_squares
 
-from ..dsp import welch_spectrum
+from ..signal import welch_spectrum
 
 #: Fewest Welch averages: below this the log PSD is too noisy to fit a resonance.
 MIN_AVERAGES = 8

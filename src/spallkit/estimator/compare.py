@@ -20,7 +20,7 @@ from functools import lru_cache
 
 import numpy as np
 
-from ..dsp import circular_peak, combined_envelope, welch_spectrum
+from ..signal import circular_peak, combined_envelope, welch_spectrum
 from ._nnls import log_distances_kernel
 from .settings import DEFAULT_SETTINGS, EstimatorSettings
 from .stage1 import EventTiming, Stage1Result, tiled_envelope, time_events, track_passes

@@ -21,7 +21,6 @@ from dataclasses import replace
 
 import numpy as np
 
-from ..dsp import combined_envelope
 from ..errors import NoEquilibriumError
 from ..model.bearing import characteristic_frequencies
 from ..model.contact import reference_deflection
@@ -31,6 +30,7 @@ from ..model.modes import modal_analysis
 from ..model.params import Case
 from ..model.quasistatic import load_distribution
 from ..model.response import RoughnessResponse
+from ..signal import combined_envelope
 from .compare import Features, measure
 from .settings import DEFAULT_SETTINGS, EstimatorSettings
 from .stage1 import EventTiming, tiled_envelope, time_events

@@ -23,7 +23,7 @@ from dataclasses import dataclass, field, replace
 
 import numpy as np
 
-from ..dsp import parabolic_vertex
+from ..signal import parabolic_vertex
 from .compare import Features, compare, compare_scaled, tsa_distance
 from .forward import ForwardModel, Synthesizer
 from .settings import EstimatorSettings

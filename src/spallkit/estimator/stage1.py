@@ -24,7 +24,7 @@ from typing import TYPE_CHECKING
 import numpy as np
 import scipy.signal as ss
 
-from ..dsp import (
+from ..signal import (
     butter_band,
     circular_peak,
     circular_smooth,
@@ -76,7 +76,7 @@ class Stage1Result:
 
     ``channels`` are the settled (and possibly decimated) channels at ``sample_rate_hz``;
     ``filtered`` and ``envelope`` are their band-passed versions and combined squared
-    envelope (:func:`spallkit.dsp.combined_envelope`), ``cycles`` the tracked ball-pass
+    envelope (:func:`spallkit.signal.combined_envelope`), ``cycles`` the tracked ball-pass
     count (only where a fault was detected, else None, as is ``timing``).
     """
 
@@ -181,7 +181,7 @@ def track_passes(env: np.ndarray, sample_rate_hz: float, f_pass_hz: float, *,
 
     With ``periodic``, ``env`` is one pass of a periodic envelope (``f_pass_hz`` its
     repetition rate) and the result that of the endless repetition over that pass
-    (:func:`~spallkit.dsp.periodic_filtfilt`); :func:`tile_cycles` extends it."""
+    (:func:`~spallkit.signal.periodic_filtfilt`); :func:`tile_cycles` extends it."""
     w = settings.tracking_width
     band = (2, (1 - w) * f_pass_hz, (1 + w) * f_pass_hz, sample_rate_hz)
     if periodic:
@@ -208,7 +208,7 @@ def tiled_envelope(period, sample_rate_hz: float, band_hz, n: int, *,
     """``(channels, filtered, envelope, cycles)`` of ``n`` samples of an endless repetition
     of one pass (``period``: channels of ``m`` samples, or None; the pass rate is
     ``sample_rate_hz / m``), computed on the pass alone: the steady states of
-    :func:`~spallkit.dsp.combined_envelope` and :func:`track_passes`, tiled."""
+    :func:`~spallkit.signal.combined_envelope` and :func:`track_passes`, tiled."""
     m = len(next(x for x in period if x is not None))
     filtered, env = combined_envelope(period, sample_rate_hz, band_hz, periodic=True)
     cycles = track_passes(env, sample_rate_hz, sample_rate_hz / m, settings=settings,

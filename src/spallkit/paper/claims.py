@@ -13,8 +13,8 @@ from typing import Any
 import numpy as np
 import xarray as xr
 
-from ..dsp import Spectrum
 from ..model.bearing import characteristic_frequencies
+from ..signal import Spectrum
 from .compute import PAPER_EXTENTS_DEG, defect_label
 
 #: What the paper prints (Sections 4.1, 4.2, 4.4) and what the claims are checked against.

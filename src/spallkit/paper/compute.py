@@ -362,7 +362,7 @@ def _segments(case, defects: dict, ts: xr.Dataset, ev: xr.Dataset,
 
 def _spectra(ts: xr.Dataset, settings: PaperSettings) -> xr.Dataset:
     """Welch spectra of the housing acceleration (Section 4.1, ERRATA note 12; Fig. 5)."""
-    from ..dsp import welch_spectrum
+    from ..signal import welch_spectrum
 
     out = {}
     for ch in ("ax", "ay"):

@@ -12,7 +12,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from ..dsp import welch_spectrum
+from ..signal import welch_spectrum
 
 
 def spectral_features(

@@ -1,0 +1,23 @@
+"""The signal layer: general signal processing on plain numbers, with no bearing inside.
+
+Arrays are 1-D float signals (or channels as rows) sampled uniformly at
+``sample_rate_hz``; results are arrays or small frozen result types. Everything that knows
+a bearing (fault frequencies, the model) lives above this layer.
+
+- :mod:`.filters`: zero-phase Butterworth band-pass filters and their periodic steady state;
+- :mod:`.envelope`: the squared envelope of one channel or several;
+- :mod:`.spectra`: the Welch PSD and the envelope spectrum (:class:`Spectrum`);
+- :mod:`.averaging`: synchronous averaging, circular smoothing, sub-sample peaks.
+"""
+
+from .averaging import circular_peak, circular_smooth, parabolic_vertex, synchronous_average
+from .envelope import combined_envelope, squared_envelope
+from .filters import bandpass, butter_band, filtfilt, periodic_filtfilt
+from .spectra import Spectrum, envelope_spectrum, welch_spectrum, window_of
+
+__all__ = [
+    "Spectrum", "bandpass", "butter_band", "circular_peak", "circular_smooth",
+    "combined_envelope", "envelope_spectrum", "filtfilt", "parabolic_vertex",
+    "periodic_filtfilt", "squared_envelope", "synchronous_average", "welch_spectrum",
+    "window_of",
+]

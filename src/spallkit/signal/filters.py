@@ -1,0 +1,119 @@
+"""Zero-phase Butterworth band-pass filters with cached designs, and their exact periodic
+steady state."""
+
+from __future__ import annotations
+
+from functools import lru_cache
+
+import numpy as np
+import scipy.signal
+
+
+def bandpass(x: np.ndarray, sample_rate_hz: float, low_hz: float, high_hz: float, *,
+             order: int = 4, periodic: bool = False) -> np.ndarray:
+    """Zero-phase Butterworth band-pass of a 1-D signal (no delay, so event times stay put).
+
+    Parameters
+    ----------
+    x : ndarray, shape (n,) or (channels, n)
+    sample_rate_hz : float
+    low_hz, high_hz : float
+        Pass band; ``high_hz`` is capped at 95 % of Nyquist.
+    order : int
+        Order of the Butterworth prototype (the forward-backward pass doubles it).
+    periodic : bool
+        ``x`` is one period of a periodic signal: its steady state
+        (:func:`periodic_filtfilt`).
+
+    Returns
+    -------
+    ndarray, the shape of ``x``
+        ``scipy.signal.sosfiltfilt`` of the design along the last axis, with its initial
+        conditions cached.
+
+    Examples
+    --------
+    >>> fs = 8192.0
+    >>> t = np.arange(8192) / fs
+    >>> y = bandpass(np.sin(2 * np.pi * 50 * t) + np.sin(2 * np.pi * 1000 * t), fs, 500, 2000)
+    >>> bool(np.allclose(y[1000:-1000], np.sin(2 * np.pi * 1000 * t)[1000:-1000], atol=0.01))
+    True
+    """
+    high = min(high_hz, 0.95 * 0.5 * sample_rate_hz)
+    if periodic:
+        return periodic_filtfilt(order, low_hz, high, sample_rate_hz, x)
+    return filtfilt(butter_band(order, low_hz, high, sample_rate_hz), x)
+
+
+
+@lru_cache(maxsize=64)  # an estimate filters hundreds of synthetic records alike
+def butter_band(order: int, low_hz: float, high_hz: float, sample_rate_hz: float):
+    """Butterworth band-pass ``(sos, zi)``: the design and its steady-state initial
+    conditions (``scipy.signal.sosfilt_zi``), computed once per band and rate."""
+    sos = scipy.signal.butter(order, [low_hz, high_hz], btype="band", fs=sample_rate_hz,
+                              output="sos")
+    return sos, scipy.signal.sosfilt_zi(sos)
+
+
+
+def filtfilt(design, x: np.ndarray) -> np.ndarray:
+    """``scipy.signal.sosfiltfilt(sos, x)`` (odd padding of three filter lengths) along the
+    last axis of ``x`` (a signal, or channels as rows) for a :func:`butter_band` design.
+
+    Why not scipy itself: it recomputes the initial conditions on every call, a tenth of
+    an estimate's time. Tested equal to scipy."""
+    sos, zi = design
+    ntaps = 2 * sos.shape[0] + 1 - min(int((sos[:, 2] == 0).sum()),
+                                       int((sos[:, 5] == 0).sum()))
+    n = x.shape[-1]
+    edge = min(3 * ntaps, n - 1)
+    ext = np.concatenate([2 * x[..., :1] - x[..., edge:0:-1], x,
+                          2 * x[..., -1:] - x[..., -2:-edge - 2:-1]], axis=-1)
+    # rows (channels) at once: sosfilt filters each row as it would filter it alone
+    lead = (slice(None),) + (None,) * (x.ndim - 1)
+    y, _ = scipy.signal.sosfilt(sos, ext, axis=-1, zi=zi[lead] * ext[..., 0][None, ..., None])
+    y = y[..., ::-1]
+    y, _ = scipy.signal.sosfilt(sos, y, axis=-1, zi=zi[lead] * y[..., 0][None, ..., None])
+    return y[..., ::-1][..., edge:ext.shape[-1] - edge]
+
+
+
+@lru_cache(maxsize=64)
+def _periodic_gain(order: int, low_hz: float, high_hz: float, sample_rate_hz: float,
+                   n: int) -> np.ndarray:
+    """``|H|^2`` of a :func:`butter_band` design at the DFT bins of an ``n``-sample period
+    (read-only: cached)."""
+    sos, _ = butter_band(order, low_hz, high_hz, sample_rate_hz)
+    _, h = scipy.signal.freqz_sos(sos, worN=np.fft.rfftfreq(n, 1.0 / sample_rate_hz),
+                                  fs=sample_rate_hz)
+    gain = np.abs(h) ** 2
+    gain.setflags(write=False)  # shared by every call with this design and length
+    return gain
+
+
+
+def periodic_filtfilt(order: int, low_hz: float, high_hz: float, sample_rate_hz: float,
+                      x: np.ndarray) -> np.ndarray:
+    """What :func:`filtfilt` with ``butter_band(order, low_hz, high_hz, sample_rate_hz)``
+    gives far from the ends of an endless repetition of ``x`` (one period along the last
+    axis): the periodic steady state, exactly.
+
+    An LTI filter's steady response to a periodic input multiplies each harmonic by the
+    filter's frequency response there, and the forward-backward pass by its squared
+    magnitude; the DFT of one period holds the harmonics (the discrete Fourier series:
+    A. V. Oppenheim and R. W. Schafer, *Discrete-Time Signal Processing*, 3rd ed.,
+    Secs. 8.1 to 8.3). One period costs a few FFTs of its
+    length instead of two recursive passes over a long tiled record, and has no filter
+    edges.
+
+    Examples
+    --------
+    >>> fs, m = 8192.0, 128
+    >>> x = np.sin(2 * np.pi * 5 * np.arange(m) / m) + np.sin(2 * np.pi * 40 * np.arange(m) / m)
+    >>> y = periodic_filtfilt(4, 2000.0, 3000.0, fs, x)  # harmonic 40 is 2560 Hz
+    >>> bool(np.allclose(y, np.sin(2 * np.pi * 40 * np.arange(m) / m), atol=1e-3))
+    True
+    """
+    n = x.shape[-1]
+    gain = _periodic_gain(order, low_hz, high_hz, sample_rate_hz, n)
+    return np.fft.irfft(np.fft.rfft(x, axis=-1) * gain, n, axis=-1)
