@@ -42,12 +42,17 @@ class Signal:
     ay: np.ndarray | None = None
     #: magnitude (m/s^2) at which the recording's integer format clips, if it has one
     full_scale: float | None = None
+    #: a tachometer channel (pulses, any unit) sampled with the accelerations, if recorded
+    tacho: np.ndarray | None = None
 
     def __post_init__(self) -> None:
         if self.ax is None and self.ay is None:
             raise SignalError("the signal has no channel: give ax, ay or both")
         if not self.sample_rate_hz > 0:
             raise SignalError(f"sample rate {self.sample_rate_hz!r} Hz must be > 0")
+        if self.tacho is not None and np.shape(self.tacho) != (self.n_samples,):
+            raise SignalError(f"the tachometer channel has {np.size(self.tacho)} samples, the "
+                              f"accelerations {self.n_samples}: record them together")
 
     @property
     def channels(self) -> list[np.ndarray | None]:
