@@ -136,7 +136,8 @@ def fault_check(env: np.ndarray, sample_rate_hz: float, *, f_bpo_hz: float, f_bp
     half a pass apart, the 2nd at a quarter, the 3rd at a sixth), never all of them.
     """
     st = settings
-    freq, spec = envelope_spectrum(env, sample_rate_hz)
+    es = envelope_spectrum(env, sample_rate_hz)
+    freq, spec = es.frequency_hz, es.psd
     ref_band = (freq > 0.3 * f_bpo_hz) & (freq < 6.0 * max(f_bpo_hz, f_bpi_hz))
     floor = float(np.median(spec[ref_band])) if ref_band.any() else float(np.median(spec))
     floor = max(floor, 1e-300)

@@ -65,8 +65,72 @@ class Bearing:
     @property
     def cage_ratio(self) -> float:
         """``w_c / w_s = (1 - R_b cos(alpha) / R_p) / 2`` (Eq. 2)."""
-        return 0.5 * (1.0 - self.ball_radius_m * math.cos(self.contact_angle_rad)
-                      / self.pitch_radius_m)
+        return cage_ratio(self.ball_radius_m, self.pitch_radius_m, self.contact_angle_rad)
+
+    @property
+    def geometry(self) -> BearingGeometry:
+        """The kinematic geometry alone (what fault frequencies need)."""
+        return BearingGeometry(self.n_balls, 2.0 * self.ball_radius_m,
+                               2.0 * self.pitch_radius_m, self.contact_angle_rad)
+
+
+def cage_ratio(ball_radius_m: float, pitch_radius_m: float, contact_angle_rad: float) -> float:
+    """``w_c / w_s = (1 - R_b cos(alpha) / R_p) / 2`` (Eq. 2), the cage's share of the shaft
+    speed with the outer ring fixed."""
+    return 0.5 * (1.0 - ball_radius_m * math.cos(contact_angle_rad) / pitch_radius_m)
+
+
+@dataclass(frozen=True)
+class BearingGeometry:
+    """The kinematic geometry of a rolling-element bearing, as catalogues give it.
+
+    All that its defect frequencies depend on (Eq. 2 and the classical ball-pass and
+    ball-spin relations): no clearance, stiffness or load. Diameters, as in a catalogue.
+
+    Parameters
+    ----------
+    n_balls : int
+        Number of rolling elements.
+    ball_diameter_m, pitch_diameter_m : float
+        Ball (roller) diameter ``d`` and pitch diameter ``D``, in metres.
+    contact_angle_rad : float
+        Contact angle, in [0, pi/2).
+
+    Examples
+    --------
+    >>> mfpt = BearingGeometry(8, 0.235 * 0.0254, 1.245 * 0.0254, 0.0)  # the MFPT rig
+    >>> f = characteristic_frequencies(mfpt, 25.0)  # published: 81.125 and 118.875 Hz
+    >>> round(f.bpfo_hz, 2), round(f.bpfi_hz, 2)
+    (81.12, 118.88)
+    """
+
+    n_balls: int
+    ball_diameter_m: float
+    pitch_diameter_m: float
+    contact_angle_rad: float = 0.0
+
+    def __post_init__(self) -> None:
+        if not (isinstance(self.n_balls, int | np.integer) and self.n_balls >= 3):
+            raise ValueError(f"n_balls = {self.n_balls!r}: a bearing has at least 3 balls")
+        if not 0.0 < self.ball_diameter_m < self.pitch_diameter_m:
+            raise ValueError(f"ball_diameter_m = {self.ball_diameter_m!r} must lie in (0, "
+                             f"pitch_diameter_m = {self.pitch_diameter_m!r})")
+        if not 0.0 <= self.contact_angle_rad < math.pi / 2:
+            raise ValueError(f"contact_angle_rad = {self.contact_angle_rad!r} must lie in "
+                             "[0, pi/2)")
+
+    @property
+    def ball_radius_m(self) -> float:
+        return 0.5 * self.ball_diameter_m
+
+    @property
+    def pitch_radius_m(self) -> float:
+        return 0.5 * self.pitch_diameter_m
+
+    @property
+    def cage_ratio(self) -> float:
+        """``w_c / w_s`` (Eq. 2)."""
+        return cage_ratio(self.ball_radius_m, self.pitch_radius_m, self.contact_angle_rad)
 
 
 @dataclass(frozen=True)
@@ -95,7 +159,7 @@ def cage_speed(bearing: Bearing, shaft_speed_rad_s: float) -> float:
 
 
 def characteristic_frequencies(
-    bearing: Bearing, shaft_speed_hz: float
+    bearing: Bearing | BearingGeometry, shaft_speed_hz: float
 ) -> CharacteristicFrequencies:
     """Shaft, cage (Eq. 2), ball-pass outer (Eq. 4), ball-pass inner and ball-spin frequencies.
 

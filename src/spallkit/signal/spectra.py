@@ -86,9 +86,24 @@ def _welch_frames(x: np.ndarray, fs: float, window: str, nperseg: int):
 
 
 
-def envelope_spectrum(env: np.ndarray, sample_rate_hz: float):
-    """``(frequency_hz, power)``: magnitude-squared spectrum of the de-meaned envelope,
-    Hann-windowed (the envelope analysis of rolling-element diagnostics)."""
+def envelope_spectrum(env: np.ndarray, sample_rate_hz: float, *, padding: int = 1
+                      ) -> Spectrum:
+    """Magnitude-squared spectrum of the de-meaned envelope, Hann-windowed (the envelope
+    analysis of rolling-element diagnostics; Randall & Antoni, MSSP 25 (2011) 485, Sec. 3.4).
+
+    ``psd`` holds ``|FFT(window x (env - mean))|^2`` (not scaled to a density: the envelope
+    analysis compares lines with their neighbours). ``padding`` zero-pads the windowed
+    envelope to that many times its length (finer bins, less scalloping). For an envelope
+    sampled at equal steps of shaft angle (``sample_rate_hz`` in samples per revolution)
+    the axis is in orders.
+
+    Examples
+    --------
+    >>> fs = 1000.0
+    >>> env = 1 + np.cos(2 * np.pi * 50 * np.arange(2000) / fs)
+    >>> float(envelope_spectrum(env, fs).band_peak_hz(10, 200))
+    50.0
+    """
     e = env - env.mean()
-    spec = np.abs(np.fft.rfft(e * np.hanning(e.size))) ** 2
-    return np.fft.rfftfreq(e.size, 1.0 / sample_rate_hz), spec
+    spec = np.abs(np.fft.rfft(e * np.hanning(e.size), n=padding * e.size)) ** 2
+    return Spectrum(np.fft.rfftfreq(padding * e.size, 1.0 / sample_rate_hz), spec)

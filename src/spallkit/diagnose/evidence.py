@@ -1,0 +1,203 @@
+"""Fault evidence in a squared envelope spectrum: harmonic combs with a stated false-alarm
+rate.
+
+A family (BPFO, BPFI, 2xBSF, FTF) is present when its lines together stand above the
+envelope spectrum's floor by more than noise reaches. The spectrum is divided by its
+running median, so that each bin of a noise-only envelope is an exponential variable of
+mean 1 (a periodogram bin of a Gaussian-like envelope is chi-squared with two degrees of
+freedom; Randall & Antoni, MSSP 25 (2011) 485, Sec. 3.4, for the squared envelope, and
+S. M. Kay, *Fundamentals of Statistical Signal Processing II: Detection Theory* (1998),
+Sec. 9.4, for the periodogram detector). The comb statistic is the sum of the normalised
+bins at a family's ``L`` lines, a Gamma(L, 1) variable under noise; it is scanned over the
+speed ratio ``r`` (the true fault order is the geometric one times ``r``: slip, and the
+speed error where the speed is the case file's), and the smallest tail probability found
+is multiplied by the number of independent positions scanned (Bonferroni), so the
+false-alarm rate stated is an upper bound. Shaft harmonics are discrete components, not
+bearing faults: where the speed is measured, lines that fall on them are left out.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import numpy as np
+import scipy.ndimage
+import scipy.special
+
+from ..signal.averaging import parabolic_vertex
+from .bands import PART, FaultOrders, _label, family_lines
+
+_LN2 = math.log(2.0)
+
+
+@dataclass(frozen=True)
+class Line:
+    """One line of a family as found: where it was expected, where it is, how strong."""
+
+    label: str
+    harmonic: int
+    sideband: int
+    expected_order: float  # at the comb's best speed ratio
+    order: float  # the spectrum's peak near it (sub-bin)
+    level_db: float  # above the local floor (the running median)
+    masked: bool  # on a shaft harmonic: left out of the statistic
+
+    def to_dict(self, shaft_speed_hz: float) -> dict:
+        return {"label": self.label, "harmonic": self.harmonic, "sideband": self.sideband,
+                "order": self.order, "frequency_hz": self.order * shaft_speed_hz,
+                "level_db": self.level_db, "counted": not self.masked}
+
+
+@dataclass(frozen=True)
+class FamilyEvidence:
+    """The evidence for one fault family in one envelope spectrum."""
+
+    family: str
+    expected_order: float  # the geometric fundamental
+    measured_order: float  # the fundamental at the best speed ratio, refined on the lines
+    ratio: float  # measured / expected
+    statistic: float  # the comb sum at the best ratio
+    n_lines: int  # lines counted there
+    trials: float  # independent ratios scanned (Bonferroni factor, before the tests')
+    p_value: float  # tail probability at the best ratio times ``trials`` (capped at 1)
+    detectable_db: float  # the level of each line of a comb that would just be significant
+    lines: tuple[Line, ...]
+    sidebands: bool  # the comb counted sidebands
+
+    @property
+    def part(self) -> str:
+        return PART[self.family]
+
+    def strength_db(self) -> float:
+        """Mean level of the counted lines above the floor (for "which is stronger")."""
+        levels = [ln.level_db for ln in self.lines if not ln.masked]
+        return float(np.mean(levels)) if levels else float("-inf")
+
+
+@dataclass(frozen=True)
+class NormalisedSpectrum:
+    """An envelope spectrum on an order axis, divided by its floor."""
+
+    order: np.ndarray  # (n,) orders of the shaft speed, uniform from 0
+    power: np.ndarray  # (n,) the spectrum
+    floor: np.ndarray  # (n,) its running median
+    step: float  # order spacing of the bins
+    resolution: float  # 1 / revolutions: the spacing of independent bins
+
+    @property
+    def normalised(self) -> np.ndarray:
+        """Power over the floor's mean (an exponential of mean 1 where there is noise)."""
+        return self.power * _LN2 / self.floor
+
+
+def normalise(order: np.ndarray, power: np.ndarray, *, resolution: float,
+              window_orders: float) -> NormalisedSpectrum:
+    """Divide an envelope spectrum by its running median over ``window_orders``.
+
+    ``resolution`` is the order spacing of independent bins (one over the revolutions in
+    the record; finer bins come from zero padding).
+    """
+    step = float(order[1] - order[0])
+    width = max(int(round(window_orders / step)) | 1, 9)
+    floor = scipy.ndimage.median_filter(power, size=width, mode="nearest")
+    tiny = max(float(np.max(power)) * 1e-30, 1e-300)
+    return NormalisedSpectrum(order, power, np.maximum(floor, tiny), step, resolution)
+
+
+def comb_evidence(spec: NormalisedSpectrum, orders: FaultOrders, family: str, *,
+                  harmonics: int, sidebands: int, tolerance: float, shaft_mask_bins: float
+                  | None, tests: int, false_alarm: float) -> FamilyEvidence:
+    """Scan one family's comb over speed ratios ``1 +- tolerance``.
+
+    Parameters
+    ----------
+    spec : NormalisedSpectrum
+    orders : FaultOrders
+    family : str
+        ``"BPFO"``, ``"BPFI"``, ``"BSF"`` (the 2xBSF series) or ``"FTF"``.
+    harmonics, sidebands : int
+    tolerance : float
+        Largest relative difference between the geometric and the true fault order.
+    shaft_mask_bins : float or None
+        Lines within this many bins of a whole order are left out (None: none are).
+    tests : int
+        How many such tests the diagnosis makes in all; ``false_alarm / tests`` is this
+        one's share (for :attr:`FamilyEvidence.detectable_db`).
+    false_alarm : float
+
+    Returns
+    -------
+    FamilyEvidence
+    """
+    h, s, m = family_lines(orders, family, harmonics=harmonics, sidebands=sidebands)
+    pn = spec.normalised
+    top = m.max() * (1 + tolerance)
+    if top >= spec.order[-1]:
+        raise ValueError(f"the envelope spectrum reaches order {spec.order[-1]:.3g}, below "
+                         f"the {family} comb's top line at {top:.3g}")
+    # ratios close enough that the top line moves by at most half a bin between them
+    n_r = int(math.ceil(2 * tolerance * m.max() / (0.5 * spec.step))) + 1
+    r = np.linspace(1 - tolerance, 1 + tolerance, n_r)
+    pos = r[:, None] * m[None, :] / spec.step  # (n_r, L) in bins
+    idx = np.rint(pos).astype(int)
+    if shaft_mask_bins is not None:
+        whole = np.rint(r[:, None] * m[None, :])
+        masked = np.abs(r[:, None] * m[None, :] - whole) < shaft_mask_bins * spec.step
+        masked &= whole >= 1
+    else:
+        masked = np.zeros(idx.shape, bool)
+    counted = ~masked
+    stat = np.where(counted, pn[idx], 0.0).sum(axis=1)
+    n_lines = counted.sum(axis=1)
+    # log tail probability of Gamma(L, 1) at the sum (0 lines: probability 1)
+    with np.errstate(divide="ignore"):
+        logp = np.where(n_lines > 0, np.log(np.maximum(scipy.special.gammaincc(
+            np.maximum(n_lines, 1), stat), 1e-300)), 0.0)
+    best = int(np.argmin(logp))
+    trials = 2 * tolerance * m.max() / spec.resolution + 1
+    p = min(1.0, math.exp(float(logp[best])) * trials)
+    if p <= 1e-300 * trials:  # beyond double precision: the tail from its asymptote
+        p = 0.0
+    lines = _lines(spec, family, h, s, m * r[best], masked[best])
+    ratio = _refine(lines, m * r[best], float(r[best]), pn, spec)
+    L = int(max(n_lines[best], 1))
+    # the level of each of L equal lines that would just reach this test's share
+    share = false_alarm / (tests * trials)
+    need = float(scipy.special.gammainccinv(L, share))
+    detectable = 10 * math.log10(need / L / _LN2)
+    return FamilyEvidence(family, orders.fundamental(family),
+                          orders.fundamental(family) * ratio, ratio, float(stat[best]),
+                          int(n_lines[best]), float(trials), p, detectable, lines,
+                          bool(sidebands and orders.sideband_spacing(family) > 0))
+
+
+def _lines(spec, family, h, s, expected, masked) -> tuple[Line, ...]:
+    out = []
+    for hi, si, e, mk in zip(h, s, expected, masked, strict=True):
+        i = int(np.rint(e / spec.step))
+        j = i - 1 + int(np.argmax(spec.power[i - 1:i + 2]))  # the peak beside it
+        level = 10 * math.log10(spec.power[j] / spec.floor[j])
+        at = j * spec.step
+        if 0 < j < spec.power.size - 1:
+            y = np.log(np.maximum(spec.power[j - 1:j + 2], 1e-300))
+            xv, curv = parabolic_vertex((-1.0, 0.0, 1.0), y)
+            if curv < 0 and abs(xv) <= 1:
+                at = (j + xv) * spec.step
+        out.append(Line(_label(family, int(hi), int(si)), int(hi), int(si), float(e),
+                        float(at), float(level), bool(mk)))
+    return tuple(out)
+
+
+def _refine(lines, expected, ratio, pn, spec) -> float:
+    """The speed ratio from the counted lines that stand clear of the floor: the weighted
+    least-squares fit of their positions to ``ratio`` times their geometric orders."""
+    num = den = 0.0
+    base = expected / ratio
+    for ln, m in zip(lines, base, strict=True):
+        w = 10 ** (ln.level_db / 10)
+        if ln.masked or ln.level_db < 6.0 or abs(ln.order - ln.expected_order) > 1.5 * spec.step:
+            continue
+        num += w * ln.order * m
+        den += w * m * m
+    return num / den if den > 0 else ratio

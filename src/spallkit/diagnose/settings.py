@@ -1,0 +1,66 @@
+"""Every threshold of the diagnosis, named, with its reason and how it was set.
+
+As in :mod:`spallkit.estimator.settings`, each number is marked:
+
+* **physics**: follows from bearing kinematics or from the record (slip, resolution);
+* **signal**: a standard choice of the field's signal processing (false-alarm rate,
+  harmonics counted, kurtogram depth);
+* **tuned**: set on the tuning stream of ``benchmarks/bench_diagnose.py`` (and the three
+  MFPT development records), never on the evaluation stream or the held-out records.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+
+@dataclass(frozen=True)
+class DiagnoseSettings:
+    """The diagnosis's thresholds (see the module docstring for the three kinds).
+
+    Examples
+    --------
+    >>> DiagnoseSettings(false_alarm=1e-4).false_alarm
+    0.0001
+    """
+
+    #: signal: probability that a record with no fault line is called faulty (all four
+    #: families, every band and comb tried, together: each test gets its Bonferroni share).
+    false_alarm: float = 1e-3
+    #: signal: harmonics of the fundamental counted in a family's comb (BPFO, BPFI, 2xBSF).
+    harmonics: int = 5
+    #: signal: harmonics of the cage frequency counted (its higher ones meet BPFO = N_b FTF).
+    cage_harmonics: int = 3
+    #: signal: sidebands on each side of a BPFI (shaft) or 2xBSF (cage) harmonic.
+    sidebands: int = 1
+    #: physics: a measured fault order may differ from the geometric one by this fraction
+    #: (rolling elements slip: 1-2 % is usual, Randall & Antoni 2011, Sec. 2.2).
+    slip_fraction: float = 0.02
+    #: physics: where the speed comes only from the case file, the true mean speed may
+    #: differ from it by this fraction too (an induction motor's slip under load).
+    case_speed_tolerance: float = 0.025
+    #: physics: the envelope-spectrum floor is the running median over this many orders.
+    floor_window_orders: float = 0.5
+    #: signal: lines within this many bins of a shaft harmonic are left out of a comb
+    #: where the speed is measured (shaft lines are discrete components, not faults).
+    shaft_mask_bins: float = 1.5
+    #: signal: the squared envelope spectrum is zero-padded by this factor (scalloping).
+    zero_padding: int = 2
+    #: signal: depth of the fast kurtogram (levels of the 1/3-binary tree).
+    kurtogram_levels: int = 7
+    #: physics: a demodulation band must be this many times as wide as the highest line
+    #: of the combs (the sidebands of the squared envelope must fit in it).
+    band_width_factor: float = 2.0
+    #: signal: the demodulation band stays below this fraction of the sample rate.
+    nyquist_fraction: float = 0.45
+    #: signal: a speed profile varying less than this (max/min - 1) is taken as constant
+    #: (no angular resampling).
+    constant_speed_fraction: float = 2e-3
+    #: tuned: a tracked speed is trusted when the order spectrum of the record at that
+    #: speed has a shaft line this many dB above its floor.
+    speed_check_db: float = 10.0
+    #: signal: fewest revolutions a record must hold (the cage line needs a few cycles).
+    min_revolutions: float = 10.0
+
+
+DEFAULT_SETTINGS = DiagnoseSettings()
