@@ -29,7 +29,7 @@ from annotated_types import Ge, Gt, Le, Lt
 from pydantic import BaseModel, ConfigDict, Field, ValidationError, model_validator
 
 from .errors import CaseFileError
-from .model.bearing import Bearing
+from .model.bearing import Bearing, BearingGeometry
 from .model.contact import reference_deflection
 from .model.defect import Defect, SquareDefect, TabulatedDefect
 from .model.params import (
@@ -441,6 +441,53 @@ def load_case(path: str | Path) -> Case:
     5e-07
     """
     return parse_case(load_toml(path), source=str(path))
+
+
+class _GeometryBearing(BearingTable):
+    """``[bearing]`` where only the geometry matters (diagnosis): stiffness optional."""
+
+    load_deflection_factor: Annotated[float, Ge(1e6), Le(1e13), Finite] | None = None
+
+
+class _SpeedOperating(_Table):
+    """``[operating]`` where only the nominal speed matters (diagnosis)."""
+
+    model_config = ConfigDict(extra="ignore", frozen=True, strict=True)
+    shaft_speed_hz: Annotated[float, Ge(0.01), Le(2000), Finite]
+
+
+class _GeometryCase(BaseModel):
+    """A case file read for its geometry and speed; other tables are not needed."""
+
+    model_config = ConfigDict(extra="ignore", frozen=True, strict=True)
+    bearing: _GeometryBearing
+    operating: _SpeedOperating
+
+
+def load_geometry(path: str | Path) -> tuple[BearingGeometry, float]:
+    r"""``(geometry, nominal shaft speed in Hz)`` from a case file that needs only
+    ``[bearing]`` (``n_balls``, ball and pitch radii or diameters, ``contact_angle_deg``)
+    and ``[operating] shaft_speed_hz``; any other table may be there too.
+
+    Examples
+    --------
+    >>> import pathlib, tempfile
+    >>> path = pathlib.Path(tempfile.mkdtemp()) / "mfpt.toml"
+    >>> _ = path.write_text("[bearing]\nn_balls = 8\nball_diameter_mm = 5.969\n"
+    ...                     "pitch_diameter_mm = 31.623\n[operating]\nshaft_speed_hz = 25.0\n")
+    >>> g, f = load_geometry(path)
+    >>> g.n_balls, round(g.ball_diameter_m * 1e3, 3), f
+    (8, 5.969, 25.0)
+    """
+    data = load_toml(path)
+    try:
+        case = _GeometryCase.model_validate(data)
+    except ValidationError as exc:
+        raise CaseFileError(describe_error(exc, model=_GeometryCase, source=str(path),
+                                           wording=_WORDING)) from None
+    b = case.bearing
+    return (BearingGeometry(b.n_balls, 2.0 * b.ball_mm * MM, 2.0 * b.pitch_mm * MM,
+                            b.contact_angle_deg * DEG), case.operating.shaft_speed_hz)
 
 
 def paper_case_text() -> str:

@@ -22,6 +22,7 @@ from .console import Table, _state, err, out, run
 from .console import emit as _emit
 from .console import print_calibration as _print_calibration
 from .console import print_case as _print_case
+from .console import print_diagnosis as _print_diagnosis
 from .console import print_estimate as _print_estimate
 from .console import print_fleet as _print_fleet
 from .console import print_modes as _print_modes
@@ -275,6 +276,78 @@ def estimate(
         _emit(json.dumps(result.to_dict(), indent=2, default=float) + "\n")
         return
     _print_estimate(result)
+
+
+@app.command()
+def diagnose(
+    signal_file: Annotated[Path, typer.Argument(help="Recording, read like estimate's.",
+                                                show_default=False)],
+    case_file: Annotated[Path, typer.Option("--case", help="Case file: [bearing] geometry and "
+                                            "[operating] shaft_speed_hz (nominal) suffice.",
+                                            show_default=False)],
+    tacho: Annotated[str | None, typer.Option(
+        "--tacho", metavar="COLUMN", help="Tachometer column (name or number): order "
+        "tracking from its pulses.")] = None,
+    pulses_per_rev: Annotated[int, typer.Option(
+        "--pulses-per-rev", min=1, max=100_000, metavar="N",
+        help="Tachometer pulses per shaft revolution.")] = 1,
+    shaft_hz: Annotated[float | None, typer.Option(
+        "--shaft-hz", parser=_number(0.01, 2000.0, unit="Hz"), metavar="HZ",
+        help="Nominal shaft speed [default: the case file's].")] = None,
+    channel: Annotated[str | None, typer.Option(
+        "--channel", help="The channel to analyse: a column name or number, or a mapping "
+        "like estimate's ('ay=X097_DE_time').")] = None,
+    sample_rate: SampleRateOpt = None,
+    calibration: CalibrationOpt = None,
+    false_alarm: Annotated[float, typer.Option(
+        "--false-alarm", parser=_number(1e-9, 0.5), metavar="P",
+        help="False-alarm rate of the whole diagnosis.")] = 1e-3,
+    as_json: Annotated[bool, typer.Option("--json", help="Print one JSON object.")] = False,
+    report_file: Annotated[Path | None, typer.Option(
+        "--report", help="Write a self-contained HTML report.")] = None,
+    plot_file: Annotated[Path | None, typer.Option(
+        "--plot", help="Draw the spectrum, kurtogram, envelope spectrum and speed (.png, "
+        ".svg or .pdf).")] = None,
+    force: Annotated[bool, typer.Option("--force", help="Overwrite an existing --report or "
+                                        "--plot.")] = False,
+) -> None:
+    """Which part of a bearing is failing (outer race, inner race, ball, cage or none), at
+    what speed: envelope analysis with a stated false-alarm rate."""
+    from .casefile import load_geometry
+    from .estimator.recording import read_signal
+    from .files import check_output_file
+
+    if report_file is not None:
+        check_output_file(report_file, force=force, option="--report", suffixes=(".html",))
+    if plot_file is not None:
+        check_output_file(plot_file, force=force, option="--plot",
+                          suffixes=(".png", ".svg", ".pdf"))
+    geometry, nominal = load_geometry(case_file)
+    if shaft_hz is not None:
+        nominal = shaft_hz
+    mapping = channel if channel is None or "=" in channel else f"ay={channel}"
+    signal = read_signal(signal_file, sample_rate_hz=sample_rate, channel=mapping,
+                         calibration=calibration, tacho=tacho)
+    from .diagnose import DiagnoseSettings
+    from .diagnose import diagnose as run_diagnosis
+
+    result = run_diagnosis(signal, geometry, shaft_speed_hz=nominal,
+                           pulses_per_rev=pulses_per_rev if tacho is not None else None,
+                           settings=DiagnoseSettings(false_alarm=false_alarm))
+    if report_file is not None:
+        from .diagnose.report import write_report
+
+        write_report(report_file, result, source=str(signal_file))
+    if plot_file is not None:
+        from .files import atomic_write
+
+        fig = result.plot_report()
+        with atomic_write(plot_file) as tmp:
+            fig.savefig(tmp, format=plot_file.suffix.lstrip(".").lower(), dpi=110)
+    if as_json:
+        _emit(json.dumps(result.to_dict(), indent=2, default=float) + "\n")
+        return
+    _print_diagnosis(result)
 
 
 def _read_case(case_file: Path):

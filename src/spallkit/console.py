@@ -319,6 +319,23 @@ def print_estimate(result) -> None:
     wide().print(table)
 
 
+def print_diagnosis(result) -> None:
+    """The text answer of ``spallkit diagnose``: the verdict, then the evidence."""
+    out.print(result.message, highlight=False, markup=False)
+    d = result.to_dict()
+    table = Table("family", "part", "expected Hz", "measured Hz", "lines", "mean dB",
+                  "p-value", "detectable dB", "significant",
+                  title=f"evidence (false-alarm rate {result.false_alarm:g}, "
+                  f"{result.tests} tests; band {d['band_hz']['low']:.0f}-"
+                  f"{d['band_hz']['high']:.0f} Hz)")
+    for fam, c in d["components"].items():
+        table.add_row(fam, c["part"], f"{c['expected_hz']:.2f}", f"{c['measured_hz']:.2f}",
+                      str(c["lines_counted"]), f"{c['mean_line_level_db']:.1f}",
+                      f"{c['p_value']:.2g}", f"{c['detectable_line_db']:.1f}",
+                      "yes" if c["significant"] else "no")
+    wide().print(table)
+
+
 def print_calibration(result, out_file) -> None:
     """The text answer of ``spallkit calibrate``: parameters, modes, verdict."""
     out.print(result.message + f"; wrote {out_file}", highlight=False, markup=False)

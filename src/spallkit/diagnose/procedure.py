@@ -1,0 +1,229 @@
+"""The diagnosis of one record: which part of the bearing is failing, at what speed.
+
+The accepted procedure (Randall & Antoni, MSSP 25 (2011) 485, Sec. 5 and Fig. 26):
+
+1. the shaft speed: from a tachometer channel, else tracked in the signal (a ridge that
+   follows the shaft harmonics near the nominal speed), else the case file's nominal;
+2. cepstral pre-whitening (Borghesani et al., MSSP 36 (2013) 370), which removes the
+   discrete components (shaft, gear mesh) and the transfer path's colour at once, and
+   works at variable speed;
+3. the demodulation band by the fast kurtogram of the whitened signal (Antoni, MSSP 21
+   (2007) 108), beside the whole whitened band (a record's non-periodic transients can win
+   the kurtogram; both are tried, and the false-alarm rate pays for the two);
+4. the squared envelope of the band (frequency-domain method) and its spectrum, over
+   shaft angle where the speed varies (order tracking: angular resampling of the envelope);
+5. the fault families' combs (:mod:`spallkit.diagnose.evidence`), and the verdict.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import scipy.fft
+
+from ..errors import SignalError
+from ..model.bearing import Bearing, BearingGeometry
+from ..signal.cepstrum import cepstral_prewhiten
+from ..signal.envelope import band_squared_envelope
+from ..signal.kurtogram import fast_kurtogram
+from ..signal.order import angular_resample, tacho_pulses
+from ..signal.spectra import envelope_spectrum
+from ..signal.speed import SpeedProfile, track_speed
+from .bands import FAMILIES, family_lines, fault_orders
+from .evidence import comb_evidence, normalise
+from .result import BandChoice, DiagnosisResult, EnvelopeView, verdict
+from .settings import DEFAULT_SETTINGS, DiagnoseSettings
+
+
+def diagnose(signal, bearing: BearingGeometry | Bearing, *, shaft_speed_hz: float,
+             pulses_per_rev: int | None = None, channel: str | None = None,
+             settings: DiagnoseSettings = DEFAULT_SETTINGS) -> DiagnosisResult:
+    """Which part of a bearing is failing, from one vibration record.
+
+    Parameters
+    ----------
+    signal : spallkit.Signal
+        The record (m/s^2); its ``tacho`` channel, if present and ``pulses_per_rev`` is
+        given, sets the speed.
+    bearing : BearingGeometry or Bearing
+        The geometry (ball count, ball and pitch diameters, contact angle).
+    shaft_speed_hz : float
+        The nominal shaft speed; the true one may differ by a few percent.
+    pulses_per_rev : int, optional
+        Tachometer pulses per shaft revolution (use the tacho channel).
+    channel : {"ax", "ay"}, optional
+        The channel to analyse; default ``ay`` where present, else ``ax``.
+    settings : DiagnoseSettings
+
+    Returns
+    -------
+    DiagnosisResult
+        ``fault`` is ``"outer race"``, ``"inner race"``, ``"ball"``, ``"cage"`` or
+        ``"none"``, with the evidence of every family and the false-alarm rate.
+
+    Raises
+    ------
+    SignalError
+        A record too short for the lowest fault order, a sample rate below the fault
+        band, non-finite or constant samples, a tachometer channel without pulses.
+
+    Examples
+    --------
+    >>> from spallkit import Signal
+    >>> from spallkit.testing import textbook_record  # doctest: +SKIP
+    """
+    geometry = bearing.geometry if isinstance(bearing, Bearing) else bearing
+    st = settings
+    if not (math.isfinite(shaft_speed_hz) and shaft_speed_hz > 0):
+        raise SignalError(f"shaft speed {shaft_speed_hz!r} Hz: give a positive speed")
+    x, which = _channel(signal, channel)
+    fs = float(signal.sample_rate_hz)
+    orders = fault_orders(geometry)
+    duration = x.size / fs
+    _check_record(x, fs, duration, orders, shaft_speed_hz, st)
+
+    profile = _speed(signal, x, fs, shaft_speed_hz, pulses_per_rev, orders, st)
+    measured = profile.source != "case"
+    tolerance = st.slip_fraction + (0.0 if measured else st.case_speed_tolerance)
+    top_order = _top_order(orders, st) * (1 + tolerance)
+    top_hz = top_order * profile.max_hz
+    need_width = st.band_width_factor * top_hz
+    nyq = 0.5 * fs
+    band_top = st.nyquist_fraction * fs
+    if band_top - top_hz < need_width:
+        raise SignalError(
+            f"the sample rate {fs:.6g} Hz is too low for the fault bands: the envelope "
+            f"lines reach {top_hz:.4g} Hz and need a demodulation band {need_width:.4g} Hz "
+            f"wide above them, below {band_top:.4g} Hz; record at >= "
+            f"{(top_hz + need_width) / st.nyquist_fraction:.4g} Hz")
+
+    white = cepstral_prewhiten(x - x.mean())
+    level = max(1, min(st.kurtogram_levels, int(math.floor(math.log2(nyq / need_width)))))
+    kg = fast_kurtogram(white, fs, max_level=min(level, int(math.log2(x.size)) - 7),
+                        min_frequency_hz=top_hz, max_frequency_hz=band_top)
+    bands = [BandChoice(kg.band_hz, "fast kurtogram of the cepstrally pre-whitened signal "
+                        f"(Antoni 2007): kurtosis {kg.max_kurtosis:.2f}, level {kg.level:.1f}"),
+             BandChoice((top_hz, band_top), "the whole band of the cepstrally pre-whitened "
+                        "signal above the fault lines (Borghesani et al. 2013)")]
+    spectrum = scipy.fft.rfft(white)
+    n_models = {f: 2 if orders.sideband_spacing(f) > 0 and st.sidebands > 0 else 1
+                for f in FAMILIES}
+    tests = len(bands) * sum(n_models.values())
+    results = []
+    for band in bands:
+        env, env_rate = band_squared_envelope(spectrum, x.size, fs, band.band_hz,
+                                              max_frequency_hz=top_hz * 1.25)
+        view = _envelope_view(env, env_rate, profile, st)
+        spec = normalise(view.order, view.power, resolution=view.resolution,
+                         window_orders=st.floor_window_orders)
+        mask = st.shaft_mask_bins if measured else None
+        evidence = {}
+        for fam in FAMILIES:
+            harm = st.cage_harmonics if fam == "FTF" else st.harmonics
+            tried = [comb_evidence(spec, orders, fam, harmonics=harm, sidebands=sb,
+                                   tolerance=tolerance, shaft_mask_bins=mask, tests=tests,
+                                   false_alarm=st.false_alarm)
+                     for sb in ((0, st.sidebands) if n_models[fam] == 2 else (0,))]
+            evidence[fam] = min(tried, key=lambda e: e.p_value)
+        results.append((band, view, spec, evidence))
+    # the band whose strongest family is most significant (every band's tests counted)
+    band, view, spec, evidence = min(results, key=lambda r: min(
+        e.p_value for e in r[3].values()))
+    return verdict(geometry=geometry, orders=orders, channel=which, profile=profile,
+                   nominal_hz=shaft_speed_hz, band=band, kurtogram=kg, view=view,
+                   spectrum=spec, evidence=evidence, tests=tests, settings=st,
+                   sample_rate_hz=fs, duration_s=duration, signal=x)
+
+
+def _channel(signal, channel: str | None) -> tuple[np.ndarray, str]:
+    if channel is None:
+        channel = "ay" if signal.ay is not None else "ax"
+    if channel not in ("ax", "ay"):
+        raise SignalError(f"unknown channel {channel!r}: give ax or ay")
+    x = signal.ay if channel == "ay" else signal.ax
+    if x is None:
+        raise SignalError(f"the record has no channel {channel}; it has "
+                          + ", ".join(c for c in ("ax", "ay") if getattr(signal, c) is not None))
+    return np.asarray(x, dtype=float), channel
+
+
+def _top_order(orders, st: DiagnoseSettings) -> float:
+    """The highest line of any family's comb, in orders."""
+    return max(family_lines(orders, f, harmonics=st.cage_harmonics if f == "FTF"
+                            else st.harmonics, sidebands=st.sidebands)[2].max()
+               for f in FAMILIES)
+
+
+def _check_record(x, fs, duration, orders, nominal_hz, st: DiagnoseSettings) -> None:
+    if x.size < 256:
+        raise SignalError(f"the record has {x.size} samples; diagnosis needs at least 256")
+    if not np.all(np.isfinite(x)):
+        raise SignalError("the record holds NaN or infinite samples; remove them or export "
+                          "the record again")
+    scale = float(np.max(np.abs(x)))
+    if scale == 0.0 or float(np.ptp(x)) <= 1e-12 * scale:
+        raise SignalError("the record is constant: no vibration to diagnose")
+    if scale > 1e150:
+        raise SignalError(f"samples reach {scale:.3g}: not an acceleration in m/s^2; check "
+                          "the unit (--calibration)")
+    # the cage line needs as many of its own cycles as the others need revolutions
+    need_s = st.min_revolutions / (orders.ftf * nominal_hz)
+    if duration < need_s:
+        raise SignalError(
+            f"the record lasts {duration:.3g} s, too short for the lowest fault order (the "
+            f"cage, {orders.ftf * nominal_hz:.3g} Hz): record at least {need_s:.3g} s")
+
+
+def _speed(signal, x, fs, nominal_hz, pulses_per_rev, orders, st) -> SpeedProfile:
+    """The speed profile, from the tachometer, the signal or the case (in that order)."""
+    if signal.tacho is not None and pulses_per_rev is not None:
+        try:
+            return tacho_pulses(np.asarray(signal.tacho, float), fs,
+                                pulses_per_rev=int(pulses_per_rev)).speed_profile()
+        except ValueError as exc:
+            raise SignalError(f"tachometer channel: {exc}") from None
+    try:
+        tracked = track_speed(x, fs, nominal_hz=nominal_hz, orders=(1.0, 2.0, 3.0))
+    except ValueError:
+        tracked = None
+    if tracked is not None and _confirmed(x, fs, tracked, st):
+        return tracked
+    n = 2
+    return SpeedProfile(np.linspace(0.0, x.size / fs, n), np.full(n, float(nominal_hz)),
+                        "case")
+
+
+def _confirmed(x, fs, profile: SpeedProfile, st: DiagnoseSettings) -> bool:
+    """Does the record, resampled at this speed, show a shaft line well above its floor?
+    (A ridge tracked through noise gives none.)"""
+    spr = 16  # orders up to 8 are enough to see the shaft harmonics
+    low = scipy.fft.rfft(x - x.mean())
+    cut = int(spr / 2.5 * profile.min_hz * x.size / fs)
+    xl = scipy.fft.irfft(low[:cut + 1], n=2 * cut) if 0 < cut < low.size else x
+    rate = fs * (2 * cut) / x.size if 0 < cut < low.size else fs
+    t = np.arange(xl.size) / rate
+    xa, _ = angular_resample(xl, rate, profile.revolutions_at(t), samples_per_rev=spr)
+    es = envelope_spectrum(xa, spr, padding=1)
+    order, p = es.frequency_hz, es.psd
+    floor = np.median(p[(order > 0.3) & (order < 0.45 * spr)])
+    peaks = [p[np.abs(order - k) <= 1.0 / (order.size * 2 / spr) * 1.5].max()
+             for k in (1, 2, 3)]
+    return 10 * math.log10(max(peaks) / floor) >= st.speed_check_db
+
+
+def _envelope_view(env, rate, profile: SpeedProfile, st: DiagnoseSettings) -> EnvelopeView:
+    """The squared envelope's spectrum on an order axis, over time or over shaft angle."""
+    duration = env.size / rate
+    spread = profile.max_hz / profile.min_hz - 1.0
+    if spread <= st.constant_speed_fraction:
+        mean = profile.mean_hz
+        es = envelope_spectrum(env, rate, padding=st.zero_padding)
+        return EnvelopeView(es.frequency_hz / mean, es.psd, 1.0 / (duration * mean),
+                            angular=False)
+    t = np.arange(env.size) / rate
+    revs = profile.revolutions_at(t)
+    spr = int(2 ** math.ceil(math.log2(rate / profile.max_hz)))
+    ea, grid = angular_resample(env, rate, revs, samples_per_rev=spr)
+    es = envelope_spectrum(ea, spr, padding=st.zero_padding)
+    return EnvelopeView(es.frequency_hz, es.psd, 1.0 / (grid[-1] - grid[0]), angular=True)
