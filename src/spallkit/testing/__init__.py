@@ -1,0 +1,30 @@
+"""Synthetic test data for spallkit's own tests and benchmarks (not used by the library).
+
+- :mod:`.bearing_signals`: textbook bearing vibration records (impulse trains at a fault's
+  characteristic order through structural resonances, with load-zone modulation, machine
+  tones, transients, noise, speed variation and a tachometer), and reproducible streams of
+  them.
+"""
+
+from .bearing_signals import (
+    EVALUATION_SEED,
+    FAULTS,
+    GEOMETRIES,
+    SPEED_PROFILES,
+    TUNING_SEED,
+    BearingGeometry,
+    RecordSpecError,
+    RecordStream,
+    RecordTruth,
+    Resonance,
+    StreamRanges,
+    TextbookRecord,
+    stream,
+    textbook_record,
+)
+
+__all__ = [
+    "EVALUATION_SEED", "FAULTS", "GEOMETRIES", "SPEED_PROFILES", "TUNING_SEED",
+    "BearingGeometry", "RecordSpecError", "RecordStream", "RecordTruth", "Resonance",
+    "StreamRanges", "TextbookRecord", "stream", "textbook_record",
+]
