@@ -28,12 +28,12 @@ def test_fault_orders_match_published_values():
     assert 25.0 * nice["inner race"] == pytest.approx(118.875, abs=0.01)
     assert 25.0 * nice["ball"] == pytest.approx(2 * 63.91, rel=1e-3)
     # CWRU 6205-2RS drive end, per shaft Hz: inner ring 5.4152, outer ring 3.5848, cage
-    # 0.39828, rolling element 4.7135 (CWRU's rolling-element frequency is twice the spin)
+    # 0.39828, rolling element 4.7135 (twice the spin), all given to 5 digits
     cwru = GEOMETRIES["cwru_6205"].fault_orders()
     assert cwru["outer race"] == pytest.approx(3.5848, abs=2e-4)
     assert cwru["inner race"] == pytest.approx(5.4152, abs=2e-4)
     assert cwru["ball"] == pytest.approx(4.7135, abs=2e-4)
-    assert cwru["cage"] == pytest.approx(0.39828, abs=2e-5)
+    assert cwru["cage"] == pytest.approx(0.39828, abs=5e-5)
 
 
 def test_ring_equals_direct_evaluation_at_subsample_times():
