@@ -38,6 +38,7 @@ from .settings import DEFAULT_SETTINGS, DiagnoseSettings
 
 def diagnose(signal, bearing: BearingGeometry | Bearing, *, shaft_speed_hz: float,
              pulses_per_rev: int | None = None, channel: str | None = None,
+             families: tuple[str, ...] = FAMILIES,
              settings: DiagnoseSettings = DEFAULT_SETTINGS) -> DiagnosisResult:
     """Which part of a bearing is failing, from one vibration record.
 
@@ -54,6 +55,9 @@ def diagnose(signal, bearing: BearingGeometry | Bearing, *, shaft_speed_hz: floa
         Tachometer pulses per shaft revolution (use the tacho channel).
     channel : {"ax", "ay"}, optional
         The channel to analyse; default ``ay`` where present, else ``ax``.
+    families : tuple of str
+        The families tested (default all four); leaving out ``"FTF"`` lets a record
+        shorter than ten cage revolutions be diagnosed for the others.
     settings : DiagnoseSettings
 
     Returns
@@ -81,12 +85,16 @@ def diagnose(signal, bearing: BearingGeometry | Bearing, *, shaft_speed_hz: floa
     fs = float(signal.sample_rate_hz)
     orders = fault_orders(geometry)
     duration = x.size / fs
-    _check_record(x, fs, duration, orders, shaft_speed_hz, st)
+    unknown = set(families) - set(FAMILIES)
+    if unknown or not families:
+        raise ValueError(f"families {sorted(unknown) or '()'}: use some of {FAMILIES}")
+    families = tuple(f for f in FAMILIES if f in families)
+    _check_record(x, fs, duration, orders, families, shaft_speed_hz, st)
 
     profile = _speed(signal, x, fs, shaft_speed_hz, pulses_per_rev, orders, st)
     measured = profile.source != "case"
     tolerance = st.slip_fraction + (0.0 if measured else st.case_speed_tolerance)
-    top_order = _top_order(orders, st) * (1 + tolerance)
+    top_order = _top_order(orders, families, st) * (1 + tolerance)
     top_hz = top_order * profile.max_hz
     need_width = st.band_width_factor * top_hz
     nyq = 0.5 * fs
@@ -108,7 +116,7 @@ def diagnose(signal, bearing: BearingGeometry | Bearing, *, shaft_speed_hz: floa
                         "signal above the fault lines (Borghesani et al. 2013)")]
     spectrum = scipy.fft.rfft(white)
     n_models = {f: 2 if orders.sideband_spacing(f) > 0 and st.sidebands > 0 else 1
-                for f in FAMILIES}
+                for f in families}
     tests = len(bands) * sum(n_models.values())
     results = []
     for band in bands:
@@ -119,7 +127,7 @@ def diagnose(signal, bearing: BearingGeometry | Bearing, *, shaft_speed_hz: floa
                          window_orders=st.floor_window_orders)
         mask = st.shaft_mask_bins if measured else None
         evidence = {}
-        for fam in FAMILIES:
+        for fam in families:
             harm = st.cage_harmonics if fam == "FTF" else st.harmonics
             tried = [comb_evidence(spec, orders, fam, harmonics=harm, sidebands=sb,
                                    tolerance=tolerance, shaft_mask_bins=mask, tests=tests,
@@ -148,14 +156,15 @@ def _channel(signal, channel: str | None) -> tuple[np.ndarray, str]:
     return np.asarray(x, dtype=float), channel
 
 
-def _top_order(orders, st: DiagnoseSettings) -> float:
-    """The highest line of any family's comb, in orders."""
+def _top_order(orders, families, st: DiagnoseSettings) -> float:
+    """The highest line of the families' combs, in orders."""
     return max(family_lines(orders, f, harmonics=st.cage_harmonics if f == "FTF"
                             else st.harmonics, sidebands=st.sidebands)[2].max()
-               for f in FAMILIES)
+               for f in families)
 
 
-def _check_record(x, fs, duration, orders, nominal_hz, st: DiagnoseSettings) -> None:
+def _check_record(x, fs, duration, orders, families, nominal_hz, st: DiagnoseSettings
+                  ) -> None:
     if x.size < 256:
         raise SignalError(f"the record has {x.size} samples; diagnosis needs at least 256")
     if not np.all(np.isfinite(x)):
@@ -167,12 +176,14 @@ def _check_record(x, fs, duration, orders, nominal_hz, st: DiagnoseSettings) -> 
     if scale > 1e150:
         raise SignalError(f"samples reach {scale:.3g}: not an acceleration in m/s^2; check "
                           "the unit (--calibration)")
-    # the cage line needs as many of its own cycles as the others need revolutions
-    need_s = st.min_revolutions / (orders.ftf * nominal_hz)
+    # the lowest line needs as many of its own cycles as a comb needs resolution
+    low = min(families, key=orders.fundamental)
+    f_low = orders.fundamental(low) * nominal_hz
+    need_s = st.min_revolutions / f_low
     if duration < need_s:
         raise SignalError(
-            f"the record lasts {duration:.3g} s, too short for the lowest fault order (the "
-            f"cage, {orders.ftf * nominal_hz:.3g} Hz): record at least {need_s:.3g} s")
+            f"the record lasts {duration:.3g} s, too short for the lowest fault order "
+            f"({low}, {f_low:.3g} Hz at the nominal speed): record at least {need_s:.3g} s")
 
 
 def _speed(signal, x, fs, nominal_hz, pulses_per_rev, orders, st) -> SpeedProfile:

@@ -11,7 +11,6 @@ import html
 import io
 from pathlib import Path
 
-from .bands import FAMILIES
 from .result import DiagnosisResult
 
 _CSS = """
@@ -46,8 +45,7 @@ def render(result: DiagnosisResult, *, source: str) -> str:
     sp = d["shaft_speed_hz"]
     fig = result.plot_report()
     rows = []
-    for fam in FAMILIES:
-        c = d["components"][fam]
+    for fam, c in d["components"].items():
         sig = " class='sig'" if c["significant"] else ""
         rows.append(
             f"<tr{sig}><td>{fam}</td><td>{html.escape(c['part'])}</td>"
@@ -59,8 +57,8 @@ def render(result: DiagnosisResult, *, source: str) -> str:
             f"<td class='num'>{c['detectable_line_db']:.1f}</td>"
             f"<td>{'yes' if c['significant'] else 'no'}</td></tr>")
     lines = []
-    for fam in FAMILIES:
-        for ln in d["components"][fam]["lines"]:
+    for c in d["components"].values():
+        for ln in c["lines"]:
             lines.append(f"<tr><td>{html.escape(ln['label'])}</td>"
                          f"<td class='num'>{ln['frequency_hz']:.2f}</td>"
                          f"<td class='num'>{ln['order']:.4f}</td>"

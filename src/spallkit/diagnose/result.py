@@ -77,8 +77,7 @@ class DiagnosisResult:
         """The ``--json`` contract (plain Python: floats, lists, dicts, None)."""
         sp = self.shaft_speed
         comps = {}
-        for fam in FAMILIES:
-            e = self.components[fam]
+        for fam, e in self.components.items():
             hz = sp.mean_hz
             comps[fam] = {
                 "part": e.part,
@@ -165,7 +164,7 @@ def verdict(*, geometry, orders, channel, profile, nominal_hz, band, kurtogram, 
             duration_s, signal) -> DiagnosisResult:
     """Name the fault from the families' evidence and say it in words."""
     alpha = settings.false_alarm
-    significant = tuple(sorted((f for f in FAMILIES if evidence[f].p_value < alpha),
+    significant = tuple(sorted((f for f in evidence if evidence[f].p_value < alpha),
                                key=lambda f: evidence[f].p_value))
     welch = welch_spectrum(signal - signal.mean(), sample_rate_hz=sample_rate_hz,
                            resolution_hz=max(sample_rate_hz / 4096, 1.0 / duration_s * 4))

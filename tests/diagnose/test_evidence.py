@@ -1,0 +1,82 @@
+"""The comb detector's false-alarm rate and power on spectra with known statistics."""
+
+import numpy as np
+import pytest
+
+from spallkit.diagnose import BearingGeometry, fault_orders
+from spallkit.diagnose.evidence import comb_evidence, normalise
+
+IN = 0.0254
+ORDERS = fault_orders(BearingGeometry(8, 0.235 * IN, 1.245 * IN))
+STEP = 0.005  # 100 revolutions, zero-padded twice
+
+
+def _noise(rng, n=8000):
+    order = np.arange(n) * STEP
+    # a noise periodogram: exponential bins on a smooth, sloping floor
+    floor = 1e-3 * (1 + 4 * np.exp(-order / 5))
+    return order, floor * rng.exponential(size=n)
+
+
+def _test(spec, fam, **kw):
+    args = dict(harmonics=5, sidebands=0, tolerance=0.02, shaft_mask_bins=None, tests=1,
+                false_alarm=1e-2)
+    args.update(kw)
+    return comb_evidence(spec, ORDERS, fam, **args)
+
+
+def test_false_alarm_rate_is_an_upper_bound():
+    # 400 noise-only spectra: the fraction called significant at alpha stays below alpha
+    # plus three binomial standard errors (Bonferroni makes it conservative)
+    rng = np.random.default_rng(7)
+    alpha, n = 0.05, 400
+    hits = 0
+    for _ in range(n):
+        order, power = _noise(rng)
+        spec = normalise(order, power, resolution=2 * STEP, window_orders=0.5)
+        hits += _test(spec, "BPFO").p_value < alpha
+    assert hits / n <= alpha + 3 * np.sqrt(alpha * (1 - alpha) / n)
+
+
+def test_planted_comb_is_found_at_its_order():
+    rng = np.random.default_rng(3)
+    order, power = _noise(rng)
+    true = ORDERS.bpfi * 1.011  # 1.1 % slip
+    for h in range(1, 6):
+        i = int(round(h * true / STEP))
+        power[i] += 0.03  # each line ~15 dB above the floor
+    spec = normalise(order, power, resolution=2 * STEP, window_orders=0.5)
+    e = _test(spec, "BPFI")
+    assert e.p_value < 1e-10
+    assert e.measured_order == pytest.approx(true, rel=2e-3)  # within a bin at the top
+    assert _test(spec, "BPFO").p_value > 1e-3  # another family stays quiet
+    assert all(ln.level_db > 10 for ln in e.lines)
+
+
+def test_shaft_harmonics_are_left_out_where_the_speed_is_measured():
+    rng = np.random.default_rng(5)
+    order, power = _noise(rng)
+    for k in range(1, 30):  # strong shaft harmonics, as discrete components give
+        power[int(round(k / STEP))] += 1.0
+    spec = normalise(order, power, resolution=2 * STEP, window_orders=0.5)
+    # a comb whose lines can all sit on whole orders (FTF x 5 / 2 = 1 for this bearing?)
+    e_masked = _test(spec, "BPFO", shaft_mask_bins=1.5, tolerance=0.1)
+    e_open = _test(spec, "BPFO", tolerance=0.1)
+    assert e_open.p_value <= e_masked.p_value
+
+
+def test_detectable_level_matches_the_threshold():
+    rng = np.random.default_rng(11)
+    order, power = _noise(rng)
+    spec = normalise(order, power, resolution=2 * STEP, window_orders=0.5)
+    e = _test(spec, "BPFO")
+    # lines 3 dB above the detectable level are found, 3 dB below are not (on average)
+    found = []
+    for offset_db in (-3.0, 3.0):
+        p = power.copy()
+        for h in range(1, 6):
+            i = int(round(h * ORDERS.bpfo / STEP))
+            p[i] = spec.floor[i] * 10 ** ((e.detectable_db + offset_db) / 10)
+        found.append(_test(normalise(order, p, resolution=2 * STEP, window_orders=0.5),
+                           "BPFO").p_value < 1e-2)
+    assert found == [False, True]
