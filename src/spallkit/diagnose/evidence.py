@@ -8,12 +8,18 @@ mean 1 (a periodogram bin of a Gaussian-like envelope is chi-squared with two de
 freedom; Randall & Antoni, MSSP 25 (2011) 485, Sec. 3.4, for the squared envelope, and
 S. M. Kay, *Fundamentals of Statistical Signal Processing II: Detection Theory* (1998),
 Sec. 9.4, for the periodogram detector). The comb statistic is the sum of the normalised
-bins at a family's ``L`` lines, a Gamma(L, 1) variable under noise; it is scanned over the
-speed ratio ``r`` (the true fault order is the geometric one times ``r``: slip, and the
-speed error where the speed is the case file's), and the smallest tail probability found
-is multiplied by the number of independent positions scanned (Bonferroni), so the
-false-alarm rate stated is an upper bound. Shaft harmonics are discrete components, not
-bearing faults: where the speed is measured, lines that fall on them are left out.
+bins at a family's ``L`` lines but the largest: one strong line that is no fault (mains
+interference, a line of another machine) then cannot make a comb, and "a single line is not
+a fault signature". Under noise it is the sum of the ``L - 1`` smallest of ``L`` unit
+exponentials, which by Renyi's representation of exponential order statistics (H. A.
+David and H. N. Nagaraja, *Order Statistics*, 3rd ed. (2003), Sec. 2.5) is a weighted sum
+of independent exponentials: a hypoexponential variable, whose tail is a matrix
+exponential of its phase-type generator. The statistic is scanned over the speed ratio
+``r`` (the true fault order is the geometric one times ``r``: slip, and the speed error
+where the speed is the case file's), and the smallest tail probability found is multiplied
+by the number of independent positions scanned (Bonferroni), so the false-alarm rate
+stated is an upper bound. Shaft harmonics are discrete components, not bearing faults:
+where the speed is measured, lines that fall on them are left out.
 """
 
 from __future__ import annotations
@@ -22,8 +28,9 @@ import math
 from dataclasses import dataclass
 
 import numpy as np
+import scipy.linalg
 import scipy.ndimage
-import scipy.special
+import scipy.optimize
 
 from ..signal.averaging import parabolic_vertex
 from .bands import PART, FaultOrders, _label, family_lines
@@ -57,7 +64,7 @@ class FamilyEvidence:
     expected_order: float  # the geometric fundamental
     measured_order: float  # the fundamental at the best speed ratio, refined on the lines
     ratio: float  # measured / expected
-    statistic: float  # the comb sum at the best ratio
+    statistic: float  # the comb sum at the best ratio (its strongest line left out)
     n_lines: int  # lines counted there
     trials: float  # independent ratios scanned (Bonferroni factor, before the tests')
     p_value: float  # tail probability at the best ratio times ``trials`` (capped at 1)
@@ -107,7 +114,9 @@ def normalise(order: np.ndarray, power: np.ndarray, *, resolution: float,
 
 def comb_evidence(spec: NormalisedSpectrum, orders: FaultOrders, family: str, *,
                   harmonics: int, sidebands: int, tolerance: float, shaft_mask_bins: float
-                  | None, tests: int, false_alarm: float) -> FamilyEvidence:
+                  | None, tests: int, false_alarm: float,
+                  exclude_orders: np.ndarray | None = None, exclude_bins: float = 1.5
+                  ) -> FamilyEvidence:
     """Scan one family's comb over speed ratios ``1 +- tolerance``.
 
     Parameters
@@ -122,9 +131,12 @@ def comb_evidence(spec: NormalisedSpectrum, orders: FaultOrders, family: str, *,
     shaft_mask_bins : float or None
         Lines within this many bins of a whole order are left out (None: none are).
     tests : int
-        How many such tests the diagnosis makes in all; ``false_alarm / tests`` is this
-        one's share (for :attr:`FamilyEvidence.detectable_db`).
+        How many such tests the diagnosis makes in all: the p-value is multiplied by it
+        (Bonferroni), and ``false_alarm / tests`` is this one's share.
     false_alarm : float
+    exclude_orders : ndarray, optional
+        Lines within ``exclude_bins`` of these orders are left out too (the lines of a
+        stronger family, explained by it).
 
     Returns
     -------
@@ -147,28 +159,33 @@ def comb_evidence(spec: NormalisedSpectrum, orders: FaultOrders, family: str, *,
         masked &= whole >= 1
     else:
         masked = np.zeros(idx.shape, bool)
+    if exclude_orders is not None and len(exclude_orders):
+        near = np.abs(pos[..., None] - np.asarray(exclude_orders)[None, None, :] / spec.step)
+        masked |= (near < exclude_bins).any(axis=-1)
     counted = ~masked
-    stat = np.where(counted, pn[idx], 0.0).sum(axis=1)
+    contrib = np.where(counted, pn[idx], 0.0)
+    stat = contrib.sum(axis=1) - contrib.max(axis=1)  # all lines but the strongest
     n_lines = counted.sum(axis=1)
-    # log tail probability of Gamma(L, 1) at the sum (0 lines: probability 1)
-    with np.errstate(divide="ignore"):
-        logp = np.where(n_lines > 0, np.log(np.maximum(scipy.special.gammaincc(
-            np.maximum(n_lines, 1), stat), 1e-300)), 0.0)
-    best = int(np.argmin(logp))
+    # the most significant ratio: for each number of lines counted, the largest statistic
+    logp, best = 0.0, int(np.argmax(stat))
+    for n in np.unique(n_lines[n_lines >= 2]):
+        rows = np.flatnonzero(n_lines == n)
+        i = int(rows[np.argmax(stat[rows])])
+        lp = log_trimmed_tail(float(stat[i]), int(n))
+        if lp < logp:
+            logp, best = lp, i
     trials = 2 * tolerance * m.max() / spec.resolution + 1
-    p = min(1.0, math.exp(float(logp[best])) * trials)
-    if p <= 1e-300 * trials:  # beyond double precision: the tail from its asymptote
-        p = 0.0
+    p = min(1.0, math.exp(logp) * trials * tests)
     lines = _lines(spec, family, h, s, m * r[best], masked[best])
     ratio = _refine(lines, m * r[best], float(r[best]), pn, spec)
-    L = int(max(n_lines[best], 1))
-    # the level of each of L equal lines that would just reach this test's share
+    n_best = int(n_lines[best])
+    # the level of each of the lines of a comb that would just reach this test's share
     share = false_alarm / (tests * trials)
-    need = float(scipy.special.gammainccinv(L, share))
-    detectable = 10 * math.log10(need / L / _LN2)
+    detectable = 10 * math.log10(trimmed_threshold(share, max(n_best, 2))
+                                 / (max(n_best, 2) - 1) / _LN2)
     return FamilyEvidence(family, orders.fundamental(family),
                           orders.fundamental(family) * ratio, ratio, float(stat[best]),
-                          int(n_lines[best]), float(trials), p, detectable, lines,
+                          n_best, float(trials), p, detectable, lines,
                           bool(sidebands and orders.sideband_spacing(family) > 0))
 
 
@@ -201,3 +218,42 @@ def _refine(lines, expected, ratio, pn, spec) -> float:
         num += w * ln.order * m
         den += w * m * m
     return num / den if den > 0 else ratio
+
+
+def _generator(n_lines: int) -> np.ndarray:
+    """Phase-type generator of the sum of the ``n - 1`` smallest of ``n`` unit exponentials:
+    the ``i``-th Renyi spacing ``Z_i / (n - i + 1)`` counted ``n - i`` times is an
+    exponential of rate ``(n - i + 1) / (n - i)``, passed through in turn."""
+    n = n_lines
+    rates = np.array([(n - i + 1) / (n - i) for i in range(1, n)])
+    return np.diag(-rates) + np.diag(rates[:-1], 1)
+
+
+def log_trimmed_tail(s: float, n_lines: int) -> float:
+    """``log P(S > s)`` for ``S`` the sum of the ``n_lines - 1`` smallest of ``n_lines``
+    independent unit exponentials.
+
+    Examples
+    --------
+    >>> rng = np.random.default_rng(0)
+    >>> z = np.sort(rng.exponential(size=(200000, 5)), axis=1)[:, :4].sum(axis=1)
+    >>> round(float(np.mean(z > 6.0)), 3), round(math.exp(log_trimmed_tail(6.0, 5)), 3)
+    (0.032, 0.032)
+    """
+    if n_lines < 2 or s <= 0:
+        return 0.0
+    g = _generator(n_lines)
+    # the tail falls like exp(-s * slowest rate): factor it out so nothing underflows
+    slow = float(np.min(-np.diag(g)))
+    tail = float(scipy.linalg.expm((g + slow * np.eye(g.shape[0])) * s)[0].sum())
+    return math.log(max(tail, 1e-300)) - slow * s
+
+
+def trimmed_threshold(probability: float, n_lines: int) -> float:
+    """The ``s`` with ``P(S > s) = probability`` (:func:`log_trimmed_tail`)."""
+    target = math.log(probability)
+    hi = 1.0
+    while log_trimmed_tail(hi, n_lines) > target:
+        hi *= 2.0
+    return float(scipy.optimize.brentq(lambda v: log_trimmed_tail(v, n_lines) - target,
+                                       0.0, hi, xtol=1e-6))

@@ -125,15 +125,9 @@ def diagnose(signal, bearing: BearingGeometry | Bearing, *, shaft_speed_hz: floa
         view = _envelope_view(env, env_rate, profile, st)
         spec = normalise(view.order, view.power, resolution=view.resolution,
                          window_orders=st.floor_window_orders)
-        mask = st.shaft_mask_bins if measured else None
-        evidence = {}
-        for fam in families:
-            harm = st.cage_harmonics if fam == "FTF" else st.harmonics
-            tried = [comb_evidence(spec, orders, fam, harmonics=harm, sidebands=sb,
-                                   tolerance=tolerance, shaft_mask_bins=mask, tests=tests,
-                                   false_alarm=st.false_alarm)
-                     for sb in ((0, st.sidebands) if n_models[fam] == 2 else (0,))]
-            evidence[fam] = min(tried, key=lambda e: e.p_value)
+        evidence = _band_evidence(spec, orders, families, n_models, tolerance=tolerance,
+                                  mask=st.shaft_mask_bins if measured else None,
+                                  tests=tests, st=st)
         results.append((band, view, spec, evidence))
     # the band whose strongest family is most significant (every band's tests counted)
     band, view, spec, evidence = min(results, key=lambda r: min(
@@ -142,6 +136,34 @@ def diagnose(signal, bearing: BearingGeometry | Bearing, *, shaft_speed_hz: floa
                    nominal_hz=shaft_speed_hz, band=band, kurtogram=kg, view=view,
                    spectrum=spec, evidence=evidence, tests=tests, settings=st,
                    sample_rate_hz=fs, duration_s=duration, signal=x)
+
+
+def _band_evidence(spec, orders, families, n_models, *, tolerance, mask, tests, st
+                   ) -> dict:
+    """Every family's comb in one envelope spectrum, the weaker ones explained away."""
+
+    def test(fam, exclude=None):
+        harm = st.cage_harmonics if fam == "FTF" else st.harmonics
+        tried = [comb_evidence(spec, orders, fam, harmonics=harm, sidebands=sb,
+                               tolerance=tolerance, shaft_mask_bins=mask, tests=tests,
+                               false_alarm=st.false_alarm, exclude_orders=exclude)
+                 for sb in ((0, st.sidebands) if n_models[fam] == 2 else (0,))]
+        return min(tried, key=lambda e: e.p_value)
+
+    evidence = {fam: test(fam) for fam in families}
+    # explaining away: the others are judged without the lines the strongest family
+    # accounts for (BPFI can sit near 1.5 BPFO, and its even harmonics on BPFO's)
+    top = min(evidence.values(), key=lambda e: e.p_value)
+    if top.p_value < st.false_alarm:
+        taken = _comb_orders(spec, top.measured_order)
+        evidence = {fam: e if fam == top.family else test(fam, taken)
+                    for fam, e in evidence.items()}
+    return evidence
+
+
+def _comb_orders(spec, fundamental: float) -> np.ndarray:
+    """Every harmonic of a fundamental within the spectrum (the lines it explains)."""
+    return fundamental * np.arange(1, int(spec.order[-1] / fundamental) + 1)
 
 
 def _channel(signal, channel: str | None) -> tuple[np.ndarray, str]:
