@@ -21,3 +21,6 @@ __all__ = [
     "periodic_filtfilt", "squared_envelope", "synchronous_average", "welch_spectrum",
     "window_of",
 ]
+from .kurtogram import Kurtogram, fast_kurtogram, spectral_kurtosis  # noqa: E402
+
+__all__ += ["Kurtogram", "fast_kurtogram", "spectral_kurtosis"]
