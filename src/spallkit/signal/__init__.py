@@ -24,3 +24,6 @@ __all__ = [
 from .kurtogram import Kurtogram, fast_kurtogram, spectral_kurtosis  # noqa: E402
 
 __all__ += ["Kurtogram", "fast_kurtogram", "spectral_kurtosis"]
+from .cepstrum import cepstral_prewhiten  # noqa: E402
+
+__all__ += ["cepstral_prewhiten"]
