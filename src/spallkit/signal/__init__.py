@@ -27,3 +27,7 @@ __all__ += ["Kurtogram", "fast_kurtogram", "spectral_kurtosis"]
 from .cepstrum import cepstral_prewhiten  # noqa: E402
 
 __all__ += ["cepstral_prewhiten"]
+from .order import TachoResult, angular_resample, tacho_pulses  # noqa: E402
+from .speed import SpeedProfile, track_speed  # noqa: E402
+
+__all__ += ["SpeedProfile", "TachoResult", "angular_resample", "tacho_pulses", "track_speed"]
