@@ -244,7 +244,8 @@ def run_mfpt(dev_only, sides):
     print(f"\nMFPT records ({'the 7 development records' if dev_only else 'all, held-out'}"
           "; dev = development record, tune = tuning allowed), NICE bearing, nominal speed")
     head = f"{'record':24s} {'role':9s} {'truth':18s}"
-    print(head + "".join(f" {s + ' verdict':>29s} {'ok':>3s} {'CPU s':>6s}" for s in active))
+    print(head + "".join(f" {s + ' verdict':>29s} {'off %':>6s} {'ok':>3s} {'CPU s':>6s}"
+                         for s in active))
     out, score = [], {s: [0, 0] for s in active}
     for r in recs:
         truth = MFPT_FAULT[r.kind]
@@ -263,7 +264,9 @@ def run_mfpt(dev_only, sides):
             score[side][0] += ok
             score[side][1] += 1
             freq = "" if v.fault_frequency_hz is None else f" {v.fault_frequency_hz:.2f}"
-            text += f" {v.fault + freq:>29s} {'yes' if ok else 'NO':>3s} {v.cpu_s:6.3f}"
+            off = ("" if v.fault_frequency_hz is None or f_true is None
+                   else f"{100.0 * (v.fault_frequency_hz / f_true - 1.0):+.2f}")
+            text += f" {v.fault + freq:>29s} {off:>6s} {'yes' if ok else 'NO':>3s} {v.cpu_s:6.3f}"
             row[side] = v.__dict__ | {"within_1_percent_and_right": bool(ok)}
         print(text)
         out.append(row)

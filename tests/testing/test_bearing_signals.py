@@ -127,6 +127,24 @@ def test_envelope_spectrum_of_an_inner_race_record_has_shaft_sidebands():
         assert p[near].max() > 10 * floor
 
 
+@pytest.mark.parametrize(("fault", "name"), [("ball", "cwru_6205"), ("cage", "mfpt_nice"),
+                                             ("ball", "angular_15deg")])
+def test_envelope_spectrum_has_a_line_at_the_ball_and_cage_fault_frequencies(fault, name):
+    rec = textbook_record(np.random.default_rng(7), fault=fault, sample_rate_hz=25600.0,
+                          duration_s=4.0, shaft_speed_hz=30.0, geometry=GEOMETRIES[name],
+                          snr_db=6.0, resonances=(Resonance(5000.0, 0.04, 1.0),),
+                          machine_to_bearing_db=10.0, n_transients=0)
+    f_fault = rec.truth.fault_frequency_hz
+    _, f, p = _envelope_peak(rec, 1.0, 2.0, (4000.0, 6000.0))
+    df = f[1] - f[0]
+    near = np.abs(f - f_fault) <= 1.5 * df
+    around = (np.abs(f - f_fault) > 3 * df) & (np.abs(f - f_fault) < 0.3 * f_fault)
+    assert p[near].max() > 10 * np.median(p[around])
+    if fault == "ball":  # modulated at the cage speed: FTF lines too
+        ftf = rec.truth.geometry.fault_orders()["cage"] * rec.truth.mean_shaft_speed_hz
+        assert p[np.abs(f - ftf) <= 1.5 * df].max() > 10 * np.median(p[around])
+
+
 def test_snr_and_machine_level_are_as_stated_and_parts_add_up():
     rec = textbook_record(np.random.default_rng(8), fault="ball", sample_rate_hz=12000.0,
                           duration_s=2.0, shaft_speed_hz=15.0, geometry=GEOMETRIES["cwru_6203"],

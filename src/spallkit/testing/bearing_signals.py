@@ -142,7 +142,7 @@ class RecordTruth:
     n_transients: int
     missing_pulses: tuple[int, ...]
     geometry: BearingGeometry
-    impact_times_s: np.ndarray = field(repr=False)
+    impact_times_s: np.ndarray = field(repr=False, compare=False)
 
     def to_dict(self) -> dict:
         d = {f.name: getattr(self, f.name) for f in fields(self)}
@@ -153,7 +153,7 @@ class RecordTruth:
         return d
 
 
-@dataclass(frozen=True)
+@dataclass(frozen=True, eq=False)  # arrays: compare records by their fields' values
 class TextbookRecord:
     """One synthetic vibration record and its truth.
 
