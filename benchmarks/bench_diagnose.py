@@ -278,11 +278,13 @@ def run_mfpt(dev_only, sides):
 def run_speed(sides, repeat):
     rng = np.random.default_rng(SEEDS["tuning"])
     rec = textbook_record(rng, fault="outer race", sample_rate_hz=51200.0, duration_s=4.0,
-                          shaft_speed_hz=30.0, geometry=GEOMETRIES["cwru_6205"], snr_db=0.0)
+                          shaft_speed_hz=30.0, geometry=GEOMETRIES["cwru_6205"], snr_db=6.0,
+                          n_transients=0)
     sig, tr = rec.to_signal(), rec.truth
     active = {k: v for k, v in sides.items() if v is not None}
     out = {}
-    print(f"\nspeed: one 4 s record at 51.2 kHz (outer race, constant speed), {repeat} runs "
+    print(f"\nspeed: one 4 s record at 51.2 kHz (outer race, constant speed, SNR 6 dB), "
+          f"{repeat} runs "
           "after one warm-up, in this process (CPU and wall time)")
     for side, fn in active.items():
         first = fn(sig, tr.geometry, tr.nominal_shaft_speed_hz, None)
