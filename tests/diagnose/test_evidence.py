@@ -8,7 +8,7 @@ from spallkit.diagnose.evidence import comb_evidence, normalise
 
 IN = 0.0254
 ORDERS = fault_orders(BearingGeometry(8, 0.235 * IN, 1.245 * IN))
-STEP = 0.005  # 100 revolutions, zero-padded twice
+STEP = 0.005  # 200 revolutions (each bin independent)
 
 
 def _noise(rng, n=8000):
@@ -33,7 +33,7 @@ def test_false_alarm_rate_is_an_upper_bound():
     hits = 0
     for _ in range(n):
         order, power = _noise(rng)
-        spec = normalise(order, power, resolution=2 * STEP, window_orders=0.5)
+        spec = normalise(order, power, resolution=STEP, window_orders=1.0)
         hits += _test(spec, "BPFO").p_value < alpha
     assert hits / n <= alpha + 3 * np.sqrt(alpha * (1 - alpha) / n)
 
@@ -45,7 +45,7 @@ def test_planted_comb_is_found_at_its_order():
     for h in range(1, 6):
         i = int(round(h * true / STEP))
         power[i] += 0.03  # each line ~15 dB above the floor
-    spec = normalise(order, power, resolution=2 * STEP, window_orders=0.5)
+    spec = normalise(order, power, resolution=STEP, window_orders=1.0)
     e = _test(spec, "BPFI")
     assert e.p_value < 1e-10
     assert e.measured_order == pytest.approx(true, rel=2e-3)  # within a bin at the top
@@ -58,7 +58,7 @@ def test_shaft_harmonics_are_left_out_where_the_speed_is_measured():
     order, power = _noise(rng)
     for k in range(1, 30):  # strong shaft harmonics, as discrete components give
         power[int(round(k / STEP))] += 1.0
-    spec = normalise(order, power, resolution=2 * STEP, window_orders=0.5)
+    spec = normalise(order, power, resolution=STEP, window_orders=1.0)
     # a comb whose lines can all sit on whole orders (FTF x 5 / 2 = 1 for this bearing?)
     e_masked = _test(spec, "BPFO", shaft_mask_bins=1.5, tolerance=0.1)
     e_open = _test(spec, "BPFO", tolerance=0.1)
@@ -68,7 +68,7 @@ def test_shaft_harmonics_are_left_out_where_the_speed_is_measured():
 def test_detectable_level_matches_the_threshold():
     rng = np.random.default_rng(11)
     order, power = _noise(rng)
-    spec = normalise(order, power, resolution=2 * STEP, window_orders=0.5)
+    spec = normalise(order, power, resolution=STEP, window_orders=1.0)
     e = _test(spec, "BPFO")
     # lines 3 dB above the detectable level are found, 3 dB below are not (on average)
     found = []
@@ -77,6 +77,6 @@ def test_detectable_level_matches_the_threshold():
         for h in range(1, 6):
             i = int(round(h * ORDERS.bpfo / STEP))
             p[i] = spec.floor[i] * 10 ** ((e.detectable_db + offset_db) / 10)
-        found.append(_test(normalise(order, p, resolution=2 * STEP, window_orders=0.5),
+        found.append(_test(normalise(order, p, resolution=STEP, window_orders=1.0),
                            "BPFO").p_value < 1e-2)
     assert found == [False, True]

@@ -26,11 +26,11 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass
+from functools import lru_cache
 
 import numpy as np
 import scipy.linalg
 import scipy.ndimage
-import scipy.optimize
 
 from ..signal.averaging import parabolic_vertex
 from .bands import PART, FaultOrders, _label, family_lines
@@ -66,7 +66,7 @@ class FamilyEvidence:
     ratio: float  # measured / expected
     statistic: float  # the comb sum at the best ratio (its strongest line left out)
     n_lines: int  # lines counted there
-    trials: float  # independent ratios scanned (Bonferroni factor, before the tests')
+    trials: float  # distinct bin sets scanned (Bonferroni factor, before the tests')
     p_value: float  # tail probability at the best ratio times ``trials`` (capped at 1)
     detectable_db: float  # the level of each line of a comb that would just be significant
     lines: tuple[Line, ...]
@@ -174,7 +174,9 @@ def comb_evidence(spec: NormalisedSpectrum, orders: FaultOrders, family: str, *,
         lp = log_trimmed_tail(float(stat[i]), int(n))
         if lp < logp:
             logp, best = lp, i
-    trials = 2 * tolerance * m.max() / spec.resolution + 1
+    # Bonferroni over the distinct sets of bins the scan visits (neighbours of a
+    # zero-padded spectrum are correlated, so this over-counts: the bound stays an upper one)
+    trials = float(len(np.unique(np.where(counted, idx, -1), axis=0)))
     p = min(1.0, math.exp(logp) * trials * tests)
     lines = _lines(spec, family, h, s, m * r[best], masked[best])
     ratio = _refine(lines, m * r[best], float(r[best]), pn, spec)
@@ -220,18 +222,44 @@ def _refine(lines, expected, ratio, pn, spec) -> float:
     return num / den if den > 0 else ratio
 
 
-def _generator(n_lines: int) -> np.ndarray:
-    """Phase-type generator of the sum of the ``n - 1`` smallest of ``n`` unit exponentials:
-    the ``i``-th Renyi spacing ``Z_i / (n - i + 1)`` counted ``n - i`` times is an
-    exponential of rate ``(n - i + 1) / (n - i)``, passed through in turn."""
+_TAIL_STEP = 0.02  # grid of the tables below, in units of the floor's mean
+_TAIL_TOP = 200.0  # beyond it the tail is its exact exponential asymptote
+
+
+def _generator(n_lines: int) -> tuple[np.ndarray, np.ndarray]:
+    """Phase-type generator and rates of the sum of the ``n - 1`` smallest of ``n`` unit
+    exponentials: the ``i``-th Renyi spacing ``Z_i / (n - i + 1)``, counted ``n - i``
+    times, is an exponential of rate ``(n - i + 1) / (n - i)``, passed through in turn."""
     n = n_lines
     rates = np.array([(n - i + 1) / (n - i) for i in range(1, n)])
-    return np.diag(-rates) + np.diag(rates[:-1], 1)
+    return np.diag(-rates) + np.diag(rates[:-1], 1), rates
 
 
-def log_trimmed_tail(s: float, n_lines: int) -> float:
+@lru_cache(maxsize=64)
+def _log_tail_table(n_lines: int) -> np.ndarray:
+    """``log P(S > s)`` on the grid ``s = 0, _TAIL_STEP, ..., _TAIL_TOP``: the matrix
+    exponential of one step, applied step after step (exp(G (s + h)) = exp(G h) exp(G s)),
+    with the slowest decay factored out so that nothing underflows."""
+    g, rates = _generator(n_lines)
+    slow = float(rates.min())
+    step = scipy.linalg.expm((g + slow * np.eye(g.shape[0])) * _TAIL_STEP)
+    n = int(round(_TAIL_TOP / _TAIL_STEP)) + 1
+    v = np.ones(g.shape[0])
+    out = np.empty(n)
+    log_scale = 0.0
+    for k in range(n):
+        out[k] = math.log(max(v[0], 1e-300)) + log_scale - slow * k * _TAIL_STEP
+        v = step @ v
+        if v[0] < 1e-100:  # keep the vector in range; its scale goes to the log
+            log_scale += math.log(v[0])
+            v = v / v[0]
+    out.setflags(write=False)
+    return out
+
+
+def log_trimmed_tail(s, n_lines: int):
     """``log P(S > s)`` for ``S`` the sum of the ``n_lines - 1`` smallest of ``n_lines``
-    independent unit exponentials.
+    independent unit exponentials (scalar or array ``s``).
 
     Examples
     --------
@@ -240,20 +268,25 @@ def log_trimmed_tail(s: float, n_lines: int) -> float:
     >>> round(float(np.mean(z > 6.0)), 3), round(math.exp(log_trimmed_tail(6.0, 5)), 3)
     (0.032, 0.032)
     """
-    if n_lines < 2 or s <= 0:
-        return 0.0
-    g = _generator(n_lines)
-    # the tail falls like exp(-s * slowest rate): factor it out so nothing underflows
-    slow = float(np.min(-np.diag(g)))
-    tail = float(scipy.linalg.expm((g + slow * np.eye(g.shape[0])) * s)[0].sum())
-    return math.log(max(tail, 1e-300)) - slow * s
+    s_arr = np.maximum(np.asarray(s, dtype=float), 0.0)
+    if n_lines < 2:
+        out = np.zeros_like(s_arr)
+    else:
+        table = _log_tail_table(int(n_lines))
+        grid_top = (table.size - 1) * _TAIL_STEP
+        _, rates = _generator(int(n_lines))
+        inside = np.interp(s_arr, np.arange(table.size) * _TAIL_STEP, table)
+        # past the grid: the slowest exponential alone (the others have died out)
+        out = np.where(s_arr > grid_top, table[-1] - rates.min() * (s_arr - grid_top),
+                       inside)
+    return float(out) if np.ndim(s) == 0 else out
 
 
 def trimmed_threshold(probability: float, n_lines: int) -> float:
     """The ``s`` with ``P(S > s) = probability`` (:func:`log_trimmed_tail`)."""
     target = math.log(probability)
-    hi = 1.0
-    while log_trimmed_tail(hi, n_lines) > target:
-        hi *= 2.0
-    return float(scipy.optimize.brentq(lambda v: log_trimmed_tail(v, n_lines) - target,
-                                       0.0, hi, xtol=1e-6))
+    table = _log_tail_table(int(n_lines))
+    if target >= table[-1]:
+        return float(np.interp(-target, -table, np.arange(table.size) * _TAIL_STEP))
+    _, rates = _generator(int(n_lines))
+    return (table.size - 1) * _TAIL_STEP + (table[-1] - target) / float(rates.min())

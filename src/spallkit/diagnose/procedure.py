@@ -122,9 +122,10 @@ def diagnose(signal, bearing: BearingGeometry | Bearing, *, shaft_speed_hz: floa
     for band in bands:
         env, env_rate = band_squared_envelope(spectrum, x.size, fs, band.band_hz,
                                               max_frequency_hz=top_hz * 1.25)
-        view = _envelope_view(env, env_rate, profile, st)
+        view = _envelope_view(env, env_rate, profile, 1.1 * top_order, st)
         spec = normalise(view.order, view.power, resolution=view.resolution,
-                         window_orders=st.floor_window_orders)
+                         window_orders=max(st.floor_window_orders,
+                                           st.floor_window_bins * view.resolution))
         evidence = _band_evidence(spec, orders, families, n_models, tolerance=tolerance,
                                   mask=st.shaft_mask_bins if measured else None,
                                   tests=tests, st=st)
@@ -245,7 +246,8 @@ def _confirmed(x, fs, profile: SpeedProfile, st: DiagnoseSettings) -> bool:
     return 10 * math.log10(max(peaks) / floor) >= st.speed_check_db
 
 
-def _envelope_view(env, rate, profile: SpeedProfile, st: DiagnoseSettings) -> EnvelopeView:
+def _envelope_view(env, rate, profile: SpeedProfile, env_top_order: float,
+                   st: DiagnoseSettings) -> EnvelopeView:
     """The squared envelope's spectrum on an order axis, over time or over shaft angle."""
     duration = env.size / rate
     spread = profile.max_hz / profile.min_hz - 1.0
@@ -256,7 +258,9 @@ def _envelope_view(env, rate, profile: SpeedProfile, st: DiagnoseSettings) -> En
                             angular=False)
     t = np.arange(env.size) / rate
     revs = profile.revolutions_at(t)
-    spr = int(2 ** math.ceil(math.log2(rate / profile.max_hz)))
+    # the resampler passes orders below 0.4 spr min/max whole (its anti-aliasing filter)
+    top = env_top_order * profile.max_hz / profile.min_hz / 0.4
+    spr = int(2 ** math.ceil(math.log2(max(top, 8.0))))
     ea, grid = angular_resample(env, rate, revs, samples_per_rev=spr)
     es = envelope_spectrum(ea, spr, padding=st.zero_padding)
     return EnvelopeView(es.frequency_hz, es.psd, 1.0 / (grid[-1] - grid[0]), angular=True)

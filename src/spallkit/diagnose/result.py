@@ -166,8 +166,10 @@ def verdict(*, geometry, orders, channel, profile, nominal_hz, band, kurtogram, 
     alpha = settings.false_alarm
     significant = tuple(sorted((f for f in evidence if evidence[f].p_value < alpha),
                                key=lambda f: evidence[f].p_value))
+    # for the report's spectrum panel: de-meaned, so scipy's per-segment detrend is not needed
     welch = welch_spectrum(signal - signal.mean(), sample_rate_hz=sample_rate_hz,
-                           resolution_hz=max(sample_rate_hz / 4096, 1.0 / duration_s * 4))
+                           resolution_hz=max(sample_rate_hz / 2048, 4.0 / duration_s),
+                           detrend=False)
     if significant:
         fam = significant[0]
         e = evidence[fam]

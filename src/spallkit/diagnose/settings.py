@@ -39,8 +39,11 @@ class DiagnoseSettings:
     #: physics: where the speed comes only from the case file, the true mean speed may
     #: differ from it by this fraction too (an induction motor's slip under load).
     case_speed_tolerance: float = 0.025
-    #: physics: the envelope-spectrum floor is the running median over this many orders.
-    floor_window_orders: float = 0.5
+    #: signal: the envelope-spectrum floor is the running median over this many orders ...
+    floor_window_orders: float = 1.0
+    #: ... or over this many independent bins, if that is wider (a short record's median
+    #: of a few bins is too noisy a floor: the stated false-alarm rate would not hold).
+    floor_window_bins: int = 60
     #: signal: lines within this many bins of a shaft harmonic are left out of a comb
     #: where the speed is measured (shaft lines are discrete components, not faults).
     shaft_mask_bins: float = 1.5

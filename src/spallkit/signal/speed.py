@@ -8,7 +8,7 @@ from dataclasses import dataclass
 import numpy as np
 import scipy.signal
 
-SOURCES = ("tacho", "signal")
+SOURCES = ("tacho", "signal", "case")
 
 
 @dataclass(frozen=True)
@@ -23,7 +23,8 @@ class SpeedProfile:
     speed_hz : ndarray, shape (m,)
         Positive, Hz.
     source : str
-        ``"tacho"`` (from tachometer pulses) or ``"signal"`` (tracked in the vibration).
+        ``"tacho"`` (from tachometer pulses), ``"signal"`` (tracked in the vibration) or
+        ``"case"`` (a nominal speed, not measured).
     """
 
     time_s: np.ndarray
