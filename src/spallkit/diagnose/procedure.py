@@ -18,6 +18,7 @@ The accepted procedure (Randall & Antoni, MSSP 25 (2011) 485, Sec. 5 and Fig. 26
 from __future__ import annotations
 
 import math
+from dataclasses import replace
 
 import numpy as np
 import scipy.fft
@@ -82,6 +83,7 @@ def diagnose(signal, bearing: BearingGeometry | Bearing, *, shaft_speed_hz: floa
     if not (math.isfinite(shaft_speed_hz) and shaft_speed_hz > 0):
         raise SignalError(f"shaft speed {shaft_speed_hz!r} Hz: give a positive speed")
     x, which = _channel(signal, channel)
+    _check_record(x)
     fs = float(signal.sample_rate_hz)
     orders = fault_orders(geometry)
     duration = x.size / fs
@@ -89,17 +91,21 @@ def diagnose(signal, bearing: BearingGeometry | Bearing, *, shaft_speed_hz: floa
     if unknown or not families:
         raise ValueError(f"families {sorted(unknown) or '()'}: use some of {FAMILIES}")
     families = tuple(f for f in FAMILIES if f in families)
-    _check_record(x, fs, duration, orders, families, shaft_speed_hz, st)
+    families, untested = _testable(x, fs, duration, orders, families, shaft_speed_hz, st)
 
     profile = _speed(signal, x, fs, shaft_speed_hz, pulses_per_rev, orders, st)
     measured = profile.source != "case"
     tolerance = st.slip_fraction + (0.0 if measured else st.case_speed_tolerance)
-    top_order = _top_order(orders, families, st) * (1 + tolerance)
-    top_hz = top_order * profile.max_hz
-    need_width = st.band_width_factor * top_hz
-    nyq = 0.5 * fs
     band_top = st.nyquist_fraction * fs
-    if band_top - top_hz < need_width:
+    # fewer harmonics where the rate leaves no room for five (down to three)
+    for harmonics in range(st.harmonics, 2, -1):
+        st = replace(st, harmonics=harmonics)
+        top_order = _top_order(orders, families, st) * (1 + tolerance)
+        top_hz = top_order * profile.max_hz
+        need_width = st.band_width_factor * top_hz
+        if band_top - st.band_low_fraction * top_hz >= need_width:
+            break
+    else:
         raise SignalError(
             f"the sample rate {fs:.6g} Hz is too low for the fault bands: the envelope "
             f"lines reach {top_hz:.4g} Hz and need a demodulation band {need_width:.4g} Hz "
@@ -107,13 +113,16 @@ def diagnose(signal, bearing: BearingGeometry | Bearing, *, shaft_speed_hz: floa
             f"{(top_hz + need_width) / st.nyquist_fraction:.4g} Hz")
 
     white = cepstral_prewhiten(x - x.mean())
-    level = max(1, min(st.kurtogram_levels, int(math.floor(math.log2(nyq / need_width)))))
-    kg = fast_kurtogram(white, fs, max_level=min(level, int(math.log2(x.size)) - 7),
-                        min_frequency_hz=top_hz, max_frequency_hz=band_top)
-    bands = [BandChoice(kg.band_hz, "fast kurtogram of the cepstrally pre-whitened signal "
-                        f"(Antoni 2007): kurtosis {kg.max_kurtosis:.2f}, level {kg.level:.1f}"),
-             BandChoice((top_hz, band_top), "the whole band of the cepstrally pre-whitened "
-                        "signal above the fault lines (Borghesani et al. 2013)")]
+    # bands may reach below the highest comb line: pre-whitened, the shaft and gear lines
+    # there are no stronger than the noise, and a low resonance is often the one excited
+    band_low = st.band_low_fraction * top_hz
+    kg, kg_bands = _kurtogram(white, fs, low_hz=band_low, high_hz=band_top,
+                              min_width_hz=need_width, st=st)
+    bands = [BandChoice(b[:2], "fast kurtogram of the cepstrally pre-whitened signal "
+                        f"(Antoni 2007): kurtosis {b[2]:.2f}, the {_nth(i)} band")
+             for i, b in enumerate(kg_bands)]
+    bands.append(BandChoice((band_low, band_top), "the whole band of the cepstrally "
+                            "pre-whitened signal (Borghesani et al. 2013)"))
     spectrum = scipy.fft.rfft(white)
     n_models = {f: 2 if orders.sideband_spacing(f) > 0 and st.sidebands > 0 else 1
                 for f in families}
@@ -134,9 +143,64 @@ def diagnose(signal, bearing: BearingGeometry | Bearing, *, shaft_speed_hz: floa
     band, view, spec, evidence = min(results, key=lambda r: min(
         e.p_value for e in r[3].values()))
     return verdict(geometry=geometry, orders=orders, channel=which, profile=profile,
+                   untested=untested,
                    nominal_hz=shaft_speed_hz, band=band, kurtogram=kg, view=view,
                    spectrum=spec, evidence=evidence, tests=tests, settings=st,
                    sample_rate_hz=fs, duration_s=duration, signal=x)
+
+
+def _nth(i: int) -> str:
+    return ("best", "second", "third", "fourth", "fifth")[i] if i < 5 else f"{i + 1}th"
+
+
+def _kurtogram(white, fs, *, low_hz, high_hz, min_width_hz, st):
+    """The fast kurtogram and its ``st.kurtogram_bands`` best bands ``(low, high,
+    kurtosis)`` that do not overlap, each at least ``min_width_hz`` wide within
+    ``[low_hz, high_hz]`` (fewer, or none, where fewer fit). More than one is kept because
+    a record's non-periodic transients can win the kurtogram."""
+    nyq = 0.5 * fs
+    deepest = int(math.log2(white.size)) - 7
+    level = max(1, min(st.kurtogram_levels, deepest,
+                       int(math.floor(math.log2(nyq / min_width_hz))) + 1))
+    try:
+        kg = fast_kurtogram(white, fs, max_level=level)
+    except ValueError:
+        return None, []
+    cells = []
+    for row, lev in enumerate(kg.levels):
+        nb = int(round(2 ** lev))
+        width = nyq / nb
+        if width < min_width_hz:
+            continue
+        for b in range(nb):
+            lo = b * width
+            if lo >= low_hz and lo + width <= high_hz:
+                cells.append((float(kg.kurtosis[row, b]), lo, lo + width))
+    chosen = []
+    for k, lo, hi in sorted(cells, reverse=True):
+        if len(chosen) == st.kurtogram_bands:
+            break
+        if all(hi <= c[0] or lo >= c[1] for c in chosen):
+            chosen.append((lo, hi, k))
+    return kg, chosen
+
+
+def _testable(x, fs, duration, orders, families, nominal_hz, st):
+    """The families a record is long enough for (``st.min_revolutions`` cycles of the
+    fundamental), and a note on those left out; a record too short for all is refused."""
+    keep, left = [], []
+    for fam in families:
+        f = orders.fundamental(fam) * nominal_hz
+        (keep if duration * f >= st.min_revolutions else left).append((fam, f))
+    if not keep:
+        fam, f = min(left, key=lambda v: v[1])
+        need = st.min_revolutions / min(v[1] for v in left)
+        raise SignalError(
+            f"the record lasts {duration:.3g} s, too short for the lowest fault order "
+            f"({fam}, {f:.3g} Hz at the nominal speed): record at least {need:.3g} s")
+    note = tuple(f"{fam} not tested: the record holds {duration * f:.1f} of its cycles, "
+                 f"fewer than {st.min_revolutions:g}" for fam, f in left)
+    return tuple(f for f, _ in keep), note
 
 
 def _band_evidence(spec, orders, families, n_models, *, tolerance, mask, tests, st
@@ -152,19 +216,34 @@ def _band_evidence(spec, orders, families, n_models, *, tolerance, mask, tests, 
         return min(tried, key=lambda e: e.p_value)
 
     evidence = {fam: test(fam) for fam in families}
-    # explaining away: the others are judged without the lines the strongest family
-    # accounts for (BPFI can sit near 1.5 BPFO, and its even harmonics on BPFO's)
-    top = min(evidence.values(), key=lambda e: e.p_value)
-    if top.p_value < st.false_alarm:
-        taken = _comb_orders(spec, top.measured_order)
-        evidence = {fam: e if fam == top.family else test(fam, taken)
-                    for fam, e in evidence.items()}
+    # explaining away: each significant family is judged again without the lines that
+    # the other significant ones account for (BPFI can sit near 1.5 BPFO, with its even
+    # harmonics on BPFO's; a ball fault's envelope carries the cage's harmonics, its
+    # modulation); a family explained whole by another is not reported on its own
+    strong = [f for f, e in evidence.items() if e.p_value < st.false_alarm]
+    if len(strong) > 1:
+        lines = {f: _explained_orders(spec, evidence[f], orders) for f in strong}
+        again = {f: test(f, np.concatenate([lines[g] for g in strong if g != f]))
+                 for f in strong}
+        if any(e.p_value < st.false_alarm for e in again.values()):
+            evidence.update(again)
+        else:  # they explain each other: the strongest alone stands
+            top = min(strong, key=lambda f: evidence[f].p_value)
+            evidence.update({f: e for f, e in again.items() if f != top})
     return evidence
 
 
-def _comb_orders(spec, fundamental: float) -> np.ndarray:
-    """Every harmonic of a fundamental within the spectrum (the lines it explains)."""
-    return fundamental * np.arange(1, int(spec.order[-1] / fundamental) + 1)
+def _explained_orders(spec, e, orders) -> np.ndarray:
+    """The orders a family's fault accounts for in the envelope spectrum: its harmonics,
+    their first two sidebands, and the modulation itself (the shaft's harmonics for the
+    inner race, the cage's for a ball)."""
+    top = spec.order[-1]
+    h = e.measured_order * np.arange(1, int(top / e.measured_order) + 1)
+    ds = orders.sideband_spacing(e.family) * e.ratio
+    if ds <= 0:
+        return h
+    return np.concatenate([h, h + ds, h - ds, h + 2 * ds, h - 2 * ds,
+                           ds * np.arange(1, int(top / ds) + 1)])
 
 
 def _channel(signal, channel: str | None) -> tuple[np.ndarray, str]:
@@ -186,8 +265,7 @@ def _top_order(orders, families, st: DiagnoseSettings) -> float:
                for f in families)
 
 
-def _check_record(x, fs, duration, orders, families, nominal_hz, st: DiagnoseSettings
-                  ) -> None:
+def _check_record(x) -> None:
     if x.size < 256:
         raise SignalError(f"the record has {x.size} samples; diagnosis needs at least 256")
     if not np.all(np.isfinite(x)):
@@ -199,14 +277,6 @@ def _check_record(x, fs, duration, orders, families, nominal_hz, st: DiagnoseSet
     if scale > 1e150:
         raise SignalError(f"samples reach {scale:.3g}: not an acceleration in m/s^2; check "
                           "the unit (--calibration)")
-    # the lowest line needs as many of its own cycles as a comb needs resolution
-    low = min(families, key=orders.fundamental)
-    f_low = orders.fundamental(low) * nominal_hz
-    need_s = st.min_revolutions / f_low
-    if duration < need_s:
-        raise SignalError(
-            f"the record lasts {duration:.3g} s, too short for the lowest fault order "
-            f"({low}, {f_low:.3g} Hz at the nominal speed): record at least {need_s:.3g} s")
 
 
 def _speed(signal, x, fs, nominal_hz, pulses_per_rev, orders, st) -> SpeedProfile:

@@ -68,6 +68,7 @@ class DiagnosisResult:
     envelope: NormalisedSpectrum | None = field(repr=False, default=None)
     angular: bool = False
     spectrum: Spectrum | None = field(repr=False, default=None)
+    untested: tuple[str, ...] = ()  # families the record is too short for, and why
 
     @property
     def detected(self) -> bool:
@@ -102,6 +103,7 @@ class DiagnosisResult:
             "false_alarm_rate": self.false_alarm,
             "tests": self.tests,
             "significant": list(self.significant),
+            "untested": list(self.untested),
             "components": comps,
             "message": self.message,
         }
@@ -161,7 +163,7 @@ class DiagnosisResult:
 
 def verdict(*, geometry, orders, channel, profile, nominal_hz, band, kurtogram, view,
             spectrum, evidence, tests, settings: DiagnoseSettings, sample_rate_hz,
-            duration_s, signal) -> DiagnosisResult:
+            duration_s, signal, untested=()) -> DiagnosisResult:
     """Name the fault from the families' evidence and say it in words."""
     alpha = settings.false_alarm
     significant = tuple(sorted((f for f in evidence if evidence[f].p_value < alpha),
@@ -197,11 +199,14 @@ def verdict(*, geometry, orders, channel, profile, nominal_hz, band, kurtogram, 
     if profile.max_hz / profile.min_hz - 1 > settings.constant_speed_fraction:
         msg += f" ({profile.min_hz:.2f} to {profile.max_hz:.2f} Hz: order tracked)"
     msg += "."
+    if untested:
+        msg += " " + "; ".join(untested) + "."
     return DiagnosisResult(
         fault=fault, family=fam, fault_order=f_order, fault_frequency_hz=f_hz,
         significant=significant, components=evidence, shaft_speed=profile,
         nominal_speed_hz=float(nominal_hz), band=band, false_alarm=alpha, tests=tests,
         message=msg, channel=channel, sample_rate_hz=sample_rate_hz, duration_s=duration_s,
+        untested=tuple(untested),
         geometry=geometry, orders=orders, kurtogram=kurtogram, envelope=spectrum,
         angular=view.angular, spectrum=welch)
 

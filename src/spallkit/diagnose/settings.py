@@ -51,9 +51,17 @@ class DiagnoseSettings:
     zero_padding: int = 2
     #: signal: depth of the fast kurtogram (levels of the 1/3-binary tree).
     kurtogram_levels: int = 7
+    #: tuned: the kurtogram's best bands tried (they must not overlap), besides the whole
+    #: band; transients can win the kurtogram, and each band tried costs its share of the
+    #: false-alarm rate.
+    kurtogram_bands: int = 3
     #: physics: a demodulation band must be this many times as wide as the highest line
-    #: of the combs (the sidebands of the squared envelope must fit in it).
-    band_width_factor: float = 2.0
+    #: of the combs (the squared envelope holds the differences of the band's frequencies,
+    #: so a line at f needs components f apart inside the band, and room for its sidebands).
+    band_width_factor: float = 1.5
+    #: tuned: the demodulation band starts no lower than this fraction of the highest comb
+    #: line (below it lie the shaft's and the gear mesh's lowest lines).
+    band_low_fraction: float = 0.5
     #: signal: the demodulation band stays below this fraction of the sample rate.
     nyquist_fraction: float = 0.45
     #: signal: a speed profile varying less than this (max/min - 1) is taken as constant
@@ -62,7 +70,8 @@ class DiagnoseSettings:
     #: tuned: a tracked speed is trusted when the order spectrum of the record at that
     #: speed has a shaft line this many dB above its floor.
     speed_check_db: float = 10.0
-    #: signal: fewest revolutions a record must hold (the cage line needs a few cycles).
+    #: signal: fewest cycles of a family's fundamental a record must hold for the family to
+    #: be tested (the cage's are the slowest).
     min_revolutions: float = 10.0
 
 
