@@ -177,3 +177,12 @@ def test_kurtogram_refuses_bad_input(kwargs, match):
         fast_kurtogram(np.random.default_rng(0).normal(size=2 ** 13), FS, **kwargs)
     with pytest.raises(ValueError, match="256"):
         fast_kurtogram(np.zeros(100), FS)
+
+
+def test_non_finite_samples_are_refused():
+    x = np.random.default_rng(0).normal(size=2 ** 13)
+    x[100] = np.nan
+    with pytest.raises(ValueError, match="NaN"):
+        fast_kurtogram(x, FS)
+    with pytest.raises(ValueError, match="NaN"):
+        spectral_kurtosis(x, FS, nperseg=64)

@@ -126,3 +126,10 @@ def test_content_that_would_alias_in_angle_is_filtered_out():
 def test_angular_resample_refuses_bad_input(revs, spr, match):
     with pytest.raises(ValueError, match=match):
         angular_resample(np.zeros(REVS.size), FS, revs, samples_per_rev=spr)
+
+
+def test_angular_resample_refuses_non_finite_samples():
+    x = np.zeros(REVS.size)
+    x[5] = np.inf
+    with pytest.raises(ValueError, match="NaN"):
+        angular_resample(x, FS, REVS, samples_per_rev=64)

@@ -74,11 +74,11 @@ def test_several_orders_outvote_a_steady_tone():
 @pytest.mark.parametrize("kwargs, match", [
     ({"orders": (1, 2000)}, "Nyquist"), ({"orders": (0,)}, "positive"),
     ({"search_fraction": 0.6}, "search_fraction"), ({"frame_s": 10.0}, "shorter"),
-    ({"nominal_hz": -1.0}, "positive")])
+    ({"nominal_hz": -1.0}, "positive"), ({"x": np.full(T_S.size, np.nan)}, "NaN")])
 def test_track_speed_refuses_bad_input(kwargs, match):
-    args = {"nominal_hz": 25.0} | kwargs
+    args = {"x": np.zeros(T_S.size), "nominal_hz": 25.0} | kwargs
     with pytest.raises(ValueError, match=match):
-        track_speed(np.zeros(T_S.size), FS, **args)
+        track_speed(args.pop("x"), FS, **args)
 
 
 def test_profile_revolutions_integrate_the_piecewise_linear_speed():

@@ -21,13 +21,15 @@ __all__ = [
     "periodic_filtfilt", "squared_envelope", "synchronous_average", "welch_spectrum",
     "window_of",
 ]
-from .kurtogram import Kurtogram, fast_kurtogram, spectral_kurtosis  # noqa: E402
 
-__all__ += ["Kurtogram", "fast_kurtogram", "spectral_kurtosis"]
+# the analyses: spectral kurtosis and the fast kurtogram, cepstral pre-whitening,
+# tachometer pulses and angular resampling, speed profiles and tacholess speed tracking
 from .cepstrum import cepstral_prewhiten  # noqa: E402
-
-__all__ += ["cepstral_prewhiten"]
+from .kurtogram import Kurtogram, fast_kurtogram, spectral_kurtosis  # noqa: E402
 from .order import TachoResult, angular_resample, tacho_pulses  # noqa: E402
 from .speed import SpeedProfile, track_speed  # noqa: E402
 
-__all__ += ["SpeedProfile", "TachoResult", "angular_resample", "tacho_pulses", "track_speed"]
+__all__ += [
+    "Kurtogram", "SpeedProfile", "TachoResult", "angular_resample", "cepstral_prewhiten",
+    "fast_kurtogram", "spectral_kurtosis", "tacho_pulses", "track_speed",
+]

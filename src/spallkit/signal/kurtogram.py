@@ -70,6 +70,8 @@ def spectral_kurtosis(x, sample_rate_hz: float, *, nperseg: int):
     x = np.asarray(x, dtype=float)
     if x.ndim != 1:
         raise ValueError(f"spectral_kurtosis takes a 1-D signal, got shape {x.shape}")
+    if not np.all(np.isfinite(x)):
+        raise ValueError("the signal holds NaN or infinite samples: drop or fill them first")
     if not sample_rate_hz > 0:
         raise ValueError(f"sample_rate_hz must be positive, got {sample_rate_hz}")
     nperseg = int(nperseg)
@@ -129,8 +131,9 @@ def _split(spectra: np.ndarray, factor: int, *, turn: bool = False) -> np.ndarra
     Filtering is a product with the filter's DFT (circular convolution, equal to Antoni's
     causal FIR filtering after the start-up samples the kurtosis skips) and keeping every
     ``factor``-th sample sums the ``factor`` aliases of the spectrum. One product per level
-    replaces a convolution per band: the tree costs a few FFTs of the record's length, a
-    few times less than polyphase time-domain filtering (``scipy.signal.upfirdn``, measured).
+    replaces a convolution per band: the tree costs two FFTs of the record's length per
+    level, about half the time of polyphase time-domain filtering (``scipy.signal.upfirdn``,
+    measured on 204,800 samples).
 
     With ``turn``, the upper half of a binary split is multiplied by ``(-1)^n`` (a half
     turn of its DFT): decimation leaves it at negative frequencies, and this brings it back
@@ -273,6 +276,8 @@ def fast_kurtogram(x, sample_rate_hz: float, *, max_level: int | None = None,
     x = np.asarray(x, dtype=float)
     if x.ndim != 1:
         raise ValueError(f"fast_kurtogram takes a 1-D signal, got shape {x.shape}")
+    if not np.all(np.isfinite(x)):
+        raise ValueError("the signal holds NaN or infinite samples: drop or fill them first")
     if not sample_rate_hz > 0:
         raise ValueError(f"sample_rate_hz must be positive, got {sample_rate_hz}")
     limit = int(np.floor(np.log2(max(x.size, 1)))) - 7
@@ -336,7 +341,8 @@ def fast_kurtogram(x, sample_rate_hz: float, *, max_level: int | None = None,
     i, j = np.unravel_index(int(np.argmax(masked)), masked.shape)
     bw = nyq / round(2 ** levels[i])
     return Kurtogram(levels=levels, kurtosis=kurt, sample_rate_hz=float(sample_rate_hz),
-                     band_hz=(j * bw, (j + 1) * bw), center_hz=(j + 0.5) * bw,
-                     bandwidth_hz=bw, level=float(levels[i]),
+                     band_hz=(float(j * bw), float((j + 1) * bw)),
+                     center_hz=float((j + 0.5) * bw), bandwidth_hz=float(bw),
+                     level=float(levels[i]),
                      max_kurtosis=float(kurt[i, j]), min_frequency_hz=lo,
                      max_frequency_hz=hi)

@@ -265,6 +265,8 @@ def angular_resample(x, sample_rate_hz: float, revolutions, *, samples_per_rev: 
     if int(samples_per_rev) != samples_per_rev or samples_per_rev < 4:
         raise ValueError(f"samples_per_rev must be an integer of at least 4, got "
                          f"{samples_per_rev}")
+    if not np.all(np.isfinite(x)):
+        raise ValueError("the signal holds NaN or infinite samples: drop or fill them first")
     if x.size < 4 or not (np.all(np.isfinite(revs)) and np.all(np.diff(revs) > 0)):
         raise ValueError("revolutions must be finite and strictly increasing (the shaft "
                          "turning one way), over at least 4 samples")

@@ -163,6 +163,8 @@ def track_speed(x, sample_rate_hz: float, *, nominal_hz: float, orders=(1.0,),
     orders = np.atleast_1d(np.asarray(orders, dtype=float))
     if x.ndim != 1:
         raise ValueError(f"track_speed takes a 1-D signal, got shape {x.shape}")
+    if not np.all(np.isfinite(x)):
+        raise ValueError("the signal holds NaN or infinite samples: drop or fill them first")
     if not (sample_rate_hz > 0 and nominal_hz > 0):
         raise ValueError(f"sample_rate_hz and nominal_hz must be positive, got "
                          f"{sample_rate_hz} and {nominal_hz}")
