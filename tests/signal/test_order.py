@@ -133,3 +133,11 @@ def test_angular_resample_refuses_non_finite_samples():
     x[5] = np.inf
     with pytest.raises(ValueError, match="NaN"):
         angular_resample(x, FS, REVS, samples_per_rev=64)
+
+
+@pytest.mark.parametrize("times, ppr, match", [([0.0, 1.0], 1, "at least 3"),
+                                               ([0.0, 2.0, 1.0], 1, "increasing"),
+                                               ([0.0, 1.0, 2.0], 0, "positive integer")])
+def test_tacho_result_refuses_bad_pulses(times, ppr, match):
+    with pytest.raises(ValueError, match=match):
+        TachoResult(np.array(times), pulses_per_rev=ppr)

@@ -53,6 +53,9 @@ class TachoResult:
         t = np.asarray(self.pulse_times_s, dtype=float)
         if t.ndim != 1 or t.size < 3 or np.any(np.diff(t) <= 0):
             raise ValueError("a tachometer result needs at least 3 increasing pulse times")
+        if int(self.pulses_per_rev) != self.pulses_per_rev or self.pulses_per_rev < 1:
+            raise ValueError(f"pulses_per_rev must be a positive integer, got "
+                             f"{self.pulses_per_rev}")
         object.__setattr__(self, "pulse_times_s", t)
         revs = np.arange(t.size) / self.pulses_per_rev
         object.__setattr__(self, "_phase", scipy.interpolate.PchipInterpolator(t, revs))
