@@ -53,6 +53,9 @@ class TachoResult:
         t = np.asarray(self.pulse_times_s, dtype=float)
         if t.ndim != 1 or t.size < 3 or np.any(np.diff(t) <= 0):
             raise ValueError("a tachometer result needs at least 3 increasing pulse times")
+        if int(self.pulses_per_rev) != self.pulses_per_rev or self.pulses_per_rev < 1:
+            raise ValueError(f"pulses_per_rev must be a positive integer, got "
+                             f"{self.pulses_per_rev}")
         object.__setattr__(self, "pulse_times_s", t)
         revs = np.arange(t.size) / self.pulses_per_rev
         object.__setattr__(self, "_phase", scipy.interpolate.PchipInterpolator(t, revs))
@@ -265,6 +268,8 @@ def angular_resample(x, sample_rate_hz: float, revolutions, *, samples_per_rev: 
     if int(samples_per_rev) != samples_per_rev or samples_per_rev < 4:
         raise ValueError(f"samples_per_rev must be an integer of at least 4, got "
                          f"{samples_per_rev}")
+    if not np.all(np.isfinite(x)):
+        raise ValueError("the signal holds NaN or infinite samples: drop or fill them first")
     if x.size < 4 or not (np.all(np.isfinite(revs)) and np.all(np.diff(revs) > 0)):
         raise ValueError("revolutions must be finite and strictly increasing (the shaft "
                          "turning one way), over at least 4 samples")
