@@ -155,27 +155,38 @@ def _nth(i: int) -> str:
 
 def _kurtogram(white, fs, *, low_hz, high_hz, min_width_hz, st):
     """The fast kurtogram and its ``st.kurtogram_bands`` best bands ``(low, high,
-    kurtosis)`` that do not overlap, each at least ``min_width_hz`` wide within
-    ``[low_hz, high_hz]`` (fewer, or none, where fewer fit). More than one is kept because
-    a record's non-periodic transients can win the kurtogram."""
+    kurtosis)`` that do not overlap, each cut to ``[low_hz, high_hz]`` and at least
+    ``min_width_hz`` wide there (fewer, or none, where fewer fit).
+
+    The kurtosis of each band is the median over ``st.kurtogram_segments`` consecutive
+    parts of the record: a fault's impacts recur in every part, a non-periodic transient
+    (a knock, a sensor glitch) sits in one or two, and on the whole record it would win
+    the kurtogram. More than one band is kept for the same reason."""
     nyq = 0.5 * fs
-    deepest = int(math.log2(white.size)) - 7
+    n_seg = max(1, min(st.kurtogram_segments, white.size // 4096))
+    part = white.size // n_seg
+    deepest = int(math.log2(part)) - 7
     level = max(1, min(st.kurtogram_levels, deepest,
                        int(math.floor(math.log2(nyq / min_width_hz))) + 1))
     try:
-        kg = fast_kurtogram(white, fs, max_level=level)
+        kgs = [fast_kurtogram(white[i * part:(i + 1) * part], fs, max_level=level)
+               for i in range(n_seg)]
     except ValueError:
         return None, []
+    kurt = np.median([k.kurtosis for k in kgs], axis=0)
+    best = np.unravel_index(np.nanargmax(kurt), kurt.shape)
+    width = nyq / round(2 ** kgs[0].levels[best[0]])
+    kg = replace(kgs[0], kurtosis=kurt, band_hz=(best[1] * width, (best[1] + 1) * width),
+                 center_hz=(best[1] + 0.5) * width, bandwidth_hz=width,
+                 level=float(kgs[0].levels[best[0]]), max_kurtosis=float(kurt[best]))
     cells = []
     for row, lev in enumerate(kg.levels):
         nb = int(round(2 ** lev))
         width = nyq / nb
-        if width < min_width_hz:
-            continue
         for b in range(nb):
-            lo = b * width
-            if lo >= low_hz and lo + width <= high_hz:
-                cells.append((float(kg.kurtosis[row, b]), lo, lo + width))
+            lo, hi = max(b * width, low_hz), min((b + 1) * width, high_hz)
+            if hi - lo >= min_width_hz:
+                cells.append((float(kurt[row, b]), lo, hi))
     chosen = []
     for k, lo, hi in sorted(cells, reverse=True):
         if len(chosen) == st.kurtogram_bands:

@@ -55,6 +55,8 @@ class DiagnoseSettings:
     #: band; transients can win the kurtogram, and each band tried costs its share of the
     #: false-alarm rate.
     kurtogram_bands: int = 3
+    #: signal: the kurtogram is the median of this many parts' (robust to transients).
+    kurtogram_segments: int = 8
     #: physics: a demodulation band must be this many times as wide as the highest line
     #: of the combs (the squared envelope holds the differences of the band's frequencies,
     #: so a line at f needs components f apart inside the band, and room for its sidebands).
