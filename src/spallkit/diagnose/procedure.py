@@ -131,6 +131,10 @@ def diagnose(signal, bearing: BearingGeometry | Bearing, *, shaft_speed_hz: floa
     for band in bands:
         env, env_rate = band_squared_envelope(spectrum, x.size, fs, band.band_hz,
                                               max_frequency_hz=top_hz * 1.25)
+        # winsorised: a non-periodic transient's few huge samples would otherwise spread
+        # over the whole envelope spectrum and bury the lines; a clipped impact train is
+        # still periodic (Huber, Robust Statistics (1981), Sec. 1.2)
+        env = np.minimum(env, st.envelope_clip * np.median(env))
         view = _envelope_view(env, env_rate, profile, 1.1 * top_order, st)
         spec = normalise(view.order, view.power, resolution=view.resolution,
                          window_orders=max(st.floor_window_orders,

@@ -47,6 +47,9 @@ class DiagnoseSettings:
     #: signal: lines within this many bins of a shaft harmonic are left out of a comb
     #: where the speed is measured (shaft lines are discrete components, not faults).
     shaft_mask_bins: float = 1.5
+    #: tuned: the squared envelope is clipped at this many times its median (the squared
+    #: envelope of Gaussian noise exceeds 25 medians, 17 means, with probability 3e-8).
+    envelope_clip: float = 25.0
     #: signal: the squared envelope spectrum is zero-padded by this factor (scalloping).
     zero_padding: int = 2
     #: signal: depth of the fast kurtogram (levels of the 1/3-binary tree).
