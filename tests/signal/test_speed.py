@@ -45,8 +45,11 @@ def test_tracked_speed_follows_the_shaft(motion, nominal, fraction, orders):
     speed, revs = motion()
     x = shaft_signal(revs, orders, seed=len(orders))
     prof = track_speed(x, FS, nominal_hz=nominal, orders=orders, search_fraction=fraction)
-    assert prof.time_s[0] > 0 and prof.time_s[-1] < T
+    # the whole record is covered (the ends carried along the track's slope)
+    assert prof.time_s[0] == 0 and prof.time_s[-1] == pytest.approx(T)
     check(prof, speed, median_rel=0.005, mean_rel=0.002)
+    # and the mean over the record is the record's: total revolutions over its duration
+    assert prof.mean_hz == pytest.approx((revs[-1] - revs[0]) / (T_S[-1] - T_S[0]), rel=1e-3)
 
 
 def test_a_fractional_order_is_tracked():

@@ -51,7 +51,7 @@ class DiagnoseSettings:
     #: envelope of Gaussian noise exceeds 25 medians, 17 means, with probability 3e-8).
     envelope_clip: float = 25.0
     #: signal: the squared envelope spectrum is zero-padded by this factor (scalloping).
-    zero_padding: int = 2
+    zero_padding: int = 4
     #: signal: depth of the fast kurtogram (levels of the 1/3-binary tree).
     kurtogram_levels: int = 7
     #: tuned: the kurtogram's best bands tried (they must not overlap), besides the whole

@@ -232,6 +232,16 @@ def track_speed(x, sample_rate_hz: float, *, nominal_hz: float, orders=(1.0,),
     speed = np.interp(path + shift, np.arange(n_cand), cand)
     if speed.size >= 5:
         speed = scipy.signal.savgol_filter(speed, 5, 2)
+    if speed.size >= 3:
+        # the frames' centres leave half a frame uncovered at each end: the profile is
+        # carried there along the line through its last three points (a constant would
+        # bias the record's mean speed where it changes)
+        end = x.shape[-1] / sample_rate_hz
+        first = np.polyval(np.polyfit(times[:3], speed[:3], 1), 0.0)
+        last = np.polyval(np.polyfit(times[-3:], speed[-3:], 1), end)
+        if times[0] > 0 and end > times[-1] and min(first, last) > 0:
+            times = np.concatenate([[0.0], times, [end]])
+            speed = np.concatenate([[first], speed, [last]])
     return SpeedProfile(time_s=times, speed_hz=speed, source="signal")
 
 
