@@ -295,40 +295,70 @@ def _check_record(x) -> None:
 
 
 def _speed(signal, x, fs, nominal_hz, pulses_per_rev, orders, st) -> SpeedProfile:
-    """The speed profile, from the tachometer, the signal or the case (in that order)."""
+    """The speed profile: from the tachometer; else from the shaft's lines in the signal,
+    tracked (:func:`~spallkit.signal.speed.track_speed`) or steady, whichever makes them
+    the sharper once resampled by it (a track wanders where the speed is steady and the
+    lines are weak); else, where neither shows a shaft line, the case's nominal."""
     if signal.tacho is not None and pulses_per_rev is not None:
         try:
             return tacho_pulses(np.asarray(signal.tacho, float), fs,
                                 pulses_per_rev=int(pulses_per_rev)).speed_profile()
         except ValueError as exc:
             raise SignalError(f"tachometer channel: {exc}") from None
+    duration = x.size / fs
+    low, rate = _low_passed(x, fs, _SHAFT_ORDERS * 1.25 * nominal_hz)
+    candidates = [_steady_speed(low, rate, nominal_hz, duration)]
     try:
-        tracked = track_speed(x, fs, nominal_hz=nominal_hz, orders=(1.0, 2.0, 3.0))
+        candidates.append(track_speed(low, rate, nominal_hz=nominal_hz, orders=(1.0, 2.0, 3.0)))
     except ValueError:
-        tracked = None
-    if tracked is not None and _confirmed(x, fs, tracked, st):
-        return tracked
+        pass
+    sharp, best = max(((_sharpness(low, rate, p), p) for p in candidates),
+                      key=lambda v: v[0])
+    if sharp >= st.speed_check_db:
+        return best
     n = 2
-    return SpeedProfile(np.linspace(0.0, x.size / fs, n), np.full(n, float(nominal_hz)),
-                        "case")
+    return SpeedProfile(np.linspace(0.0, duration, n), np.full(n, float(nominal_hz)), "case")
 
 
-def _confirmed(x, fs, profile: SpeedProfile, st: DiagnoseSettings) -> bool:
-    """Does the record, resampled at this speed, show a shaft line well above its floor?
-    (A ridge tracked through noise gives none.)"""
-    spr = 16  # orders up to 8 are enough to see the shaft harmonics
-    low = scipy.fft.rfft(x - x.mean())
-    cut = int(spr / 2.5 * profile.min_hz * x.size / fs)
-    xl = scipy.fft.irfft(low[:cut + 1], n=2 * cut) if 0 < cut < low.size else x
-    rate = fs * (2 * cut) / x.size if 0 < cut < low.size else fs
-    t = np.arange(xl.size) / rate
-    xa, _ = angular_resample(xl, rate, profile.revolutions_at(t), samples_per_rev=spr)
+_SHAFT_ORDERS = 8  # the shaft's lines are looked for up to this order
+
+
+def _low_passed(x, fs, top_hz):
+    """``x`` band-limited to ``top_hz`` and resampled at about three times that (an ideal
+    low-pass by the FFT): the shaft's lines alone, cheap to resample and search."""
+    spec = scipy.fft.rfft(x - x.mean())
+    cut = int(top_hz * x.size / fs)
+    if not 0 < cut < spec.size // 2:
+        return x - x.mean(), fs
+    n = scipy.fft.next_fast_len(3 * cut)
+    return scipy.fft.irfft(spec[:cut + 1], n=n) * (n / x.size), fs * n / x.size
+
+
+def _steady_speed(low, rate, nominal_hz, duration) -> SpeedProfile:
+    """A constant speed: the one whose first three harmonics carry the most power within
+    10 % of the nominal (zero-padded spectrum, read at each candidate's harmonics)."""
+    pad = 8
+    p = np.abs(scipy.fft.rfft(low, n=pad * low.size)) ** 2
+    df = rate / (pad * low.size)
+    cand = nominal_hz * np.linspace(0.9, 1.1, 2001)
+    score = sum(np.interp(k * cand / df, np.arange(p.size), p) for k in (1.0, 2.0, 3.0))
+    f = float(cand[int(np.argmax(score))])
+    return SpeedProfile(np.array([0.0, duration]), np.array([f, f]), "signal")
+
+
+def _sharpness(low, rate, profile: SpeedProfile) -> float:
+    """How far (dB) the strongest of the first three shaft lines stands above the floor of
+    the order spectrum of the record resampled at this speed (a ridge tracked through
+    noise, or a wrong speed, gives none)."""
+    spr = 2 * _SHAFT_ORDERS
+    t = np.arange(low.size) / rate
+    xa, _ = angular_resample(low, rate, profile.revolutions_at(t), samples_per_rev=spr)
     es = envelope_spectrum(xa, spr, padding=1)
     order, p = es.frequency_hz, es.psd
+    step = order[1]
     floor = np.median(p[(order > 0.3) & (order < 0.45 * spr)])
-    peaks = [p[np.abs(order - k) <= 1.0 / (order.size * 2 / spr) * 1.5].max()
-             for k in (1, 2, 3)]
-    return 10 * math.log10(max(peaks) / floor) >= st.speed_check_db
+    peaks = [p[np.abs(order - k) <= 1.5 * step].max() for k in (1, 2, 3)]
+    return 10 * math.log10(max(peaks) / max(floor, 1e-300))
 
 
 def _envelope_view(env, rate, profile: SpeedProfile, env_top_order: float,

@@ -96,7 +96,7 @@ class DiagnosisResult:
             "fault_order": self.fault_order,
             "shaft_speed_hz": {"mean": sp.mean_hz, "min": sp.min_hz, "max": sp.max_hz,
                                "source": sp.source, "nominal": self.nominal_speed_hz},
-            "band_hz": {"low": self.band.band_hz[0], "high": self.band.band_hz[1],
+            "band_hz": {"low": float(self.band.band_hz[0]), "high": float(self.band.band_hz[1]),
                         "method": self.band.method},
             "order_tracked": self.angular,
             "channel": self.channel,
@@ -193,7 +193,7 @@ def verdict(*, geometry, orders, channel, profile, nominal_hz, band, kurtogram, 
                f"p = {_p(best.p_value)}); a fault series with lines about "
                f"{min(e.detectable_db for e in evidence.values()):.1f} dB above the "
                "floor would have been detected")
-    src = {"tacho": "the tachometer", "signal": "tracked in the signal",
+    src = {"tacho": "the tachometer", "signal": "measured in the signal",
            "case": "the case file's nominal (not measured)"}[profile.source]
     msg += f". Shaft speed {profile.mean_hz:.3f} Hz, {src}"
     if profile.max_hz / profile.min_hz - 1 > settings.constant_speed_fraction:
