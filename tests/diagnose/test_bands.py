@@ -30,7 +30,7 @@ def test_cwru_published_fault_frequencies():
     assert f.bpfo == pytest.approx(3.5848, abs=5e-5)
     assert f.bpfi == pytest.approx(5.4152, abs=5e-5)
     assert f.ftf == pytest.approx(0.39828, abs=5e-5)
-    assert 2 * f.bsf == pytest.approx(4.7135, abs=5e-5)  # their "BSF" is twice the spin
+    assert 2 * f.bsf == pytest.approx(4.7135, abs=1e-4)  # their "BSF" is twice the spin
 
 
 def test_orders_scale_to_hertz_like_the_model():

@@ -49,7 +49,8 @@ def test_prewhitening_takes_the_weight_off_harmonics_and_raises_the_impacts_kurt
     # ... and the squared envelope of the whitened signal beats at the impact rate
     # (Borghesani et al. 2013, Sec. 3: no band to choose); the lines' differences (244 Hz
     # and up) stay out of the range looked at
-    f, power_env = envelope_spectrum(squared_envelope(y), FS)
+    es = envelope_spectrum(squared_envelope(y), FS)
+    f, power_env = es.frequency_hz, es.psd
     low = (f > 5.0) & (f < 200.0)
     assert f[low][np.argmax(power_env[low])] == pytest.approx(FS / 997, abs=FS / n)
 

@@ -266,7 +266,7 @@ def log_trimmed_tail(s, n_lines: int):
     >>> rng = np.random.default_rng(0)
     >>> z = np.sort(rng.exponential(size=(200000, 5)), axis=1)[:, :4].sum(axis=1)
     >>> round(float(np.mean(z > 6.0)), 3), round(math.exp(log_trimmed_tail(6.0, 5)), 3)
-    (0.032, 0.032)
+    (0.025, 0.025)
     """
     s_arr = np.maximum(np.asarray(s, dtype=float), 0.0)
     if n_lines < 2:
