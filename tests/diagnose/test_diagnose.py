@@ -86,7 +86,7 @@ def test_refusals():
     with pytest.raises(SignalError, match="too short for the lowest fault order"):
         diagnose(_sig(n=1280), MFPT, shaft_speed_hz=25.0)  # 0.05 s: no family has 10 cycles
     with pytest.raises(SignalError, match="sample rate .* too low"):
-        diagnose(Signal(2000.0, ay=np.random.default_rng(0).normal(size=8000)), MFPT,
+        diagnose(Signal(800.0, ay=np.random.default_rng(0).normal(size=8000)), MFPT,
                  shaft_speed_hz=25.0)
     with pytest.raises(SignalError, match="no channel ax"):
         diagnose(_sig(), MFPT, shaft_speed_hz=25.0, channel="ax")
