@@ -38,8 +38,8 @@ import numpy as np  # noqa: E402
 from spallkit.casefile import load_case, paper_case  # noqa: E402
 from spallkit.errors import SpallkitError  # noqa: E402
 from spallkit.estimator.estimate import estimate_defect  # noqa: E402
-from spallkit.estimator.recording import Signal  # noqa: E402
 from spallkit.estimator.settings import DEFAULT_SETTINGS  # noqa: E402
+from spallkit.io import Signal  # noqa: E402
 from spallkit.model.defect import SquareDefect  # noqa: E402
 from spallkit.model.dynamics import simulate  # noqa: E402
 from spallkit.model.params import ContactDamping, SimulationSettings  # noqa: E402

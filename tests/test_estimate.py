@@ -9,8 +9,9 @@ from dataclasses import replace
 import numpy as np
 import pytest
 
+from spallkit.errors import SignalError
 from spallkit.estimator.estimate import estimate_defect
-from spallkit.estimator.recording import Signal, SignalError
+from spallkit.io import Signal
 from spallkit.model.dynamics import simulate
 
 from .conftest import square

@@ -9,8 +9,8 @@ import numpy as np
 import pytest
 
 from spallkit.estimator.estimate import estimate_defect
-from spallkit.estimator.recording import Signal
 from spallkit.estimator.stage1 import fault_check
+from spallkit.io import Signal
 from spallkit.model.bearing import characteristic_frequencies
 from spallkit.signal import combined_envelope
 

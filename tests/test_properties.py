@@ -12,7 +12,7 @@ from hypothesis import strategies as st
 
 from spallkit.casefile import case_to_toml, read_case_file
 from spallkit.errors import SpallkitError
-from spallkit.estimator.recording import read_signal
+from spallkit.io import read_signal
 from spallkit.model.bearing import Bearing
 from spallkit.model.defect import SquareDefect, depth_profile
 from spallkit.model.modes import eigen_modes, linearised_damping, linearised_stiffness, mass_matrix

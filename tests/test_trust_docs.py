@@ -37,7 +37,7 @@ def test_readme_states_first_run_and_later_run_times():
 def estimate():
     from spallkit.casefile import paper_case
     from spallkit.estimator.estimate import estimate_defect
-    from spallkit.estimator.recording import Signal
+    from spallkit.io import Signal
     from spallkit.model.defect import SquareDefect
     from spallkit.model.dynamics import simulate
 

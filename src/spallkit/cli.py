@@ -242,7 +242,7 @@ def estimate(
     = None,
 ) -> None:
     """Estimate the size of an outer-race defect from a housing vibration record."""
-    from .estimator.recording import read_signal
+    from .io import read_signal
 
     if plot_file is not None:
         from .files import check_output_file
@@ -290,7 +290,7 @@ def _calibrate_on(paths, case_file, *, sample_rate, channel, calibration):
     show, and calibrate the case of ``case_file`` (a validated case file) on them with its
     ``[calibration]`` options (``fixed``, ``priors``)."""
     from .calibration.fit import calibrate, size_faults
-    from .estimator.recording import read_signal
+    from .io import read_signal
 
     case = case_file.to_case()
     records = [read_signal(r, sample_rate_hz=sample_rate, channel=channel,

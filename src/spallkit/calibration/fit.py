@@ -34,7 +34,7 @@ import numpy as np
 from scipy.optimize import least_squares, nnls
 
 from ..errors import CalibrationError
-from ..estimator.recording import Signal
+from ..io import Signal
 from ..model.defect import Defect
 from ..model.modes import MODE_LABELS, eigen_modes
 from ..model.params import Calibration, Case

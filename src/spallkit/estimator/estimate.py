@@ -41,10 +41,10 @@ from dataclasses import dataclass, field, replace
 import numpy as np
 
 from ..errors import NoEquilibriumError
+from ..io import Signal
 from ..model.params import Case
 from .compare import measure_record
 from .forward import ForwardModel
-from .recording import Signal
 from .search import (
     Candidate,
     SearchContext,

@@ -1,309 +1,34 @@
-"""Reading measured recordings into a :class:`Signal`, and checking them.
-
-The formats and how each is read are in :mod:`spallkit.signalfiles` (CSV with the usual
-headers, separators and decimal commas, WAV, MATLAB ``.mat``, NumPy ``.npy``/``.npz`` and
-netCDF). Here the columns become a :class:`Signal`: they are mapped to ``ax``
-(horizontal) and ``ay`` (vertical, the load direction) by name (``ax``, ``acc_x``, ``x``,
-...), by a ``channel`` mapping such as ``"ay=X097_DE_time"``, ``"ax=2,ay=3"`` or
-``"t=Zeit,ay=Kanal 2"``, or by default (a single channel is ``ay``, two unnamed ones are
-``ax, ay``); units in the header are converted; the rate comes from the time column, the
-file or ``--sample-rate``, which must agree. Every problem is a one-line
-:class:`SignalError` that says what was found and what to do.
-"""
+"""Is a recording fit for sizing? :func:`check_signal` refuses, before any work, the records
+the estimator cannot size (reading them is :mod:`spallkit.io`)."""
 
 from __future__ import annotations
-
-import math
-import re
-from dataclasses import dataclass
-from pathlib import Path
 
 import numpy as np
 
 from ..errors import SignalError
-from ..signalfiles import AX_NAMES, AY_NAMES, Columns, read_columns, simple, split_unit
+from ..io.signals import Signal
 
-__all__ = ["Signal", "SignalError", "check_signal", "parse_channel_map", "read_signal"]
-
-
-@dataclass(frozen=True)
-class Signal:
-    """A housing acceleration record: horizontal ``ax`` and/or vertical ``ay`` in m/s^2.
-
-    Examples
-    --------
-    >>> sig = Signal(32768.0, ay=np.zeros(32768) + np.random.default_rng(0).normal(size=32768))
-    >>> sig.duration_s, sig.ax is None
-    (1.0, True)
-    """
-
-    sample_rate_hz: float
-    ax: np.ndarray | None = None
-    ay: np.ndarray | None = None
-    #: magnitude (m/s^2) at which the recording's integer format clips, if it has one
-    full_scale: float | None = None
-    #: a tachometer channel (pulses, any unit) sampled with the accelerations, if recorded
-    tacho: np.ndarray | None = None
-
-    def __post_init__(self) -> None:
-        if self.ax is None and self.ay is None:
-            raise SignalError("the signal has no channel: give ax, ay or both")
-        if not self.sample_rate_hz > 0:
-            raise SignalError(f"sample rate {self.sample_rate_hz!r} Hz must be > 0")
-        if self.tacho is not None and np.shape(self.tacho) != (self.n_samples,):
-            raise SignalError(f"the tachometer channel has {np.size(self.tacho)} samples, the "
-                              f"accelerations {self.n_samples}: record them together")
-
-    @property
-    def channels(self) -> list[np.ndarray | None]:
-        return [self.ax, self.ay]
-
-    @property
-    def n_samples(self) -> int:
-        return int((self.ax if self.ax is not None else self.ay).size)
-
-    @property
-    def duration_s(self) -> float:
-        return self.n_samples / self.sample_rate_hz
-
-
-def parse_channel_map(spec: str | None) -> dict[str, str]:
-    """``"ay=X097_DE_time"``, ``"ax=2,ay=3"``, ``"t=time,ay=Kanal 2"`` or just a name
-    (-> ay). Keys are ``ax``, ``ay`` and ``t`` (the time column); a value is a column's name
-    as in the file (any case) or its number counted from 1."""
-    if not spec:
-        return {}
-    out = {}
-    for part in spec.split(","):
-        part = part.strip()
-        if "=" in part:
-            key, name = (p.strip() for p in part.split("=", 1))
-            key = {"time": "t"}.get(key.lower(), key.lower())
-            if key not in ("ax", "ay", "t"):
-                raise SignalError(f"--channel {spec!r}: map to 'ax' or 'ay' (or 't' for the "
-                                  "time column), e.g. ay=NAME")
-            if not name:
-                raise SignalError(f"--channel {spec!r}: {key}= needs a column name or number")
-            out[key] = name
-        elif part:
-            out["ay"] = part
-    return out
-
-
-def _pick(path: Path, cols: Columns, name: str, what: str) -> str:
-    """The column ``name`` (any case, or its number from 1) names, or one line why not."""
-    if name in cols.data:
-        return name
-    lowered = {k.lower(): k for k in cols.data}
-    if name.lower() in lowered:
-        return lowered[name.lower()]
-    if name in cols.records:
-        raise SignalError(cols.records[name])
-    names = list(cols.data)
-    order = cols.order or names  # columns in file order, the time column included
-    if name.isdigit() and 1 <= int(name) <= len(order) and order[int(name) - 1] in cols.data:
-        return order[int(name) - 1]
-    raise SignalError(f"{path}: no channel {name!r} for {what}; it has: "
-                      + ", ".join(sorted(names)))
-
-
-def _uniform_time(t: np.ndarray) -> bool:
-    """Is ``t`` a time axis of a uniformly sampled record (first column, no header)?"""
-    d = np.diff(t)
-    return bool(d.size > 1 and np.all(d > 0) and np.ptp(d) <= 1e-3 * abs(d.mean()) + 1e-15)
-
-
-def _choose(path: Path, cols: Columns, mapping: dict[str, str]) -> dict[str, str]:
-    """Which column is ``ax`` and which ``ay``: by ``--channel``, by name, or by position."""
-    if mapping:
-        chosen = {k: _pick(path, cols, v, k) for k, v in mapping.items() if k != "t"}
-        if len(set(chosen.values())) < len(chosen):
-            raise SignalError(f"--channel: ax and ay are the same column "
-                              f"{next(iter(chosen.values()))!r}; give two columns")
-        return chosen
-    by_name = {}
-    for key, known, axis in (("ax", AX_NAMES, "x"), ("ay", AY_NAMES, "y")):
-        hits = [n for n in cols.data if simple(split_unit(n)[0]) in known]
-        if not hits:  # "Beschl. X", "Accel-Y", "Kanal x": a last word that names the axis
-            hits = [n for n in cols.data if cols.named and
-                    re.split(r"[^0-9a-z]+", split_unit(n)[0].lower().strip())[-1] == axis]
-        if len(hits) == 1:
-            by_name[key] = hits[0]
-    if by_name:
-        return by_name
-    wanted = [n for n in cols.records if simple(n)[:2] in ("ax", "ay")] or list(cols.records)
-    if wanted and len(cols.data) == 0:
-        raise SignalError(cols.records[wanted[0]])
-    names = list(cols.data)
-    if not names:
-        besides = f" besides the time column {cols.time_name!r}" if cols.time_name else ""
-        raise SignalError(f"{path}: no signal column{besides}; a recording needs a column "
-                          "of acceleration samples (e.g. a header t,ax,ay)")
-    if len(names) == 1:
-        return {"ay": names[0]}
-    if len(names) == 2 and not cols.named:
-        return {"ax": names[0], "ay": names[1]}
-    found = (f"the header is {cols.header!r}" if cols.header
-             else "its columns are: " + ", ".join(names[:12]))
-    t = f"t={cols.time_name}," if cols.time_name else ""
-    hint = f"{t}ax={names[0]},ay={names[1]}" if len(names) >= 2 else f"ay={names[0]}"
-    raise SignalError(f"{path}: cannot tell which channel is which ({found}); pick them "
-                      f"with --channel '{hint}'")
-
-
-def read_signal(
-    path: str | Path,
-    *,
-    sample_rate_hz: float | None = None,
-    channel: str | None = None,
-    calibration: float | None = None,
-) -> Signal:
-    """Read a recording (formats: :mod:`spallkit.signalfiles`).
-
-    Parameters
-    ----------
-    path : str or Path
-    sample_rate_hz : float, optional
-        For files with neither a time column nor a rate; where the file has one, the two
-        must agree (to 0.01 %).
-    channel : str, optional
-        Which columns are ``ax``, ``ay`` and the time ``t`` (:func:`parse_channel_map`);
-        default: by name (``ax``, ``acc_x``, ``x``, ...), or a single column as ``ay``, or
-        two unnamed columns as ``ax, ay``.
-    calibration : float, optional
-        (m/s^2) per file unit, e.g. 9.81 for g; default 1, or the unit in the header
-        (``ax [g]``), which must then not be given again.
-
-    Returns
-    -------
-    Signal
-        In m/s^2, at the file's rate: a rate recovered from a time column is rounded to the
-        nominal one (an integer number of hertz, or the file's or given rate) when it
-        agrees with it to 1e-6, so that the same samples give the same result from any
-        format.
-
-    Examples
-    --------
-    >>> import tempfile
-    >>> csv = Path(tempfile.mkdtemp()) / "rec.csv"
-    >>> t = np.arange(4096) / 8192.0
-    >>> np.savetxt(csv, np.column_stack([t, np.sin(900 * t), np.cos(900 * t)]),
-    ...            delimiter=",", header="time_s,acc_x,acc_y", comments="")
-    >>> sig = read_signal(csv)
-    >>> sig.sample_rate_hz, sig.n_samples, sig.ax is not None
-    (8192.0, 4096, True)
-    """
-    path = Path(path)
-    if path.is_dir():
-        raise SignalError(f"{path} is a folder; give a recording file (.csv, .wav, .mat, "
-                          ".npy, .npz or .nc)")
-    if not path.is_file():
-        raise SignalError(f"{path}: no such file")
-    if calibration is not None and not (math.isfinite(calibration) and calibration != 0.0):
-        raise SignalError(f"--calibration {calibration!r} must be a finite non-zero factor")
-    cols = read_columns(path)
-    mapping = parse_channel_map(channel)
-    wanted_t = mapping.get("t", "")
-    if wanted_t.isdigit() and cols.order and 1 <= int(wanted_t) <= len(cols.order):
-        wanted_t = cols.order[int(wanted_t) - 1]  # a column number: its name
-    same = cols.time_name is not None and "t" in mapping and simple(split_unit(
-        wanted_t)[0]) == simple(split_unit(cols.time_name)[0])
-    if "t" in mapping and not same:
-        name = _pick(path, cols, mapping["t"], "t")
-        cols.time_s, cols.time_name = cols.data.pop(name), name
-    elif cols.time_s is None and not cols.named and len(cols.data) >= 2 \
-            and _uniform_time(cols.data["1"]):
-        # an unnamed first column that increases uniformly is a time column
-        cols.time_s, cols.time_name = cols.data.pop("1"), "1"
-    chosen = _choose(path, cols, mapping)
-    arrays = {}
-    for key, name in chosen.items():
-        factor = _factor(path, name, cols.scale.get(split_unit(name)[0], cols.scale.get(name)),
-                         calibration)
-        arrays[key] = (cols.data[name], factor)
-    n = {v.size for v, _ in arrays.values()}
-    if min(n) < 2:
-        raise SignalError(f"{path}: fewer than two samples")
-    if len(n) != 1:
-        raise SignalError(f"{path}: channels have different lengths {sorted(n)}")
-    fs = _sample_rate(path, cols, sample_rate_hz)
-    full = None
-    if cols.full_scale is not None:
-        full = cols.full_scale * min(abs(f) for _, f in arrays.values())
-    return Signal(sample_rate_hz=fs, ax=None if "ax" not in arrays else arrays["ax"][0]
-                  * arrays["ax"][1], ay=None if "ay" not in arrays
-                  else arrays["ay"][0] * arrays["ay"][1], full_scale=full)
-
-
-def _factor(path: Path, name: str, unit_factor: float | None, calibration: float | None
-            ) -> float:
-    if unit_factor is None:
-        return 1.0 if calibration is None else calibration
-    if math.isnan(unit_factor):  # the header gives a unit that is not an acceleration
-        if calibration is None:
-            raise SignalError(f"{path}: column {name!r} is not in an acceleration unit; give "
-                              "--calibration, its (m/s^2) per file unit")
-        return calibration
-    if calibration is not None and calibration != 1.0:
-        raise SignalError(f"{path}: column {name!r} states its unit, which spallkit "
-                          "converts; drop --calibration")
-    return unit_factor
-
-
-def _nominal(rate: float, *others: float | None) -> float:
-    """``rate`` rounded to a nominal one it agrees with to 1e-6: another source's rate, or
-    a whole number of hertz; else ``rate``."""
-    for candidate in (*others, float(round(rate))):
-        if candidate is not None and candidate > 0 and abs(rate - candidate) <= 1e-6 * rate:
-            return float(candidate)
-    return rate
-
-
-def _sample_rate(path: Path, cols: Columns, fs_given: float | None) -> float:
-    """The record's rate from the time column, the file and ``--sample-rate``, which must
-    agree where more than one is given."""
-    sources = []
-    if cols.time_s is not None:
-        t = cols.time_s
-        if not np.all(np.isfinite(t)):
-            raise SignalError(f"{path}: the time column has non-finite values")
-        d = np.diff(t)
-        if d.size == 0 or np.any(d <= 0):
-            raise SignalError(f"{path}: the time column is not increasing; sort the samples "
-                              "or drop the time column and give --sample-rate")
-        k = np.arange(t.size, dtype=float)
-        slope, intercept = np.polyfit(k, t, 1)  # timestamps printed with few digits jitter
-        if np.max(np.abs(t - (intercept + slope * k))) > 0.1 * slope:
-            raise SignalError(f"{path}: the time column is not uniform (steps from "
-                              f"{d.min():.3g} to {d.max():.3g} s); resample it first")
-        if 1.0 / slope < 100.0 and fs_given is None and cols.rate_hz is None:
-            raise SignalError(f"{path}: the time column gives {1.0 / slope:.4g} Hz, far too "
-                              "low for bearing vibration; if it is in milliseconds, name it "
-                              "'t [ms]' in the header (or drop it and give --sample-rate)")
-        sources.append((1.0 / slope, "the time column"))
-    if cols.rate_hz is not None:
-        sources.append((cols.rate_hz, cols.rate_source))
-    if fs_given is not None:
-        sources.append((float(fs_given), "--sample-rate"))
-    if not sources:
-        raise SignalError(f"{path}: no time column and no sample rate in the file; give "
-                          "--sample-rate HZ")
-    for (a, wa), (b, wb) in zip(sources, sources[1:], strict=False):
-        if abs(a - b) > 1e-4 * max(a, b):
-            first, second = (wb, b), (wa, a)
-            if wb == "--sample-rate":
-                raise SignalError(f"{path}: --sample-rate {b:g} Hz disagrees with {wa} "
-                                  f"({a:.6g} Hz); drop --sample-rate or fix the file")
-            raise SignalError(f"{path}: {first[0]} gives {first[1]:.6g} Hz but {second[0]} "
-                              f"{second[1]:.6g} Hz; fix the file")
-    if cols.time_s is not None:
-        return _nominal(sources[0][0], *(r for r, _ in sources[1:]))
-    return sources[0][0]
+__all__ = ["check_signal"]
 
 
 def check_signal(signal: Signal, *, f_bpo_hz: float, band_top_hz: float,
                  min_passes: int = 20) -> None:
-    """Refuse records that cannot give an estimate, before any work is done."""
+    """Refuse records that cannot give an estimate, before any work is done.
+
+    Parameters
+    ----------
+    signal : Signal
+    f_bpo_hz : float
+        Ball-pass frequency of the outer race (Hz): the record must hold ``min_passes``.
+    band_top_hz : float
+        Top of the rigid-body mode band (Hz), which the Nyquist frequency must reach.
+    min_passes : int
+
+    Examples
+    --------
+    >>> sig = Signal(20000.0, ay=np.random.default_rng(0).normal(size=20000))
+    >>> check_signal(sig, f_bpo_hz=100.0, band_top_hz=5000.0)  # fit: no error
+    """
     fs = signal.sample_rate_hz
     for name, x in (("ax", signal.ax), ("ay", signal.ay)):
         if x is None:

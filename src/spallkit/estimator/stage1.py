@@ -24,6 +24,7 @@ from typing import TYPE_CHECKING
 import numpy as np
 import scipy.signal as ss
 
+from ..io import Signal
 from ..signal import (
     butter_band,
     circular_peak,
@@ -34,7 +35,7 @@ from ..signal import (
     periodic_filtfilt,
     synchronous_average,
 )
-from .recording import Signal, check_signal
+from .recording import check_signal
 from .settings import DEFAULT_SETTINGS, EstimatorSettings
 
 if TYPE_CHECKING:  # the forward model measures synthetic records with this module's tools

@@ -43,13 +43,12 @@ from typing import Any
 
 from ..casefile import case_hash, parse_case
 from ..errors import SignalError, SpallkitError
-from ..estimator.recording import parse_channel_map
+from ..io import parse_channel_map
+from ..io.formats import SUFFIXES
 
 REQUIRED = ("path", "machine", "timestamp", "case")
 OPTIONAL = ("channel", "calibration", "sample_rate_hz")
 COLUMNS = REQUIRED + OPTIONAL
-#: the recording formats of :func:`spallkit.estimator.recording.read_signal`
-SUFFIXES = (".csv", ".txt", ".dat", ".wav", ".mat", ".npy", ".npz", ".nc", ".netcdf")
 #: at most this many problems are listed; the rest are counted
 MAX_PROBLEMS = 50
 

@@ -116,7 +116,7 @@ def run_record(task: RecordTask) -> dict[str, Any]:
 
 def _estimate(task: RecordTask) -> dict[str, Any]:
     from ..estimator.estimate import estimate_defect
-    from ..estimator.recording import read_signal
+    from ..io import read_signal
 
     case = _case(task.case_sha256, task.case_text)
     signal = read_signal(task.path, sample_rate_hz=task.sample_rate_hz, channel=task.channel,

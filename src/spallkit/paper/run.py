@@ -74,7 +74,7 @@ def paper_estimator(case, signals: xr.Dataset) -> dict:
     refuses the record).
     """
     from ..estimator.estimate import estimate_defect
-    from ..estimator.recording import Signal
+    from ..io import Signal
 
     sig = Signal(float(signals.attrs["sample_rate_hz"]), ax=signals["ax_m_per_s2"].values,
                  ay=signals["ay_m_per_s2"].values)

@@ -5,7 +5,9 @@ import pytest
 import scipy.io
 import scipy.io.wavfile
 
-from spallkit.estimator.recording import SignalError, check_signal, parse_channel_map, read_signal
+from spallkit.errors import SignalError
+from spallkit.estimator.recording import check_signal
+from spallkit.io import parse_channel_map, read_signal
 
 FS = 20000.0
 N = 4000
@@ -129,7 +131,7 @@ def test_reader_errors(tmp_path):
 
 
 def test_check_signal_messages(xy):
-    from spallkit.estimator.recording import Signal
+    from spallkit.io import Signal
 
     ok = Signal(FS, ay=np.sin(np.arange(N)) + 0.01 * xy[1])
     check_signal(ok, f_bpo_hz=100.0, band_top_hz=5000.0)

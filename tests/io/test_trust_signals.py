@@ -8,7 +8,8 @@ import pytest
 import scipy.io.wavfile
 
 from spallkit.errors import SignalError
-from spallkit.estimator.recording import Signal, check_signal, read_signal
+from spallkit.estimator.recording import check_signal
+from spallkit.io import Signal, read_signal
 
 FS = 20000.0
 N = 4000
