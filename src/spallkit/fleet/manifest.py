@@ -45,6 +45,7 @@ from ..casefile import case_hash, parse_case
 from ..errors import SignalError, SpallkitError
 from ..io import parse_channel_map
 from ..io.formats import SUFFIXES
+from ..io.source import check_recording_path
 
 REQUIRED = ("path", "machine", "timestamp", "case")
 OPTIONAL = ("channel", "calibration", "sample_rate_hz")
@@ -386,15 +387,26 @@ def _validate(path: Path, rows: list[tuple[str, dict[str, Any], list[str]]]) -> 
 
 def _resolve(text: str, folder: Path) -> Path:
     p = Path(text).expanduser()
-    return (p if p.is_absolute() else folder / p).resolve()
+    p = p if p.is_absolute() else folder / p
+    try:
+        return p.resolve()
+    except (RuntimeError, OSError):  # a symbolic link loop: reading it says so
+        return p.absolute()
 
 
 def _check_path(text: str, folder: Path, _cases) -> Path:
     if not text:
         raise _Bad("path", "empty; give the recording's file")
+    given = Path(text).expanduser()
+    given = given if given.is_absolute() else folder / given
+    try:
+        check_recording_path(given)
+    except SignalError as exc:
+        why = str(exc)
+        if why.endswith(": no such file"):
+            why = f"no such file {text}"
+        raise _Bad("path", why.replace(str(given), text, 1)) from None
     p = _resolve(text, folder)
-    if not p.is_file():
-        raise _Bad("path", f"no such file {text}")
     if p.suffix.lower() not in SUFFIXES:
         raise _Bad("path", f"{text}: unknown recording format {p.suffix or '(no suffix)'}; "
                    f"use one of {', '.join(SUFFIXES)}")

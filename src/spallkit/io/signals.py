@@ -24,6 +24,7 @@ import numpy as np
 from ..errors import SignalError
 from .formats import Columns, read_columns, suffix_list
 from .formats._base import AX_NAMES, AY_NAMES, simple, split_unit
+from .source import check_recording_path
 from .units import conversion
 
 __all__ = ["Signal", "SignalError", "parse_channel_map", "read_signal"]
@@ -128,12 +129,27 @@ def _pick(path: Path, cols: Columns, name: str, what: str) -> str:
     order = cols.order or names  # columns in file order, the time column included
     if name.isdigit() and 1 <= int(name) <= len(order) and order[int(name) - 1] in cols.data:
         return order[int(name) - 1]
+    dup = next((d for d in cols.duplicates if d.lower() == name.lower()), None)
+    if dup is not None:
+        raise _duplicated(path, cols, dup)
     if cols.group_sep and cols.group_sep not in name:  # a channel's name without its group
         leaves = [k for k in names if _leaf(cols, k).lower() == name.lower()]
         if len(leaves) == 1:
             return leaves[0]
     raise SignalError(f"{path}: no channel {name!r} for {what}; it has: "
                       + ", ".join(sorted(names)))
+
+
+def _duplicated(path: Path, cols: Columns, name: str) -> SignalError:
+    """The error for a name that several columns share: a name cannot pick one of them."""
+    numbers = cols.duplicates[name]
+    listed = ", ".join(map(str, numbers[:-1])) + f" and {numbers[-1]}"
+    where = f"the header {cols.header!r}" if cols.header else "the file"
+    free = [str(k) for k, n in enumerate(cols.order, 1) if n in cols.data][:2]
+    hint = f"ax={free[0]},ay={free[1]}" if len(free) == 2 else f"ay={free[0]}"
+    return SignalError(f"{path}: {where} names {len(numbers)} columns {name!r} (columns "
+                       f"{listed}), so the name cannot tell them apart; rename them, or "
+                       f"pick columns by number, e.g. --channel '{hint}'")
 
 
 def _uniform_time(t: np.ndarray) -> bool:
@@ -150,6 +166,8 @@ def _choose(path: Path, cols: Columns, mapping: dict[str, str]) -> dict[str, str
             raise SignalError(f"--channel: ax and ay are the same column "
                               f"{next(iter(chosen.values()))!r}; give two columns")
         return chosen
+    if cols.duplicates:
+        raise _duplicated(path, cols, next(iter(cols.duplicates)))
     by_name = {}
     for key, known, axis in (("ax", AX_NAMES, "x"), ("ay", AY_NAMES, "y")):
         hits = [n for n in cols.data if simple(split_unit(_leaf(cols, n))[0]) in known]
@@ -226,11 +244,7 @@ def read_signal(
     >>> sig.sample_rate_hz, sig.n_samples, sig.ax is not None, sig.source_format
     (8192.0, 4096, True, 'text')
     """
-    path = Path(path)
-    if path.is_dir():
-        raise SignalError(f"{path} is a folder; give a recording file ({suffix_list()})")
-    if not path.is_file():
-        raise SignalError(f"{path}: no such file")
+    path = check_recording_path(path, suffixes=suffix_list())
     if calibration is not None and not (math.isfinite(calibration) and calibration != 0.0):
         raise SignalError(f"--calibration {calibration!r} must be a finite non-zero factor")
     cols = read_columns(path)
@@ -274,10 +288,42 @@ def read_signal(
     full = None
     if cols.full_scale is not None:
         full = cols.full_scale * min(abs(f) for _, f in arrays.values())
-    return Signal(sample_rate_hz=fs, ax=None if "ax" not in arrays else arrays["ax"][0]
-                  * arrays["ax"][1], ay=None if "ay" not in arrays
-                  else arrays["ay"][0] * arrays["ay"][1], full_scale=full,
+    for key, (values, factor) in arrays.items():
+        _check_values(path, key, values, factor, "m/s^2")
+    if tacho_values is not None:
+        _check_values(path, "tacho", tacho_values, 1.0, "file units")
+    si = {k: values * factor for k, (values, factor) in arrays.items()}
+    return Signal(sample_rate_hz=fs, ax=si.get("ax"), ay=si.get("ay"), full_scale=full,
                   tacho=tacho_values, units=units, source_format=cols.format)
+
+
+#: The largest magnitude a sample may have (m/s^2): far above any accelerometer's range
+#: (shock sensors reach 1e6 m/s^2), and low enough that the squares and spectra of records
+#: of up to 1e9 samples stay finite in double precision (1e100 x 1e9, squared, is 1e218).
+MAX_ABS = 1e100
+#: The smallest peak magnitude a record that is not all zeros may have: below it the
+#: squares of the samples underflow (1e-100 squared is 1e-200, still above 1e-308).
+MIN_ABS = 1e-100
+
+
+def _check_values(path: Path, key: str, x: np.ndarray, factor: float, unit: str) -> None:
+    """Refuse a channel whose samples ``x`` (file units; ``factor`` converts them to
+    ``unit``) cannot be computed with: NaN or infinite ones, or magnitudes whose powers
+    overflow or underflow once converted."""
+    finite = np.isfinite(x)
+    if not finite.all():
+        bad = np.flatnonzero(~finite)
+        raise SignalError(f"{path}: channel {key} has {bad.size} NaN or infinite samples "
+                          f"(the first is sample {bad[0] + 1}); remove or interpolate them")
+    peak = float(np.max(np.abs(x))) * abs(factor)  # a Python float overflows to inf quietly
+    if peak > MAX_ABS:
+        raise SignalError(f"{path}: channel {key} reaches {peak:.3g} {unit}, beyond "
+                          f"{MAX_ABS:.0e}: its powers overflow; check the file's unit and "
+                          "--calibration")
+    if 0.0 < peak < MIN_ABS:
+        raise SignalError(f"{path}: channel {key} peaks at {peak:.3g} {unit}, below "
+                          f"{MIN_ABS:.0e}: its powers underflow; check the file's unit and "
+                          "--calibration")
 
 
 def _factor(path: Path, name: str, unit_factor: float | None, calibration: float | None
@@ -312,6 +358,9 @@ def _sample_rate(path: Path, cols: Columns, fs_given: float | None) -> float:
         t = cols.time_s
         if not np.all(np.isfinite(t)):
             raise SignalError(f"{path}: the time column has non-finite values")
+        if np.max(np.abs(t)) > MAX_ABS:
+            raise SignalError(f"{path}: the time column reaches {np.max(np.abs(t)):.3g} s; "
+                              "is it a time? drop it and give --sample-rate")
         d = np.diff(t)
         if d.size == 0 or np.any(d <= 0):
             raise SignalError(f"{path}: the time column is not increasing; sort the samples "
@@ -327,6 +376,9 @@ def _sample_rate(path: Path, cols: Columns, fs_given: float | None) -> float:
                               "'t [ms]' in the header (or drop it and give --sample-rate)")
         sources.append((1.0 / slope, "the time column"))
     if cols.rate_hz is not None:
+        if not (math.isfinite(cols.rate_hz) and 0.0 < cols.rate_hz <= 1e12):
+            raise SignalError(f"{path}: {cols.rate_source} gives a sample rate of "
+                              f"{cols.rate_hz!r} Hz; fix the file or give --sample-rate")
         sources.append((cols.rate_hz, cols.rate_source))
     if fs_given is not None:
         sources.append((float(fs_given), "--sample-rate"))

@@ -110,8 +110,11 @@ def _content_name(head: bytes, fmt: Format | None) -> str:
 
 def format_of(path: Path) -> Format:
     """The format of ``path`` by its content, checked against its suffix."""
-    with open(path, "rb") as fh:
-        head = fh.read(HEAD_BYTES)
+    try:
+        with open(path, "rb") as fh:
+            head = fh.read(HEAD_BYTES)
+    except OSError as exc:
+        raise SignalError(f"{path}: cannot read it ({exc.strerror or exc})") from None
     content = next((f for f in _DETECTION if f.recognises(head)), None)
     named = formats_for(path.suffix)
     if not named:

@@ -8,6 +8,7 @@ one header line whose names may carry units, ``t [s]``, ``ax (m/s^2)``, ``acc_y 
 
 from __future__ import annotations
 
+import csv
 import re
 import warnings
 from pathlib import Path
@@ -16,7 +17,7 @@ import numpy as np
 
 from ...errors import SignalError
 from ..units import TIME_UNITS
-from ._base import TIME_NAMES, Columns, simple, split_unit
+from ._base import TIME_NAMES, Columns, simple, split_unit, unique_names
 
 _RATE_LINE = re.compile(r"(?:sample|sampling)[ _-]?(?:rate|frequency|freq)|\bfs\b", re.I)
 _NUMBER = r"[-+]?(?:\d+[.,]?\d*|[.,]\d+)(?:[eE][-+]?\d+)?"
@@ -50,8 +51,29 @@ def _separator(lines: list[str]) -> tuple[str | None, bool]:
     return None, False
 
 
+def _clean(line: str, sep: str | None) -> str:
+    """A line as the numbers' parser needs it: without double quotes (``"0.1","2.3"``) and
+    without one separator at its end (``0.1,2.3,``), both common in spreadsheet exports
+    and read the same way by pandas.read_csv (the trailing field, empty, is dropped)."""
+    if '"' in line:
+        line = line.replace('"', "")
+    if sep in (",", ";") and line.endswith(sep):
+        line = line[:-1].rstrip()
+    return line
+
+
+def _header_names(line: str, sep: str | None) -> list[str]:
+    """The names of a header line; quoted names may hold the separator (``"Accel, X"``)."""
+    if sep is None:
+        return line.split()
+    names = [f.strip() for f in next(csv.reader([line], delimiter=sep))]
+    if len(names) > 1 and not names[-1] and line.endswith(sep):  # "t,ax,ay,"
+        names.pop()
+    return names
+
+
 def _is_numeric_row(line: str, sep: str | None, comma: bool) -> bool:
-    parts = line.split(sep) if sep else line.split()
+    parts = _clean(line, sep).split(sep) if sep else _clean(line, sep).split()
     try:
         [float(p.strip().replace(",", ".") if comma else p.strip()) for p in parts]
     except ValueError:
@@ -80,6 +102,9 @@ def read(path: Path) -> Columns:
                           "table of samples?")
     sep, comma = _separator(lines[first:first + 20])
     body = lines[first:]
+    if any('"' in ln for ln in body) or (sep in (",", ";") and any(ln.endswith(sep)
+                                                                 for ln in body)):
+        body = [_clean(ln, sep) for ln in body]
     if comma:
         body = [ln.replace(",", ".") for ln in body]
     header_line = lines[first - 1] if first > 0 else None
@@ -95,18 +120,24 @@ def read(path: Path) -> Columns:
         raise SignalError(f"{path}: the table has no samples")
     names = None
     if header_line is not None:
-        names = [f.strip() for f in (header_line.split(sep) if sep else header_line.split())]
+        names = _header_names(header_line, sep)
         if len(names) != data.shape[1]:
             raise SignalError(f"{path}: the header {header_line!r} names {len(names)} "
                               f"columns but the rows have {data.shape[1]}")
     cols = Columns({}, header=header_line, named=names is not None)
     if rate is not None:
         cols.rate_hz, cols.rate_source = rate, "the file's metadata"
-    for i in range(data.shape[1]):
-        label = names[i] if names else str(i + 1)
-        name, unit = split_unit(label)
-        name = name or str(i + 1)
+    labels = names if names else [str(i + 1) for i in range(data.shape[1])]
+    split = [split_unit(label) for label in labels]
+    bare = [n or str(i + 1) for i, (n, _) in enumerate(split)]
+    keys, cols.duplicates = unique_names(bare)
+    for i, (label, (_, unit)) in enumerate(zip(labels, split, strict=True)):
+        name = keys[i]
         cols.order.append(name)
+        if name != bare[i]:  # a name given to several columns: each is read by number only
+            cols.data[name] = data[:, i]
+            cols.set_unit(name, unit)
+            continue
         if unit is not None and unit.lower() in TIME_UNITS and cols.time_s is None:
             cols.time_s, cols.time_name = data[:, i] * TIME_UNITS[unit.lower()], label
             continue
