@@ -24,6 +24,7 @@ import numpy as np
 from ..errors import SignalError
 from .formats import Columns, read_columns, suffix_list
 from .formats._base import AX_NAMES, AY_NAMES, simple, split_unit
+from .rates import mixed_rates, resample
 from .source import check_recording_path
 from .units import conversion
 
@@ -205,6 +206,7 @@ def read_signal(
     channel: str | None = None,
     calibration: float | None = None,
     tacho: str | None = None,
+    resample_hz: float | None = None,
 ) -> Signal:
     """Read a recording in any registered format (:mod:`spallkit.io.formats`).
 
@@ -224,6 +226,10 @@ def read_signal(
     tacho : str, optional
         The tachometer column, by name, number (from 1) or ``GROUP/CHANNEL``; it is kept
         in file units (no acceleration unit applies to it).
+    resample_hz : float, optional
+        Resample every chosen channel to this rate (:func:`scipy.signal.resample_poly`),
+        as channels that run at different rates (MDF channel groups) need; the
+        provenance (:attr:`Signal.units`) says so. Without it such channels are refused.
 
     Returns
     -------
@@ -273,28 +279,49 @@ def read_signal(
         calibrated = unit_factor is None and calibration is not None or (
             unit_factor is not None and math.isnan(unit_factor))
         units[key] = conversion(unit, factor, calibrated=calibrated)
-    n = {v.size for v, _ in arrays.values()}
+    for key, (values, factor) in arrays.items():
+        _check_values(path, key, values, factor, "m/s^2")
+    picked, samples = dict(chosen), {k: v for k, (v, _) in arrays.items()}
+    if tacho_values is not None:
+        tacho_unit = cols.unit.get(tacho_name)
+        units["tacho"] = f"{tacho_unit} (file units)" if tacho_unit else "file units"
+        _check_values(path, "tacho", tacho_values, 1.0, "file units")
+        picked["tacho"], samples["tacho"] = tacho_name, tacho_values
+    own = {k: cols.rates[n] for k, n in picked.items() if n in cols.rates}
+    fs = None
+    if not mixed_rates(path, picked, own, resample_hz):
+        _same_lengths(path, samples, picked)
+        if own and cols.rate_hz is None:  # the chosen channels' own rate, one for all
+            # 1 / wf_increment, or time stamps: rounded to the nominal rate like a time column
+            cols.rate_hz = _nominal(next(iter(own.values())))
+            cols.rate_source = cols.rate_source or "the channels' own rate"
+        fs = _sample_rate(path, cols, sample_rate_hz)
+    if resample_hz is not None:
+        for key in samples:
+            samples[key], note = resample(path, samples[key], own.get(key, fs), resample_hz)
+            if note:
+                units[key] = f"{units[key]}; {note}"
+        fs = float(resample_hz)
+        _same_lengths(path, samples, picked)
+    full = None
+    if cols.full_scale is not None:
+        full = cols.full_scale * min(abs(f) for _, f in arrays.values())
+    si = {k: samples[k] * factor for k, (_, factor) in arrays.items()}
+    return Signal(sample_rate_hz=fs, ax=si.get("ax"), ay=si.get("ay"), full_scale=full,
+                  tacho=samples.get("tacho"), units=units, source_format=cols.format)
+
+
+def _same_lengths(path: Path, samples: dict[str, np.ndarray], names: dict[str, str]) -> None:
+    """Refuse channels too short or of different lengths (the tachometer's included)."""
+    accel = {k: v.size for k, v in samples.items() if k != "tacho"}
+    n = set(accel.values())
     if min(n) < 2:
         raise SignalError(f"{path}: fewer than two samples")
     if len(n) != 1:
         raise SignalError(f"{path}: channels have different lengths {sorted(n)}")
-    if tacho_values is not None:
-        tacho_unit = cols.unit.get(tacho_name)
-        units["tacho"] = f"{tacho_unit} (file units)" if tacho_unit else "file units"
-        if tacho_values.size not in n:
-            raise SignalError(f"{path}: the tachometer channel {tacho_name!r} has "
-                              f"{tacho_values.size} samples, the accelerations {min(n)}")
-    fs = _sample_rate(path, cols, sample_rate_hz)
-    full = None
-    if cols.full_scale is not None:
-        full = cols.full_scale * min(abs(f) for _, f in arrays.values())
-    for key, (values, factor) in arrays.items():
-        _check_values(path, key, values, factor, "m/s^2")
-    if tacho_values is not None:
-        _check_values(path, "tacho", tacho_values, 1.0, "file units")
-    si = {k: values * factor for k, (values, factor) in arrays.items()}
-    return Signal(sample_rate_hz=fs, ax=si.get("ax"), ay=si.get("ay"), full_scale=full,
-                  tacho=tacho_values, units=units, source_format=cols.format)
+    if "tacho" in samples and samples["tacho"].size not in n:
+        raise SignalError(f"{path}: the tachometer channel {names['tacho']!r} has "
+                          f"{samples['tacho'].size} samples, the accelerations {min(n)}")
 
 
 #: The largest magnitude a sample may have (m/s^2): far above any accelerometer's range
@@ -383,7 +410,8 @@ def _sample_rate(path: Path, cols: Columns, fs_given: float | None) -> float:
     if fs_given is not None:
         sources.append((float(fs_given), "--sample-rate"))
     if not sources:
-        raise SignalError(f"{path}: no time column and no sample rate in the file; give "
+        why = f" ({cols.no_rate})" if cols.no_rate else ""
+        raise SignalError(f"{path}: no time column and no sample rate in the file{why}; give "
                           "--sample-rate HZ")
     for (a, wa), (b, wb) in zip(sources, sources[1:], strict=False):
         if abs(a - b) > 1e-4 * max(a, b):

@@ -10,7 +10,7 @@ or v7.3); the content picks one.
 Examples
 --------
 >>> [f.key for f in formats_for(".mat")]
-['mat']
+['mat', 'mat73']
 >>> ".wav" in SUFFIXES and ".csv" in SUFFIXES
 True
 """
@@ -22,7 +22,7 @@ from dataclasses import dataclass
 from pathlib import Path
 
 from ...errors import SignalError
-from . import matlab, netcdf, numpy_files, text, wav
+from . import matlab, mdf, netcdf, numpy_files, parquet, tdms, text, uff, wav
 from ._base import Columns
 
 __all__ = ["FORMATS", "SUFFIXES", "Columns", "Format", "format_of", "formats_for",
@@ -80,9 +80,18 @@ FORMATS: tuple[Format, ...] = (
            magic=((0, b"PK\x03\x04"),), library="numpy"),
     Format("mat", "a MATLAB file", (".mat",), matlab.read, magic=((0, b"MATLAB 5.0"),),
            bare=True, library="scipy.io.loadmat"),
+    Format("mat73", "a MATLAB v7.3 file", (".mat",), matlab.read_v73,
+           magic=((0, b"MATLAB 7.3"), (0, HDF5)), library="h5py"),
     Format("nc", "a netCDF file", (".nc", ".netcdf", ".nc4", ".cdf"), netcdf.read,
            magic=((0, b"CDF\x01"), (0, b"CDF\x02"), (0, b"CDF\x05"), (0, HDF5)),
            library="xarray (netCDF4)"),
+    Format("tdms", "a TDMS file", (".tdms",), tdms.read, magic=((0, b"TDSm"),),
+           library="npTDMS"),
+    Format("uff", "a UFF file", (".uff", ".unv"), uff.read, sniff=uff.sniff, library="pyuff"),
+    Format("mdf", "an MDF file", (".mf4", ".mdf", ".mf3", ".dat"), mdf.read,
+           magic=((0, b"MDF     "), (0, b"UnFinMF ")), library="asammdf"),
+    Format("parquet", "a Parquet file", (".parquet", ".pq"), parquet.read,
+           magic=((0, b"PAR1"),), library="pyarrow"),
 )
 
 #: the order in which content is recognised: signatures first, text (what is left) last
@@ -115,8 +124,9 @@ def format_of(path: Path) -> Format:
             head = fh.read(HEAD_BYTES)
     except OSError as exc:
         raise SignalError(f"{path}: cannot read it ({exc.strerror or exc})") from None
-    content = next((f for f in _DETECTION if f.recognises(head)), None)
     named = formats_for(path.suffix)
+    # the formats the name promises first: HDF5 is netCDF-4 under .nc, MATLAB under .mat
+    content = next((f for f in [*named, *_DETECTION] if f.recognises(head)), None)
     if not named:
         hint = f" (it looks like {_content_name(head, content)})" if content else ""
         raise SignalError(f"{path}: unknown format {path.suffix!r}{hint}; use "

@@ -7,9 +7,12 @@ file says about time, rate and units. Choosing channels and converting them is
 
 from __future__ import annotations
 
+import contextlib
 import importlib
+import logging
 import math
 import re
+from collections.abc import Iterator
 from dataclasses import dataclass, field
 from pathlib import Path
 
@@ -60,6 +63,8 @@ class Columns:
     group_sep: str | None = None
     #: the format's key in the registry (set by :func:`~spallkit.io.formats.read_columns`)
     format: str = ""
+    #: why the file gives no rate, where its format usually would (for the message)
+    no_rate: str = ""
 
     def set_unit(self, name: str, unit: str | None) -> None:
         """Record the unit the file states for column ``name`` (nothing if it states
@@ -152,3 +157,30 @@ def uniform_rate(t: np.ndarray) -> float | None:
     if np.ptp(d) > 1e-3 * step:
         return None
     return 1.0 / step if math.isfinite(1.0 / step) else None
+
+
+@contextlib.contextmanager
+def captured_logs(prefix: str) -> Iterator[list[str]]:
+    """The messages the loggers ``prefix*`` emit inside the block, which are not printed:
+    a library's warning (npTDMS: "less data than expected") tells what the reader must
+    refuse, and the command line prints one line, not the library's."""
+    messages: list[str] = []
+
+    class _Keep(logging.Handler):
+        def emit(self, record: logging.LogRecord) -> None:
+            messages.append(record.getMessage())
+
+    keep = _Keep(logging.WARNING)
+    names = [prefix, *(n for n in logging.Logger.manager.loggerDict if n.startswith(prefix))]
+    saved = []
+    for name in dict.fromkeys(names):
+        log = logging.getLogger(name)
+        saved.append((log, log.handlers[:], log.propagate))
+        log.handlers[:] = [keep]
+        log.propagate = False
+    try:
+        yield messages
+    finally:
+        for log, handlers, propagate in saved:
+            log.handlers[:] = handlers
+            log.propagate = propagate
