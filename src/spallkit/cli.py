@@ -83,7 +83,16 @@ SampleRateOpt = Annotated[float | None, typer.Option(
     help="Hz, when the file has no time column or rate.")]
 ChannelOpt = Annotated[str | None, typer.Option(
     "--channel", help="Channel mapping by name or column number, e.g. 'ay=X097_DE_time', "
-    "'ax=2,ay=3' or 't=Zeit,ay=Kanal 2'.")]
+    "'ax=2,ay=3', 't=Zeit,ay=Kanal 2' or 'ay=GROUP/CHANNEL' (TDMS).")]
+TachoOpt = Annotated[str | None, typer.Option(
+    "--tacho", metavar="COLUMN", help="The tachometer channel, by name, number or "
+    "GROUP/CHANNEL (kept in file units).", show_default=False)]
+ResampleOpt = Annotated[float | None, typer.Option(
+    "--resample-hz", parser=_number(1.0, 1e8), metavar="HZ",
+    help="Resample every channel to this rate (scipy.signal.resample_poly), as channels "
+    "recorded at different rates (MDF groups) need.", show_default=False)]
+# the formats, for help texts (the registry itself, spallkit.io.formats, imports numpy)
+FORMATS_HELP = ".csv, .wav, .mat, .npy, .npz, .nc, .tdms, .uff, .mf4 or .parquet"
 # where parallel work runs, shared by sweep and fleet
 SchedulerOpt = Annotated[str | None, typer.Option(
     "--scheduler", help="Dask scheduler address (tcp://host:8786) or scheduler file (.json) "
@@ -214,8 +223,8 @@ def simulate(
 
 @app.command()
 def estimate(
-    signal_file: Annotated[Path, typer.Argument(help="Recording: .csv (t,ax,ay), .wav, .mat, "
-                                                ".npy, .npz or .nc.", show_default=False)],
+    signal_file: Annotated[Path, typer.Argument(help="Recording: .csv (t,ax,ay), "
+                                                f"{FORMATS_HELP[6:]}.", show_default=False)],
     case_file: Annotated[Path, typer.Option("--case", help="Case file without [defect]: "
                                             "bearing, assembly, damping, operating point.",
                                             show_default=False)],
@@ -304,8 +313,8 @@ def _calibrate_on(paths, case_file, *, sample_rate, channel, calibration):
 @app.command()
 def calibrate(
     records: Annotated[list[Path], typer.Argument(
-        help="Records of the machine (a healthy baseline is best): .csv, .wav, .mat, .npy, "
-        ".npz or .nc.", show_default=False)],
+        help=f"Records of the machine (a healthy baseline is best): {FORMATS_HELP}.",
+        show_default=False)],
     case_file: Annotated[Path, typer.Option("--case", help="Nominal case file of the "
                                             "machine; its [calibration] table may fix "
                                             "parameters or give priors.",

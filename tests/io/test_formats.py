@@ -266,3 +266,31 @@ def test_the_fleet_manifest_accepts_every_format_in_one_plant(tmp_path):
     read = {read_signal(p, sample_rate_hz=FS if p.suffix == ".npy" else None).source_format
             for p in files}
     assert read == keys  # every format of the registry, in one plant
+
+
+def test_the_command_line_help_names_a_suffix_of_every_format():
+    import re
+
+    from spallkit.io.formats import FORMATS
+
+    named = set(re.findall(r"\.\w+", cli.FORMATS_HELP))
+    for fmt in FORMATS:
+        assert named & set(fmt.suffixes), fmt.key
+
+
+def test_io_sits_low_in_the_layers(tmp_path):
+    """Reading a recording imports no model, estimator or numba (spallkit.io is below them)."""
+    import subprocess
+    from pathlib import Path
+
+    import spallkit
+
+    p = w.tdms(tmp_path / "r.tdms")
+    code = ("import sys; from spallkit.io import read_signal; read_signal(sys.argv[1]); "
+            "bad = [m for m in sys.modules if m.split('.')[0] == 'numba' or m.startswith("
+            "('spallkit.model', 'spallkit.estimator', 'spallkit.signal.', 'spallkit.fleet'))]; "
+            "print(bad)")
+    src = str(Path(spallkit.__file__).parents[1])
+    out = subprocess.run([sys.executable, "-c", code, str(p)], capture_output=True, text=True,
+                         env={"PYTHONPATH": src, "PATH": "/usr/bin:/bin"}, check=True)
+    assert out.stdout.strip() == "[]", out.stdout
