@@ -294,3 +294,20 @@ def test_io_sits_low_in_the_layers(tmp_path):
     out = subprocess.run([sys.executable, "-c", code, str(p)], capture_output=True, text=True,
                          env={"PYTHONPATH": src, "PATH": "/usr/bin:/bin"}, check=True)
     assert out.stdout.strip() == "[]", out.stdout
+
+
+def test_parquet_from_pandas_and_names_given_twice(tmp_path):
+    import pandas as pd
+    import pyarrow as pa
+    import pyarrow.parquet as pq
+
+    frame = pd.DataFrame({"t": w.T, "vib [g]": Y}, index=np.arange(w.N) + 7)
+    frame.to_parquet(tmp_path / "p.parquet")  # pandas keeps its index as a column
+    s = read_signal(tmp_path / "p.parquet", channel="ay=vib")  # the name without its unit
+    assert s.sample_rate_hz == FS and np.array_equal(s.ay, Y * G)
+    pq.write_table(pa.table([pa.array(w.T), pa.array(X), pa.array(Y)], names=["t", "ax", "ax"]),
+                   tmp_path / "d.parquet")
+    with pytest.raises(SignalError, match=r"names 2 columns 'ax' \(columns 2 and 3\)"):
+        read_signal(tmp_path / "d.parquet")
+    s = read_signal(tmp_path / "d.parquet", channel="ax=2,ay=3")
+    assert np.array_equal(s.ax, X) and np.array_equal(s.ay, Y)

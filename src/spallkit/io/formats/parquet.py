@@ -32,7 +32,7 @@ def read(path: Path) -> Columns:
     import pyarrow.parquet as pq
 
     try:
-        table = pq.read_table(path)
+        table = pq.ParquetFile(path).read()  # read_table refuses names given twice
     except Exception as exc:  # noqa: BLE001 - pyarrow raises many kinds on damaged files
         raise SignalError(f"{path}: not a readable Parquet file ({reason(exc)}); it may be "
                           "cut short: export it again") from None
@@ -47,12 +47,15 @@ def read(path: Path) -> Columns:
                 raise SignalError(f"{path}: its metadata {key!r} = {meta[key][:40]!r} is not "
                                   "a rate in Hz") from None
             break
-    fields = list(table.schema)
-    keys, cols.duplicates = unique_names([f.name for f in fields])
+    where = [i for i, f in enumerate(table.schema) if not f.name.startswith("__index_level_")]
+    fields = [table.schema.field(i) for i in where]  # without pandas' index
+    split = [split_unit(f.name) for f in fields]
+    bare = [n or f.name for f, (n, _) in zip(fields, split, strict=True)]
+    keys, cols.duplicates = unique_names(bare)
     skipped = []
-    for key, fld, column in zip(keys, fields, table.columns, strict=True):
+    for i, key, fld, (name, unit) in zip(where, keys, fields, split, strict=True):
         cols.order.append(key)
-        name, unit = split_unit(fld.name)
+        column = table.column(i)
         meta_unit = (fld.metadata or {}).get(b"unit") or (fld.metadata or {}).get(b"units")
         unit = unit or (meta_unit.decode(errors="replace") if meta_unit else None)
         kind = str(fld.type)
@@ -61,15 +64,15 @@ def read(path: Path) -> Columns:
             cols.time_s = (ns - ns[0]).astype(np.int64) * 1e-9
             cols.time_name = fld.name
             continue
-        if not (kind.startswith(("int", "uint", "float", "double", "halffloat"))):
+        if not kind.startswith(("int", "uint", "float", "double", "halffloat")):
             skipped.append(f"{fld.name} ({kind})")
             continue
-        values = column.to_numpy(zero_copy_only=False).astype(float)
-        time_unit = (unit or "s").lower() if unit is None or unit.lower() in TIME_UNITS \
-            else None
-        if key == fld.name and cols.time_s is None and time_unit is not None and (
-                simple(name) in TIME_NAMES or unit is not None and unit.lower() in TIME_UNITS):
-            cols.time_s, cols.time_name = values * TIME_UNITS[time_unit], fld.name
+        values = column.to_numpy().astype(float)
+        time_unit = unit is not None and unit.lower() in TIME_UNITS
+        if key == bare[len(cols.order) - 1] and cols.time_s is None and (
+                time_unit or unit is None and simple(name) in TIME_NAMES):
+            cols.time_s = values * TIME_UNITS[(unit or "s").lower()]
+            cols.time_name = fld.name
             continue
         cols.data[key] = values
         cols.set_unit(key, unit)
