@@ -231,6 +231,7 @@ def estimate(
     sample_rate: SampleRateOpt = None,
     channel: ChannelOpt = None,
     calibration: CalibrationOpt = None,
+    resample_hz: ResampleOpt = None,
     center_deg: Annotated[float | None, typer.Option("--center-deg",
                                                      parser=_number(-360.0, 360.0), metavar="DEG",
                                                      help="Defect centre (default: the load "
@@ -261,10 +262,10 @@ def estimate(
     _, validated = _read_case(case_file)
     case = validated.to_case()
     signal = read_signal(signal_file, sample_rate_hz=sample_rate, channel=channel,
-                         calibration=calibration)
+                         calibration=calibration, resample_hz=resample_hz)
     if baseline:
         cal = _calibrate_on(baseline, validated, sample_rate=sample_rate,
-                            channel=channel, calibration=calibration)
+                            channel=channel, calibration=calibration, resample_hz=resample_hz)
         case = cal.case
         err.print(f"calibrated: {cal.message}; {cal.verdict}", markup=False,
                   highlight=False, soft_wrap=True)
@@ -294,7 +295,7 @@ def _read_case(case_file: Path):
     return raw, read_case_file(raw, source=str(case_file))
 
 
-def _calibrate_on(paths, case_file, *, sample_rate, channel, calibration):
+def _calibrate_on(paths, case_file, *, sample_rate, channel, calibration, resample_hz=None):
     """Read the records at ``paths`` as ``estimate`` reads a signal, size any fault they
     show, and calibrate the case of ``case_file`` (a validated case file) on them with its
     ``[calibration]`` options (``fixed``, ``priors``)."""
@@ -303,7 +304,7 @@ def _calibrate_on(paths, case_file, *, sample_rate, channel, calibration):
 
     case = case_file.to_case()
     records = [read_signal(r, sample_rate_hz=sample_rate, channel=channel,
-                           calibration=calibration) for r in paths]
+                           calibration=calibration, resample_hz=resample_hz) for r in paths]
     defects, _ = size_faults(records, case)
     table = case_file.calibration
     return calibrate(records, case, fixed=list(table.fixed), priors=dict(table.priors),
@@ -324,6 +325,7 @@ def calibrate(
     sample_rate: SampleRateOpt = None,
     channel: ChannelOpt = None,
     calibration: CalibrationOpt = None,
+    resample_hz: ResampleOpt = None,
     as_json: Annotated[bool, typer.Option("--json", help="Print one JSON object.")] = False,
     plot_file: Annotated[Path | None, typer.Option("--plot", help="Draw measured and model "
                                                    "spectra before and after the fit "
@@ -342,7 +344,7 @@ def calibrate(
                           suffixes=(".png", ".svg", ".pdf"))
     raw, validated = _read_case(case_file)
     result = _calibrate_on(records, validated, sample_rate=sample_rate,
-                           channel=channel, calibration=calibration)
+                           channel=channel, calibration=calibration, resample_hz=resample_hz)
     text = calibrated_case_text(raw, result, source_name=str(case_file),
                                 version=__version__)
     with atomic_write(out_file) as tmp:

@@ -311,3 +311,12 @@ def test_parquet_from_pandas_and_names_given_twice(tmp_path):
         read_signal(tmp_path / "d.parquet")
     s = read_signal(tmp_path / "d.parquet", channel="ax=2,ay=3")
     assert np.array_equal(s.ax, X) and np.array_equal(s.ay, Y)
+
+
+def test_estimate_resamples_mdf_groups_only_when_asked(tmp_path, capsys, case):
+    p = _mdf_mixed(tmp_path / "r.mf4")
+    code, err = run(["estimate", str(p), "--case", str(case)], capsys)
+    assert code == 2 and "different rates; give --resample-hz" in err
+    code, err = run(["estimate", str(p), "--case", str(case), "--resample-hz", "20000"], capsys)
+    # read at one rate: what stops it now is the record's length (0.2 s), not its rates
+    assert code == 2 and "ball passes" in err and "rates" not in err, err
