@@ -84,7 +84,16 @@ SampleRateOpt = Annotated[float | None, typer.Option(
     help="Hz, when the file has no time column or rate.")]
 ChannelOpt = Annotated[str | None, typer.Option(
     "--channel", help="Channel mapping by name or column number, e.g. 'ay=X097_DE_time', "
-    "'ax=2,ay=3' or 't=Zeit,ay=Kanal 2'.")]
+    "'ax=2,ay=3', 't=Zeit,ay=Kanal 2' or 'ay=GROUP/CHANNEL' (TDMS).")]
+TachoOpt = Annotated[str | None, typer.Option(
+    "--tacho", metavar="COLUMN", help="The tachometer channel, by name, number or "
+    "GROUP/CHANNEL (kept in file units).", show_default=False)]
+ResampleOpt = Annotated[float | None, typer.Option(
+    "--resample-hz", parser=_number(1.0, 1e8), metavar="HZ",
+    help="Resample every channel to this rate (scipy.signal.resample_poly), as channels "
+    "recorded at different rates (MDF groups) need.", show_default=False)]
+# the formats, for help texts (the registry itself, spallkit.io.formats, imports numpy)
+FORMATS_HELP = ".csv, .wav, .mat, .npy, .npz, .nc, .tdms, .uff, .mf4 or .parquet"
 # where parallel work runs, shared by sweep and fleet
 SchedulerOpt = Annotated[str | None, typer.Option(
     "--scheduler", help="Dask scheduler address (tcp://host:8786) or scheduler file (.json) "
@@ -215,14 +224,15 @@ def simulate(
 
 @app.command()
 def estimate(
-    signal_file: Annotated[Path, typer.Argument(help="Recording: .csv (t,ax,ay), .wav, .mat, "
-                                                ".npy, .npz or .nc.", show_default=False)],
+    signal_file: Annotated[Path, typer.Argument(help="Recording: .csv (t,ax,ay), "
+                                                f"{FORMATS_HELP[6:]}.", show_default=False)],
     case_file: Annotated[Path, typer.Option("--case", help="Case file without [defect]: "
                                             "bearing, assembly, damping, operating point.",
                                             show_default=False)],
     sample_rate: SampleRateOpt = None,
     channel: ChannelOpt = None,
     calibration: CalibrationOpt = None,
+    resample_hz: ResampleOpt = None,
     center_deg: Annotated[float | None, typer.Option("--center-deg",
                                                      parser=_number(-360.0, 360.0), metavar="DEG",
                                                      help="Defect centre (default: the load "
@@ -243,7 +253,7 @@ def estimate(
     = None,
 ) -> None:
     """Estimate the size of an outer-race defect from a housing vibration record."""
-    from .estimator.recording import read_signal
+    from .io import read_signal
 
     if plot_file is not None:
         from .files import check_output_file
@@ -253,10 +263,10 @@ def estimate(
     _, validated = _read_case(case_file)
     case = validated.to_case()
     signal = read_signal(signal_file, sample_rate_hz=sample_rate, channel=channel,
-                         calibration=calibration)
+                         calibration=calibration, resample_hz=resample_hz)
     if baseline:
         cal = _calibrate_on(baseline, validated, sample_rate=sample_rate,
-                            channel=channel, calibration=calibration)
+                            channel=channel, calibration=calibration, resample_hz=resample_hz)
         case = cal.case
         err.print(f"calibrated: {cal.message}; {cal.verdict}", markup=False,
                   highlight=False, soft_wrap=True)
@@ -358,16 +368,16 @@ def _read_case(case_file: Path):
     return raw, read_case_file(raw, source=str(case_file))
 
 
-def _calibrate_on(paths, case_file, *, sample_rate, channel, calibration):
+def _calibrate_on(paths, case_file, *, sample_rate, channel, calibration, resample_hz=None):
     """Read the records at ``paths`` as ``estimate`` reads a signal, size any fault they
     show, and calibrate the case of ``case_file`` (a validated case file) on them with its
     ``[calibration]`` options (``fixed``, ``priors``)."""
     from .calibration.fit import calibrate, size_faults
-    from .estimator.recording import read_signal
+    from .io import read_signal
 
     case = case_file.to_case()
     records = [read_signal(r, sample_rate_hz=sample_rate, channel=channel,
-                           calibration=calibration) for r in paths]
+                           calibration=calibration, resample_hz=resample_hz) for r in paths]
     defects, _ = size_faults(records, case)
     table = case_file.calibration
     return calibrate(records, case, fixed=list(table.fixed), priors=dict(table.priors),
@@ -377,8 +387,8 @@ def _calibrate_on(paths, case_file, *, sample_rate, channel, calibration):
 @app.command()
 def calibrate(
     records: Annotated[list[Path], typer.Argument(
-        help="Records of the machine (a healthy baseline is best): .csv, .wav, .mat, .npy, "
-        ".npz or .nc.", show_default=False)],
+        help=f"Records of the machine (a healthy baseline is best): {FORMATS_HELP}.",
+        show_default=False)],
     case_file: Annotated[Path, typer.Option("--case", help="Nominal case file of the "
                                             "machine; its [calibration] table may fix "
                                             "parameters or give priors.",
@@ -388,6 +398,7 @@ def calibrate(
     sample_rate: SampleRateOpt = None,
     channel: ChannelOpt = None,
     calibration: CalibrationOpt = None,
+    resample_hz: ResampleOpt = None,
     as_json: Annotated[bool, typer.Option("--json", help="Print one JSON object.")] = False,
     plot_file: Annotated[Path | None, typer.Option("--plot", help="Draw measured and model "
                                                    "spectra before and after the fit "
@@ -406,7 +417,7 @@ def calibrate(
                           suffixes=(".png", ".svg", ".pdf"))
     raw, validated = _read_case(case_file)
     result = _calibrate_on(records, validated, sample_rate=sample_rate,
-                           channel=channel, calibration=calibration)
+                           channel=channel, calibration=calibration, resample_hz=resample_hz)
     text = calibrated_case_text(raw, result, source_name=str(case_file),
                                 version=__version__)
     with atomic_write(out_file) as tmp:
