@@ -295,9 +295,7 @@ def diagnose(
     case_file: Annotated[Path, typer.Option("--case", help="Case file: [bearing] geometry and "
                                             "[operating] shaft_speed_hz (nominal) suffice.",
                                             show_default=False)],
-    tacho: Annotated[str | None, typer.Option(
-        "--tacho", metavar="COLUMN", help="Tachometer column (name or number): order "
-        "tracking from its pulses.")] = None,
+    tacho: TachoOpt = None,
     pulses_per_rev: Annotated[int, typer.Option(
         "--pulses-per-rev", min=1, max=100_000, metavar="N",
         help="Tachometer pulses per shaft revolution.")] = 1,
@@ -309,6 +307,7 @@ def diagnose(
         "like estimate's ('ay=X097_DE_time').")] = None,
     sample_rate: SampleRateOpt = None,
     calibration: CalibrationOpt = None,
+    resample_hz: ResampleOpt = None,
     false_alarm: Annotated[float, typer.Option(
         "--false-alarm", parser=_number(1e-9, 0.5), metavar="P",
         help="False-alarm rate of the whole diagnosis.")] = 1e-3,
@@ -324,8 +323,8 @@ def diagnose(
     """Which part of a bearing is failing (outer race, inner race, ball, cage or none), at
     what speed: envelope analysis with a stated false-alarm rate."""
     from .casefile import load_geometry
-    from .estimator.recording import read_signal
     from .files import check_output_file
+    from .io import read_signal
 
     if report_file is not None:
         check_output_file(report_file, force=force, option="--report", suffixes=(".html",))
@@ -337,7 +336,7 @@ def diagnose(
         nominal = shaft_hz
     mapping = channel if channel is None or "=" in channel else f"ay={channel}"
     signal = read_signal(signal_file, sample_rate_hz=sample_rate, channel=mapping,
-                         calibration=calibration, tacho=tacho)
+                         calibration=calibration, tacho=tacho, resample_hz=resample_hz)
     from .diagnose import DiagnoseSettings
     from .diagnose import diagnose as run_diagnosis
 

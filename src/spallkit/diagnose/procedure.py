@@ -307,13 +307,17 @@ def _speed(signal, x, fs, nominal_hz, pulses_per_rev, orders, st) -> SpeedProfil
             raise SignalError(f"tachometer channel: {exc}") from None
     duration = x.size / fs
     low, rate = _low_passed(x, fs, _SHAFT_ORDERS * 1.25 * nominal_hz)
-    candidates = [_steady_speed(low, rate, nominal_hz, duration)]
+    steady = _steady_speed(low, rate, nominal_hz, duration)
+    sharp, best = _sharpness(low, rate, steady), steady
     try:
-        candidates.append(track_speed(low, rate, nominal_hz=nominal_hz, orders=(1.0, 2.0, 3.0)))
+        tracked = track_speed(low, rate, nominal_hz=nominal_hz, orders=(1.0, 2.0, 3.0))
     except ValueError:
-        pass
-    sharp, best = max(((_sharpness(low, rate, p), p) for p in candidates),
-                      key=lambda v: v[0])
+        tracked = None
+    if tracked is not None:
+        # a varying speed must earn its place: it must sharpen the lines clearly
+        sharp_t = _sharpness(low, rate, tracked)
+        if sharp_t > sharp + st.speed_choice_db:
+            sharp, best = sharp_t, tracked
     if sharp >= st.speed_check_db:
         return best
     n = 2
@@ -347,9 +351,9 @@ def _steady_speed(low, rate, nominal_hz, duration) -> SpeedProfile:
 
 
 def _sharpness(low, rate, profile: SpeedProfile) -> float:
-    """How far (dB) the strongest of the first three shaft lines stands above the floor of
-    the order spectrum of the record resampled at this speed (a ridge tracked through
-    noise, or a wrong speed, gives none)."""
+    """How far (dB) the shaft's lines together stand above the floor of the order spectrum
+    of the record resampled at this speed (a ridge tracked through noise, or a wrong
+    speed, smears them)."""
     spr = 2 * _SHAFT_ORDERS
     t = np.arange(low.size) / rate
     xa, _ = angular_resample(low, rate, profile.revolutions_at(t), samples_per_rev=spr)
@@ -357,8 +361,8 @@ def _sharpness(low, rate, profile: SpeedProfile) -> float:
     order, p = es.frequency_hz, es.psd
     step = order[1]
     floor = np.median(p[(order > 0.3) & (order < 0.45 * spr)])
-    peaks = [p[np.abs(order - k) <= 1.5 * step].max() for k in (1, 2, 3)]
-    return 10 * math.log10(max(peaks) / max(floor, 1e-300))
+    peaks = [p[np.abs(order - k) <= 1.5 * step].max() for k in range(1, _SHAFT_ORDERS - 1)]
+    return 10 * math.log10(sum(peaks) / max(floor, 1e-300))
 
 
 def _envelope_view(env, rate, profile: SpeedProfile, env_top_order: float,

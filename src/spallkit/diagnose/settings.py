@@ -72,9 +72,12 @@ class DiagnoseSettings:
     #: signal: a speed profile varying less than this (max/min - 1) is taken as constant
     #: (no angular resampling).
     constant_speed_fraction: float = 2e-3
-    #: tuned: a tracked speed is trusted when the order spectrum of the record at that
-    #: speed has a shaft line this many dB above its floor.
+    #: tuned: a measured speed is trusted when the order spectrum of the record at that
+    #: speed has its shaft lines together this many dB above its floor.
     speed_check_db: float = 10.0
+    #: tuned: a tracked (varying) speed is preferred to a steady one only when it makes
+    #: the shaft's lines stand this much higher.
+    speed_choice_db: float = 1.0
     #: signal: fewest cycles of a family's fundamental a record must hold for the family to
     #: be tested (the cage's are the slowest).
     min_revolutions: float = 10.0
