@@ -351,7 +351,7 @@ def _steady_speed(low, rate, nominal_hz, duration) -> SpeedProfile:
 
 
 def _sharpness(low, rate, profile: SpeedProfile) -> float:
-    """How far (dB) the shaft's lines together stand above the floor of the order spectrum
+    """How far (dB) the shaft's lines on average stand above the floor of the order spectrum
     of the record resampled at this speed (a ridge tracked through noise, or a wrong
     speed, smears them)."""
     spr = 2 * _SHAFT_ORDERS
@@ -362,7 +362,9 @@ def _sharpness(low, rate, profile: SpeedProfile) -> float:
     step = order[1]
     floor = np.median(p[(order > 0.3) & (order < 0.45 * spr)])
     peaks = [p[np.abs(order - k) <= 1.5 * step].max() for k in range(1, _SHAFT_ORDERS - 1)]
-    return 10 * math.log10(sum(peaks) / max(floor, 1e-300))
+    # the mean of the lines' peaks (noise alone gives about 4 dB: the largest of three
+    # exponential bins is on average 2.6 medians)
+    return 10 * math.log10(np.mean(peaks) / max(floor, 1e-300))
 
 
 def _envelope_view(env, rate, profile: SpeedProfile, env_top_order: float,

@@ -24,6 +24,7 @@ from typing import TYPE_CHECKING
 import numpy as np
 import scipy.signal as ss
 
+from ..errors import SignalError
 from ..io import Signal
 from ..signal import (
     butter_band,
@@ -383,6 +384,20 @@ def settled_start(channels, fs: float, band, f_bpo_hz: float, *,
     return max(minimum, int((high[-1] + 1) * w) if high.size else 0)
 
 
+def _diagnosis(signal: Signal, model: ForwardModel):
+    """What :func:`spallkit.diagnose.diagnose` finds in the record (outer race, inner race,
+    ball or none; the cage needs longer records than sizing does), or None where the record
+    cannot be diagnosed (then the mode band's own line test decides)."""
+    from ..diagnose import diagnose
+
+    case = model.case
+    try:
+        return diagnose(signal, case.bearing, shaft_speed_hz=case.operating.shaft_speed_hz,
+                        families=("BPFO", "BPFI", "BSF"))
+    except SignalError:
+        return None
+
+
 def run_stage1(signal: Signal, model: ForwardModel, *,
                settings: EstimatorSettings = DEFAULT_SETTINGS) -> Stage1Result:
     """Prepare a record and apply envelope analysis to it (see the module docstring).
@@ -421,9 +436,20 @@ def run_stage1(signal: Signal, model: ForwardModel, *,
     channels = [None if x is None else x[skip:] for x in raw]
     filtered, env = combined_envelope(channels, fs, band)
     fc = fault_check(env, fs, f_bpo_hz=freqs.bpfo_hz, f_bpi_hz=freqs.bpfi_hz, settings=st)
+    diagnosis = _diagnosis(signal, model)
+    if diagnosis is not None:
+        # the fault is named by the diagnosis (every family, the whole record); the mode
+        # band's own line gives the frequency the passes are tracked at
+        found = diagnosis.fault == "outer race"
+        fc = FaultCheck(found, fc.frequency_hz, fc.prominence_db, fc.bpfi_prominence_db,
+                        fc.message if found else (
+                            "no outer-race fault to size: " + diagnosis.message
+                            if diagnosis.detected else diagnosis.message))
     info = {"detected": fc.detected, "frequency_hz": fc.frequency_hz,
             "expected_hz": freqs.bpfo_hz, "prominence_db": fc.prominence_db,
-            "bpfi_prominence_db": fc.bpfi_prominence_db}
+            "bpfi_prominence_db": fc.bpfi_prominence_db,
+            "type": None if diagnosis is None else diagnosis.fault,
+            "diagnosis": None if diagnosis is None else diagnosis.message}
     healthy = model.healthy_band_rms(fs, band, tuple(x is not None for x in channels))
     level = max(float(np.std(f)) for f in filtered if f is not None)
     info["band_rms_m_per_s2"] = level
