@@ -306,6 +306,11 @@ def _speed(signal, x, fs, nominal_hz, pulses_per_rev, orders, st) -> SpeedProfil
         except ValueError as exc:
             raise SignalError(f"tachometer channel: {exc}") from None
     duration = x.size / fs
+    n = 2
+    nominal = SpeedProfile(np.linspace(0.0, duration, n), np.full(n, float(nominal_hz)),
+                           "case")
+    if duration * nominal_hz < st.min_speed_revolutions:
+        return nominal
     low, rate = _low_passed(x, fs, _SHAFT_ORDERS * 1.25 * nominal_hz)
     steady = _steady_speed(low, rate, nominal_hz, duration)
     sharp, best = _sharpness(low, rate, steady), steady
@@ -318,10 +323,7 @@ def _speed(signal, x, fs, nominal_hz, pulses_per_rev, orders, st) -> SpeedProfil
         sharp_t = _sharpness(low, rate, tracked)
         if sharp_t > sharp + st.speed_choice_db:
             sharp, best = sharp_t, tracked
-    if sharp >= st.speed_check_db:
-        return best
-    n = 2
-    return SpeedProfile(np.linspace(0.0, duration, n), np.full(n, float(nominal_hz)), "case")
+    return best if sharp >= st.speed_check_db else nominal
 
 
 _SHAFT_ORDERS = 8  # the shaft's lines are looked for up to this order
@@ -360,11 +362,15 @@ def _sharpness(low, rate, profile: SpeedProfile) -> float:
     es = envelope_spectrum(xa, spr, padding=1)
     order, p = es.frequency_hz, es.psd
     step = order[1]
-    floor = np.median(p[(order > 0.3) & (order < 0.45 * spr)])
-    peaks = [p[np.abs(order - k) <= 1.5 * step].max() for k in range(1, _SHAFT_ORDERS - 1)]
-    # the mean of the lines' peaks (noise alone gives about 4 dB: the largest of three
+    ratios = []
+    for k in range(1, _SHAFT_ORDERS - 1):
+        near = np.abs(order - k)
+        # each line against its own neighbourhood (coloured noise has no one floor)
+        floor = np.median(p[(near > 3 * step) & (near <= 0.5)])
+        ratios.append(p[near <= 1.5 * step].max() / max(floor, 1e-300))
+    # the mean of the lines' ratios (noise alone gives about 4 dB: the largest of three
     # exponential bins is on average 2.6 medians)
-    return 10 * math.log10(np.mean(peaks) / max(floor, 1e-300))
+    return 10 * math.log10(np.mean(ratios))
 
 
 def _envelope_view(env, rate, profile: SpeedProfile, env_top_order: float,

@@ -78,6 +78,9 @@ class DiagnoseSettings:
     #: tuned: a tracked (varying) speed is preferred to a steady one only when it makes
     #: the shaft's lines stand this much higher.
     speed_choice_db: float = 1.0
+    #: signal: fewest revolutions for measuring the speed in the signal (its lines are a
+    #: bin wide: 1 / revolutions of the speed); shorter records use the nominal.
+    min_speed_revolutions: float = 15.0
     #: signal: fewest cycles of a family's fundamental a record must hold for the family to
     #: be tested (the cage's are the slowest).
     min_revolutions: float = 10.0

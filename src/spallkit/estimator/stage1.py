@@ -461,6 +461,7 @@ def run_stage1(signal: Signal, model: ForwardModel, *,
             f"{margin_db:.0f} dB above what the defect-free model predicts "
             f"({healthy:.3g} m/s^2)"))
         info["detected"] = False
+        info["type"] = "none"  # the line series is the defect-free bearing's own
     result = Stage1Result(sample_rate_hz=fs, band_hz=band, skip_s=skip / fs,
                           channels=channels, filtered=filtered, envelope=env, fault=fc,
                           fault_info=info)

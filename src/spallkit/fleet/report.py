@@ -77,7 +77,7 @@ def render(trends: list[MachineTrend], *, results: pd.DataFrame, limit_mm: float
               "<span style='color:#e66101'>&#9472; trend and 90 % band</span>"
               "<span style='color:#b2182b'>- - limit</span>"
               "<span>| change point</span></div>")
-    cols = ("#", "machine", "status", "latest size, mm (90 %)", "growth, mm/day (90 %)",
+    cols = ("#", "machine", "status", "fault", "latest size, mm (90 %)", "growth, mm/day (90 %)",
             "limit date (90 %)", "days to limit", "records", "trend", "notes")
     rows = "\n".join(_row(t, limit_mm) for t in trends)
     table = ("<table id='machines'><thead><tr>" + "".join(f"<th>{html.escape(c)}</th>"
@@ -117,6 +117,7 @@ def _row(t: MachineTrend, limit_mm: float | None) -> str:
              f"<td class='machine'>{html.escape(t.machine)}</td>",
              f"<td><span class='status' style='background:{colour}'>"
              f"{html.escape(r['status'])}</span></td>",
+             f"<td>{html.escape(r.get('latest_fault_type') or '')}</td>",
              f"<td class='num'>{size}</td>", f"<td class='num'>{growth}</td>",
              f"<td class='num'>{date}</td>", f"<td class='num'>{days}</td>",
              f"<td class='num'>{records}</td>", f"<td>{plot(t, limit_mm)}</td>",

@@ -34,7 +34,8 @@ from .task import ESTIMATE_COLUMNS, RecordTask
 
 log = logging.getLogger("spallkit.fleet")
 
-FORMAT = 1
+#: 2: results carry each record's fault type (the diagnosis)
+FORMAT = 2
 META = "fleet.json"
 RECORDS = "records"
 RESULTS = "results"

@@ -39,7 +39,7 @@ TIMING_COLUMNS = ("cpu_s", "wall_s", "worker")
 #: the computed columns of a row and their types (the schema of results.parquet)
 ESTIMATE_COLUMNS: dict[str, str] = {
     "status": "str", "message": "str", "answer": "str", "size_class": "str",
-    "fault_detected": "bool", "bpfo_hz": "float", "bpfo_expected_hz": "float",
+    "fault_detected": "bool", "fault_type": "str", "bpfo_hz": "float", "bpfo_expected_hz": "float",
     "fault_prominence_db": "float", "bpfi_prominence_db": "float",
     "band_rms_m_per_s2": "float", "healthy_band_rms_m_per_s2": "float",
     "extent_deg": "float", "extent_deg_low": "float", "extent_deg_high": "float",
@@ -151,6 +151,7 @@ def flatten_estimate(d: dict[str, Any]) -> dict[str, Any]:
     row.update(
         answer=d.get("answer") or "", size_class=d.get("size_class"),
         fault_detected=bool(fault.get("detected", False)),
+        fault_type=fault.get("type"),
         bpfo_hz=_float(fault.get("frequency_hz")),
         bpfo_expected_hz=_float(fault.get("expected_hz")),
         fault_prominence_db=_float(fault.get("prominence_db")),

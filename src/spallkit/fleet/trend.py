@@ -47,6 +47,8 @@ MIN_HORIZON_DAYS = 30.0
 
 HEALTHY, WATCH, GROWING, NOT_GROWING, LIMIT_REACHED, NO_DATA = (
     "healthy", "watch", "growing", "not growing", "limit reached", "no data")
+#: faults the diagnosis names that the estimator does not size
+UNSIZED_FAULTS = ("inner race", "ball", "cage")
 #: statuses from the most to the least urgent (``urgency`` ranks within them)
 URGENCY = (LIMIT_REACHED, GROWING, WATCH, NOT_GROWING, NO_DATA, HEALTHY)
 
@@ -55,7 +57,8 @@ _S, _F, _I = "string", "float64", "Int64"
 MACHINE_COLUMNS: dict[str, str] = {
     "urgency": _I, "machine": _S, "status": _S, "message": _S, "n_records": _I,
     "n_failed": _I, "n_detected": _I, "n_sized": _I, "n_bounds": _I, "first_timestamp": _S,
-    "last_timestamp": _S, "latest_timestamp": _S, "latest_size_class": _S,
+    "last_timestamp": _S, "latest_timestamp": _S, "latest_fault_type": _S,
+    "latest_size_class": _S,
     "latest_extent_mm": _F, "latest_extent_mm_low": _F, "latest_extent_mm_high": _F,
     "latest_upper_bound_mm": _F, "trend_extent_mm": _F, "trend_extent_mm_low": _F,
     "trend_extent_mm_high": _F, "growth_mm_per_day": _F, "growth_mm_per_day_low": _F,
@@ -207,6 +210,18 @@ def _one(machine: str, g: pd.DataFrame, limit_mm: float | None, as_of: pd.Timest
         row.update(status=NO_DATA, message=f"no record could be estimated{why}")
         return t
     last_ok = int(np.flatnonzero(ok)[-1])
+    kind = g["fault_type"] if "fault_type" in g else pd.Series([None] * len(g), index=g.index)
+    row["latest_fault_type"] = kind.iloc[last_ok]
+    other = ok & kind.isin(UNSIZED_FAULTS).to_numpy()
+    if not detected.any() and other.any():
+        # a fault that cannot be sized is still a fault: never "healthy"
+        latest = kind[other].iloc[-1]
+        row.update(status=WATCH, latest_timestamp=_iso(g["time"].iloc[int(
+            np.flatnonzero(other)[-1])]), message=(
+            f"{latest} fault in {int(other.sum())} of {int(ok.sum())} records (the "
+            f"diagnosis); its size is not estimated: spallkit sizes outer-race defects"
+            f"{failed}"))
+        return t
     isolated = detected.sum() == 1 and not detected[last_ok] and ok.sum() >= 3
     if not detected.any() or isolated:
         note = ""
