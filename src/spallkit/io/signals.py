@@ -234,7 +234,8 @@ def read_signal(
     Returns
     -------
     Signal
-        In m/s^2, at the file's rate: a rate recovered from a time column is rounded to the
+        In m/s^2, at the file's rate: a rate recovered from a time column or a sample
+        interval (``wf_increment``, ``abscissa_inc``, time stamps) is rounded to the
         nominal one (an integer number of hertz, or the file's or given rate) when it
         agrees with it to 1e-6, so that the same samples give the same result from any
         format.

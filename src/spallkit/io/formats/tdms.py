@@ -62,6 +62,8 @@ def read(path: Path) -> Columns:
         name, values, unit = times[0]
         cols.time_s = values * TIME_UNITS.get(str(unit or "s").lower(), 1.0)
         cols.time_name = name
-    if not cols.rates:
+    if cols.rates:
+        cols.rate_source = "the channels' wf_increment"
+    else:
         cols.no_rate = "its channels have no waveform properties (wf_increment)"
     return cols

@@ -102,8 +102,8 @@ def read(path: Path) -> Columns:
                           "table of samples?")
     sep, comma = _separator(lines[first:first + 20])
     body = lines[first:]
-    if any('"' in ln for ln in body) or (sep in (",", ";") and any(ln.endswith(sep)
-                                                                 for ln in body)):
+    # spreadsheet exports: quoted numbers, a separator ending each line (as the first do)
+    if b'"' in raw or (sep in (",", ";") and any(ln.endswith(sep) for ln in body[:20])):
         body = [_clean(ln, sep) for ln in body]
     if comma:
         body = [ln.replace(",", ".") for ln in body]
