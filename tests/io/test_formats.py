@@ -320,3 +320,29 @@ def test_estimate_resamples_mdf_groups_only_when_asked(tmp_path, capsys, case):
     code, err = run(["estimate", str(p), "--case", str(case), "--resample-hz", "20000"], capsys)
     # read at one rate: what stops it now is the record's length (0.2 s), not its rates
     assert code == 2 and "ball passes" in err and "rates" not in err, err
+
+
+def test_a_tacho_column_stays_in_file_units_and_out_of_the_accelerations(tmp_path):
+    p = tmp_path / "r.csv"
+    rows = "\n".join(f"{t!r},{y!r},{k!r}" for t, y, k in zip(w.T.tolist(), Y.tolist(),
+                                                           w.TACHO.tolist(), strict=True))
+    p.write_text(f"t,vib [g],tacho [V]\n{rows}\n")
+    with pytest.raises(SignalError, match="cannot tell which channel is which"):
+        read_signal(p)  # two named columns, neither named like an axis
+    for tacho in ("tacho", "3"):  # by name or by number
+        s = read_signal(p, tacho=tacho)
+        assert s.ax is None and np.array_equal(s.ay, Y * G)
+        assert np.array_equal(s.tacho, w.TACHO)
+        assert s.units == {"ay": "g -> m/s^2 x 9.80665", "tacho": "V (file units)"}
+    with pytest.raises(SignalError, match="no channel 'speed' for the tachometer; it has: "
+                                          "tacho, vib"):
+        read_signal(p, tacho="speed")
+
+
+def test_the_provenance_says_how_each_channel_was_converted(tmp_path):
+    p = tmp_path / "r.csv"
+    p.write_text("t,ax [V],ay\n" + "\n".join(f"{k / FS!r},{k % 7},{k % 5}" for k in range(99)))
+    s = read_signal(p, calibration=9.81)
+    assert s.units == {"ax": "V -> m/s^2 x 9.81 (--calibration)",
+                       "ay": "file units -> m/s^2 x 9.81 (--calibration)"}
+    assert read_signal(p, channel="ay=ay").units == {"ay": "no unit stated: read as m/s^2"}
