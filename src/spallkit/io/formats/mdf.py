@@ -33,7 +33,8 @@ def read(path: Path) -> Columns:
                     found = _channels(mdf)
             except Exception as exc:  # noqa: BLE001 - asammdf raises many kinds
                 failure = reason(exc)
-        gc.collect()  # the half-opened file is gone before its complaint could be printed
+        if failure is not None:  # the half-opened file goes while its complaint is muted
+            gc.collect()
     finally:
         sys.unraisablehook = hook
     if failure is not None:
