@@ -321,6 +321,8 @@ def print_estimate(result) -> None:
 
 def print_diagnosis(result) -> None:
     """The text answer of ``spallkit diagnose``: the verdict, then the evidence."""
+    from .diagnose.result import format_p
+
     out.print(result.message, highlight=False, markup=False)
     d = result.to_dict()
     table = Table("family", "part", "expected Hz", "measured Hz", "lines", "mean dB",
@@ -331,7 +333,7 @@ def print_diagnosis(result) -> None:
     for fam, c in d["components"].items():
         table.add_row(fam, c["part"], f"{c['expected_hz']:.2f}", f"{c['measured_hz']:.2f}",
                       str(c["lines_counted"]), f"{c['mean_line_level_db']:.1f}",
-                      f"{c['p_value']:.2g}", f"{c['detectable_line_db']:.1f}",
+                      format_p(c["p_value"]), f"{c['detectable_line_db']:.1f}",
                       "yes" if c["significant"] else "no")
     wide().print(table)
 

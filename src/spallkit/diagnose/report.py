@@ -11,7 +11,7 @@ import html
 import io
 from pathlib import Path
 
-from .result import DiagnosisResult
+from .result import DiagnosisResult, format_p
 
 _CSS = """
 body { font: 14px/1.45 system-ui, sans-serif; margin: 24px auto; max-width: 1180px;
@@ -53,7 +53,7 @@ def render(result: DiagnosisResult, *, source: str) -> str:
             f"<td class='num'>{c['measured_hz']:.2f}</td>"
             f"<td class='num'>{c['lines_counted']}</td>"
             f"<td class='num'>{c['mean_line_level_db']:.1f}</td>"
-            f"<td class='num'>{c['p_value']:.2g}</td>"
+            f"<td class='num'>{format_p(c['p_value'])}</td>"
             f"<td class='num'>{c['detectable_line_db']:.1f}</td>"
             f"<td>{'yes' if c['significant'] else 'no'}</td></tr>")
     lines = []

@@ -134,6 +134,7 @@ class DiagnosisResult:
                     ax.annotate(ln.label, (ln.expected_order * scale, 1), xycoords=(
                         "data", "axes fraction"), rotation=90, va="top", ha="right",
                         fontsize=7, color=colors[fam])
+        ax.set_ylim(bottom=-5.0)  # the floor's noise below its median says nothing
         ax.set_xlabel("order [cycles/rev]" if orders else "frequency [Hz]")
         ax.set_ylabel("level above median [dB]")
         ax.set_title(f"squared envelope spectrum, {self.band.band_hz[0]:.0f}-"
@@ -179,10 +180,10 @@ def verdict(*, geometry, orders, channel, profile, nominal_hz, band, kurtogram, 
         f_hz = f_order * profile.mean_hz
         msg = (f"{fault} fault: the {_name(fam)} series at {f_hz:.2f} Hz ({f_order:.4f} "
                f"orders of a {profile.mean_hz:.3f} Hz shaft), {e.n_lines} lines averaging "
-               f"{e.strength_db():.1f} dB above the envelope floor; p = {_p(e.p_value)} "
+               f"{e.strength_db():.1f} dB above the envelope floor; p = {format_p(e.p_value)} "
                f"against a false-alarm rate of {alpha:g}")
         if len(significant) > 1:
-            others = ", ".join(f"{PART[f]} ({_name(f)}, p = {_p(evidence[f].p_value)})"
+            others = ", ".join(f"{PART[f]} ({_name(f)}, p = {format_p(evidence[f].p_value)})"
                                for f in significant[1:])
             msg += f"; also significant, and weaker: {others}"
     else:
@@ -190,7 +191,7 @@ def verdict(*, geometry, orders, channel, profile, nominal_hz, band, kurtogram, 
         best = min(evidence.values(), key=lambda e: e.p_value)
         msg = (f"no bearing fault: no fault series stands above the envelope floor at a "
                f"false-alarm rate of {alpha:g} (the strongest, {_name(best.family)}, has "
-               f"p = {_p(best.p_value)}); a fault series with lines about "
+               f"p = {format_p(best.p_value)}); a fault series with lines about "
                f"{min(e.detectable_db for e in evidence.values()):.1f} dB above the "
                "floor would have been detected")
     src = {"tacho": "the tachometer", "signal": "measured in the signal",
@@ -215,7 +216,8 @@ def _name(family: str) -> str:
     return "2xBSF" if family == "BSF" else family
 
 
-def _p(p: float) -> str:
+def formatformat_p(p: float) -> str:
+    """A p-value as the report and the messages print it."""
     return "< 1e-300" if p == 0 else f"{p:.2g}" if p >= 1e-3 or not math.isfinite(p) \
         else f"{p:.1e}"
 
