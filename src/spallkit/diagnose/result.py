@@ -216,7 +216,7 @@ def _name(family: str) -> str:
     return "2xBSF" if family == "BSF" else family
 
 
-def formatformat_p(p: float) -> str:
+def format_p(p: float) -> str:
     """A p-value as the report and the messages print it."""
     return "< 1e-300" if p == 0 else f"{p:.2g}" if p >= 1e-3 or not math.isfinite(p) \
         else f"{p:.1e}"
