@@ -353,9 +353,9 @@ def _steady_speed(low, rate, nominal_hz, duration) -> SpeedProfile:
 
 
 def _sharpness(low, rate, profile: SpeedProfile) -> float:
-    """How far (dB) the shaft's lines on average stand above the floor of the order spectrum
-    of the record resampled at this speed (a ridge tracked through noise, or a wrong
-    speed, smears them)."""
+    """How far (dB) the shaft's own line and its strongest harmonic (of the next five) both
+    stand above their neighbourhoods in the order spectrum of the record resampled at this
+    speed (a ridge tracked through noise, or a wrong speed, smears them)."""
     spr = 2 * _SHAFT_ORDERS
     t = np.arange(low.size) / rate
     xa, _ = angular_resample(low, rate, profile.revolutions_at(t), samples_per_rev=spr)
@@ -368,9 +368,10 @@ def _sharpness(low, rate, profile: SpeedProfile) -> float:
         # each line against its own neighbourhood (coloured noise has no one floor)
         floor = np.median(p[(near > 3 * step) & (near <= 0.5)])
         ratios.append(p[near <= 1.5 * step].max() / max(floor, 1e-300))
-    # the mean of the lines' ratios (noise alone gives about 4 dB: the largest of three
-    # exponential bins is on average 2.6 medians)
-    return 10 * math.log10(np.mean(ratios))
+    # the running speed itself and one more harmonic: a shaft shows several, led by its
+    # own (unbalance), while other lines (a ball pass, a mesh) could be taken for some
+    # harmonic of some speed
+    return 10 * math.log10(min(ratios[0], sorted(ratios[1:])[-1]))
 
 
 def _envelope_view(env, rate, profile: SpeedProfile, env_top_order: float,

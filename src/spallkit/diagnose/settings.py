@@ -73,7 +73,7 @@ class DiagnoseSettings:
     #: (no angular resampling).
     constant_speed_fraction: float = 2e-3
     #: tuned: a measured speed is trusted when the order spectrum of the record at that
-    #: speed has its shaft lines together this many dB above its floor.
+    #: speed has its 1x line and another harmonic this many dB above their neighbourhoods.
     speed_check_db: float = 10.0
     #: tuned: a tracked (varying) speed is preferred to a steady one only when it makes
     #: the shaft's lines stand this much higher.
