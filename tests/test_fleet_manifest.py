@@ -147,6 +147,30 @@ def test_toml_globs_take_timestamps_from_file_names(folder):
                       ("pump-3", "2024-03-01T08:00:00", 9.81)]
 
 
+def test_relative_toml_globs_from_another_folder(folder, monkeypatch):
+    """Issue 22, cause 2: a manifest named by a relative path from another folder (as
+    `spallkit fleet examples/fleet.toml` from the repository root) finds its globbed files,
+    and the globs' paths are not joined to the manifest's folder twice."""
+    _npz(folder / "sub" / "data" / "fan-1" / "fan-1_2024-03-01T08-30.npz")
+    _npz(folder / "sub" / "data" / "fan-1" / "fan-1_2024-03-08T08-30.npz")
+    for name, day in (("a.csv", "2024-03-01"), ("b.csv", "2024-03-02"), ("c.csv", "2024-03-03")):
+        os.rename(folder / "data" / name, folder / "data" / f"{day}.csv")
+    (folder / "sub" / "fleet.toml").write_text(
+        '[[recordings]]\nmachine = "fan-1"\nglob = "data/fan-1/*.npz"\n'
+        'case = "../cases/pump.toml"\n\n'
+        '[[recordings]]\nmachine = "fan-2"\nglob = "../data/*.csv"\n'
+        'case = "../cases/pump.toml"\n', encoding="utf-8")
+    monkeypatch.chdir(folder)
+    m = load_manifest(Path("sub") / "fleet.toml")
+    assert [r.path for r in m.records] == [
+        (folder / "sub" / "data" / "fan-1" / "fan-1_2024-03-01T08-30.npz").resolve(),
+        (folder / "sub" / "data" / "fan-1" / "fan-1_2024-03-08T08-30.npz").resolve(),
+        *((folder / "data" / f"2024-03-0{d}.csv").resolve() for d in (1, 2, 3))]
+    monkeypatch.chdir(folder / "data")
+    assert [r.path for r in load_manifest(Path("..") / "sub" / "fleet.toml").records] == [
+        r.path for r in m.records]
+
+
 def test_toml_entry_problems_are_all_listed(folder):
     path = folder / "fleet.toml"
     path.write_text('[[recordings]]\nmachine = "a"\nglob = "data/none/*.npz"\n'

@@ -324,7 +324,9 @@ def _expand_glob(manifest: Path, where: str, spec: dict[str, Any], problems: lis
     rows = []
     for match in matches:
         row = {k: _text(v) for k, v in spec.items() if k not in ("glob", "timestamp_regex")}
-        row["path"] = match
+        # absolute: the row's path is otherwise joined to the manifest's folder again,
+        # as a path written in the manifest is
+        row["path"] = str(Path(match).resolve())
         try:
             row["timestamp"] = timestamp_from_name(Path(match).name, regex).isoformat()
         except ValueError as exc:
