@@ -540,3 +540,25 @@ def _writable(folder: str) -> bool:
     os.close(fd)
     os.unlink(name)
     return True
+
+
+# --- issue 22: faults found on first use ---------------------------------------------------
+
+def test_cause_1_a_record_longer_than_the_fixed_step_limit(tmp_path, capsys, paper_text,
+                                                           monkeypatch):
+    """The step limit was a fixed number of steps, which an hour-long record (~7e7 steps)
+    could never finish. Here the floor is lowered to ~0.5 s of the paper's case, and a 2 s
+    record to netCDF must still finish: the limit grows with the duration. (An hour itself
+    at 32768 Hz would be gigabytes of netCDF: too large for a test.)"""
+    import importlib
+
+    import xarray as xr
+
+    sim = importlib.import_module("spallkit.model.dynamics.simulate")  # not the function
+    monkeypatch.setattr(sim, "MIN_STEP_LIMIT", 10_000)
+    case = _case(tmp_path, paper_text)
+    out = tmp_path / "long.nc"
+    code, _, err = run(["simulate", str(case), "--duration", "2", "--out", str(out)], capsys)
+    assert code == 0, err
+    with xr.open_dataset(out) as ds:
+        assert ds.sizes["time_s"] == 2 * 32768 and np.isfinite(ds.ay.values).all()

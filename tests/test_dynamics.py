@@ -380,10 +380,11 @@ def test_a_late_start_keeps_the_samples_of_the_whole_record(paper, resonator):
         simulate(case, duration_s=0.12, start_s=0.12)
     # a failure before the start: no samples, and the whole record's time and cause (the
     # ring positions it quotes are those of the last output, here the last restart)
-    failed = simulate(case, duration_s=0.12, start_s=0.1, max_steps=200,
+    # (500 steps: above the fewest the step bound allows, ~450, far below the ~2400 needed)
+    failed = simulate(case, duration_s=0.12, start_s=0.1, max_steps=500,
                       raise_on_failure=False)
     assert not failed.success and np.isnan(failed.state).all()
-    cause = simulate(case, duration_s=0.12, max_steps=200, raise_on_failure=False).message
+    cause = simulate(case, duration_s=0.12, max_steps=500, raise_on_failure=False).message
     assert failed.message.split("; ring")[0] == cause.split("; ring")[0]
     # a failure after the start: the whole record's samples up to it, NaN beyond
     k, limit = 1000, simulate(case, duration_s=0.12).steps // 2  # fails half way
@@ -394,6 +395,27 @@ def test_a_late_start_keeps_the_samples_of_the_whole_record(paper, resonator):
     reached = np.isfinite(whole.state[:, 0])
     assert 0 < reached[k:].sum() < late.time_s.size  # the failure lies after the start
     assert np.array_equal(late.state, whole.state[k:], equal_nan=True)
+
+
+def test_step_limit_grows_with_the_record(paper):
+    """Issue 22, cause 1: the default step limit was a fixed 2e7 steps, which the paper's
+    case (~2e4 steps a second) used up at ~985 s, so any longer record failed. It grows with
+    the duration now, with room to spare over the steps a record really takes; a limit that
+    cannot cover the record is refused before integrating."""
+    from spallkit.model.dynamics.simulate import STEP_LIMIT_PER_S, step_limit
+
+    res = simulate(paper, duration_s=0.5)
+    per_s = res.steps / 0.5
+    assert 1e4 < per_s < STEP_LIMIT_PER_S / 5  # the paper's case: ~2e4 steps a second
+    for hours in (0.5, 1.0, 10.0):
+        d = 3600.0 * hours
+        system = build_system(paper, duration_s=d)
+        assert step_limit(system, d) >= 5 * per_s * d
+        assert step_limit(system, d) >= 10 * d / system.max_step_s()
+    reached = []
+    with pytest.raises(SimulationError, match="max_steps = 100 cannot cover 10 s"):
+        simulate(paper, duration_s=10.0, max_steps=100, progress=reached.append)
+    assert reached == []  # refused before integrating, not after 100 steps
 
 
 def test_segments_raise_where_the_integration_fails(paper):

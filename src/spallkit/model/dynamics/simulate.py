@@ -26,6 +26,38 @@ if TYPE_CHECKING:  # xarray costs a quarter of a second: imported where used
 #: progress reports and interrupts
 CHUNK_S = 0.05
 
+#: the default step limit allows this many steps per simulated second (about ten times
+#: what the paper's case takes, ~2e4 a second) and never fewer than :data:`MIN_STEP_LIMIT`:
+#: a guard against an integrator that creeps, which must not end a long record that is fine
+STEP_LIMIT_PER_S = 200_000
+MIN_STEP_LIMIT = 20_000_000
+
+
+def step_limit(system: DynamicSystem, duration_s: float, max_steps: int | None = None) -> int:
+    """The step limit of a record of ``duration_s`` seconds, checked before integrating.
+
+    ``max_steps = None`` gives the default, which grows with the record:
+    ``STEP_LIMIT_PER_S`` steps per simulated second, and at least ten times the fewest
+    steps the step bound allows (``duration_s / system.max_step_s()``), and at least
+    ``MIN_STEP_LIMIT``. A given ``max_steps`` below that fewest number cannot finish the
+    record and is refused at once, not after integrating up to it.
+
+    Examples
+    --------
+    >>> from spallkit.casefile import paper_case
+    >>> system = build_system(paper_case(), duration_s=3600.0)
+    >>> step_limit(system, 3600.0) >= 3600 * STEP_LIMIT_PER_S
+    True
+    """
+    fewest = math.ceil(duration_s / system.max_step_s())
+    if max_steps is None:
+        return max(MIN_STEP_LIMIT, math.ceil(duration_s * STEP_LIMIT_PER_S), 10 * fewest)
+    if max_steps < fewest:
+        raise SimulationError(f"max_steps = {max_steps} cannot cover {duration_s:g} s: the "
+                              f"step bound ({system.max_step_s():.3g} s) needs at least "
+                              f"{fewest} steps; raise max_steps or leave it at its default")
+    return int(max_steps)
+
 _CAUSES = {
     dp.STATUS_NONFINITE: "the state became non-finite (NaN or inf)",
     dp.STATUS_STEP_UNDERFLOW: "the step size fell below the floating-point resolution of t",
@@ -220,7 +252,7 @@ def simulate(
     duration_s: float | None = None,
     sample_rate_hz: float | None = None,
     rtol: float | None = None,
-    max_steps: int = 20_000_000,
+    max_steps: int | None = None,
     progress: Callable[[float], None] | None = None,
     raise_on_failure: bool = True,
     start_s: float = 0.0,
@@ -242,8 +274,9 @@ def simulate(
         Override ``case.simulation``: record length in s, output rate in Hz, relative
         tolerance in ``[1e-13, 1e-2]``. Output samples are at ``t_k = k / sample_rate_hz``,
         ``0 <= t_k < duration_s`` (dense output, not steps).
-    max_steps : int
-        Limit on the integrator's steps over the whole record.
+    max_steps : int, optional
+        Limit on the integrator's steps over the whole record; default: one that grows
+        with the record (:func:`step_limit`).
     progress : callable, optional
         Called with the simulated time reached (s), about every 50 ms of simulated time.
     raise_on_failure : bool
@@ -289,6 +322,7 @@ def simulate(
         raise SimulationError(f"start_s {start_s:g} s must lie between 0 and the last "
                               f"sample's time, {(n - 1) / fs:g} s")
     system = build_system(case, duration_s=duration)
+    max_steps = step_limit(system, duration, max_steps)
     result = _run(system, n, fs, tol, max_steps, progress, chunk_s=CHUNK_S, start=start)
     if raise_on_failure and not result.success:
         raise SimulationError(result.message)
@@ -302,7 +336,7 @@ def simulate_segments(
     duration_s: float | None = None,
     sample_rate_hz: float | None = None,
     rtol: float | None = None,
-    max_steps: int = 20_000_000,
+    max_steps: int | None = None,
     progress: Callable[[float], None] | None = None,
 ) -> Iterator[SimulationResult]:
     """:func:`simulate`, delivered in consecutive pieces of ``segment_samples`` samples
@@ -326,6 +360,7 @@ def simulate_segments(
         raise SimulationError(f"segment_samples = {segment_samples} must be >= 1")
     duration, fs, tol, n = _settings(case, duration_s, sample_rate_hz, rtol)
     system = build_system(case, duration_s=duration)
+    max_steps = step_limit(system, duration, max_steps)
     nb, ns = case.bearing.n_balls, system.n_state
     counters = _Progress()
     start = time.perf_counter()
@@ -374,7 +409,7 @@ def simulate_batch(
     sample_rate_hz: float | None = None,
     rtol: float | None = None,
     workers: int = 1,
-    max_steps: int = 20_000_000,
+    max_steps: int | None = None,
     start_s: float = 0.0,
 ) -> list[SimulationResult]:
     """Integrate many cases (different extents, loads, speeds...) in one call.
@@ -390,8 +425,8 @@ def simulate_batch(
         As in :func:`simulate`, applied to every case (default: each case's own settings).
     workers : int
         Threads to run cases on.
-    max_steps : int
-        Step limit per case.
+    max_steps : int, optional
+        Step limit per case (default: :func:`step_limit` of each).
     start_s : float
         As in :func:`simulate`: keep the samples from this time on.
 
