@@ -562,3 +562,24 @@ def test_cause_1_a_record_longer_than_the_fixed_step_limit(tmp_path, capsys, pap
     assert code == 0, err
     with xr.open_dataset(out) as ds:
         assert ds.sizes["time_s"] == 2 * 32768 and np.isfinite(ds.ay.values).all()
+
+
+@pytest.mark.parametrize("args", [[], ["case"]])
+def test_cause_8_no_subcommand_prints_the_usage_as_usage(capsys, args):
+    code, out, err = run(args, capsys)
+    lines = err.rstrip("\n").splitlines()
+    assert code == 2 and out == ""
+    assert lines[0].startswith("Usage: spallkit") and "\\n" not in err and "error:" not in err
+    assert "Commands:" in lines and any(line.split()[:1] == ["check" if args else "modes"]
+                                        for line in lines)
+
+
+def test_help_summaries_are_whole_sentences(capsys):
+    """`spallkit --help` lists each command with its first sentence, which click cuts at the
+    first ". ": a citation "(Eqs. 15 to 22)" in it cut the summary there."""
+    for args in (["--help"], ["case", "--help"]):
+        code, out, _ = run(args, capsys)
+        assert code == 0
+        commands = out[out.index("Commands:"):].splitlines()[1:]
+        for line in commands:
+            assert not line.rstrip().endswith(("(Eq.", "(Eqs.", "...")), line

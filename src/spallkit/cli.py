@@ -103,7 +103,11 @@ def modes(
                                             help="Cage angles over one period.")] = 360,
     as_json: Annotated[bool, typer.Option("--json", help="Print one JSON object.")] = False,
 ) -> None:
-    """Load distribution, stiffness and rigid-body modes (Eqs. 15 to 22) of a case."""
+    """Load distribution, stiffness and rigid-body modes of a case.
+
+    The quasi-static load distribution, the bearing stiffness and the rigid-body modes over
+    one cage period (Eqs. 15 to 22 of the seed paper).
+    """
     from .casefile import load_case
     from .model.modes import modal_analysis
 
@@ -132,7 +136,11 @@ def simulate(
     as_json: Annotated[bool, typer.Option("--json", help="Print a JSON summary.")] = False,
     force: Annotated[bool, typer.Option("--force", help="Overwrite an existing --out.")] = False,
 ) -> None:
-    """Simulate the housing vibration of a case (Eq. 9) and write it to a file."""
+    """Simulate the housing vibration of a case; write it to a file.
+
+    The nonlinear equations of motion (Eq. 9 of the seed paper), integrated in pieces, so
+    a record longer than memory streams to disk.
+    """
     import time
 
     import numpy as np
@@ -241,7 +249,11 @@ def estimate(
         "on them first (read like SIGNAL; repeat for several).", show_default=False)]
     = None,
 ) -> None:
-    """Estimate the size of an outer-race defect from a housing vibration record."""
+    """Estimate the size of an outer-race defect from a record.
+
+    The record is a housing vibration signal; the case file gives the bearing, assembly,
+    damping and operating point.
+    """
     from .estimator.recording import read_signal
 
     if plot_file is not None:
@@ -322,7 +334,10 @@ def calibrate(
     force: Annotated[bool, typer.Option("--force", help="Overwrite existing outputs.")]
     = False,
 ) -> None:
-    """Calibrate the model's assembly on records of the machine; write a case file."""
+    """Calibrate the model's assembly on records; write a case file.
+
+    The records are of the machine itself, a healthy baseline at best.
+    """
     from . import __version__
     from .calibration.output import calibrated_case_text
     from .files import atomic_write, check_output_file
@@ -365,7 +380,10 @@ def paper(
         "--force", help="Write into a non-empty folder that spallkit paper did not write.")]
     = False,
 ) -> None:
-    """Reproduce the paper's case study (Figures 2 to 5) as a self-contained HTML report."""
+    """Reproduce the paper's case study as an HTML report.
+
+    Figures 2 to 5 of the seed paper and its claims, in one self-contained report.html.
+    """
     from rich.markup import escape
 
     from .files import check_output_folder
@@ -421,7 +439,10 @@ def sweep(
         "--force", help="Write into a folder whose sweep.json, sweep.nc or chunks/ "
         "spallkit did not write (they are replaced).")] = False,
 ) -> None:
-    """Run a parameter sweep (modes or simulation) on Dask; write labelled netCDF."""
+    """Run a parameter sweep on Dask; write labelled netCDF.
+
+    Each point of the sweep file's axes is a modal analysis or a simulation.
+    """
     import time
 
     from .files import check_output_folder
@@ -477,7 +498,11 @@ def fleet(
         "(mm of outer-raceway arc): predict the date each spall reaches it.",
         show_default=False)] = None,
 ) -> None:
-    """Estimate every recording of a fleet on Dask, trend each machine's spall, report."""
+    """Estimate a fleet's recordings on Dask, trend each machine.
+
+    Every recording of the manifest is estimated; each machine's spall is trended, and
+    report.html shows the fleet.
+    """
     import time
 
     import pandas as pd
@@ -527,7 +552,9 @@ def fleet(
 
 @case_app.command("template")
 def case_template_command() -> None:
-    """Print an annotated case file (the paper's case, every key explained).
+    """Print an annotated case file of the paper's case.
+
+    Every key is explained.
 
     Save it with `spallkit case template > mine.toml`, edit it, then check it with
     `spallkit case check mine.toml`.
@@ -542,8 +569,10 @@ def case_check(
     case_file: CaseArg,
     as_json: Annotated[bool, typer.Option("--json", help="Print one JSON object.")] = False,
 ) -> None:
-    """Validate a case file and print what it implies: f_c, BPFO, BPFI, BSF, the static
-    load distribution, the defect and the rigid-body modes."""
+    """Validate a case file and print what it implies.
+
+    f_c, BPFO, BPFI, BSF, the static load distribution, the defect and the rigid-body modes.
+    """
     from .casefile import load_case
     from .casetools import case_report
 

@@ -260,6 +260,8 @@ def _run(app) -> None:
         # Usage errors of the (vendored) click layer carry format_message and exit_code.
         if hasattr(exc, "format_message") and hasattr(exc, "exit_code"):
             message = exc.format_message()
+            if type(exc).__name__ == "NoArgsIsHelpError":  # `spallkit`, `spallkit case`
+                _stop(exc.exit_code, message.rstrip("\n"))  # the usage, as usage
             _stop(exc.exit_code if exc.exit_code else 0,
                   f"error: {one_line(message)}" if message else None)
         if type(exc).__name__ == "Exit":
