@@ -583,3 +583,38 @@ def test_help_summaries_are_whole_sentences(capsys):
         commands = out[out.index("Commands:"):].splitlines()[1:]
         for line in commands:
             assert not line.rstrip().endswith(("(Eq.", "(Eqs.", "...")), line
+
+
+@pytest.fixture(scope="module")
+def pipe_inputs(tmp_path_factory, paper_text, good_signal):
+    """A healthy baseline (the linearised assembly's response to roughness) for
+    ``calibrate``, a record with the paper's 20 deg defect for ``estimate``."""
+    from spallkit.casefile import paper_case
+
+    from .test_calibration import gaussian_record
+
+    tmp = tmp_path_factory.mktemp("pipes")
+    unknown = _case(tmp, _unknown(paper_text), "unknown.toml")
+    rec = gaussian_record(paper_case().with_defect(None), seed=6)
+    base = tmp / "baseline.csv"
+    _write_csv(base, np.arange(rec.ay.size) / FS, [rec.ax, rec.ay], "t,ax,ay")
+    sig = tmp / "defect.csv"
+    _write_csv(sig, np.arange(len(good_signal)) / FS, [good_signal[:, 0], good_signal[:, 1]],
+               "t,ax,ay")
+    return {"calibrate": [str(base), "--case", str(unknown), "--force", "--out",
+                          str(tmp / "cal.toml")],
+            "estimate": [str(sig), "--case", str(unknown)]}
+
+
+@pytest.mark.parametrize("command", ["calibrate", "estimate"])
+def test_cause_7_a_reader_that_closes_the_pipe_ends_the_command_quietly(pipe_inputs, command):
+    """`spallkit calibrate ... | head -1`: the reader takes the first line and goes; the
+    tables printed after it (on a wide console of their own) ended with exit code 1."""
+    env = dict(os.environ, PYTHONPATH=str(SRC) + os.pathsep + os.environ.get("PYTHONPATH", ""))
+    p = subprocess.Popen([sys.executable, "-m", "spallkit", command, *pipe_inputs[command]],
+                         stdout=subprocess.PIPE, stderr=subprocess.PIPE, env=env)
+    first = p.stdout.readline()  # as `head -1`
+    p.stdout.close()
+    err = p.stderr.read().decode()
+    p.wait(timeout=300)
+    assert first and p.returncode == 0 and err == "", (p.returncode, err[-2000:])

@@ -295,7 +295,8 @@ def _note_stale() -> None:
 
 def wide() -> Console:
     """The output console; a pipe or file gets whole tables, not ones wrapped to 80."""
-    return out if out.is_terminal else Console(width=160)
+    # a _Console: a closed pipe must end it as it ends `out` (rich's own would exit with 1)
+    return out if out.is_terminal else _Console(width=160)
 
 
 def print_estimate(result) -> None:
