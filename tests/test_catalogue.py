@@ -618,3 +618,37 @@ def test_cause_7_a_reader_that_closes_the_pipe_ends_the_command_quietly(pipe_inp
     err = p.stderr.read().decode()
     p.wait(timeout=300)
     assert first and p.returncode == 0 and err == "", (p.returncode, err[-2000:])
+
+
+def test_cause_9_fleet_on_sigterm_exits_143_through_the_one_exit_policy(tmp_path):
+    """fleet had an interrupt handler of its own, which said "interrupted" and exited with
+    130 on SIGTERM too; every command now ends through console.run's policy."""
+    import signal
+    import time
+
+    from spallkit.fleet.synthetic import MachineSpec, linear, write_fleet
+
+    write_fleet(tmp_path / "f", [MachineSpec("pump-1", linear(12.0, 0.5)),
+                                 MachineSpec("fan-2", None)],
+                days=[0.0, 7.0, 14.0, 21.0, 28.0, 35.0], duration_s=0.5)
+    out = tmp_path / "out"
+    env = dict(os.environ, PYTHONPATH=str(SRC) + os.pathsep + os.environ.get("PYTHONPATH", ""))
+    p = subprocess.Popen([sys.executable, "-m", "spallkit", "fleet",
+                          str(tmp_path / "f" / "fleet.csv"), "--out", str(out), "--workers",
+                          "1"], stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
+                         env=env, start_new_session=True)
+    deadline = time.monotonic() + 240
+    while not any((out / "records").glob("*.json")) and time.monotonic() < deadline \
+            and p.poll() is None:
+        time.sleep(0.1)
+    p.send_signal(signal.SIGTERM)  # as `kill PID` or a service manager: the client only
+    try:
+        _, err = p.communicate(timeout=60)
+    except subprocess.TimeoutExpired:
+        os.killpg(p.pid, signal.SIGKILL)
+        p.communicate()
+        pytest.fail("fleet still running 60 s after SIGTERM")
+    lines = err.strip().splitlines()
+    assert p.returncode == 143 and len(lines) == 1, (p.returncode, err[-2000:])
+    assert lines[0].startswith("terminated; ") and f"records are saved in {out}" in lines[0]
+    assert "--resume" in lines[0] and not (out / "report.html").exists()

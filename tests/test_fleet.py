@@ -211,7 +211,7 @@ def test_cli_ctrl_c_exits_130_with_one_line_and_resume_finishes(fleet, serial, t
     os.killpg(proc.pid, signal.SIGINT)
     stdout, stderr = proc.communicate(timeout=120)
     assert proc.returncode == 130, stderr
-    assert stderr.count("\n") == 1 and stderr.startswith("interrupted: "), stderr
+    assert stderr.count("\n") == 1 and stderr.startswith("interrupted; "), stderr
     assert f"records are saved in {out}; rerun the same command with --resume" in stderr
     saved = len(list((out / "records").glob("*.json")))
     assert 1 <= saved < 9

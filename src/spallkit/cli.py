@@ -518,24 +518,21 @@ def fleet(
         sys.exit(2)
     last: dict = {}
     start = time.perf_counter()
-    try:
-        with _progress("fleet", None, unit="rec") as advance:
-            def progress(state) -> None:
-                if not last and state.dashboard:
-                    err.print(f"dask dashboard: {state.dashboard}", markup=False,
-                              highlight=False, soft_wrap=True)
-                last["state"] = state
-                advance(state.done, total=state.total)
+    rerun = "rerun the same command with --resume to compute the rest"
+    # what Ctrl-C or SIGTERM leaves, said by the exit policy of every command (console.run)
+    _state["interrupted"] = f"no records are saved in {out_dir}; {rerun}"
+    with _progress("fleet", None, unit="rec") as advance:
+        def progress(state) -> None:
+            if not last and state.dashboard:
+                err.print(f"dask dashboard: {state.dashboard}", markup=False,
+                          highlight=False, soft_wrap=True)
+            last["state"] = state
+            _state["interrupted"] = (f"{state.done} of {state.total} records are saved in "
+                                     f"{out_dir}; {rerun}")
+            advance(state.done, total=state.total)
 
-            df = run_fleet(plan, out_dir=out_dir, workers=workers, scheduler=scheduler,
-                           resume=resume, limit_mm=limit_mm, progress=progress)
-    except KeyboardInterrupt:
-        state = last.get("state")
-        saved = f"{state.done} of {state.total}" if state else "no"
-        err.print(f"interrupted: {saved} records are saved in {out_dir}; rerun the same "
-                  "command with --resume to compute the rest", markup=False,
-                  highlight=False, soft_wrap=True)
-        sys.exit(130)
+        df = run_fleet(plan, out_dir=out_dir, workers=workers, scheduler=scheduler,
+                       resume=resume, limit_mm=limit_mm, progress=progress)
     wall = time.perf_counter() - start
     machines = pd.read_parquet(out_dir / "machines.parquet")
     _print_fleet(machines, limit_mm)
