@@ -652,3 +652,26 @@ def test_cause_9_fleet_on_sigterm_exits_143_through_the_one_exit_policy(tmp_path
     assert p.returncode == 143 and len(lines) == 1, (p.returncode, err[-2000:])
     assert lines[0].startswith("terminated; ") and f"records are saved in {out}" in lines[0]
     assert "--resume" in lines[0] and not (out / "report.html").exists()
+
+
+@pytest.mark.parametrize("command", ["sweep", "fleet"])
+def test_cause_5_workers_far_beyond_the_cores_are_refused_in_one_line(tmp_path, capsys,
+                                                                     paper_text, command):
+    """--workers 500 on 2 cores started 500 processes, hung for minutes and printed
+    thousands of lines of Dask warnings; it is refused before a cluster starts."""
+    from spallkit.sweep.cluster import WORKERS_PER_CORE, _cpu_count
+
+    case = _case(tmp_path, paper_text)
+    if command == "sweep":
+        src = _case(tmp_path, f'base = "{case}"\ncompute = "modes"\ncage_steps = 16\n'
+                    '[axes]\n"operating.load_y_N" = [-300.0]\n', "s.toml")
+    else:
+        np.savez(tmp_path / "2024-03-01.npz", ay=np.zeros(64), sample_rate_hz=[FS])
+        src = _case(tmp_path, "path,machine,timestamp,case\n"
+                    f"2024-03-01.npz,fan,2024-03-01,{case.name}\n", "fleet.csv")
+    too_many = WORKERS_PER_CORE * _cpu_count() + 1
+    code, _, err = run([command, str(src), "--out", str(tmp_path / "out"), "--workers",
+                        str(too_many)], capsys)
+    assert code == 2 and len(err.strip().splitlines()) == 1, err
+    assert err.startswith(f"error: --workers {too_many}: at most {too_many - 1} local workers")
+    assert not (tmp_path / "out").exists()  # nothing made

@@ -89,7 +89,8 @@ SchedulerOpt = Annotated[str | None, typer.Option(
     "--scheduler", help="Dask scheduler address (tcp://host:8786) or scheduler file (.json) "
     "[default: start a local cluster].", show_default=False)]
 WorkersOpt = Annotated[int | None, typer.Option(
-    "--workers", min=1, max=100_000, help="Local worker processes [default: one per core]; "
+    "--workers", min=1, max=100_000, help="Local worker processes, at most 4 per core "
+    "[default: one per core]; "
     "with --scheduler, wait until this many workers are connected.", show_default=False)]
 CalibrationOpt = Annotated[float | None, typer.Option(
     "--calibration", parser=_number(), metavar="FACTOR",

@@ -126,6 +126,14 @@ def run_fleet(
         raise FleetError(f"--limit-mm {limit_mm:g}: give a positive size in mm")
     m = manifest if isinstance(manifest, FleetManifest) else load_manifest(manifest)
     out = Path(out_dir)
+    if scheduler != SYNCHRONOUS:
+        from ..sweep.cluster import check_workers
+        from ..sweep.spec import SweepError
+
+        try:
+            check_workers(scheduler, workers)  # before the folder is made
+        except SweepError as exc:
+            raise FleetError(str(exc)) from None
     open_out_dir(out, resume=resume, manifest=m)
     keys = [record_key(r) for r in m.records]
     rows = read_done(out, keys) if resume else {}

@@ -133,7 +133,24 @@ class _IgnoreInterrupt:
         logging.getLogger("distributed.worker.state_machine").setLevel(logging.ERROR)
 
 
+def check_workers(scheduler: str | None, workers: int | None) -> None:
+    """Refuse, before any work, more local workers than :data:`WORKERS_PER_CORE` per core
+    (a remote ``scheduler``'s workers are not this machine's: any number may be awaited).
+
+    Raises
+    ------
+    SweepError
+        One line with the limit on this machine.
+    """
+    cores = _cpu_count()
+    if scheduler is None and workers is not None and workers > WORKERS_PER_CORE * cores:
+        raise SweepError(f"--workers {workers}: at most {WORKERS_PER_CORE * cores} local "
+                         f"workers ({WORKERS_PER_CORE} per core, {cores} cores here); each "
+                         "is a process computing on one core, so more only wait")
+
+
 def _open(scheduler: str | None, workers: int | None):
+    check_workers(scheduler, workers)
     from dask.distributed import Client, LocalCluster
 
     if scheduler is None:
@@ -213,6 +230,11 @@ def _check_workers(client) -> None:
         worker, v = next(iter(other.items()))
         raise SweepError(f"worker {worker} runs spallkit {v}, this client {__version__}; "
                          "install the same version everywhere")
+
+
+#: local workers allowed per core: a worker is a process computing on one thread, so more
+#: than a few per core only queue for the CPU (500 on 2 cores hung for minutes, starting)
+WORKERS_PER_CORE = 4
 
 
 def _cpu_count() -> int:

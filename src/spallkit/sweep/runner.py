@@ -118,6 +118,10 @@ def run_sweep(
     plan = _as_plan(sweep_file_or_spec)
     out_dir = Path(out_dir)
     chunks_dir = out_dir / CHUNKS
+    if scheduler != SYNCHRONOUS:
+        from .cluster import check_workers
+
+        check_workers(scheduler, workers)  # before the folder is made
     done = open_out_dir(plan, out_dir, resume=resume, force=force)
     todo = [i for i in range(plan.n_chunks) if i not in done]
     if todo:
