@@ -314,6 +314,17 @@ S = "simulate"
 SWEEP = ('base = "{case}"\ncompute = "modes"\ncage_steps = 16\n[axes]\n'
          '"operating.load_y_N" = [-300.0]\n')
 
+class _Fifo:
+    """A named pipe to create in place of a file: nobody writes to it, so reading blocks."""
+
+
+@dataclass
+class _Link:
+    """A symbolic link to create in place of a file."""
+
+    target: str
+
+
 MISTAKES = [
     # encoding and files that are not case files
     Mistake("case latin-1", ["modes", "{t}/l1.toml"], "line 1, column 5: byte 0xfc is not UTF-8",
@@ -464,6 +475,28 @@ MISTAKES = [
             {"c.toml": _edit("shaft_speed_hz = 20.0", "shaft_speed_hz = 1e-30")}),
     Mistake("load practically zero", ["modes", "{t}/c.toml"], "practically unloaded",
             {"c.toml": _edit("load_y_N = -400.0", "load_y_N = -1e-300")}),
+    # issue 22, cause 10: odd inputs that ended in exit code 1 (or never ended)
+    Mistake("case nested 5000 deep", ["modes", "{t}/deep.toml"], "nested too deeply",
+            {"deep.toml": "x = " + "[" * 5000 + "\n"}),
+    Mistake("case tables nested 5000 deep", ["case", "check", "{t}/deep.toml"],
+            "nested too deeply", {"deep.toml": "x = " + "{ a = " * 5000 + "\n"}),
+    Mistake("sweep nested 5000 deep", ["sweep", "{t}/deep.toml", "--out", "{t}/res"],
+            "nested too deeply", {"deep.toml": "x = " + "[" * 5000 + "\n"}),
+    Mistake("sweep base nested 5000 deep", ["sweep", "{t}/s.toml", "--out", "{t}/res"],
+            "nested too deeply", {"s.toml": SWEEP.replace("{case}", "{t}/deep.toml"),
+                                  "deep.toml": "x = " + "[" * 5000 + "\n"}),
+    Mistake("fleet manifest nested 5000 deep", ["fleet", "{t}/deep.toml", "--out",
+                                                "{t}/res"],
+            "nested too deeply", {"deep.toml": "x = " + "[" * 5000 + "\n"}),
+    Mistake("case is /dev/zero", ["modes", "/dev/zero"], "/dev/zero is a device"),
+    Mistake("estimate --case /dev/zero", [*E[:3], "/dev/zero"], "/dev/zero is a device",
+            NOISE),
+    Mistake("case is a link to /dev/zero", ["modes", "{t}/zero.toml"], "is a device",
+            {"zero.toml": _Link("/dev/zero")}),
+    Mistake("case is a FIFO", ["modes", "{t}/fifo.toml"], "is a named pipe (FIFO)",
+            {"fifo.toml": _Fifo()}),
+    Mistake("sweep file is a FIFO", ["sweep", "{t}/fifo.toml", "--out", "{t}/res"],
+            "is a named pipe (FIFO)", {"fifo.toml": _Fifo()}),
     Mistake("time in ms, rate overridden", [*E[:1], "{t}/a.csv", *E[2:], "--sample-rate",
                                             "1000"], "disagrees",
             {"a.csv": _csv("t [ms],ax,ay", fs=FS / 1e3)}),
@@ -478,8 +511,14 @@ def _materialise(tmp: Path, m: Mistake) -> tuple[Path, list[str]]:
     for name, content in m.files.items():
         path = folder / name
         path.parent.mkdir(parents=True, exist_ok=True)
-        content = content.replace("{case}", str(folder / "paper.toml")) \
-            if isinstance(content, str) else content
+        if isinstance(content, _Fifo):
+            os.mkfifo(path)
+            continue
+        if isinstance(content, _Link):
+            path.symlink_to(content.target)
+            continue
+        content = content.replace("{case}", str(folder / "paper.toml")).replace(
+            "{t}", str(folder)) if isinstance(content, str) else content
         (path.write_bytes if isinstance(content, bytes) else path.write_text)(content)
     args = [a.format(case=folder / "paper.toml", unknown=folder / "unknown.toml", t=folder)
             for a in m.args]

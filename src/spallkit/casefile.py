@@ -43,7 +43,7 @@ from .model.params import (
     SpectrumSettings,
 )
 from .tomlwrite import toml_text
-from .validation import Wording, describe_error, one_line
+from .validation import Wording, describe_error
 
 MM, UM, DEG = 1e-3, 1e-6, math.pi / 180.0
 #: Smallest load magnitude: below it a bearing is unloaded (even a shaft's weight is more).
@@ -401,11 +401,9 @@ def read_case_text(path: str | Path) -> str:
 
 def load_toml(path: str | Path) -> dict[str, Any]:
     path = Path(path)
-    text = read_case_text(path)
-    try:
-        return tomllib.loads(text)
-    except tomllib.TOMLDecodeError as exc:
-        raise CaseFileError(one_line(f"{path}: not valid TOML ({exc})")) from None
+    from .files import parse_toml
+
+    return parse_toml(read_case_text(path), path, error=CaseFileError)
 
 
 def load_case(path: str | Path) -> Case:

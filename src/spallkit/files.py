@@ -28,6 +28,7 @@ import os
 import re
 import signal
 import socket
+import stat
 import tempfile
 import threading
 import time
@@ -494,6 +495,32 @@ def cf_attributes(ds: xr.Dataset) -> xr.Dataset:
 
 # --- reading text files ----------------------------------------------------------------------
 
+_KINDS = {stat.S_IFIFO: "a named pipe (FIFO)", stat.S_IFCHR: "a device",
+          stat.S_IFBLK: "a block device", stat.S_IFSOCK: "a socket"}
+
+
+def parse_toml(text: str, path: str | Path, *, error: type[Exception] = SpallkitError
+               ) -> dict:
+    """``tomllib.loads(text)``, or one line ``error`` naming ``path`` and why not: invalid
+    TOML, or arrays and tables nested too deeply for the parser (its recursion runs out).
+
+    >>> parse_toml("x = " + "[" * 5000, "deep.toml")  # doctest: +ELLIPSIS
+    Traceback (most recent call last):
+    ...
+    spallkit.errors.SpallkitError: deep.toml: not valid TOML (arrays or tables nested ...
+    """
+    import tomllib
+
+    from .validation import one_line
+
+    try:
+        return tomllib.loads(text)
+    except tomllib.TOMLDecodeError as exc:
+        raise error(one_line(f"{path}: not valid TOML ({exc})")) from None
+    except RecursionError:
+        raise error(f"{path}: not valid TOML (arrays or tables nested too deeply to read); "
+                    "is it the right file?") from None
+
 _BOMS = ((b"\xef\xbb\xbf", "utf-8-sig"), (b"\xff\xfe", "utf-16"), (b"\xfe\xff", "utf-16"))
 
 
@@ -517,14 +544,19 @@ def read_text(path: str | Path, *, what: str, error: type[Exception] = SpallkitE
     """
     path = Path(path)
     hint = f" such as {example}" if example else ""
+    too_large = (f"is far too large for a {what} (a small TOML text file); is it the right "
+                 "file?")
     try:
-        size = path.stat().st_size
-        if path.is_dir():
+        mode = path.stat().st_mode
+        if stat.S_ISDIR(mode):
             raise IsADirectoryError
-        if size > max_bytes:
-            raise error(f"{path}: {_size(size)} is far too large for a {what} (a small TOML "
-                        f"text file); is it the right file?")
-        raw = path.read_bytes()
+        if not stat.S_ISREG(mode):  # checked before opening: a FIFO would block forever
+            raise error(f"{path} is {_KINDS.get(stat.S_IFMT(mode), 'not a regular file')}, "
+                        f"not a file; give the path of a {what}{hint}")
+        with open(path, "rb") as fh:  # at most max_bytes + 1: the size may lie (/proc)
+            raw = fh.read(max_bytes + 1)
+        if len(raw) > max_bytes:
+            raise error(f"{path}: more than {_size(max_bytes)} {too_large}")
     except FileNotFoundError:
         raise error(f"{path}: no such file; give the path of a {what}{hint}") from None
     except IsADirectoryError:

@@ -265,6 +265,9 @@ def _toml_rows(path: Path) -> list[tuple[str, dict[str, Any], list[str]]]:
         data = tomllib.loads(path.read_text(encoding="utf-8"))
     except (OSError, UnicodeDecodeError, tomllib.TOMLDecodeError) as exc:
         raise ManifestError([f"{path}: not a readable TOML file ({exc})"]) from None
+    except RecursionError:  # arrays or tables nested thousands deep
+        raise ManifestError([f"{path}: not a readable TOML file (arrays or tables nested "
+                             "too deeply)"]) from None
     problems = [f"{name}: unknown table [{k}]; a manifest has [defaults] and [[recordings]]"
                 for k in data if k not in ("defaults", "recordings")]
     defaults = data.get("defaults", {})

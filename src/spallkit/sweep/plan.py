@@ -14,7 +14,6 @@ import hashlib
 import json
 import math
 import os
-import tomllib
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
@@ -114,15 +113,12 @@ def load_sweep(path: str | os.PathLike) -> SweepPlan:
     SweepError
         One line starting with ``path``: the file, a key, an axis or a point is invalid.
     """
-    from ..files import read_text
+    from ..files import parse_toml, read_text
 
     path = Path(path)
     text = read_text(path, what="sweep file", error=SweepError,
                      example="examples/sweep_extent_load.toml")
-    try:
-        data = tomllib.loads(text)
-    except tomllib.TOMLDecodeError as exc:
-        raise SweepError(one_line(f"{path}: not valid TOML ({exc})")) from None
+    data = parse_toml(text, path, error=SweepError)
     spec = validate_spec(data, source=str(path), base_dir=path.parent)
     return plan_sweep(spec, source=str(path), sweep_text=text)
 
@@ -202,16 +198,15 @@ def _read_base(spec: SweepSpec, src: str) -> tuple[str, dict[str, Any], bytes]:
         raise SweepError(f"{src}: base = '{spec.base}': no such case file (the path is "
                          "relative to the sweep file)")
     try:
+        from ..files import parse_toml
+
         text = read_case_text(base)
-        return text, tomllib.loads(text), base.read_bytes()
+        return text, parse_toml(text, base, error=CaseFileError), base.read_bytes()
     except CaseFileError as exc:
         raise SweepError(f"{src}: base = '{spec.base}': {str(exc).removeprefix(str(base) + ': ')}"
                          ) from None
     except OSError as exc:
         raise SweepError(f"{src}: base = '{spec.base}': cannot read it ({exc})") from None
-    except tomllib.TOMLDecodeError as exc:
-        raise SweepError(one_line(f"{src}: base = '{spec.base}': not valid TOML ({exc})")
-                         ) from None
 
 
 def _check_records(spec: SweepSpec, base: dict[str, Any], keys: tuple[str, ...],
