@@ -714,3 +714,32 @@ def test_cause_5_workers_far_beyond_the_cores_are_refused_in_one_line(tmp_path, 
     assert code == 2 and len(err.strip().splitlines()) == 1, err
     assert err.startswith(f"error: --workers {too_many}: at most {too_many - 1} local workers")
     assert not (tmp_path / "out").exists()  # nothing made
+
+
+def test_cause_16_sweep_force_starts_over_a_sweep_it_wrote(tmp_path, capsys, paper_text):
+    """A second `sweep --force` into a folder of the same sweep was refused (it wanted
+    --resume); --force starts over now, and replaces another sweep's folder too."""
+    import xarray as xr
+
+    case = _case(tmp_path, paper_text)
+    sweep = _case(tmp_path, f'base = "{case}"\ncompute = "modes"\ncage_steps = 16\n[axes]\n'
+                  '"operating.load_y_N" = [-300.0, -600.0]\n', "s.toml")
+    out = tmp_path / "res"
+    args = ["sweep", str(sweep), "--out", str(out), "--scheduler", "synchronous"]
+    assert run(args, capsys)[0] == 0
+    chunk = next((out / "chunks").glob("chunk-*.nc"))
+    before = chunk.stat().st_mtime_ns
+    code, _, err = run(args, capsys)
+    assert code == 2 and "--resume" in err  # without --force: refused, nothing changed
+    code, _, err = run([*args, "--force"], capsys)
+    assert code == 0, err
+    assert chunk.stat().st_mtime_ns != before  # recomputed, not kept
+    other = _case(tmp_path, sweep.read_text().replace("-600.0", "-700.0"), "other.toml")
+    code, _, err = run(["sweep", str(other), "--out", str(out), "--scheduler", "synchronous",
+                        "--force"], capsys)
+    assert code == 0, err
+    with xr.open_dataset(out / "sweep.nc") as ds:
+        assert list(ds["operating.load_y_N"].values) == [-300.0, -700.0]
+    code, _, err = run(["sweep", str(sweep), "--out", str(out), "--scheduler", "synchronous",
+                        "--force", "--resume"], capsys)
+    assert code == 2 and "belongs to a different sweep" in err  # resume never mixes sweeps

@@ -437,8 +437,8 @@ def sweep(
         "--resume", help="Keep the chunks of this sweep already in --out; compute only the "
         "missing ones.")] = False,
     force: Annotated[bool, typer.Option(
-        "--force", help="Write into a folder whose sweep.json, sweep.nc or chunks/ "
-        "spallkit did not write (they are replaced).")] = False,
+        "--force", help="Start the sweep over in --out, replacing its sweep.json, sweep.nc "
+        "and chunks/ (this sweep's, another's, or files spallkit did not write).")] = False,
 ) -> None:
     """Run a parameter sweep on Dask; write labelled netCDF.
 

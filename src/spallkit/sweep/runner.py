@@ -79,8 +79,9 @@ def run_sweep(
         Called with a :class:`SweepProgress`. An exception raised by it stops the sweep
         (the chunks saved so far are kept).
     force : bool
-        Replace a ``sweep.json``, ``sweep.nc`` or chunk files in ``out_dir`` that spallkit
-        did not write (refused otherwise, before any work).
+        Start over: replace the ``sweep.json``, ``sweep.nc`` and chunk files in
+        ``out_dir``, whoever wrote them (refused otherwise, before any work). With
+        ``resume``, only files that spallkit did not write are replaced.
 
     Returns
     -------

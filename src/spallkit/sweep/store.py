@@ -62,9 +62,10 @@ def check_out_dir(plan: SweepPlan, out_dir: Path, *, resume: bool, force: bool =
                   ) -> None:
     """Refuse, before any work, an output folder this sweep must not write into.
 
-    Refused: a ``sweep.json``, ``sweep.nc`` or chunk files that spallkit did not write
-    (unless ``force``: they are then replaced), another sweep's folder, and this sweep's
-    folder with chunks but without ``resume``.
+    Refused: a ``sweep.json``, ``sweep.nc`` or chunk files that spallkit did not write,
+    another sweep's folder, and this sweep's folder with chunks but without ``resume``.
+    With ``force`` (and without ``resume``) none is refused: the sweep starts over, and
+    what was there is replaced.
 
     Raises
     ------
@@ -89,6 +90,8 @@ def check_out_dir(plan: SweepPlan, out_dir: Path, *, resume: bool, force: bool =
                              "not write; choose another --out, or pass --force to replace "
                              "them")
         return
+    if force and not resume:  # start over, whoever wrote what is here
+        return
     _same_sweep(manifest, plan, str(manifest_path))
     if has_chunks and not resume:
         raise SweepError(f"{out_dir} already holds a sweep ({manifest_path.name}); pass "
@@ -108,7 +111,9 @@ def open_out_dir(plan: SweepPlan, out_dir: Path, *, resume: bool, force: bool = 
         Keep this sweep's chunks already in ``out_dir``. Without it, a folder that already
         holds chunks is an error (and the returned set is empty).
     force : bool
-        Replace a ``sweep.json``, ``sweep.nc`` and chunk files that spallkit did not write.
+        Without ``resume``: start over, replacing the ``sweep.json``, ``sweep.nc`` and
+        chunk files in ``out_dir``, this sweep's, another's or not spallkit's. With
+        ``resume``: replace only files that spallkit did not write.
 
     Raises
     ------
@@ -119,17 +124,18 @@ def open_out_dir(plan: SweepPlan, out_dir: Path, *, resume: bool, force: bool = 
     chunks_dir = out_dir / CHUNKS
     manifest_path = out_dir / MANIFEST
     ours = manifest_path.exists() and _read_manifest(manifest_path) is not None
+    fresh = not ours or (force and not resume)  # nothing here is kept
     try:
         chunks_dir.mkdir(parents=True, exist_ok=True)
     except OSError as exc:
         raise SweepError(f"cannot create {chunks_dir}: {exc.strerror or exc}") from None
-    if not ours:  # nothing here is this sweep's; with force, what was here is replaced
+    if fresh:  # what was here (with force: a sweep's too) is replaced
         for stale in chunks_dir.glob("chunk-*.nc"):
             stale.unlink(missing_ok=True)
         (out_dir / RESULT).unlink(missing_ok=True)
     for stale in chunks_dir.glob(".chunk-*.part"):  # left by a killed writer
         stale.unlink(missing_ok=True)
-    if not ours:
+    if fresh:
         with atomic_write(manifest_path) as tmp:
             tmp.write_text(json.dumps(_manifest(plan), indent=2) + "\n", encoding="utf-8")
     if not resume:
