@@ -743,3 +743,37 @@ def test_cause_16_sweep_force_starts_over_a_sweep_it_wrote(tmp_path, capsys, pap
     code, _, err = run(["sweep", str(sweep), "--out", str(out), "--scheduler", "synchronous",
                         "--force", "--resume"], capsys)
     assert code == 2 and "belongs to a different sweep" in err  # resume never mixes sweeps
+
+
+#: runs `python -m spallkit ARGS...` with SIGINT sent to itself as the import of MODULE
+#: begins: an interrupt at that exact moment of the start-up, every time
+_TRIP = """
+import os, runpy, signal, sys
+module = sys.argv[1]
+class Trip:
+    fired = False
+    def find_spec(self, name, path=None, target=None):
+        if name == module and not Trip.fired:
+            Trip.fired = True
+            os.kill(os.getpid(), signal.SIGINT)
+        return None
+sys.meta_path.insert(0, Trip())
+sys.argv = ["spallkit", *sys.argv[2:]]
+runpy.run_module("spallkit", run_name="__main__", alter_sys=True)
+"""
+
+
+@pytest.mark.parametrize("module", ["rich.console", "typer", "matplotlib", "pyparsing",
+                                    "matplotlib.font_manager"])
+def test_cause_17_ctrl_c_while_paper_loads_its_modules(tmp_path, module):
+    """Ctrl-C while the command line loads (before its exit policy was in place: a
+    KeyboardInterrupt traceback), or while `paper` imports matplotlib and pyparsing: one
+    line, exit 130, no traceback."""
+    env = dict(os.environ, PYTHONPATH=str(SRC) + os.pathsep + os.environ.get("PYTHONPATH", ""))
+    r = subprocess.run([sys.executable, "-c", _TRIP, module, "paper", "--quick", "--out",
+                        str(tmp_path / "rep")], capture_output=True, text=True, env=env,
+                       timeout=120)
+    lines = r.stderr.strip().splitlines()
+    assert r.returncode == 130 and len(lines) == 1, (r.returncode, r.stderr[-3000:])
+    assert lines[0].startswith("interrupted; ") and "Traceback" not in r.stderr
+    assert not (tmp_path / "rep" / "report.html").exists()

@@ -387,7 +387,13 @@ def paper(
     """
     from rich.markup import escape
 
-    from .files import check_output_folder
+    from .files import check_output_folder, held_interrupts
+
+    # matplotlib (with its pyparsing) and xarray, ~1-2 s of imports: an interrupt in the
+    # middle of one could leave half-made modules behind (AttributeError tracebacks), so it
+    # is held until they are done, and then acted on
+    with held_interrupts():
+        from .paper import figures  # noqa: F401
     from .paper.run import paper_estimator, run_paper
 
     check_output_folder(out_dir)
@@ -592,6 +598,7 @@ def _provenance(case_file: Path) -> dict:
             "case_toml": read_case_text(case_file), "case_file": str(case_file)}
 
 
-def main() -> None:
-    """Console entry point with spallkit's error policy (:func:`spallkit.console.run`)."""
-    run(app)
+def main(held: list[int] | None = None) -> None:
+    """Console entry point with spallkit's error policy (:func:`spallkit.console.run`);
+    ``held``: signals that came while the command line loaded (:mod:`spallkit.__main__`)."""
+    run(app, held=held)

@@ -195,13 +195,20 @@ def _pipe_closed() -> None:
     sys.exit(0)
 
 
-def run(app) -> None:
-    """Run the typer ``app`` with spallkit's exit policy (see the module docstring)."""
+def run(app, *, held: list[int] | None = None) -> None:
+    """Run the typer ``app`` with spallkit's exit policy (see the module docstring).
+
+    ``held``: the signals that a caller held until now (:mod:`spallkit.__main__` holds
+    SIGINT and SIGTERM while the command line loads); the first is acted on at once, by
+    this policy, and later ones reach its handlers as usual.
+    """
     _state.update(interrupted=None, signal="interrupted")
     main_thread = threading.current_thread() is threading.main_thread()
     old = signal.signal(signal.SIGTERM, _terminated) if main_thread else None
+    if held is not None and main_thread:
+        signal.signal(signal.SIGINT, signal.default_int_handler)
     try:
-        _run(app)
+        _run(app, held or [])
     except SystemExit as exc:
         _hard_exit(exc.code)
         raise
@@ -242,8 +249,10 @@ _LINE_BREAKS = str.maketrans({c: repr(c)[1:-1] for c in
                               "\n\r\v\f\x1c\x1d\x1e\x85\u2028\u2029"})
 
 
-def _run(app) -> None:
+def _run(app, held: list[int]) -> None:
     try:
+        if held:  # e.g. Ctrl-C while the modules loaded: a KeyboardInterrupt here
+            signal.raise_signal(held[0])
         code = app(standalone_mode=False, prog_name="spallkit")
     except SpallkitError as exc:
         _stop(2, f"error: {one_line(str(exc))}")
