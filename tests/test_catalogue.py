@@ -777,3 +777,174 @@ def test_cause_17_ctrl_c_while_paper_loads_its_modules(tmp_path, module):
     assert r.returncode == 130 and len(lines) == 1, (r.returncode, r.stderr[-3000:])
     assert lines[0].startswith("interrupted; ") and "Traceback" not in r.stderr
     assert not (tmp_path / "rep" / "report.html").exists()
+
+
+# --- cause 3: a full disk ------------------------------------------------------------------
+
+def _disk_with(monkeypatch, free_bytes):
+    """Every file system reports ``free_bytes`` available (a fake ``os.statvfs``)."""
+    from types import SimpleNamespace
+
+    monkeypatch.setattr(os, "statvfs", lambda path: SimpleNamespace(
+        f_bavail=free_bytes // 4096, f_frsize=4096, f_bsize=4096))
+
+
+def _fleet_csv(tmp_path, case):
+    for day in ("2024-03-01", "2024-03-08"):
+        np.savez(tmp_path / f"{day}.npz", ay=np.random.default_rng(0).normal(size=16384),
+                 sample_rate_hz=[FS])
+    return _case(tmp_path, "path,machine,timestamp,case\n"
+                 f"2024-03-01.npz,fan,2024-03-01,{case.name}\n"
+                 f"2024-03-08.npz,fan,2024-03-08,{case.name}\n", "fleet.csv")
+
+
+@pytest.mark.parametrize("command", ["sweep", "paper", "fleet"])
+def test_cause_3_folder_outputs_are_checked_for_free_space_first(tmp_path, capsys, paper_text,
+                                                                  monkeypatch, command):
+    case = _case(tmp_path, paper_text)
+    out = tmp_path / "out"
+    args = {"sweep": ["sweep", str(_case(tmp_path, f'base = "{case}"\ncompute = "modes"\n'
+                                         'cage_steps = 16\n[axes]\n"operating.load_y_N" = '
+                                         '[-300.0, -600.0]\n', "s.toml")),
+                      "--scheduler", "synchronous"],
+            "paper": ["paper", "--quick"],
+            "fleet": ["fleet", str(_fleet_csv(tmp_path, case)), "--scheduler",
+                      "synchronous"]}[command]
+    _disk_with(monkeypatch, 200_000)  # 200 kB: less than any of them needs
+    code, _, err = run([*args, "--out", str(out)], capsys)
+    assert code == 2 and len(err.strip().splitlines()) == 1, err
+    assert err.startswith("error: ") and "needs about" in err and "197 kB free" in err
+    assert not out.exists()  # refused before anything was made
+
+
+def test_cause_3_a_full_disk_is_said_to_be_full(tmp_path, capsys, paper_text, monkeypatch):
+    """ENOSPC while a file is written, and the "Permission denied" that netCDF's HDF5 gives
+    for a full disk, are both reported as a full disk; no temporary file is left."""
+    import errno
+
+    import spallkit.files
+
+    case = _case(tmp_path, paper_text)
+
+    def full(*a, **k):
+        raise OSError(errno.ENOSPC, "No space left on device")
+
+    monkeypatch.setattr(spallkit.files.np, "savetxt", full)
+    out = tmp_path / "sig.csv"
+    code, _, err = run(["simulate", str(case), "--duration", "0.01", "--out", str(out)],
+                       capsys)
+    assert code == 2 and err.startswith(f"error: cannot write {out}: disk full"), err
+    assert len(err.strip().splitlines()) == 1 and "Permission" not in err
+    assert not out.exists() and not list(tmp_path.glob(".sig.csv*"))
+    monkeypatch.undo()
+
+    import netCDF4
+
+    def denied(self, *a, **k):
+        raise PermissionError(errno.EACCES, "Permission denied")
+
+    monkeypatch.setattr(netCDF4.Dataset, "createVariable", denied)
+    _disk_with(monkeypatch, 0)  # 20 MB at the check: then the disk filled up
+    monkeypatch.setattr(spallkit.files, "check_free_space", lambda *a, **k: None)
+    out = tmp_path / "sig.nc"
+    code, _, err = run(["simulate", str(case), "--duration", "0.01", "--out", str(out)],
+                       capsys)
+    assert code == 2 and err.startswith(f"error: cannot write {out}: disk full"), err
+    assert not out.exists() and not list(tmp_path.glob(".sig.nc*"))
+
+
+def test_cause_3_paper_leaves_no_figures_without_their_report(tmp_path, capsys, monkeypatch):
+    import errno
+
+    import spallkit.paper.report
+
+    def full(*a, **k):  # the disk fills up as the report is written, after the figures
+        raise OSError(errno.ENOSPC, "No space left on device", "report.html")
+
+    monkeypatch.setattr(spallkit.paper.report, "render_report", full)
+    out = tmp_path / "rep"
+    code, _, err = run(["paper", "--quick", "--out", str(out)], capsys)
+    assert code == 2 and err.startswith("error: disk full (report.html)"), err
+    assert not out.exists()  # the folder was this run's: nothing of it is left
+    (out).mkdir()
+    (out / "notes.txt").write_text("mine")
+    code, _, err = run(["paper", "--quick", "--out", str(out), "--force"], capsys)
+    assert code == 2
+    assert sorted(p.name for p in out.iterdir()) == [".spallkit-paper", "notes.txt"]
+
+
+def test_cause_3_fleet_leaves_no_empty_records_folder(tmp_path, capsys, paper_text,
+                                                      monkeypatch):
+    import errno
+
+    import spallkit.fleet.runner
+
+    def full(*a, **k):
+        raise OSError(errno.ENOSPC, "No space left on device")
+
+    monkeypatch.setattr(spallkit.fleet.runner, "write_record", full)
+    manifest = _fleet_csv(tmp_path, _case(tmp_path, paper_text))
+    out = tmp_path / "out"
+    code, _, err = run(["fleet", str(manifest), "--out", str(out), "--scheduler",
+                        "synchronous"], capsys)
+    assert code == 2 and "disk full" in err, err
+    assert not out.exists()
+
+
+# --- cause 6: two runs writing the same output ---------------------------------------------
+
+def test_cause_6_a_second_run_writing_the_same_file_is_refused(tmp_path, paper_text):
+    """Run A claims --out when it checks it and holds it until it ends; run B, started
+    meanwhile with the same --out, is refused at once instead of replacing A's file."""
+    import signal
+    import time
+
+    case = _case(tmp_path, paper_text)
+    out = tmp_path / "sig.csv"
+    env = dict(os.environ, PYTHONPATH=str(SRC) + os.pathsep + os.environ.get("PYTHONPATH", ""))
+    a = subprocess.Popen([sys.executable, "-m", "spallkit", "simulate", str(case),
+                          "--duration", "600", "--out", str(out)], stdout=subprocess.PIPE,
+                         stderr=subprocess.PIPE, text=True, env=env)
+    lock = tmp_path / ".sig.csv.lock"
+    deadline = time.monotonic() + 120
+    while not lock.exists() and time.monotonic() < deadline and a.poll() is None:
+        time.sleep(0.05)
+    try:
+        b = subprocess.run([sys.executable, "-m", "spallkit", "simulate", str(case),
+                            "--duration", "0.05", "--out", str(out)], capture_output=True,
+                           text=True, env=env, timeout=120)
+    finally:
+        a.send_signal(signal.SIGINT)
+        _, a_err = a.communicate(timeout=60)
+    assert b.returncode == 2 and len(b.stderr.strip().splitlines()) == 1, b.stderr
+    assert f"{out} is being written by another run (process {a.pid})" in b.stderr
+    assert a.returncode == 130, a_err
+    assert not out.exists() and not lock.exists() and not list(tmp_path.glob(".sig.csv*"))
+
+
+@pytest.mark.parametrize("there_before", [False, True])
+def test_cause_6_the_final_rename_never_clobbers_a_file_made_meanwhile(tmp_path, there_before):
+    """Another process (one that takes no lock) writes the destination while this run
+    works: the finished output is dropped with an error, and the other file is kept."""
+    from spallkit.errors import SpallkitError
+    from spallkit.filelock import release_all
+    from spallkit.files import atomic_write, check_output_file
+
+    out = tmp_path / "x.csv"
+    if there_before:
+        out.write_text("old\n")
+    try:
+        check_output_file(out, force=True)  # the run begins
+        out.unlink(missing_ok=True)
+        (tmp_path / "other").write_text("theirs\n")
+        os.rename(tmp_path / "other", out)  # another process's output, meanwhile
+        with pytest.raises(SpallkitError, match="was written by another process while"), \
+                atomic_write(out) as tmp:
+            tmp.write_text("ours\n")
+        assert out.read_text() == "theirs\n" and not list(tmp_path.glob(".x.csv*"))
+        check_output_file(out, force=True)  # unchanged since the check: replaced
+        with atomic_write(out) as tmp:
+            tmp.write_text("ours\n")
+        assert out.read_text() == "ours\n" and not list(tmp_path.glob(".x.csv*"))
+    finally:
+        release_all()

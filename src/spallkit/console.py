@@ -210,13 +210,23 @@ def run(app, *, held: list[int] | None = None) -> None:
     try:
         _run(app, held or [])
     except SystemExit as exc:
+        _release_outputs()
         _hard_exit(exc.code)
         raise
     else:
+        _release_outputs()
         _hard_exit(0)
     finally:
         if old is not None:  # e.g. when run in-process by tests
             signal.signal(signal.SIGTERM, old)
+
+
+def _release_outputs() -> None:
+    """Unlock the outputs this command claimed (:mod:`spallkit.filelock`), removing their
+    lock files: the process may end without its interpreter's teardown."""
+    locks = sys.modules.get("spallkit.filelock")
+    if locks is not None:
+        locks.release_all()
 
 
 def _hard_exit(code) -> None:
@@ -277,7 +287,8 @@ def _run(app, held: list[int]) -> None:
             sys.exit(getattr(exc, "exit_code", 0))
         if isinstance(exc, OSError) and exc.errno in (errno.ENOSPC, errno.EDQUOT):
             where = f" ({exc.filename})" if exc.filename else ""
-            _stop(2, f"error: {exc.strerror}{where}; free some space or write elsewhere")
+            _stop(2, f"error: disk full{where}: {exc.strerror}; free some space or write "
+                  "elsewhere")
         if _state["debug"]:
             traceback.print_exc()
         _stop(1, one_line(f"internal error: {type(exc).__name__}: {exc}. This is a bug in "

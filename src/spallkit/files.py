@@ -24,6 +24,7 @@ netCDF outputs follow the CF conventions (:func:`cf_attributes`): every variable
 from __future__ import annotations
 
 import contextlib
+import errno
 import os
 import re
 import signal
@@ -39,6 +40,7 @@ from typing import TYPE_CHECKING
 import numpy as np
 
 from .errors import SpallkitError
+from .filelock import claim, claimed, place, release
 
 if TYPE_CHECKING:  # xarray costs ~0.25 s to import; only netCDF writers need it
     import xarray as xr
@@ -62,7 +64,7 @@ def _probe(folder: Path) -> str | None:
     try:
         fd, name = tempfile.mkstemp(prefix=".spallkit-probe.", dir=folder)
     except OSError as exc:
-        return exc.strerror or str(exc)
+        return disk_full(folder, exc) or exc.strerror or str(exc)
     os.close(fd)
     os.unlink(name)
     return None
@@ -121,6 +123,7 @@ def check_output_file(path: str | Path, *, force: bool = False, option: str = "-
     if reason is not None:
         raise SpallkitError(f"cannot write {path}: folder {folder} is not writable "
                             f"({reason}); choose another {option}")
+    claim(path)  # locked for this run: a second run writing it is refused now
     return path
 
 
@@ -143,21 +146,53 @@ def check_output_folder(path: str | Path, *, option: str = "--out") -> Path:
     reason = _probe(probe)
     if reason is not None:
         raise SpallkitError(f"cannot write in {probe} ({reason}); choose another {option}")
+    claim(path)  # locked for this run: a second run writing into it is refused now
     return path
 
 
-def check_free_space(path: str | Path, n_bytes: float, *, what: str) -> None:
-    """Refuse an output of about ``n_bytes`` that the file system of ``path`` cannot hold."""
-    import shutil
+def check_free_space(path: str | Path, n_bytes: float, *, what: str,
+                     error: type[Exception] = SpallkitError) -> None:
+    """Refuse, before any work, an output of about ``n_bytes`` at ``path`` (a file or a
+    folder, which need not exist yet) that its file system cannot hold."""
+    folder = _existing(Path(path))
+    free = free_bytes(folder)
+    if free is not None and n_bytes > free:
+        raise error(f"{what} needs about {_size(n_bytes)} but {folder} has {_size(free)} "
+                    "free; free some space or write elsewhere")
 
-    folder = Path(path).parent if not Path(path).is_dir() else Path(path)
+
+def _existing(path: Path) -> Path:
+    """``path`` if it is a folder, else its nearest existing parent folder."""
+    folder = path if path.is_dir() else path.parent
+    while not folder.is_dir() and folder.parent != folder:
+        folder = folder.parent
+    return folder
+
+
+def free_bytes(folder: str | Path) -> int | None:
+    """Bytes an unprivileged user may still write in ``folder``'s file system, or None
+    if unknown (``os.statvfs``: blocks available times the fragment size)."""
     try:
-        free = shutil.disk_usage(folder).free
-    except OSError:
-        return
-    if n_bytes > free:
-        raise SpallkitError(f"{what} needs about {_size(n_bytes)} but {folder} has "
-                            f"{_size(free)} free; free some space or write elsewhere")
+        st = os.statvfs(folder)
+    except (OSError, AttributeError):  # AttributeError: no statvfs (Windows)
+        return None
+    return st.f_bavail * st.f_frsize
+
+
+#: a write that fails with less than this free on its disk failed for want of space,
+#: whatever the library said (netCDF/HDF5 reports a full disk as "Permission denied")
+DISK_FULL_BYTES = 1 << 20
+
+
+def disk_full(folder: str | Path, exc: BaseException) -> str | None:
+    """The words for a write in ``folder`` that failed with ``exc`` because the disk is
+    full (``ENOSPC``/``EDQUOT``, or almost no space left), else None."""
+    free = free_bytes(_existing(Path(folder)))
+    if getattr(exc, "errno", None) not in (errno.ENOSPC, errno.EDQUOT) and (
+            free is None or free >= DISK_FULL_BYTES):
+        return None
+    left = "" if free is None else f", {_size(free)} free"
+    return f"disk full ({_existing(Path(folder))}{left}); free some space or write elsewhere"
 
 
 def either(words: tuple[str, ...] | list[str]) -> str:
@@ -234,26 +269,37 @@ def atomic_write(path: str | Path, *, overwrite: bool = True) -> Iterator[Path]:
     folder = path.parent if str(path.parent) else Path(".")
     if not folder.is_dir():
         raise SpallkitError(f"cannot write {path}: folder {folder} does not exist")
-    remove_stale(path)
+    expected = claimed(path)  # what may be replaced: what was there when the run began
     try:
-        fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.{_HOST}-{os.getpid()}-",
-                                   suffix=".part", dir=folder)
-    except OSError as exc:
-        raise SpallkitError(f"cannot write {path}: {exc.strerror or exc}") from None
-    os.close(fd)
-    tmp_path = Path(tmp)
-    try:
-        yield tmp_path
-        # mkstemp makes the file private (0600); give it the permissions of a normal file
-        umask = os.umask(0)
-        os.umask(umask)
-        os.chmod(tmp_path, 0o666 & ~umask)
-        os.replace(tmp_path, path)
-    except OSError as exc:
-        raise SpallkitError(f"cannot write {path}: {exc.strerror or exc}") from None
+        remove_stale(path)
+        try:
+            fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.{_HOST}-{os.getpid()}-",
+                                       suffix=".part", dir=folder)
+        except OSError as exc:
+            raise SpallkitError(f"cannot write {path}: "
+                                f"{disk_full(folder, exc) or exc.strerror or exc}") from None
+        os.close(fd)
+        tmp_path = Path(tmp)
+        try:
+            yield tmp_path
+            # mkstemp makes the file private (0600); give it the permissions of a normal file
+            umask = os.umask(0)
+            os.umask(umask)
+            os.chmod(tmp_path, 0o666 & ~umask)
+            place(tmp_path, path, expected=expected)  # never over another run's output
+        except (OSError, RuntimeError) as exc:  # RuntimeError: netCDF's "HDF error"
+            if isinstance(exc, SpallkitError):
+                raise
+            full = disk_full(folder, exc)
+            if full is None and not isinstance(exc, OSError):
+                raise
+            raise SpallkitError(f"cannot write {path}: {full or exc.strerror or exc}"
+                                ) from None
+        finally:
+            if tmp_path.exists():
+                tmp_path.unlink()
     finally:
-        if tmp_path.exists():
-            tmp_path.unlink()
+        release(path)
 
 
 # --- interrupts around C libraries ---------------------------------------------------------

@@ -11,6 +11,7 @@ built from the files at the end.
 
 from __future__ import annotations
 
+import contextlib
 import math
 import os
 from collections.abc import Callable
@@ -23,6 +24,8 @@ import pandas as pd
 from .manifest import FleetError, FleetManifest, load_manifest
 from .store import (
     MACHINES,
+    META,
+    RECORDS,
     REPORT,
     RESULTS,
     open_out_dir,
@@ -134,17 +137,33 @@ def run_fleet(
             check_workers(scheduler, workers)  # before the folder is made
         except SweepError as exc:
             raise FleetError(str(exc)) from None
-    open_out_dir(out, resume=resume, manifest=m)
-    keys = [record_key(r) for r in m.records]
-    rows = read_done(out, keys) if resume else {}
-    todo = [(k, record_task(r, k)) for r, k in zip(m.records, keys, strict=True)
-            if k not in rows]
-    if todo:
-        _compute(todo, out, rows, total=len(keys), scheduler=scheduler, workers=workers,
-                 progress=progress)
-    elif progress is not None:
-        progress(FleetProgress(len(keys), len(keys), 0, 0, None))
+    made = [p for p in (out, out / RECORDS, out / META) if not p.exists()]
+    try:
+        open_out_dir(out, resume=resume, manifest=m)
+        keys = [record_key(r) for r in m.records]
+        rows = read_done(out, keys) if resume else {}
+        todo = [(k, record_task(r, k)) for r, k in zip(m.records, keys, strict=True)
+                if k not in rows]
+        if todo:
+            _compute(todo, out, rows, total=len(keys), scheduler=scheduler, workers=workers,
+                     progress=progress)
+        elif progress is not None:
+            progress(FleetProgress(len(keys), len(keys), 0, 0, None))
+    except BaseException:
+        _unmake(made, out / RECORDS)
+        raise
     return finish(m, keys, rows, out, limit_mm=limit_mm)
+
+
+def _unmake(made: list[Path], records: Path) -> None:
+    """After a failure before any record was saved, remove what this run made (the folder,
+    ``records/``, ``fleet.json``): no empty ``records/`` is left behind. Saved records are
+    kept for ``--resume``."""
+    if records.is_dir() and any(records.glob("*.json")):
+        return
+    for path in reversed(made):  # the file, then records/, then the folder
+        with contextlib.suppress(OSError):
+            path.rmdir() if path.is_dir() else path.unlink()
 
 
 def finish(m: FleetManifest, keys: list[str], rows: dict[str, dict], out: Path, *,

@@ -28,7 +28,7 @@ from typing import Any
 
 import pandas as pd
 
-from ..files import atomic_write
+from ..files import atomic_write, check_free_space
 from .manifest import FleetError, FleetManifest, FleetRecord
 from .task import ESTIMATE_COLUMNS, RecordTask
 
@@ -105,6 +105,9 @@ def open_out_dir(out_dir: Path, *, resume: bool, manifest: FleetManifest) -> Non
     elif out_dir.is_dir() and any(out_dir.iterdir()):
         raise FleetError(f"--out {out_dir} is not empty and holds no {META}; choose a new or "
                          "empty folder")
+    # a record's JSON is 2 to 4 kB, and it is a row of the tables and the report too
+    check_free_space(out_dir, 2e6 + 16e3 * len(manifest.records), error=FleetError,
+                     what=f"the fleet's results ({len(manifest.records)} records)")
     try:
         records.mkdir(parents=True, exist_ok=True)
         for stale in records.glob(".*.part"):  # left by a killed writer

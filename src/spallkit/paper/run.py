@@ -10,6 +10,7 @@ adapts spallkit's own size estimator to the ``estimator`` hook.
 
 from __future__ import annotations
 
+import contextlib
 import datetime as _dt
 import json
 import math
@@ -235,10 +236,9 @@ def run_paper(
     >>> sum(c["reproduced"] for c in summary["claims"])  # doctest: +SKIP
     9
     """
-    from .. import __version__
-    from ..casefile import case_hash, load_case, paper_case, paper_case_text, read_case_text
-    from ..files import atomic_write, write_netcdf
-    from .report import case_rows, render_report
+    from ..casefile import load_case, paper_case, paper_case_text, read_case_text
+    from ..filelock import identity
+    from ..files import check_free_space
 
     start = time.perf_counter()
     out_dir = Path(out_dir)
@@ -253,7 +253,43 @@ def run_paper(
     settings = paper_settings(case, quick=quick)
     study_defects(case)  # fail on an unsupported defect before touching the folder
     _check_settings(case, settings)
+    check_free_space(out_dir, bytes_needed(case, settings), what="the paper's report")
+    before = {name: identity(out_dir / name) for name in OUTPUT_FILES}
+    made = not out_dir.exists()
     prepare_out_dir(out_dir, force=force)
+    try:
+        return _run(case, settings, out_dir, raw=raw, text=text, source=source, quick=quick,
+                    start=start, progress=progress, estimator=estimator)
+    except Exception:
+        # nothing half-made: no figures without their report (an interrupt keeps the
+        # complete files, and says so)
+        for name, found in before.items():
+            if identity(out_dir / name) != found:
+                (out_dir / name).unlink(missing_ok=True)
+        if made:  # the folder is this run's: none of it is left
+            with contextlib.suppress(OSError):
+                (out_dir / MARKER).unlink(missing_ok=True)
+                out_dir.rmdir()
+        raise
+
+
+def bytes_needed(case, settings) -> float:
+    """About the disk space of the report's folder, in bytes: ~4 MB of figures and
+    report, and results.nc with the two defects' records (at most a third of their size in
+    memory, :func:`~spallkit.casetools.record_bytes`, once compressed)."""
+    from ..casetools import record_bytes
+
+    n = math.ceil(settings.duration_s * settings.sample_rate_hz)
+    return 4e6 + 2 * record_bytes(case, n, netcdf=True) / 3.0
+
+
+def _run(case, settings, out_dir: Path, *, raw: bytes, text: str, source: str, quick: bool,
+         start: float, progress: Progress | None, estimator: Estimator | None
+         ) -> dict[str, Any]:
+    from .. import __version__
+    from ..casefile import case_hash
+    from ..files import atomic_write, write_netcdf
+    from .report import case_rows, render_report
 
     stage = split_progress(progress, {"compute": 5.0, "estimator": 0.5 if estimator else 0.0,
                                       "figures": 5.0, "write": 1.0})

@@ -23,7 +23,7 @@ import numpy as np
 import xarray as xr
 
 from ..casefile import case_hash
-from ..files import atomic_write, cf_attributes, held_interrupts
+from ..files import atomic_write, cf_attributes, check_free_space, held_interrupts
 from .compute import STATUS_MEANINGS, units_of
 from .plan import FORMAT_VERSION, SweepPlan
 from .spec import SweepError
@@ -121,6 +121,8 @@ def open_out_dir(plan: SweepPlan, out_dir: Path, *, resume: bool, force: bool = 
         As :func:`check_out_dir`, or a chunk that does not fit the plan.
     """
     check_out_dir(plan, out_dir, resume=resume, force=force)
+    check_free_space(out_dir, bytes_needed(plan), error=SweepError,
+                     what=f"the sweep ({plan.n_points} points)")
     chunks_dir = out_dir / CHUNKS
     manifest_path = out_dir / MANIFEST
     ours = manifest_path.exists() and _read_manifest(manifest_path) is not None
@@ -143,6 +145,13 @@ def open_out_dir(plan: SweepPlan, out_dir: Path, *, resume: bool, force: bool = 
     done = {i for i in range(plan.n_chunks) if _chunk_on_disk(plan, chunks_dir, i)}
     log.info("resuming: %d of %d chunks on disk", len(done), plan.n_chunks)
     return done
+
+
+def bytes_needed(plan: SweepPlan) -> float:
+    """About the disk space a sweep's folder takes, in bytes: the chunks and ``sweep.nc``
+    each hold every point (measured: 0.5 to 2 kB a point, 10 to 25 kB of netCDF header a
+    chunk), with room to spare."""
+    return 2.0 * (plan.n_points * 2e3 + plan.n_chunks * 32e3) + 1e6
 
 
 def _chunk_on_disk(plan: SweepPlan, chunks_dir: Path, index: int) -> bool:
