@@ -948,3 +948,31 @@ def test_cause_6_the_final_rename_never_clobbers_a_file_made_meanwhile(tmp_path,
         assert out.read_text() == "ours\n" and not list(tmp_path.glob(".x.csv*"))
     finally:
         release_all()
+
+
+@pytest.mark.parametrize("command", ["fleet", "paper", "sweep"])
+def test_cause_6_a_folder_another_run_writes_is_refused(tmp_path, capsys, paper_text, command):
+    """Another process holds the output folder (as a running `spallkit fleet`, `paper` or
+    `sweep` does): this run is refused at once and makes nothing."""
+    case = _case(tmp_path, paper_text)
+    out = tmp_path / "out"
+    env = dict(os.environ, PYTHONPATH=str(SRC) + os.pathsep + os.environ.get("PYTHONPATH", ""))
+    holder = subprocess.Popen(
+        [sys.executable, "-c", "import sys, time; from spallkit.filelock import claim; "
+         "claim(sys.argv[1]); print('held', flush=True); time.sleep(120)", str(out)],
+        stdout=subprocess.PIPE, text=True, env=env)
+    try:
+        assert holder.stdout.readline() == "held\n"
+        args = {"fleet": ["fleet", str(_fleet_csv(tmp_path, case)), "--scheduler",
+                          "synchronous"],
+                "paper": ["paper", "--quick"],
+                "sweep": ["sweep", str(_case(tmp_path, f'base = "{case}"\ncompute = "modes"\n'
+                                             '[axes]\n"operating.load_y_N" = [-300.0]\n',
+                                             "s.toml")), "--scheduler", "synchronous"]}
+        code, _, err = run([*args[command], "--out", str(out)], capsys)
+    finally:
+        holder.kill()
+        holder.wait()
+    assert code == 2 and len(err.strip().splitlines()) == 1, err
+    assert f"{out} is being written by another run (process {holder.pid})" in err
+    assert not out.exists()

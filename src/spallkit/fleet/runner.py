@@ -21,6 +21,7 @@ from typing import Any
 
 import pandas as pd
 
+from ..filelock import claim, release
 from .manifest import FleetError, FleetManifest, load_manifest
 from .store import (
     MACHINES,
@@ -137,6 +138,7 @@ def run_fleet(
             check_workers(scheduler, workers)  # before the folder is made
         except SweepError as exc:
             raise FleetError(str(exc)) from None
+    claim(out)  # a second fleet run into the same folder is refused while this one runs
     made = [p for p in (out, out / RECORDS, out / META) if not p.exists()]
     try:
         open_out_dir(out, resume=resume, manifest=m)
@@ -151,8 +153,12 @@ def run_fleet(
             progress(FleetProgress(len(keys), len(keys), 0, 0, None))
     except BaseException:
         _unmake(made, out / RECORDS)
+        release(out)
         raise
-    return finish(m, keys, rows, out, limit_mm=limit_mm)
+    try:
+        return finish(m, keys, rows, out, limit_mm=limit_mm)
+    finally:
+        release(out)
 
 
 def _unmake(made: list[Path], records: Path) -> None:
