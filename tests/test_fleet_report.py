@@ -94,3 +94,36 @@ def test_screenshot_is_not_blank(report):
     assert ink.mean() > 0.02, f"only {ink.mean():.2%} of the page is not white"
     saturated = (rgb.max(axis=-1) - rgb.min(axis=-1)) > 0.3  # status badges, trend lines
     assert saturated.mean() > 2e-3
+
+
+# Written into a copy of the report: the width of each machine's notes cell, as laid out.
+_NOTES = ("<script>window.addEventListener('load', function () {"
+          "var cells = document.querySelectorAll('#machines tbody td.msg'), out = [];"
+          "for (var i = 0; i < cells.length; i++) {"
+          "out.push(Math.round(cells[i].getBoundingClientRect().width)); }"
+          "var t = document.getElementById('machines').getBoundingClientRect();"
+          "var d = document.createElement('div'); d.id = 'notes';"
+          "d.textContent = out.join('|') + ';' + Math.round(t.right) + ';' +"
+          "window.innerWidth; document.body.appendChild(d);"
+          "});</script>")
+
+
+@pytest.mark.parametrize("width", [1280, 800])
+def test_notes_keep_a_readable_width(report, tmp_path, width):
+    """Issue 22: at 1280 px the notes column was squeezed to one word a line; it keeps
+    18 em of its 12 px text (216 px) at 1280 and 800 px wide windows, and at 1280 px the
+    whole table fits the window."""
+    probe = tmp_path / "probe.html"
+    text = report.read_text(encoding="utf-8")
+    long = "a long note: " + "the spall grows faster since its change point " * 3
+    probe.write_text(text.replace("<td class='msg'>", f"<td class='msg'>{long}", 1)
+                     .replace("</body>", _NOTES + "</body>"), encoding="utf-8")
+    r = _chromium(f"--window-size={width},900", "--virtual-time-budget=10000", "--dump-dom",
+                  probe.as_uri())
+    found = re.search(r'id="notes">([^<]*)<', r.stdout)
+    assert found, f"no result in the DOM dump (exit {r.returncode}): {r.stderr[-2000:]}"
+    notes, right, inner = found.group(1).split(";")
+    widths = [int(w) for w in notes.split("|")]
+    assert len(widths) == 5 and min(widths) >= 216, widths
+    if width >= 1280:
+        assert int(right) <= int(inner), (right, inner)

@@ -162,3 +162,48 @@ def test_no_runtime_warnings_leak_from_exact_fits():
     with warnings.catch_warnings():
         warnings.simplefilter("error")
         fit_segmented(T, y + 1e-9 * np.sin(T), np.full(T.size, 0.1))
+
+
+def test_report_detail_views_and_labels_clear_of_the_data():
+    """Issue 22 (the fleet report): each machine has a folded detail view below the
+    overview, linked from its name, with its trend drawn large and a line per record; in
+    every plot the scale's labels lie below the data, so no date label covers a point."""
+    import re
+    from pathlib import Path
+
+    from spallkit.fleet.report import AXIS, DETAIL_H, DETAIL_W, PAD, H, W, render
+
+    def machine(name, sizes, detected=True):
+        sizes = np.asarray(sizes, float)
+        return pd.DataFrame({
+            "machine": name, "time": pd.date_range("2025-01-06", periods=len(sizes),
+                                                   freq="8D"),
+            "status": "ok", "message": "", "fault_detected": detected,
+            "size_class": "sized", "extent_mm": sizes, "extent_mm_low": sizes - 0.4,
+            "extent_mm_high": sizes + 0.4, "upper_bound_mm": np.nan})
+
+    days = 8.0 * np.arange(12)
+    results = pd.concat([machine("pump-1", 0.2 + 0.04 * days),  # small sizes: near the axis
+                         machine("fan-2", [np.nan] * 12, detected=False)], ignore_index=True)
+    results["message"] = results["message"].astype("string")  # as read from parquet
+    results.loc[3, ["message", "size_class"]] = [pd.NA, None]
+    page = render(machine_trends(results, limit_mm=12.0), results=results, limit_mm=12.0,
+                  source=Path("fleet.csv"))
+    rows = re.findall(r"<tr data-machine='([^']*)'.*?</tr>\n", page, flags=re.S)
+    assert sorted(rows) == ["fan-2", "pump-1"]
+    details = re.findall(r"<details class='machine' id='([^']*)'>(.*?)</details>", page,
+                         flags=re.S)
+    assert [i for i, _ in details] == ["machine-1", "machine-2"]
+    assert "<a href='#machine-1'>pump-1</a>" in page
+    for _, d in details:
+        assert f"class='detail' xmlns='http://www.w3.org/2000/svg' width='{DETAIL_W}' " \
+               f"height='{DETAIL_H}'" in d
+        assert d.count("<li>") == 12  # one line per record
+    for svg in re.findall(r"<svg class='(?:trend|detail)'.*?</svg>", page, flags=re.S):
+        h = DETAIL_H if "class='detail'" in svg else H
+        bottom = h - PAD - AXIS
+        texts = [float(y) for y in re.findall(r"<text x='[^']*' y='([^']*)'", svg)]
+        points = [float(y) for y in re.findall(r"<circle cx='[^']*' cy='([^']*)'", svg)]
+        assert texts and all(y > bottom for y in texts)
+        assert all(y <= bottom for y in points)
+    assert f"width='{W}' height='{H}'" in page  # the overview's plots keep their size

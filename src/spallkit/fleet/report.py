@@ -30,6 +30,8 @@ from .trend import (
 )
 
 W, H, PAD = 240, 72, 4  # plot size and inner margin, px
+AXIS = 12  # px below the data for the scale's labels, so that no label covers a point
+DETAIL_W, DETAIL_H = 640, 220  # the larger trend of a machine's detail view, px
 _COLOURS = {LIMIT_REACHED: "#b2182b", GROWING: "#e66101", WATCH: "#d8a100",
             NOT_GROWING: "#4d7fa8", NO_DATA: "#777777", HEALTHY: "#1a9641"}
 
@@ -43,7 +45,13 @@ th, td { border-bottom: 1px solid #ddd; padding: 6px 8px; text-align: left;
 th { background: #f3f3f3; position: sticky; top: 0; }
 td.num { text-align: right; white-space: nowrap; font-variant-numeric: tabular-nums; }
 span.status { color: #fff; border-radius: 4px; padding: 2px 6px; white-space: nowrap; }
-td.msg { color: #444; font-size: 12px; max-width: 360px; }
+td.msg { color: #444; font-size: 12px; min-width: 18em; max-width: 32em; }
+h2 { font-size: 18px; margin: 24px 0 8px; }
+details.machine { border-bottom: 1px solid #ddd; padding: 6px 0; }
+details summary { cursor: pointer; color: #235; }
+td.machine a { color: inherit; }
+details svg { display: block; margin: 6px 0; }
+ol.records { margin: 4px 0; padding-left: 20px; }
 .legend { font-size: 12px; color: #555; margin: 8px 0 16px; }
 .legend span { margin-right: 14px; }
 """
@@ -83,30 +91,39 @@ def render(trends: list[MachineTrend], *, results: pd.DataFrame, limit_mm: float
     table = ("<table id='machines'><thead><tr>" + "".join(f"<th>{html.escape(c)}</th>"
                                                         for c in cols)
              + f"</tr></thead><tbody>\n{rows}\n</tbody></table>")
+    details = ("<h2>Machines in detail</h2>"
+               + "\n".join(_detail(t, limit_mm) for t in trends))
     return ("<!DOCTYPE html>\n<html lang='en'><head><meta charset='utf-8'>"
             "<title>spallkit fleet report</title>"
-            f"<style>{_CSS}</style></head><body>{head}{legend}{table}</body></html>\n")
+            f"<style>{_CSS}</style></head><body>{head}{legend}{table}{details}</body>"
+            "</html>\n")
+
+
+def _text(v) -> str:
+    """A table cell as text: "" for a missing value (None, NaN, pandas' NA)."""
+    return "" if v is None or (not isinstance(v, str) and pd.isna(v)) else str(v)
 
 
 def _num(v, fmt: str) -> str:
-    return "" if v is None or (isinstance(v, float) and not math.isfinite(v)) else fmt.format(v)
+    return "" if v is None or pd.isna(v) or (
+        isinstance(v, float) and not math.isfinite(v)) else fmt.format(v)
 
 
 def _row(t: MachineTrend, limit_mm: float | None) -> str:
     r = t.row
     colour = _COLOURS[r["status"]]
     size = _num(r["latest_extent_mm"], "{:.2f}")
-    if size:
-        size += f" ({_num(r['latest_extent_mm_low'], '{:.2f}')} to " \
-                f"{_num(r['latest_extent_mm_high'], '{:.2f}')})"
+    if size:  # the interval on a line of its own: the overview fits a 1280 px window
+        size += f"<br><small>{_num(r['latest_extent_mm_low'], '{:.2f}')} to " \
+                f"{_num(r['latest_extent_mm_high'], '{:.2f}')}</small>"
     elif r["latest_upper_bound_mm"] is not None:
         size = f"&le; {r['latest_upper_bound_mm']:.2f}"
     if r["latest_size_class"] and r["latest_size_class"] != "sized":
         size += f"<br><small>{html.escape(r['latest_size_class'])}</small>"
     growth = _num(r["growth_mm_per_day"], "{:.3f}")
     if growth and r["growth_mm_per_day_low"] is not None:
-        growth += (f" ({r['growth_mm_per_day_low']:.3f} to "
-                   f"{_num(r['growth_mm_per_day_high'], '{:.3f}')})")
+        growth += (f"<br><small>{r['growth_mm_per_day_low']:.3f} to "
+                   f"{_num(r['growth_mm_per_day_high'], '{:.3f}')}</small>")
     date = (r["limit_date"] or "")[:10]
     if r["limit_date"] or r["limit_date_low"]:
         date += (f"<br><small>{(r['limit_date_low'] or '?')[:10]} to "
@@ -114,7 +131,8 @@ def _row(t: MachineTrend, limit_mm: float | None) -> str:
     days = _num(r["days_to_limit"], "{:.0f}")
     records = f"{r['n_records']}" + (f" ({r['n_failed']} failed)" if r["n_failed"] else "")
     cells = [f"<td class='num'>{r['urgency']}</td>",
-             f"<td class='machine'>{html.escape(t.machine)}</td>",
+             f"<td class='machine'><a href='#machine-{r['urgency']}'>"
+             f"{html.escape(t.machine)}</a></td>",
              f"<td><span class='status' style='background:{colour}'>"
              f"{html.escape(r['status'])}</span></td>",
              f"<td class='num'>{size}</td>", f"<td class='num'>{growth}</td>",
@@ -125,8 +143,37 @@ def _row(t: MachineTrend, limit_mm: float | None) -> str:
             f"data-status='{html.escape(r['status'])}'>" + "".join(cells) + "</tr>")
 
 
-def plot(t: MachineTrend, limit_mm: float | None) -> str:
-    """A small SVG of one machine's sizes, bounds, trend and limit."""
+def _detail(t: MachineTrend, limit_mm: float | None) -> str:
+    """A machine's detail view, folded, below the overview (its name there links to it):
+    its trend drawn large, then each of its records."""
+    g = t.records
+    rows = []
+    for rec in g.itertuples(index=False):
+        rec = rec._asdict()
+        size = _num(rec.get("extent_mm"), "{:.2f}")
+        if size and _num(rec.get("extent_mm_low"), "{:.2f}"):
+            size += (f" ({_num(rec['extent_mm_low'], '{:.2f}')} to "
+                     f"{_num(rec.get('extent_mm_high'), '{:.2f}')})")
+        elif _num(rec.get("upper_bound_mm"), "{:.2f}"):
+            size = f"&le; {rec['upper_bound_mm']:.2f}"
+        size = f"{size} mm" if size else "no size"
+        words = [f"{pd.Timestamp(rec['time']):%Y-%m-%d %H:%M}", html.escape(_text(rec["status"])),
+                 size, html.escape(_text(rec.get("size_class"))),
+                 html.escape(_text(rec.get("message")))]
+        rows.append("<li>" + " &middot; ".join(w for w in words if w) + "</li>")
+    # a list, not a table: the overview's rows stay the only rows of #machines
+    r = t.row
+    return (f"<details class='machine' id='machine-{r['urgency']}'><summary>"
+            f"{r['urgency']}. {html.escape(t.machine)}: {html.escape(r['status'])}, "
+            f"{len(g)} records</summary>"
+            f"{plot(t, limit_mm, width=DETAIL_W, height=DETAIL_H, css='detail')}"
+            f"<ol class='records'>{''.join(rows)}</ol></details>")
+
+
+def plot(t: MachineTrend, limit_mm: float | None, *, width: int = W, height: int = H,
+         css: str = "trend") -> str:
+    """An SVG (``width`` x ``height`` px) of one machine's sizes, bounds, trend and limit;
+    the scale's labels below the data."""
     g = t.records
     days = t.days(g["time"]) if len(g) else np.zeros(0)
     x_hi = float(days.max()) if days.size else 1.0
@@ -149,13 +196,16 @@ def plot(t: MachineTrend, limit_mm: float | None) -> str:
         ys.append(float(t.fit.mean(np.array([x_hi]))[0][0]))
     y_hi = max(max(ys) * 1.1, 1.0)
 
+    w, h = width, height
+    bottom = h - PAD - AXIS  # the data's lowest pixel row: the labels go below it
+
     def px(d):
-        return PAD + (W - 2 * PAD) * np.asarray(d, float) / x_hi
+        return PAD + (w - 2 * PAD) * np.asarray(d, float) / x_hi
 
     def py(v):
-        return H - PAD - (H - 2 * PAD) * np.asarray(v, float) / y_hi
+        return bottom - (bottom - PAD) * np.asarray(v, float) / y_hi
 
-    parts = [f"<rect x='0' y='0' width='{W}' height='{H}' fill='#fafafa' stroke='#ddd'/>"]
+    parts = [f"<rect x='0' y='0' width='{w}' height='{h}' fill='#fafafa' stroke='#ddd'/>"]
     if t.fit is not None:
         grid = np.linspace(0.0, x_hi, 80)
         mean, se = t.fit.mean(grid)
@@ -169,11 +219,11 @@ def plot(t: MachineTrend, limit_mm: float | None) -> str:
                         zip(px(grid), py(np.clip(mean, 0, y_hi)), strict=True))
         parts.append(f"<polyline points='{line}' fill='none' stroke='#e66101' "
                      "stroke-width='1.5'/>")
-        for h in t.fit.hinges_days:
-            parts.append(f"<line x1='{px(h):.1f}' x2='{px(h):.1f}' y1='{PAD}' "
-                         f"y2='{H - PAD}' stroke='#555' stroke-dasharray='1,2'/>")
+        for hinge in t.fit.hinges_days:
+            parts.append(f"<line x1='{px(hinge):.1f}' x2='{px(hinge):.1f}' y1='{PAD}' "
+                         f"y2='{bottom}' stroke='#555' stroke-dasharray='1,2'/>")
     if limit_mm is not None and t.fit is not None:
-        parts.append(f"<line x1='{PAD}' x2='{W - PAD}' y1='{py(limit_mm):.1f}' "
+        parts.append(f"<line x1='{PAD}' x2='{w - PAD}' y1='{py(limit_mm):.1f}' "
                      f"y2='{py(limit_mm):.1f}' stroke='#b2182b' stroke-dasharray='4,3'/>")
     for d, lo, hi, y in (g.loc[used, ["extent_mm_low", "extent_mm_high", "extent_mm"]]
                          .astype(float).assign(d=days[used])[["d", "extent_mm_low",
@@ -189,16 +239,20 @@ def plot(t: MachineTrend, limit_mm: float | None) -> str:
                      f"{x:.1f},{y + 2:.1f}' fill='#555'/>")
     others = ~used & ~bound
     for d in days[others]:  # no size: a tick on the axis (healthy, failed or unsized)
-        parts.append(f"<line x1='{px(d):.1f}' x2='{px(d):.1f}' y1='{H - PAD}' "
-                     f"y2='{H - PAD - 5}' stroke='#1a9641'/>")
-    if len(g):  # scale: the top of the size axis, the first and the last date shown
+        parts.append(f"<line x1='{px(d):.1f}' x2='{px(d):.1f}' y1='{bottom}' "
+                     f"y2='{bottom - 5}' stroke='#1a9641'/>")
+    if len(g):  # scale, below the data: the first date, the top of the size axis, the last
         first, end = g["time"].iloc[0], t.date(x_hi)
-        parts.append(f"<text x='{PAD + 2}' y='{PAD + 9}' font-size='9' fill='#666'>"
-                     f"{y_hi:.3g} mm</text>"
-                     f"<text x='{PAD + 2}' y='{H - PAD - 7}' font-size='9' fill='#666'>"
+        y = h - PAD - 1
+        parts.append(f"<line x1='{PAD}' x2='{w - PAD}' y1='{bottom}' y2='{bottom}' "
+                     "stroke='#ccc'/>"
+                     f"<text x='{PAD + 2}' y='{y}' font-size='9' fill='#666'>"
                      f"{first:%Y-%m-%d}</text>"
-                     f"<text x='{W - PAD - 2}' y='{H - PAD - 7}' font-size='9' fill='#666' "
+                     f"<text x='{w / 2:.0f}' y='{y}' font-size='9' fill='#666' "
+                     f"text-anchor='middle'>0 to {y_hi:.3g} mm</text>"
+                     f"<text x='{w - PAD - 2}' y='{y}' font-size='9' fill='#666' "
                      f"text-anchor='end'>{end:%Y-%m-%d}</text>")
     title = html.escape(f"{t.machine}: {t.row['status']}")
-    return (f"<svg class='trend' xmlns='http://www.w3.org/2000/svg' width='{W}' height='{H}' "
-            f"viewBox='0 0 {W} {H}' role='img'><title>{title}</title>{''.join(parts)}</svg>")
+    return (f"<svg class='{css}' xmlns='http://www.w3.org/2000/svg' width='{w}' "
+            f"height='{h}' viewBox='0 0 {w} {h}' role='img'><title>{title}</title>"
+            f"{''.join(parts)}</svg>")
