@@ -645,6 +645,16 @@ def pipe_inputs(tmp_path_factory, paper_text, good_signal):
             "estimate": [str(sig), "--case", str(unknown)]}
 
 
+def test_cause_7_every_console_of_the_command_line_ends_a_closed_pipe_quietly():
+    """The tables piped out (calibrate, estimate) go through a wide console of their own,
+    whose closed pipe ended the command with rich's exit code 1 (the race of the real pipe
+    below: whether the reader has gone before the table is written)."""
+    from spallkit import console
+
+    wide = console.wide()
+    assert wide is console.out or type(wide).on_broken_pipe is console._Console.on_broken_pipe
+
+
 @pytest.mark.parametrize("command", ["calibrate", "estimate"])
 def test_cause_7_a_reader_that_closes_the_pipe_ends_the_command_quietly(pipe_inputs, command):
     """`spallkit calibrate ... | head -1`: the reader takes the first line and goes; the
