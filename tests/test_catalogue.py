@@ -314,6 +314,17 @@ S = "simulate"
 SWEEP = ('base = "{case}"\ncompute = "modes"\ncage_steps = 16\n[axes]\n'
          '"operating.load_y_N" = [-300.0]\n')
 
+class _Fifo:
+    """A named pipe to create in place of a file: nobody writes to it, so reading blocks."""
+
+
+@dataclass
+class _Link:
+    """A symbolic link to create in place of a file."""
+
+    target: str
+
+
 MISTAKES = [
     # encoding and files that are not case files
     Mistake("case latin-1", ["modes", "{t}/l1.toml"], "line 1, column 5: byte 0xfc is not UTF-8",
@@ -464,6 +475,28 @@ MISTAKES = [
             {"c.toml": _edit("shaft_speed_hz = 20.0", "shaft_speed_hz = 1e-30")}),
     Mistake("load practically zero", ["modes", "{t}/c.toml"], "practically unloaded",
             {"c.toml": _edit("load_y_N = -400.0", "load_y_N = -1e-300")}),
+    # issue 22, cause 10: odd inputs that ended in exit code 1 (or never ended)
+    Mistake("case nested 5000 deep", ["modes", "{t}/deep.toml"], "nested too deeply",
+            {"deep.toml": "x = " + "[" * 5000 + "\n"}),
+    Mistake("case tables nested 5000 deep", ["case", "check", "{t}/deep.toml"],
+            "nested too deeply", {"deep.toml": "x = " + "{ a = " * 5000 + "\n"}),
+    Mistake("sweep nested 5000 deep", ["sweep", "{t}/deep.toml", "--out", "{t}/res"],
+            "nested too deeply", {"deep.toml": "x = " + "[" * 5000 + "\n"}),
+    Mistake("sweep base nested 5000 deep", ["sweep", "{t}/s.toml", "--out", "{t}/res"],
+            "nested too deeply", {"s.toml": SWEEP.replace("{case}", "{t}/deep.toml"),
+                                  "deep.toml": "x = " + "[" * 5000 + "\n"}),
+    Mistake("fleet manifest nested 5000 deep", ["fleet", "{t}/deep.toml", "--out",
+                                                "{t}/res"],
+            "nested too deeply", {"deep.toml": "x = " + "[" * 5000 + "\n"}),
+    Mistake("case is /dev/zero", ["modes", "/dev/zero"], "/dev/zero is a device"),
+    Mistake("estimate --case /dev/zero", [*E[:3], "/dev/zero"], "/dev/zero is a device",
+            NOISE),
+    Mistake("case is a link to /dev/zero", ["modes", "{t}/zero.toml"], "is a device",
+            {"zero.toml": _Link("/dev/zero")}),
+    Mistake("case is a FIFO", ["modes", "{t}/fifo.toml"], "is a named pipe (FIFO)",
+            {"fifo.toml": _Fifo()}),
+    Mistake("sweep file is a FIFO", ["sweep", "{t}/fifo.toml", "--out", "{t}/res"],
+            "is a named pipe (FIFO)", {"fifo.toml": _Fifo()}),
     Mistake("time in ms, rate overridden", [*E[:1], "{t}/a.csv", *E[2:], "--sample-rate",
                                             "1000"], "disagrees",
             {"a.csv": _csv("t [ms],ax,ay", fs=FS / 1e3)}),
@@ -478,8 +511,14 @@ def _materialise(tmp: Path, m: Mistake) -> tuple[Path, list[str]]:
     for name, content in m.files.items():
         path = folder / name
         path.parent.mkdir(parents=True, exist_ok=True)
-        content = content.replace("{case}", str(folder / "paper.toml")) \
-            if isinstance(content, str) else content
+        if isinstance(content, _Fifo):
+            os.mkfifo(path)
+            continue
+        if isinstance(content, _Link):
+            path.symlink_to(content.target)
+            continue
+        content = content.replace("{case}", str(folder / "paper.toml")).replace(
+            "{t}", str(folder)) if isinstance(content, str) else content
         (path.write_bytes if isinstance(content, bytes) else path.write_text)(content)
     args = [a.format(case=folder / "paper.toml", unknown=folder / "unknown.toml", t=folder)
             for a in m.args]
@@ -540,3 +579,410 @@ def _writable(folder: str) -> bool:
     os.close(fd)
     os.unlink(name)
     return True
+
+
+# --- issue 22: faults found on first use ---------------------------------------------------
+
+def test_cause_1_a_record_longer_than_the_fixed_step_limit(tmp_path, capsys, paper_text,
+                                                           monkeypatch):
+    """The step limit was a fixed number of steps, which an hour-long record (~7e7 steps)
+    could never finish. Here the floor is lowered to ~0.5 s of the paper's case, and a 2 s
+    record to netCDF must still finish: the limit grows with the duration. (An hour itself
+    at 32768 Hz would be gigabytes of netCDF: too large for a test.)"""
+    import importlib
+
+    import xarray as xr
+
+    sim = importlib.import_module("spallkit.model.dynamics.simulate")  # not the function
+    monkeypatch.setattr(sim, "MIN_STEP_LIMIT", 10_000)
+    case = _case(tmp_path, paper_text)
+    out = tmp_path / "long.nc"
+    code, _, err = run(["simulate", str(case), "--duration", "2", "--out", str(out)], capsys)
+    assert code == 0, err
+    with xr.open_dataset(out) as ds:
+        assert ds.sizes["time_s"] == 2 * 32768 and np.isfinite(ds.ay.values).all()
+
+
+@pytest.mark.parametrize("args", [[], ["case"]])
+def test_cause_8_no_subcommand_prints_the_usage_as_usage(capsys, args):
+    code, out, err = run(args, capsys)
+    lines = err.rstrip("\n").splitlines()
+    assert code == 2 and out == ""
+    assert lines[0].startswith("Usage: spallkit") and "\\n" not in err and "error:" not in err
+    assert "Commands:" in lines and any(line.split()[:1] == ["check" if args else "modes"]
+                                        for line in lines)
+
+
+def test_help_summaries_are_whole_sentences(capsys):
+    """`spallkit --help` lists each command with its first sentence, which click cuts at the
+    first ". ": a citation "(Eqs. 15 to 22)" in it cut the summary there."""
+    for args in (["--help"], ["case", "--help"]):
+        code, out, _ = run(args, capsys)
+        assert code == 0
+        commands = out[out.index("Commands:"):].splitlines()[1:]
+        for line in commands:
+            assert not line.rstrip().endswith(("(Eq.", "(Eqs.", "...")), line
+
+
+@pytest.fixture(scope="module")
+def pipe_inputs(tmp_path_factory, paper_text, good_signal):
+    """A healthy baseline (the linearised assembly's response to roughness) for
+    ``calibrate``, a record with the paper's 20 deg defect for ``estimate``."""
+    from spallkit.casefile import paper_case
+
+    from .test_calibration import gaussian_record
+
+    tmp = tmp_path_factory.mktemp("pipes")
+    unknown = _case(tmp, _unknown(paper_text), "unknown.toml")
+    rec = gaussian_record(paper_case().with_defect(None), seed=6)
+    base = tmp / "baseline.csv"
+    _write_csv(base, np.arange(rec.ay.size) / FS, [rec.ax, rec.ay], "t,ax,ay")
+    sig = tmp / "defect.csv"
+    _write_csv(sig, np.arange(len(good_signal)) / FS, [good_signal[:, 0], good_signal[:, 1]],
+               "t,ax,ay")
+    return {"calibrate": [str(base), "--case", str(unknown), "--force", "--out",
+                          str(tmp / "cal.toml")],
+            "estimate": [str(sig), "--case", str(unknown)]}
+
+
+def test_cause_7_every_console_of_the_command_line_ends_a_closed_pipe_quietly():
+    """The tables piped out (calibrate, estimate) go through a wide console of their own,
+    whose closed pipe ended the command with rich's exit code 1 (the race of the real pipe
+    below: whether the reader has gone before the table is written)."""
+    from spallkit import console
+
+    wide = console.wide()
+    assert wide is console.out or type(wide).on_broken_pipe is console._Console.on_broken_pipe
+
+
+@pytest.mark.parametrize("command", ["calibrate", "estimate"])
+def test_cause_7_a_reader_that_closes_the_pipe_ends_the_command_quietly(pipe_inputs, command):
+    """`spallkit calibrate ... | head -1`: the reader takes the first line and goes; the
+    tables printed after it (on a wide console of their own) ended with exit code 1."""
+    env = dict(os.environ, PYTHONPATH=str(SRC) + os.pathsep + os.environ.get("PYTHONPATH", ""))
+    p = subprocess.Popen([sys.executable, "-m", "spallkit", command, *pipe_inputs[command]],
+                         stdout=subprocess.PIPE, stderr=subprocess.PIPE, env=env)
+    first = p.stdout.readline()  # as `head -1`
+    p.stdout.close()
+    err = p.stderr.read().decode()
+    p.wait(timeout=300)
+    assert first and p.returncode == 0 and err == "", (p.returncode, err[-2000:])
+
+
+def test_cause_9_fleet_on_sigterm_exits_143_through_the_one_exit_policy(tmp_path):
+    """fleet had an interrupt handler of its own, which said "interrupted" and exited with
+    130 on SIGTERM too; every command now ends through console.run's policy."""
+    import signal
+    import time
+
+    from spallkit.fleet.synthetic import MachineSpec, linear, write_fleet
+
+    write_fleet(tmp_path / "f", [MachineSpec("pump-1", linear(12.0, 0.5)),
+                                 MachineSpec("fan-2", None)],
+                days=[0.0, 7.0, 14.0, 21.0, 28.0, 35.0], duration_s=0.5)
+    out = tmp_path / "out"
+    env = dict(os.environ, PYTHONPATH=str(SRC) + os.pathsep + os.environ.get("PYTHONPATH", ""))
+    p = subprocess.Popen([sys.executable, "-m", "spallkit", "fleet",
+                          str(tmp_path / "f" / "fleet.csv"), "--out", str(out), "--workers",
+                          "1"], stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
+                         env=env, start_new_session=True)
+    deadline = time.monotonic() + 240
+    while not any((out / "records").glob("*.json")) and time.monotonic() < deadline \
+            and p.poll() is None:
+        time.sleep(0.1)
+    p.send_signal(signal.SIGTERM)  # as `kill PID` or a service manager: the client only
+    try:
+        _, err = p.communicate(timeout=60)
+    except subprocess.TimeoutExpired:
+        os.killpg(p.pid, signal.SIGKILL)
+        p.communicate()
+        pytest.fail("fleet still running 60 s after SIGTERM")
+    lines = err.strip().splitlines()
+    assert p.returncode == 143 and len(lines) == 1, (p.returncode, err[-2000:])
+    assert lines[0].startswith("terminated; ") and f"records are saved in {out}" in lines[0]
+    assert "--resume" in lines[0] and not (out / "report.html").exists()
+
+
+@pytest.mark.parametrize("command", ["sweep", "fleet"])
+def test_cause_5_workers_far_beyond_the_cores_are_refused_in_one_line(tmp_path, capsys,
+                                                                     paper_text, command):
+    """--workers 500 on 2 cores started 500 processes, hung for minutes and printed
+    thousands of lines of Dask warnings; it is refused before a cluster starts."""
+    from spallkit.sweep.cluster import WORKERS_PER_CORE, _cpu_count
+
+    case = _case(tmp_path, paper_text)
+    if command == "sweep":
+        src = _case(tmp_path, f'base = "{case}"\ncompute = "modes"\ncage_steps = 16\n'
+                    '[axes]\n"operating.load_y_N" = [-300.0]\n', "s.toml")
+    else:
+        np.savez(tmp_path / "2024-03-01.npz", ay=np.zeros(64), sample_rate_hz=[FS])
+        src = _case(tmp_path, "path,machine,timestamp,case\n"
+                    f"2024-03-01.npz,fan,2024-03-01,{case.name}\n", "fleet.csv")
+    too_many = WORKERS_PER_CORE * _cpu_count() + 1
+    code, _, err = run([command, str(src), "--out", str(tmp_path / "out"), "--workers",
+                        str(too_many)], capsys)
+    assert code == 2 and len(err.strip().splitlines()) == 1, err
+    assert err.startswith(f"error: --workers {too_many}: at most {too_many - 1} local workers")
+    assert not (tmp_path / "out").exists()  # nothing made
+
+
+def test_cause_16_sweep_force_starts_over_a_sweep_it_wrote(tmp_path, capsys, paper_text):
+    """A second `sweep --force` into a folder of the same sweep was refused (it wanted
+    --resume); --force starts over now, and replaces another sweep's folder too."""
+    import xarray as xr
+
+    case = _case(tmp_path, paper_text)
+    sweep = _case(tmp_path, f'base = "{case}"\ncompute = "modes"\ncage_steps = 16\n[axes]\n'
+                  '"operating.load_y_N" = [-300.0, -600.0]\n', "s.toml")
+    out = tmp_path / "res"
+    args = ["sweep", str(sweep), "--out", str(out), "--scheduler", "synchronous"]
+    assert run(args, capsys)[0] == 0
+    chunk = next((out / "chunks").glob("chunk-*.nc"))
+    before = chunk.stat().st_mtime_ns
+    code, _, err = run(args, capsys)
+    assert code == 2 and "--resume" in err  # without --force: refused, nothing changed
+    code, _, err = run([*args, "--force"], capsys)
+    assert code == 0, err
+    assert chunk.stat().st_mtime_ns != before  # recomputed, not kept
+    other = _case(tmp_path, sweep.read_text().replace("-600.0", "-700.0"), "other.toml")
+    code, _, err = run(["sweep", str(other), "--out", str(out), "--scheduler", "synchronous",
+                        "--force"], capsys)
+    assert code == 0, err
+    with xr.open_dataset(out / "sweep.nc") as ds:
+        assert list(ds["operating.load_y_N"].values) == [-300.0, -700.0]
+    code, _, err = run(["sweep", str(sweep), "--out", str(out), "--scheduler", "synchronous",
+                        "--force", "--resume"], capsys)
+    assert code == 2 and "belongs to a different sweep" in err  # resume never mixes sweeps
+
+
+#: runs `python -m spallkit ARGS...` with SIGINT sent to itself as the import of MODULE
+#: begins: an interrupt at that exact moment of the start-up, every time
+_TRIP = """
+import os, runpy, signal, sys
+module = sys.argv[1]
+class Trip:
+    fired = False
+    def find_spec(self, name, path=None, target=None):
+        if name == module and not Trip.fired:
+            Trip.fired = True
+            os.kill(os.getpid(), signal.SIGINT)
+        return None
+sys.meta_path.insert(0, Trip())
+sys.argv = ["spallkit", *sys.argv[2:]]
+runpy.run_module("spallkit", run_name="__main__", alter_sys=True)
+"""
+
+
+@pytest.mark.parametrize("module", ["rich.console", "typer", "matplotlib", "pyparsing",
+                                    "matplotlib.font_manager"])
+def test_cause_17_ctrl_c_while_paper_loads_its_modules(tmp_path, module):
+    """Ctrl-C while the command line loads (before its exit policy was in place: a
+    KeyboardInterrupt traceback), or while `paper` imports matplotlib and pyparsing: one
+    line, exit 130, no traceback."""
+    env = dict(os.environ, PYTHONPATH=str(SRC) + os.pathsep + os.environ.get("PYTHONPATH", ""))
+    r = subprocess.run([sys.executable, "-c", _TRIP, module, "paper", "--quick", "--out",
+                        str(tmp_path / "rep")], capture_output=True, text=True, env=env,
+                       timeout=120)
+    lines = r.stderr.strip().splitlines()
+    assert r.returncode == 130 and len(lines) == 1, (r.returncode, r.stderr[-3000:])
+    assert lines[0].startswith("interrupted; ") and "Traceback" not in r.stderr
+    assert not (tmp_path / "rep" / "report.html").exists()
+
+
+# --- cause 3: a full disk ------------------------------------------------------------------
+
+def _disk_with(monkeypatch, free_bytes):
+    """Every file system reports ``free_bytes`` available (a fake ``os.statvfs``)."""
+    from types import SimpleNamespace
+
+    monkeypatch.setattr(os, "statvfs", lambda path: SimpleNamespace(
+        f_bavail=free_bytes // 4096, f_frsize=4096, f_bsize=4096))
+
+
+def _fleet_csv(tmp_path, case):
+    for day in ("2024-03-01", "2024-03-08"):
+        np.savez(tmp_path / f"{day}.npz", ay=np.random.default_rng(0).normal(size=16384),
+                 sample_rate_hz=[FS])
+    return _case(tmp_path, "path,machine,timestamp,case\n"
+                 f"2024-03-01.npz,fan,2024-03-01,{case.name}\n"
+                 f"2024-03-08.npz,fan,2024-03-08,{case.name}\n", "fleet.csv")
+
+
+@pytest.mark.parametrize("command", ["sweep", "paper", "fleet"])
+def test_cause_3_folder_outputs_are_checked_for_free_space_first(tmp_path, capsys, paper_text,
+                                                                  monkeypatch, command):
+    case = _case(tmp_path, paper_text)
+    out = tmp_path / "out"
+    args = {"sweep": ["sweep", str(_case(tmp_path, f'base = "{case}"\ncompute = "modes"\n'
+                                         'cage_steps = 16\n[axes]\n"operating.load_y_N" = '
+                                         '[-300.0, -600.0]\n', "s.toml")),
+                      "--scheduler", "synchronous"],
+            "paper": ["paper", "--quick"],
+            "fleet": ["fleet", str(_fleet_csv(tmp_path, case)), "--scheduler",
+                      "synchronous"]}[command]
+    _disk_with(monkeypatch, 200_000)  # 200 kB: less than any of them needs
+    code, _, err = run([*args, "--out", str(out)], capsys)
+    assert code == 2 and len(err.strip().splitlines()) == 1, err
+    assert err.startswith("error: ") and "needs about" in err and "197 kB free" in err
+    assert not out.exists()  # refused before anything was made
+
+
+def test_cause_3_a_full_disk_is_said_to_be_full(tmp_path, capsys, paper_text, monkeypatch):
+    """ENOSPC while a file is written, and the "Permission denied" that netCDF's HDF5 gives
+    for a full disk, are both reported as a full disk; no temporary file is left."""
+    import errno
+
+    import spallkit.files
+
+    case = _case(tmp_path, paper_text)
+
+    def full(*a, **k):
+        raise OSError(errno.ENOSPC, "No space left on device")
+
+    monkeypatch.setattr(spallkit.files.np, "savetxt", full)
+    out = tmp_path / "sig.csv"
+    code, _, err = run(["simulate", str(case), "--duration", "0.01", "--out", str(out)],
+                       capsys)
+    assert code == 2 and err.startswith(f"error: cannot write {out}: disk full"), err
+    assert len(err.strip().splitlines()) == 1 and "Permission" not in err
+    assert not out.exists() and not list(tmp_path.glob(".sig.csv*"))
+    monkeypatch.undo()
+
+    import netCDF4
+
+    def denied(self, *a, **k):
+        raise PermissionError(errno.EACCES, "Permission denied")
+
+    monkeypatch.setattr(netCDF4.Dataset, "createVariable", denied)
+    _disk_with(monkeypatch, 0)  # 20 MB at the check: then the disk filled up
+    monkeypatch.setattr(spallkit.files, "check_free_space", lambda *a, **k: None)
+    out = tmp_path / "sig.nc"
+    code, _, err = run(["simulate", str(case), "--duration", "0.01", "--out", str(out)],
+                       capsys)
+    assert code == 2 and err.startswith(f"error: cannot write {out}: disk full"), err
+    assert not out.exists() and not list(tmp_path.glob(".sig.nc*"))
+
+
+def test_cause_3_paper_leaves_no_figures_without_their_report(tmp_path, capsys, monkeypatch):
+    import errno
+
+    import spallkit.paper.report
+
+    def full(*a, **k):  # the disk fills up as the report is written, after the figures
+        raise OSError(errno.ENOSPC, "No space left on device", "report.html")
+
+    monkeypatch.setattr(spallkit.paper.report, "render_report", full)
+    out = tmp_path / "rep"
+    code, _, err = run(["paper", "--quick", "--out", str(out)], capsys)
+    assert code == 2 and err.startswith("error: disk full (report.html)"), err
+    assert not out.exists()  # the folder was this run's: nothing of it is left
+    (out).mkdir()
+    (out / "notes.txt").write_text("mine")
+    code, _, err = run(["paper", "--quick", "--out", str(out), "--force"], capsys)
+    assert code == 2
+    assert sorted(p.name for p in out.iterdir()) == [".spallkit-paper", "notes.txt"]
+
+
+def test_cause_3_fleet_leaves_no_empty_records_folder(tmp_path, capsys, paper_text,
+                                                      monkeypatch):
+    import errno
+
+    import spallkit.fleet.runner
+
+    def full(*a, **k):
+        raise OSError(errno.ENOSPC, "No space left on device")
+
+    monkeypatch.setattr(spallkit.fleet.runner, "write_record", full)
+    manifest = _fleet_csv(tmp_path, _case(tmp_path, paper_text))
+    out = tmp_path / "out"
+    code, _, err = run(["fleet", str(manifest), "--out", str(out), "--scheduler",
+                        "synchronous"], capsys)
+    assert code == 2 and "disk full" in err, err
+    assert not out.exists()
+
+
+# --- cause 6: two runs writing the same output ---------------------------------------------
+
+def test_cause_6_a_second_run_writing_the_same_file_is_refused(tmp_path, paper_text):
+    """Run A claims --out when it checks it and holds it until it ends; run B, started
+    meanwhile with the same --out, is refused at once instead of replacing A's file."""
+    import signal
+    import time
+
+    case = _case(tmp_path, paper_text)
+    out = tmp_path / "sig.csv"
+    env = dict(os.environ, PYTHONPATH=str(SRC) + os.pathsep + os.environ.get("PYTHONPATH", ""))
+    a = subprocess.Popen([sys.executable, "-m", "spallkit", "simulate", str(case),
+                          "--duration", "600", "--out", str(out)], stdout=subprocess.PIPE,
+                         stderr=subprocess.PIPE, text=True, env=env)
+    lock = tmp_path / ".sig.csv.lock"
+    deadline = time.monotonic() + 120
+    while not lock.exists() and time.monotonic() < deadline and a.poll() is None:
+        time.sleep(0.05)
+    try:
+        b = subprocess.run([sys.executable, "-m", "spallkit", "simulate", str(case),
+                            "--duration", "0.05", "--out", str(out)], capture_output=True,
+                           text=True, env=env, timeout=120)
+    finally:
+        a.send_signal(signal.SIGINT)
+        _, a_err = a.communicate(timeout=60)
+    assert b.returncode == 2 and len(b.stderr.strip().splitlines()) == 1, b.stderr
+    assert f"{out} is being written by another run (process {a.pid})" in b.stderr
+    assert a.returncode == 130, a_err
+    assert not out.exists() and not lock.exists() and not list(tmp_path.glob(".sig.csv*"))
+
+
+@pytest.mark.parametrize("there_before", [False, True])
+def test_cause_6_the_final_rename_never_clobbers_a_file_made_meanwhile(tmp_path, there_before):
+    """Another process (one that takes no lock) writes the destination while this run
+    works: the finished output is dropped with an error, and the other file is kept."""
+    from spallkit.errors import SpallkitError
+    from spallkit.filelock import release_all
+    from spallkit.files import atomic_write, check_output_file
+
+    out = tmp_path / "x.csv"
+    if there_before:
+        out.write_text("old\n")
+    try:
+        check_output_file(out, force=True)  # the run begins
+        out.unlink(missing_ok=True)
+        (tmp_path / "other").write_text("theirs\n")
+        os.rename(tmp_path / "other", out)  # another process's output, meanwhile
+        with pytest.raises(SpallkitError, match="was written by another process while"), \
+                atomic_write(out) as tmp:
+            tmp.write_text("ours\n")
+        assert out.read_text() == "theirs\n" and not list(tmp_path.glob(".x.csv*"))
+        check_output_file(out, force=True)  # unchanged since the check: replaced
+        with atomic_write(out) as tmp:
+            tmp.write_text("ours\n")
+        assert out.read_text() == "ours\n" and not list(tmp_path.glob(".x.csv*"))
+    finally:
+        release_all()
+
+
+@pytest.mark.parametrize("command", ["fleet", "paper", "sweep"])
+def test_cause_6_a_folder_another_run_writes_is_refused(tmp_path, capsys, paper_text, command):
+    """Another process holds the output folder (as a running `spallkit fleet`, `paper` or
+    `sweep` does): this run is refused at once and makes nothing."""
+    case = _case(tmp_path, paper_text)
+    out = tmp_path / "out"
+    env = dict(os.environ, PYTHONPATH=str(SRC) + os.pathsep + os.environ.get("PYTHONPATH", ""))
+    holder = subprocess.Popen(
+        [sys.executable, "-c", "import sys, time; from spallkit.filelock import claim; "
+         "claim(sys.argv[1]); print('held', flush=True); time.sleep(120)", str(out)],
+        stdout=subprocess.PIPE, text=True, env=env)
+    try:
+        assert holder.stdout.readline() == "held\n"
+        args = {"fleet": ["fleet", str(_fleet_csv(tmp_path, case)), "--scheduler",
+                          "synchronous"],
+                "paper": ["paper", "--quick"],
+                "sweep": ["sweep", str(_case(tmp_path, f'base = "{case}"\ncompute = "modes"\n'
+                                             '[axes]\n"operating.load_y_N" = [-300.0]\n',
+                                             "s.toml")), "--scheduler", "synchronous"]}
+        code, _, err = run([*args[command], "--out", str(out)], capsys)
+    finally:
+        holder.kill()
+        holder.wait()
+    assert code == 2 and len(err.strip().splitlines()) == 1, err
+    assert f"{out} is being written by another run (process {holder.pid})" in err
+    assert not out.exists()

@@ -99,7 +99,8 @@ SchedulerOpt = Annotated[str | None, typer.Option(
     "--scheduler", help="Dask scheduler address (tcp://host:8786) or scheduler file (.json) "
     "[default: start a local cluster].", show_default=False)]
 WorkersOpt = Annotated[int | None, typer.Option(
-    "--workers", min=1, max=100_000, help="Local worker processes [default: one per core]; "
+    "--workers", min=1, max=100_000, help="Local worker processes, at most 4 per core "
+    "[default: one per core]; "
     "with --scheduler, wait until this many workers are connected.", show_default=False)]
 CalibrationOpt = Annotated[float | None, typer.Option(
     "--calibration", parser=_number(), metavar="FACTOR",
@@ -113,7 +114,11 @@ def modes(
                                             help="Cage angles over one period.")] = 360,
     as_json: Annotated[bool, typer.Option("--json", help="Print one JSON object.")] = False,
 ) -> None:
-    """Load distribution, stiffness and rigid-body modes (Eqs. 15 to 22) of a case."""
+    """Load distribution, stiffness and rigid-body modes of a case.
+
+    The quasi-static load distribution, the bearing stiffness and the rigid-body modes over
+    one cage period (Eqs. 15 to 22 of the seed paper).
+    """
     from .casefile import load_case
     from .model.modes import modal_analysis
 
@@ -142,7 +147,11 @@ def simulate(
     as_json: Annotated[bool, typer.Option("--json", help="Print a JSON summary.")] = False,
     force: Annotated[bool, typer.Option("--force", help="Overwrite an existing --out.")] = False,
 ) -> None:
-    """Simulate the housing vibration of a case (Eq. 9) and write it to a file."""
+    """Simulate the housing vibration of a case; write it to a file.
+
+    The nonlinear equations of motion (Eq. 9 of the seed paper), integrated in pieces, so
+    a record longer than memory streams to disk.
+    """
     import time
 
     import numpy as np
@@ -252,7 +261,11 @@ def estimate(
         "on them first (read like SIGNAL; repeat for several).", show_default=False)]
     = None,
 ) -> None:
-    """Estimate the size of an outer-race defect from a housing vibration record."""
+    """Estimate the size of an outer-race defect from a record.
+
+    The record is a housing vibration signal; the case file gives the bearing, assembly,
+    damping and operating point.
+    """
     from .io import read_signal
 
     if plot_file is not None:
@@ -405,7 +418,10 @@ def calibrate(
     force: Annotated[bool, typer.Option("--force", help="Overwrite existing outputs.")]
     = False,
 ) -> None:
-    """Calibrate the model's assembly on records of the machine; write a case file."""
+    """Calibrate the model's assembly on records; write a case file.
+
+    The records are of the machine itself, a healthy baseline at best.
+    """
     from . import __version__
     from .calibration.output import calibrated_case_text
     from .files import atomic_write, check_output_file
@@ -448,10 +464,19 @@ def paper(
         "--force", help="Write into a non-empty folder that spallkit paper did not write.")]
     = False,
 ) -> None:
-    """Reproduce the paper's case study (Figures 2 to 5) as a self-contained HTML report."""
+    """Reproduce the paper's case study as an HTML report.
+
+    Figures 2 to 5 of the seed paper and its claims, in one self-contained report.html.
+    """
     from rich.markup import escape
 
-    from .files import check_output_folder
+    from .files import check_output_folder, held_interrupts
+
+    # matplotlib (with its pyparsing) and xarray, ~1-2 s of imports: an interrupt in the
+    # middle of one could leave half-made modules behind (AttributeError tracebacks), so it
+    # is held until they are done, and then acted on
+    with held_interrupts():
+        from .paper import figures  # noqa: F401
     from .paper.run import paper_estimator, run_paper
 
     check_output_folder(out_dir)
@@ -501,10 +526,13 @@ def sweep(
         "--resume", help="Keep the chunks of this sweep already in --out; compute only the "
         "missing ones.")] = False,
     force: Annotated[bool, typer.Option(
-        "--force", help="Write into a folder whose sweep.json, sweep.nc or chunks/ "
-        "spallkit did not write (they are replaced).")] = False,
+        "--force", help="Start the sweep over in --out, replacing its sweep.json, sweep.nc "
+        "and chunks/ (this sweep's, another's, or files spallkit did not write).")] = False,
 ) -> None:
-    """Run a parameter sweep (modes or simulation) on Dask; write labelled netCDF."""
+    """Run a parameter sweep on Dask; write labelled netCDF.
+
+    Each point of the sweep file's axes is a modal analysis or a simulation.
+    """
     import time
 
     from .files import check_output_folder
@@ -560,7 +588,11 @@ def fleet(
         "(mm of outer-raceway arc): predict the date each spall reaches it.",
         show_default=False)] = None,
 ) -> None:
-    """Estimate every recording of a fleet on Dask, trend each machine's spall, report."""
+    """Estimate a fleet's recordings on Dask, trend each machine.
+
+    Every recording of the manifest is estimated; each machine's spall is trended, and
+    report.html shows the fleet.
+    """
     import time
 
     import pandas as pd
@@ -576,24 +608,21 @@ def fleet(
         sys.exit(2)
     last: dict = {}
     start = time.perf_counter()
-    try:
-        with _progress("fleet", None, unit="rec") as advance:
-            def progress(state) -> None:
-                if not last and state.dashboard:
-                    err.print(f"dask dashboard: {state.dashboard}", markup=False,
-                              highlight=False, soft_wrap=True)
-                last["state"] = state
-                advance(state.done, total=state.total)
+    rerun = "rerun the same command with --resume to compute the rest"
+    # what Ctrl-C or SIGTERM leaves, said by the exit policy of every command (console.run)
+    _state["interrupted"] = f"no records are saved in {out_dir}; {rerun}"
+    with _progress("fleet", None, unit="rec") as advance:
+        def progress(state) -> None:
+            if not last and state.dashboard:
+                err.print(f"dask dashboard: {state.dashboard}", markup=False,
+                          highlight=False, soft_wrap=True)
+            last["state"] = state
+            _state["interrupted"] = (f"{state.done} of {state.total} records are saved in "
+                                     f"{out_dir}; {rerun}")
+            advance(state.done, total=state.total)
 
-            df = run_fleet(plan, out_dir=out_dir, workers=workers, scheduler=scheduler,
-                           resume=resume, limit_mm=limit_mm, progress=progress)
-    except KeyboardInterrupt:
-        state = last.get("state")
-        saved = f"{state.done} of {state.total}" if state else "no"
-        err.print(f"interrupted: {saved} records are saved in {out_dir}; rerun the same "
-                  "command with --resume to compute the rest", markup=False,
-                  highlight=False, soft_wrap=True)
-        sys.exit(130)
+        df = run_fleet(plan, out_dir=out_dir, workers=workers, scheduler=scheduler,
+                       resume=resume, limit_mm=limit_mm, progress=progress)
     wall = time.perf_counter() - start
     machines = pd.read_parquet(out_dir / "machines.parquet")
     _print_fleet(machines, limit_mm)
@@ -610,7 +639,9 @@ def fleet(
 
 @case_app.command("template")
 def case_template_command() -> None:
-    """Print an annotated case file (the paper's case, every key explained).
+    """Print an annotated case file of the paper's case.
+
+    Every key is explained.
 
     Save it with `spallkit case template > mine.toml`, edit it, then check it with
     `spallkit case check mine.toml`.
@@ -625,8 +656,10 @@ def case_check(
     case_file: CaseArg,
     as_json: Annotated[bool, typer.Option("--json", help="Print one JSON object.")] = False,
 ) -> None:
-    """Validate a case file and print what it implies: f_c, BPFO, BPFI, BSF, the static
-    load distribution, the defect and the rigid-body modes."""
+    """Validate a case file and print what it implies.
+
+    f_c, BPFO, BPFI, BSF, the static load distribution, the defect and the rigid-body modes.
+    """
     from .casefile import load_case
     from .casetools import case_report
 
@@ -648,6 +681,7 @@ def _provenance(case_file: Path) -> dict:
             "case_toml": read_case_text(case_file), "case_file": str(case_file)}
 
 
-def main() -> None:
-    """Console entry point with spallkit's error policy (:func:`spallkit.console.run`)."""
-    run(app)
+def main(held: list[int] | None = None) -> None:
+    """Console entry point with spallkit's error policy (:func:`spallkit.console.run`);
+    ``held``: signals that came while the command line loaded (:mod:`spallkit.__main__`)."""
+    run(app, held=held)

@@ -195,21 +195,38 @@ def _pipe_closed() -> None:
     sys.exit(0)
 
 
-def run(app) -> None:
-    """Run the typer ``app`` with spallkit's exit policy (see the module docstring)."""
+def run(app, *, held: list[int] | None = None) -> None:
+    """Run the typer ``app`` with spallkit's exit policy (see the module docstring).
+
+    ``held``: the signals that a caller held until now (:mod:`spallkit.__main__` holds
+    SIGINT and SIGTERM while the command line loads); the first is acted on at once, by
+    this policy, and later ones reach its handlers as usual.
+    """
     _state.update(interrupted=None, signal="interrupted")
     main_thread = threading.current_thread() is threading.main_thread()
     old = signal.signal(signal.SIGTERM, _terminated) if main_thread else None
+    if held is not None and main_thread:
+        signal.signal(signal.SIGINT, signal.default_int_handler)
     try:
-        _run(app)
+        _run(app, held or [])
     except SystemExit as exc:
+        _release_outputs()
         _hard_exit(exc.code)
         raise
     else:
+        _release_outputs()
         _hard_exit(0)
     finally:
         if old is not None:  # e.g. when run in-process by tests
             signal.signal(signal.SIGTERM, old)
+
+
+def _release_outputs() -> None:
+    """Unlock the outputs this command claimed (:mod:`spallkit.filelock`), removing their
+    lock files: the process may end without its interpreter's teardown."""
+    locks = sys.modules.get("spallkit.filelock")
+    if locks is not None:
+        locks.release_all()
 
 
 def _hard_exit(code) -> None:
@@ -242,8 +259,10 @@ _LINE_BREAKS = str.maketrans({c: repr(c)[1:-1] for c in
                               "\n\r\v\f\x1c\x1d\x1e\x85\u2028\u2029"})
 
 
-def _run(app) -> None:
+def _run(app, held: list[int]) -> None:
     try:
+        if held:  # e.g. Ctrl-C while the modules loaded: a KeyboardInterrupt here
+            signal.raise_signal(held[0])
         code = app(standalone_mode=False, prog_name="spallkit")
     except SpallkitError as exc:
         _stop(2, f"error: {one_line(str(exc))}")
@@ -260,13 +279,16 @@ def _run(app) -> None:
         # Usage errors of the (vendored) click layer carry format_message and exit_code.
         if hasattr(exc, "format_message") and hasattr(exc, "exit_code"):
             message = exc.format_message()
+            if type(exc).__name__ == "NoArgsIsHelpError":  # `spallkit`, `spallkit case`
+                _stop(exc.exit_code, message.rstrip("\n"))  # the usage, as usage
             _stop(exc.exit_code if exc.exit_code else 0,
                   f"error: {one_line(message)}" if message else None)
         if type(exc).__name__ == "Exit":
             sys.exit(getattr(exc, "exit_code", 0))
         if isinstance(exc, OSError) and exc.errno in (errno.ENOSPC, errno.EDQUOT):
             where = f" ({exc.filename})" if exc.filename else ""
-            _stop(2, f"error: {exc.strerror}{where}; free some space or write elsewhere")
+            _stop(2, f"error: disk full{where}: {exc.strerror}; free some space or write "
+                  "elsewhere")
         if _state["debug"]:
             traceback.print_exc()
         _stop(1, one_line(f"internal error: {type(exc).__name__}: {exc}. This is a bug in "
@@ -293,7 +315,8 @@ def _note_stale() -> None:
 
 def wide() -> Console:
     """The output console; a pipe or file gets whole tables, not ones wrapped to 80."""
-    return out if out.is_terminal else Console(width=160)
+    # a _Console: a closed pipe must end it as it ends `out` (rich's own would exit with 1)
+    return out if out.is_terminal else _Console(width=160)
 
 
 def print_estimate(result) -> None:

@@ -265,6 +265,9 @@ def _toml_rows(path: Path) -> list[tuple[str, dict[str, Any], list[str]]]:
         data = tomllib.loads(path.read_text(encoding="utf-8"))
     except (OSError, UnicodeDecodeError, tomllib.TOMLDecodeError) as exc:
         raise ManifestError([f"{path}: not a readable TOML file ({exc})"]) from None
+    except RecursionError:  # arrays or tables nested thousands deep
+        raise ManifestError([f"{path}: not a readable TOML file (arrays or tables nested "
+                             "too deeply)"]) from None
     problems = [f"{name}: unknown table [{k}]; a manifest has [defaults] and [[recordings]]"
                 for k in data if k not in ("defaults", "recordings")]
     defaults = data.get("defaults", {})
@@ -324,7 +327,9 @@ def _expand_glob(manifest: Path, where: str, spec: dict[str, Any], problems: lis
     rows = []
     for match in matches:
         row = {k: _text(v) for k, v in spec.items() if k not in ("glob", "timestamp_regex")}
-        row["path"] = match
+        # absolute: the row's path is otherwise joined to the manifest's folder again,
+        # as a path written in the manifest is
+        row["path"] = str(Path(match).resolve())
         try:
             row["timestamp"] = timestamp_from_name(Path(match).name, regex).isoformat()
         except ValueError as exc:

@@ -11,6 +11,7 @@ built from the files at the end.
 
 from __future__ import annotations
 
+import contextlib
 import math
 import os
 from collections.abc import Callable
@@ -20,9 +21,12 @@ from typing import Any
 
 import pandas as pd
 
+from ..filelock import claim, release
 from .manifest import FleetError, FleetManifest, load_manifest
 from .store import (
     MACHINES,
+    META,
+    RECORDS,
     REPORT,
     RESULTS,
     open_out_dir,
@@ -126,17 +130,46 @@ def run_fleet(
         raise FleetError(f"--limit-mm {limit_mm:g}: give a positive size in mm")
     m = manifest if isinstance(manifest, FleetManifest) else load_manifest(manifest)
     out = Path(out_dir)
-    open_out_dir(out, resume=resume, manifest=m)
-    keys = [record_key(r) for r in m.records]
-    rows = read_done(out, keys) if resume else {}
-    todo = [(k, record_task(r, k)) for r, k in zip(m.records, keys, strict=True)
-            if k not in rows]
-    if todo:
-        _compute(todo, out, rows, total=len(keys), scheduler=scheduler, workers=workers,
-                 progress=progress)
-    elif progress is not None:
-        progress(FleetProgress(len(keys), len(keys), 0, 0, None))
-    return finish(m, keys, rows, out, limit_mm=limit_mm)
+    if scheduler != SYNCHRONOUS:
+        from ..sweep.cluster import check_workers
+        from ..sweep.spec import SweepError
+
+        try:
+            check_workers(scheduler, workers)  # before the folder is made
+        except SweepError as exc:
+            raise FleetError(str(exc)) from None
+    claim(out)  # a second fleet run into the same folder is refused while this one runs
+    made = [p for p in (out, out / RECORDS, out / META) if not p.exists()]
+    try:
+        open_out_dir(out, resume=resume, manifest=m)
+        keys = [record_key(r) for r in m.records]
+        rows = read_done(out, keys) if resume else {}
+        todo = [(k, record_task(r, k)) for r, k in zip(m.records, keys, strict=True)
+                if k not in rows]
+        if todo:
+            _compute(todo, out, rows, total=len(keys), scheduler=scheduler, workers=workers,
+                     progress=progress)
+        elif progress is not None:
+            progress(FleetProgress(len(keys), len(keys), 0, 0, None))
+    except BaseException:
+        _unmake(made, out / RECORDS)
+        release(out)
+        raise
+    try:
+        return finish(m, keys, rows, out, limit_mm=limit_mm)
+    finally:
+        release(out)
+
+
+def _unmake(made: list[Path], records: Path) -> None:
+    """After a failure before any record was saved, remove what this run made (the folder,
+    ``records/``, ``fleet.json``): no empty ``records/`` is left behind. Saved records are
+    kept for ``--resume``."""
+    if records.is_dir() and any(records.glob("*.json")):
+        return
+    for path in reversed(made):  # the file, then records/, then the folder
+        with contextlib.suppress(OSError):
+            path.rmdir() if path.is_dir() else path.unlink()
 
 
 def finish(m: FleetManifest, keys: list[str], rows: dict[str, dict], out: Path, *,

@@ -79,8 +79,9 @@ def run_sweep(
         Called with a :class:`SweepProgress`. An exception raised by it stops the sweep
         (the chunks saved so far are kept).
     force : bool
-        Replace a ``sweep.json``, ``sweep.nc`` or chunk files in ``out_dir`` that spallkit
-        did not write (refused otherwise, before any work).
+        Start over: replace the ``sweep.json``, ``sweep.nc`` and chunk files in
+        ``out_dir``, whoever wrote them (refused otherwise, before any work). With
+        ``resume``, only files that spallkit did not write are replaced.
 
     Returns
     -------
@@ -118,6 +119,10 @@ def run_sweep(
     plan = _as_plan(sweep_file_or_spec)
     out_dir = Path(out_dir)
     chunks_dir = out_dir / CHUNKS
+    if scheduler != SYNCHRONOUS:
+        from .cluster import check_workers
+
+        check_workers(scheduler, workers)  # before the folder is made
     done = open_out_dir(plan, out_dir, resume=resume, force=force)
     todo = [i for i in range(plan.n_chunks) if i not in done]
     if todo:

@@ -23,7 +23,7 @@ import numpy as np
 import xarray as xr
 
 from ..casefile import case_hash
-from ..files import atomic_write, cf_attributes, held_interrupts
+from ..files import atomic_write, cf_attributes, check_free_space, held_interrupts
 from .compute import STATUS_MEANINGS, units_of
 from .plan import FORMAT_VERSION, SweepPlan
 from .spec import SweepError
@@ -62,9 +62,10 @@ def check_out_dir(plan: SweepPlan, out_dir: Path, *, resume: bool, force: bool =
                   ) -> None:
     """Refuse, before any work, an output folder this sweep must not write into.
 
-    Refused: a ``sweep.json``, ``sweep.nc`` or chunk files that spallkit did not write
-    (unless ``force``: they are then replaced), another sweep's folder, and this sweep's
-    folder with chunks but without ``resume``.
+    Refused: a ``sweep.json``, ``sweep.nc`` or chunk files that spallkit did not write,
+    another sweep's folder, and this sweep's folder with chunks but without ``resume``.
+    With ``force`` (and without ``resume``) none is refused: the sweep starts over, and
+    what was there is replaced.
 
     Raises
     ------
@@ -89,6 +90,8 @@ def check_out_dir(plan: SweepPlan, out_dir: Path, *, resume: bool, force: bool =
                              "not write; choose another --out, or pass --force to replace "
                              "them")
         return
+    if force and not resume:  # start over, whoever wrote what is here
+        return
     _same_sweep(manifest, plan, str(manifest_path))
     if has_chunks and not resume:
         raise SweepError(f"{out_dir} already holds a sweep ({manifest_path.name}); pass "
@@ -108,7 +111,9 @@ def open_out_dir(plan: SweepPlan, out_dir: Path, *, resume: bool, force: bool = 
         Keep this sweep's chunks already in ``out_dir``. Without it, a folder that already
         holds chunks is an error (and the returned set is empty).
     force : bool
-        Replace a ``sweep.json``, ``sweep.nc`` and chunk files that spallkit did not write.
+        Without ``resume``: start over, replacing the ``sweep.json``, ``sweep.nc`` and
+        chunk files in ``out_dir``, this sweep's, another's or not spallkit's. With
+        ``resume``: replace only files that spallkit did not write.
 
     Raises
     ------
@@ -116,20 +121,23 @@ def open_out_dir(plan: SweepPlan, out_dir: Path, *, resume: bool, force: bool = 
         As :func:`check_out_dir`, or a chunk that does not fit the plan.
     """
     check_out_dir(plan, out_dir, resume=resume, force=force)
+    check_free_space(out_dir, bytes_needed(plan), error=SweepError,
+                     what=f"the sweep ({plan.n_points} points)")
     chunks_dir = out_dir / CHUNKS
     manifest_path = out_dir / MANIFEST
     ours = manifest_path.exists() and _read_manifest(manifest_path) is not None
+    fresh = not ours or (force and not resume)  # nothing here is kept
     try:
         chunks_dir.mkdir(parents=True, exist_ok=True)
     except OSError as exc:
         raise SweepError(f"cannot create {chunks_dir}: {exc.strerror or exc}") from None
-    if not ours:  # nothing here is this sweep's; with force, what was here is replaced
+    if fresh:  # what was here (with force: a sweep's too) is replaced
         for stale in chunks_dir.glob("chunk-*.nc"):
             stale.unlink(missing_ok=True)
         (out_dir / RESULT).unlink(missing_ok=True)
     for stale in chunks_dir.glob(".chunk-*.part"):  # left by a killed writer
         stale.unlink(missing_ok=True)
-    if not ours:
+    if fresh:
         with atomic_write(manifest_path) as tmp:
             tmp.write_text(json.dumps(_manifest(plan), indent=2) + "\n", encoding="utf-8")
     if not resume:
@@ -137,6 +145,13 @@ def open_out_dir(plan: SweepPlan, out_dir: Path, *, resume: bool, force: bool = 
     done = {i for i in range(plan.n_chunks) if _chunk_on_disk(plan, chunks_dir, i)}
     log.info("resuming: %d of %d chunks on disk", len(done), plan.n_chunks)
     return done
+
+
+def bytes_needed(plan: SweepPlan) -> float:
+    """About the disk space a sweep's folder takes, in bytes: the chunks and ``sweep.nc``
+    each hold every point (measured: 0.5 to 2 kB a point, 10 to 25 kB of netCDF header a
+    chunk), with room to spare."""
+    return 2.0 * (plan.n_points * 2e3 + plan.n_chunks * 32e3) + 1e6
 
 
 def _chunk_on_disk(plan: SweepPlan, chunks_dir: Path, index: int) -> bool:
