@@ -333,8 +333,12 @@ def diagnose(
     force: Annotated[bool, typer.Option("--force", help="Overwrite an existing --report or "
                                         "--plot.")] = False,
 ) -> None:
-    """Which part of a bearing is failing (outer race, inner race, ball, cage or none), at
-    what speed: envelope analysis with a stated false-alarm rate."""
+    """Name the failing part of a bearing, and the speed it ran at.
+
+    Outer race, inner race, ball, cage or none, from the squared envelope spectrum with a
+    stated false-alarm rate (Randall & Antoni 2011); the case file needs only the bearing's
+    geometry and a nominal shaft speed.
+    """
     from .casefile import load_geometry
     from .files import check_output_file
     from .io import read_signal
