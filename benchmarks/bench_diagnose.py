@@ -95,17 +95,14 @@ def spallkit_side():
     """The spallkit diagnoser ``(signal, geometry, nominal_hz, ppr) -> Verdict``, or None and
     the reason it is skipped."""
     try:
-        from spallkit.diagnose import BearingGeometry, diagnose
+        from spallkit.diagnose import diagnose
     except ImportError as exc:
         return None, f"spallkit side skipped: spallkit.diagnose is not importable ({exc})"
 
     def run(signal, geometry, nominal_hz, ppr):
         def call():
-            g = BearingGeometry(n_balls=geometry.n_balls,
-                                ball_diameter_m=geometry.ball_diameter_m,
-                                pitch_diameter_m=geometry.pitch_diameter_m,
-                                contact_angle_rad=geometry.contact_angle_rad)
-            res = diagnose(signal, g, shaft_speed_hz=nominal_hz, pulses_per_rev=ppr)
+            # the records' geometry is spallkit.model.bearing.BearingGeometry, named
+            res = diagnose(signal, geometry, shaft_speed_hz=nominal_hz, pulses_per_rev=ppr)
             speed = getattr(getattr(res, "shaft_speed", None), "mean_hz", None)
             freq = res.fault_frequency_hz
             return (str(res.fault), None if freq is None else float(freq),

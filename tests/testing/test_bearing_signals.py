@@ -94,7 +94,8 @@ def test_impacts_keep_the_fault_order_when_the_speed_varies(profile):
 
 def _envelope_peak(rec, low_hz, high_hz, band):
     env = squared_envelope(bandpass(rec.accel_m_per_s2, rec.sample_rate_hz, *band))
-    f, p = envelope_spectrum(env, rec.sample_rate_hz)
+    es = envelope_spectrum(env, rec.sample_rate_hz)
+    f, p = es.frequency_hz, es.psd
     sel = (f >= low_hz) & (f <= high_hz)
     return float(f[sel][np.argmax(p[sel])]), f, p
 

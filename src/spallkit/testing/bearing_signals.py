@@ -40,7 +40,8 @@ import scipy.interpolate
 import scipy.signal
 
 from ..errors import SpallkitError
-from ..model.bearing import Bearing, characteristic_frequencies
+from ..model.bearing import BearingGeometry as _ModelGeometry
+from ..model.bearing import characteristic_frequencies
 
 FAULTS = ("outer race", "inner race", "ball", "cage", "none")
 SPEED_PROFILES = ("constant", "ramp", "fluctuating")
@@ -57,32 +58,25 @@ class RecordSpecError(SpallkitError, ValueError):
 
 
 @dataclass(frozen=True)
-class BearingGeometry:
-    """Rolling-element bearing macro-geometry: enough for the kinematics.
+class BearingGeometry(_ModelGeometry):
+    """A bearing's kinematic geometry (:class:`spallkit.model.bearing.BearingGeometry`)
+    with a name, for the records' truth.
 
     Parameters
     ----------
-    name : str
     n_balls : int
     ball_diameter_m, pitch_diameter_m : float
     contact_angle_rad : float
+    name : str
     """
 
-    name: str
-    n_balls: int
-    ball_diameter_m: float
-    pitch_diameter_m: float
-    contact_angle_rad: float = 0.0
+    name: str = ""
 
     def fault_orders(self) -> dict[str, float]:
         """Fault frequency per shaft frequency (an order) for each fault but "none":
         BPFO, BPFI, twice the ball-spin frequency (a ball defect strikes both races once
         per spin), and the cage frequency FTF (paper Eqs. 2 and 4)."""
-        # clearance and load-deflection factor do not enter the kinematics
-        bearing = Bearing(n_balls=self.n_balls, ball_radius_m=0.5 * self.ball_diameter_m,
-                          pitch_radius_m=0.5 * self.pitch_diameter_m, clearance_m=0.0,
-                          contact_angle_rad=self.contact_angle_rad, load_deflection_factor=1.0)
-        f = characteristic_frequencies(bearing, 1.0)
+        f = characteristic_frequencies(self, 1.0)
         return {"outer race": f.bpfo_hz, "inner race": f.bpfi_hz,
                 "ball": 2.0 * f.ball_spin_hz, "cage": f.cage_hz}
 
@@ -92,14 +86,13 @@ class BearingGeometry:
 
 GEOMETRIES = {
     # MFPT data set's NICE bearing
-    "mfpt_nice": BearingGeometry("mfpt_nice", 8, 0.235 * INCH_M, 1.245 * INCH_M, 0.0),
+    "mfpt_nice": BearingGeometry(8, 0.235 * INCH_M, 1.245 * INCH_M, 0.0, "mfpt_nice"),
     # Case Western Reserve University bearing data: drive end 6205-2RS, fan end 6203-2RS
-    "cwru_6205": BearingGeometry("cwru_6205", 9, 0.3126 * INCH_M, 1.537 * INCH_M, 0.0),
-    "cwru_6203": BearingGeometry("cwru_6203", 8, 0.2656 * INCH_M, 1.122 * INCH_M, 0.0),
+    "cwru_6205": BearingGeometry(9, 0.3126 * INCH_M, 1.537 * INCH_M, 0.0, "cwru_6205"),
+    "cwru_6203": BearingGeometry(8, 0.2656 * INCH_M, 1.122 * INCH_M, 0.0, "cwru_6203"),
     # an illustrative angular-contact bearing (not a catalogue part), so that a contact
     # angle enters the kinematics
-    "angular_15deg": BearingGeometry("angular_15deg", 15, 7.938e-3, 46.5e-3,
-                                     math.radians(15.0)),
+    "angular_15deg": BearingGeometry(15, 7.938e-3, 46.5e-3, math.radians(15.0), "angular_15deg"),
 }
 
 
