@@ -7,10 +7,10 @@ import pytest
 
 from spallkit import Signal, paper_case
 from spallkit.estimator.forward import ForwardModel
+from spallkit.estimator.prepare import run_stage1
 from spallkit.estimator.stage1 import (
     chance_db,
     fault_check,
-    run_stage1,
     settled_start,
     tiled_envelope,
     time_events,

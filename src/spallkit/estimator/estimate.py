@@ -45,6 +45,7 @@ from ..io import Signal
 from ..model.params import Case
 from .compare import measure_record
 from .forward import ForwardModel
+from .prepare import run_stage1
 from .search import (
     Candidate,
     SearchContext,
@@ -57,7 +58,7 @@ from .search import (
     search_depth,
 )
 from .settings import DEFAULT_SETTINGS, EstimatorSettings
-from .stage1 import EventTiming, Stage1Result, run_stage1
+from .stage1 import EventTiming, Stage1Result
 from .verdict import BELOW_RESOLUTION, judge, posterior
 
 
