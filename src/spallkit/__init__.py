@@ -6,7 +6,9 @@ size estimation for extended raceway defects"): kinematics (Eqs. 2-4), defect pr
 load distribution (Eqs. 15, 16), stiffness (Eqs. 17, 20) and rigid-body modes (Eqs. 18-22).
 
 The public API is this module's names; the subpackages group the code by role:
-:mod:`spallkit.model` (the paper's physics, SI, no I/O), :mod:`spallkit.estimator` (the
+:mod:`spallkit.model` (the paper's physics, SI, no I/O), :mod:`spallkit.signal` (signal
+processing on plain numbers), :mod:`spallkit.io` (recordings in every format),
+:mod:`spallkit.diagnose` (which part is failing), :mod:`spallkit.estimator` (the
 inverse problem), :mod:`spallkit.paper` (the case study), :mod:`spallkit.sweep`
 (parameter sweeps on Dask) and :mod:`spallkit.fleet` (many machines' recordings on
 Dask). Names are imported on first use, so that ``import spallkit`` and the command line
@@ -32,6 +34,10 @@ _API = {
     "modal_analysis": "spallkit.model.modes",
     "Signal": "spallkit.io",
     "read_signal": "spallkit.io",
+    "diagnose": "spallkit.diagnose",
+    "DiagnosisResult": "spallkit.diagnose",
+    "BearingGeometry": "spallkit.model.bearing",
+    "fault_bands": "spallkit.diagnose",
     "estimate_defect": "spallkit.estimator.estimate",
     "EstimateResult": "spallkit.estimator.estimate",
     "EstimatorSettings": "spallkit.estimator.settings",
