@@ -85,7 +85,7 @@ def render(trends: list[MachineTrend], *, results: pd.DataFrame, limit_mm: float
               "<span style='color:#e66101'>&#9472; trend and 90 % band</span>"
               "<span style='color:#b2182b'>- - limit</span>"
               "<span>| change point</span></div>")
-    cols = ("#", "machine", "status", "fault", "latest size, mm (90 %)", "growth, mm/day (90 %)",
+    cols = ("#", "machine", "status, fault", "latest size, mm (90 %)", "growth, mm/day (90 %)",
             "limit date (90 %)", "days to limit", "records", "trend", "notes")
     rows = "\n".join(_row(t, limit_mm) for t in trends)
     table = ("<table id='machines'><thead><tr>" + "".join(f"<th>{html.escape(c)}</th>"
@@ -130,12 +130,13 @@ def _row(t: MachineTrend, limit_mm: float | None) -> str:
                  f"{(r['limit_date_high'] or 'later')[:10]}</small>")
     days = _num(r["days_to_limit"], "{:.0f}")
     records = f"{r['n_records']}" + (f" ({r['n_failed']} failed)" if r["n_failed"] else "")
+    kind = r.get("latest_fault_type")
+    fault = f"<br><small>{html.escape(kind)}</small>" if kind and kind != "none" else ""
     cells = [f"<td class='num'>{r['urgency']}</td>",
              f"<td class='machine'><a href='#machine-{r['urgency']}'>"
              f"{html.escape(t.machine)}</a></td>",
              f"<td><span class='status' style='background:{colour}'>"
-             f"{html.escape(r['status'])}</span></td>",
-             f"<td>{html.escape(r.get('latest_fault_type') or '')}</td>",
+             f"{html.escape(r['status'])}</span>{fault}</td>",
              f"<td class='num'>{size}</td>", f"<td class='num'>{growth}</td>",
              f"<td class='num'>{date}</td>", f"<td class='num'>{days}</td>",
              f"<td class='num'>{records}</td>", f"<td>{plot(t, limit_mm)}</td>",
