@@ -9,23 +9,12 @@ import sys
 import numpy as np
 import pytest
 
-from spallkit import cli
+from tests.clirun import run_cli
 
 FS = 32768.0
 
 
-def run(args, capsys):
-    argv = sys.argv
-    sys.argv = ["spallkit", *args]
-    try:
-        cli.main()
-        code = 0
-    except SystemExit as exc:
-        code = exc.code
-    finally:
-        sys.argv = argv
-    captured = capsys.readouterr()
-    return code, captured.out, captured.err
+run = run_cli
 
 
 @pytest.fixture(scope="module")

@@ -3,34 +3,22 @@ tachometer, and one ``error:`` line with exit code 2 for each mistake."""
 
 import json
 import re
-import sys
 from pathlib import Path
 
 import numpy as np
 import pytest
 import scipy.io.wavfile
 
-from spallkit import cli
 from spallkit.testing.bearing_signals import GEOMETRIES, textbook_record
 from spallkit.testing.examples import EXAMPLES, example_record
+from tests.clirun import run_cli
 
 ROOT = Path(__file__).resolve().parents[2]
 EXAMPLE = ROOT / "examples" / "outer_race_fault.wav"
 CASE = ROOT / "examples" / "mfpt_nice.toml"
 
 
-def run(args, capsys):
-    argv = sys.argv
-    sys.argv = ["spallkit", *map(str, args)]
-    try:
-        cli.main()
-        code = 0
-    except SystemExit as exc:
-        code = exc.code
-    finally:
-        sys.argv = argv
-    captured = capsys.readouterr()
-    return code, captured.out, captured.err
+run = run_cli
 
 
 @pytest.mark.parametrize("name", sorted(EXAMPLES))

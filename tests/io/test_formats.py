@@ -14,6 +14,7 @@ from spallkit import cli
 from spallkit.errors import SignalError
 from spallkit.io import read_signal
 from spallkit.io.units import G
+from tests.clirun import run_cli, unknown_case
 
 from . import formats_writers as w
 
@@ -189,27 +190,13 @@ for _fmt in ("tdms", "uff", "mdf4", "mdf3", "mat73", "parquet"):
 
 
 def run(args, capsys):
-    argv = sys.argv
-    sys.argv = ["spallkit", *args]
-    try:
-        cli.main()
-        code = 0
-    except SystemExit as exc:
-        code = exc.code
-    finally:
-        sys.argv = argv
-    return code, capsys.readouterr().err
+    code, _, err = run_cli(args, capsys)
+    return code, err
 
 
 @pytest.fixture(scope="module")
 def case(tmp_path_factory):
-    from spallkit.casefile import paper_case_text
-
-    text = paper_case_text()
-    text = text[: text.index("\n[defect]\n")] + text[text.index("\n[simulation]\n"):]
-    p = tmp_path_factory.mktemp("case") / "unknown.toml"
-    p.write_text(text, encoding="utf-8")
-    return p
+    return unknown_case(tmp_path_factory.mktemp("case"))
 
 
 @pytest.mark.parametrize("name", list(ODD))

@@ -5,15 +5,14 @@ something (exit code 2, one ``error:`` line), through ``spallkit estimate``."""
 from __future__ import annotations
 
 import os
-import sys
 import threading
 
 import numpy as np
 import pytest
 
-from spallkit import cli
 from spallkit.errors import SignalError
 from spallkit.io import read_signal
+from tests.clirun import run_cli, unknown_case
 
 FS = 20000.0
 N = 4000
@@ -23,27 +22,13 @@ X, Y = rng.normal(size=N), rng.normal(size=N)
 
 
 def run(args, capsys):
-    argv = sys.argv
-    sys.argv = ["spallkit", *args]
-    try:
-        cli.main()
-        code = 0
-    except SystemExit as exc:
-        code = exc.code
-    finally:
-        sys.argv = argv
-    return code, capsys.readouterr().err
+    code, _, err = run_cli(args, capsys)
+    return code, err
 
 
 @pytest.fixture(scope="module")
 def case(tmp_path_factory):
-    from spallkit.casefile import paper_case_text
-
-    text = paper_case_text()
-    text = text[: text.index("\n[defect]\n")] + text[text.index("\n[simulation]\n"):]
-    p = tmp_path_factory.mktemp("case") / "unknown.toml"
-    p.write_text(text, encoding="utf-8")
-    return p
+    return unknown_case(tmp_path_factory.mktemp("case"))
 
 
 def refused_by_estimate(capsys, case, signal, *extra):

@@ -77,18 +77,26 @@ def run_stage1(signal: Signal, model: ForwardModel, *,
     filtered, env = combined_envelope(channels, fs, band)
     fc = fault_check(env, fs, f_bpo_hz=freqs.bpfo_hz, f_bpi_hz=freqs.bpfi_hz, settings=st)
     diagnosis = _diagnosis(signal, model)
-    if diagnosis is not None:
+    kind = None if diagnosis is None else diagnosis.fault
+    if diagnosis is not None and diagnosis.fault != "none":
         # the fault is named by the diagnosis (every family, the whole record); the mode
         # band's own line gives the frequency the passes are tracked at
         found = diagnosis.fault == "outer race"
         fc = FaultCheck(found, fc.frequency_hz, fc.prominence_db, fc.bpfi_prominence_db,
-                        fc.message if found else (
-                            "no outer-race fault to size: " + diagnosis.message
-                            if diagnosis.detected else diagnosis.message))
+                        fc.message if found else
+                        "no outer-race fault to size: " + diagnosis.message)
+    elif diagnosis is not None:
+        # the diagnosis found no family in its own bands; the rigid-body mode band, which
+        # the model knows and the diagnosis does not, may still show the outer race
+        if fc.detected:
+            kind = "outer race"
+        else:
+            fc = FaultCheck(False, fc.frequency_hz, fc.prominence_db, fc.bpfi_prominence_db,
+                            diagnosis.message)
     info = {"detected": fc.detected, "frequency_hz": fc.frequency_hz,
             "expected_hz": freqs.bpfo_hz, "prominence_db": fc.prominence_db,
             "bpfi_prominence_db": fc.bpfi_prominence_db,
-            "type": None if diagnosis is None else diagnosis.fault,
+            "type": kind,
             "diagnosis": None if diagnosis is None else diagnosis.message}
     healthy = model.healthy_band_rms(fs, band, tuple(x is not None for x in channels))
     level = max(float(np.std(f)) for f in filtered if f is not None)
