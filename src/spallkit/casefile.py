@@ -42,6 +42,7 @@ from .model.params import (
     SimulationSettings,
     SpectrumSettings,
 )
+from .model.transfer import TransferPath
 from .tomlwrite import toml_text
 from .validation import Wording, describe_error, one_line
 
@@ -321,6 +322,28 @@ class CalibrationTable(_Table):
                            float("nan") if self.residual_rms is None else self.residual_rms)
 
 
+class TransferPathTable(_Table):
+    """``[transfer_path]``: the housing between the outer ring and the accelerometer, as
+    ``spallkit calibrate`` identifies it (:mod:`spallkit.model.transfer`): one entry per
+    structural mode, with standard uncertainties and how it was found."""
+
+    frequency_hz: list[Annotated[float, Gt(0), Le(1e6), Finite]] = []
+    damping_ratio: list[Annotated[float, Gt(0), Lt(1), Finite]] = []
+    gain: list[Annotated[float, Finite]] = []
+    direct_gain: Annotated[float, Finite] = 1.0
+    frequency_hz_std: list[Annotated[float, Ge(0)]] = []
+    damping_ratio_std: list[Annotated[float, Ge(0)]] = []
+    gain_std: list[Annotated[float, Ge(0)]] = []
+    method: str = ""
+    records: list[str] = []
+
+    def to_si(self) -> TransferPath:
+        return TransferPath(tuple(self.frequency_hz), tuple(self.damping_ratio),
+                            tuple(self.gain), self.direct_gain, tuple(self.frequency_hz_std),
+                            tuple(self.damping_ratio_std), tuple(self.gain_std), self.method,
+                            tuple(self.records))
+
+
 class CaseFile(_Table):
     """The whole case file; table names as in ``paper.toml``."""
 
@@ -333,6 +356,7 @@ class CaseFile(_Table):
     spectrum: SpectrumTable = SpectrumTable()
     resonator: ResonatorTable | None = None
     calibration: CalibrationTable = CalibrationTable()
+    transfer_path: TransferPathTable | None = None
 
     @model_validator(mode="after")
     def _elastic(self) -> CaseFile:
@@ -363,6 +387,7 @@ class CaseFile(_Table):
             simulation=self.simulation.to_si(),
             spectrum=self.spectrum.to_si(),
             resonator=None if self.resonator is None else self.resonator.to_si(),
+            transfer_path=None if self.transfer_path is None else self.transfer_path.to_si(),
         )
         return replace(case, calibration=self.calibration.to_si(case))
 

@@ -80,6 +80,19 @@ DOCS: dict[str, str] = {
     "resonator.mass_kg": "resonator mass",
     "resonator.frequency_hz": "its natural frequency",
     "resonator.damping_ratio": "its damping ratio",
+    "transfer_path": "the housing between the outer ring and the accelerometer: "
+                     "structural modes the estimator's synthesis passes every candidate "
+                     "through (written by spallkit calibrate; off without this table)",
+    "transfer_path.frequency_hz": "natural frequency of each housing mode",
+    "transfer_path.damping_ratio": "damping ratio of each mode",
+    "transfer_path.gain": "modal gain g of each mode in T = d + sum g w^2 / (w^2 - W^2 + "
+                          "2 i zeta w W)",
+    "transfer_path.direct_gain": "direct term d (1: the common level is free)",
+    "transfer_path.frequency_hz_std": "standard uncertainty of each frequency",
+    "transfer_path.damping_ratio_std": "standard uncertainty of each damping ratio",
+    "transfer_path.gain_std": "standard uncertainty of each gain",
+    "transfer_path.method": "how it was identified (provenance)",
+    "transfer_path.records": "the records it was identified from",
 }
 
 #: Tables left out of the template (written by commands, not by hand).

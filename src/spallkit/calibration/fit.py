@@ -41,6 +41,7 @@ from ..model.params import Calibration, Case
 from ..model.response import linearised_system, roughness_response_psd
 from .identify import IdentifiedMode, ModeIdentification, identify_modes
 from .parameters import apply_factors, plan_fit
+from .transfer import fit_transfer_path
 
 #: Search bands reach this factor either side of the nominal model's mode range: each
 #: parameter may be off by a factor of two, so a frequency by about that much.
@@ -158,7 +159,8 @@ def _scaled(measured: np.ndarray, model: np.ndarray) -> np.ndarray:
 def calibrate(records: Sequence[Signal], case: Case, *, fixed: Sequence[str] = (),
               priors: Mapping[str, Sequence[float]] | None = None,
               names: Sequence[str] | None = None,
-              defects: Sequence[Defect | None] | None = None) -> CalibrationResult:
+              defects: Sequence[Defect | None] | None = None,
+              transfer_path: bool | None = None) -> CalibrationResult:
     """Calibrate the assembly of ``case`` on records of the machine.
 
     Parameters
@@ -178,6 +180,11 @@ def calibrate(records: Sequence[Signal], case: Case, *, fixed: Sequence[str] = (
     defects : sequence of Defect or None, optional
         The defect each record shows, where it has one (:func:`size_faults`): its modes
         are then fitted with the load distribution that defect gives, not the healthy one.
+    transfer_path : bool or None, optional
+        Identify the housing between the outer ring and the sensor
+        (:mod:`spallkit.calibration.transfer`) jointly with the assembly: None (default)
+        decides from the records and uses it only where they show housing modes; False
+        never (the assembly's modes alone, as fitted in mode windows).
 
     Returns
     -------
@@ -188,7 +195,8 @@ def calibrate(records: Sequence[Signal], case: Case, *, fixed: Sequence[str] = (
     CalibrationError
         When no record shows a rigid-body mode, or the settings are inconsistent.
     """
-    case = case.with_defect(None)
+    # a transfer path the case may already have is identified anew, or dropped
+    case = replace(case.with_defect(None), transfer_path=None)
     plan = plan_fit(case, fixed=fixed, priors=priors)
     names = tuple(names) if names is not None else tuple(f"record {i + 1}"
                                                          for i in range(len(records)))
@@ -216,6 +224,20 @@ def calibrate(records: Sequence[Signal], case: Case, *, fixed: Sequence[str] = (
     mu = np.array([p.mean for p, f in zip(plan.priors, plan.free, strict=True) if f])
     sig = np.array([p.sigma for p, f in zip(plan.priors, plan.free, strict=True) if f])
     nominal_modes = mean_modes(case)
+    tp_note = ""
+    healthy = [i for i, d in enumerate(defects) if d is None]
+    if transfer_path is not False and not healthy:
+        tp_note = ("; no transfer path: it is identified from healthy records, and every "
+                   "record shows a fault")
+    elif transfer_path is not False:
+        # a fault's impacts are not roughness: the housing is fitted on healthy records
+        fit = fit_transfer_path([records[i] for i in healthy], case, plan,
+                                [None] * len(healthy), transfer_band(case),
+                                [names[i] for i in healthy])
+        if fit.path is not None:
+            return _transfer_result(case, plan, fit, sig, free, names, records, idents,
+                                    nominal_modes)
+        tp_note = f"; no transfer path: {fit.note}"
 
     # stage one: identified modes against the mean modes of Eq. (22)
     records_used = sorted(set(owner))
@@ -310,7 +332,7 @@ def calibrate(records: Sequence[Signal], case: Case, *, fixed: Sequence[str] = (
     rms = math.sqrt(chi2 / max(1, n_data))
     labels = sorted({m.label for m, _ in visible})
     message = (f"calibrated on {', '.join(labels)} of {len(records)} record(s); residual "
-               f"{rms:.2f} of the spectral noise")
+               f"{rms:.2f} of the spectral noise{tp_note}")
     faulty = [names[i] for i in records_used if defects[i] is not None]
     if faulty:
         message += (f"; {', '.join(faulty)} show an outer-race fault: their modes were "
@@ -322,6 +344,67 @@ def calibrate(records: Sequence[Signal], case: Case, *, fixed: Sequence[str] = (
         nominal_modes=nominal_modes, residual_rms=rms, verdict=verdict, records=names,
         created_utc=created,
         identifications=tuple(idents), windows=shown)
+
+
+def transfer_band(case: Case) -> tuple[float, float]:
+    """The band of the transfer-path fit: around the nominal bearing modes, wide enough
+    for what the estimator analyses (:mod:`spallkit.calibration.transfer`)."""
+    from .transfer import BAND_HIGH_FACTOR, BAND_LOW_FACTOR
+
+    mm = mean_modes(case)
+    lo = min(mm["x2"]["f_min_hz"], mm["y2"]["f_min_hz"])
+    hi = max(mm["x2"]["f_max_hz"], mm["y2"]["f_max_hz"])
+    return BAND_LOW_FACTOR * lo, BAND_HIGH_FACTOR * hi
+
+
+def _estimates(plan, case, s_hat, post, sig) -> list[ParameterEstimate]:
+    """Each parameter's value, uncertainty and verdict from the fitted log factors."""
+    estimates, k = [], 0
+    for p, nom, is_free in zip(plan.parameters, plan.nominal, plan.free, strict=True):
+        if is_free:
+            value = nom * math.exp(s_hat[k])
+            ratio = post[k] / sig[k]
+            verdict = ("determined" if ratio < DETERMINED else "partly determined"
+                       if ratio < PARTLY else "not determined (prior)")
+            std = value * math.sqrt(math.exp(post[k] ** 2) - 1.0)  # log-normal
+            estimates.append(ParameterEstimate(p.key, p.table, p.unit, nom, value, std,
+                                               True, verdict))
+            k += 1
+        else:
+            estimates.append(ParameterEstimate(p.key, p.table, p.unit, nom, p.get(case),
+                                               0.0, False, "fixed"))
+    return estimates
+
+
+def _transfer_result(case, plan, fit, sig, free, names, records, idents, nominal_modes
+                     ) -> CalibrationResult:
+    """The calibration of a joint fit of the assembly and the housing."""
+    s_hat, post = fit.log_factors, fit.log_factors_std
+    estimates = _estimates(plan, case, s_hat, post, sig)
+    verdict = _verdict(estimates, fit.jac_data, sig, free)
+    created = _dt.datetime.now(_dt.UTC).isoformat(timespec="seconds")
+    log_std = tuple((e.key, math.log1p((e.std / e.value) ** 2) ** 0.5 if e.value else 0.0)
+                    for e in estimates if e.fitted)
+    rms = math.sqrt(fit.chi2 / max(1, fit.n_data))
+    path = fit.path
+    calibrated = replace(apply_factors(case, plan, s_hat), transfer_path=path,
+                         calibration=Calibration(True, log_std, names, created, rms))
+    modes = ", ".join(f"{f:.0f} +- {sf:.0f} Hz (zeta {z:.3f})" for f, sf, z in
+                      zip(path.frequency_hz, path.frequency_hz_std, path.damping_ratio,
+                          strict=True))
+    message = (f"calibrated with a transfer path on the whole band of {len(records)} "
+               f"record(s): {path.n_modes} housing mode(s) the model lacks, at {modes}; "
+               f"residual {rms:.2f} of the spectral noise (without the housing "
+               f"{math.sqrt(fit.chi2_without / max(1, fit.n_data)):.2f})")
+    if all(sum(x is not None for x in r.channels) < 2 for r in records):
+        verdict += ("; one channel only: the housing's modes and the assembly's are told "
+                    "apart by their damping alone, so both are less certain")
+    shown = tuple(("band", ch, f, p, m, m) for ch, f, p, m in fit.spectra)
+    return CalibrationResult(
+        success=True, message=message, case=calibrated, parameters=tuple(estimates),
+        measured=tuple(m for i in idents for m in i.modes), model_modes=mean_modes(calibrated),
+        nominal_modes=nominal_modes, residual_rms=rms, verdict=verdict, records=names,
+        created_utc=created, identifications=tuple(idents), windows=shown)
 
 
 def _verdict(estimates, j_data: np.ndarray, sig: np.ndarray, free) -> str:

@@ -41,6 +41,19 @@ def calibrated_case_text(source: dict[str, Any], result: CalibrationResult, *,
                 "fitted": [p.key for p in fitted],
                 "uncertainty": {p.key: _sig(p.std) for p in fitted}})
     data["calibration"] = cal
+    path = result.case.transfer_path
+    if path is not None:
+        data["transfer_path"] = {
+            "frequency_hz": [_sig(f, 6) for f in path.frequency_hz],
+            "frequency_hz_std": [_sig(f) for f in path.frequency_hz_std],
+            "damping_ratio": [_sig(z, 6) for z in path.damping_ratio],
+            "damping_ratio_std": [_sig(z) for z in path.damping_ratio_std],
+            "gain": [_sig(g, 6) for g in path.gain],
+            "gain_std": [_sig(g) for g in path.gain_std],
+            "direct_gain": path.direct_gain, "method": path.method,
+            "records": list(path.records)}
+    else:
+        data.pop("transfer_path", None)  # a new calibration replaces an old path
     lines = [f"Calibrated by spallkit {version} on {result.created_utc} from {source_name}",
              f"with the records: {', '.join(result.records)}.",
              result.message[0].upper() + result.message[1:] + ".",
@@ -53,9 +66,9 @@ def calibrated_case_text(source: dict[str, Any], result: CalibrationResult, *,
     return text
 
 
-def _sig(x: float) -> float:
-    """Four significant digits: an uncertainty is not known better."""
-    return float(f"{x:.4g}") if math.isfinite(x) else x
+def _sig(x: float, digits: int = 4) -> float:
+    """``digits`` significant digits (four: an uncertainty is not known better)."""
+    return float(f"{x:.{digits}g}") if math.isfinite(x) else x
 
 
 def _wrap(line: str, width: int = 96) -> str:

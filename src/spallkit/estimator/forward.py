@@ -98,16 +98,27 @@ class ForwardModel:
         record has (``present``), for the healthy/faulty decision."""
         c, st = self.case, self.settings
         key = (c.bearing, c.assembly, c.operating, c.damping, sample_rate_hz, band, present,
-               st.settle_s, st.healthy_duration_s)
+               st.settle_s, st.healthy_duration_s, c.transfer_path)
         if key not in _HEALTHY_CACHE:
             steady = replace(c, operating=replace(c.operating, slip_percent=0.0))
             res = simulate_batch([steady], duration_s=st.settle_s + st.healthy_duration_s,
                                  sample_rate_hz=sample_rate_hz)[0]
-            a = res.sensor_acceleration[int(st.settle_s * sample_rate_hz):]
+            a = self.sensor(res.sensor_acceleration, sample_rate_hz)[
+                int(st.settle_s * sample_rate_hz):]
             filt, _ = combined_envelope([a[:, i] if present[i] else None for i in range(2)],
                                         sample_rate_hz, band)
             _HEALTHY_CACHE[key] = max(float(np.std(f)) for f in filt if f is not None)
         return _HEALTHY_CACHE[key]
+
+    def sensor(self, acceleration: np.ndarray, sample_rate_hz: float, *,
+               periodic: bool = False) -> np.ndarray:
+        """The outer ring's acceleration ``(n, 2)`` as the accelerometer sees it: through
+        the case's transfer path (:class:`~spallkit.model.transfer.TransferPath`), if it
+        has one; the same array otherwise. ``periodic``: one period of a steady state."""
+        path = self.case.transfer_path
+        if path is None:
+            return acceleration
+        return path.apply(acceleration, sample_rate_hz, periodic=periodic, axis=0)
 
     # --- what the bearing can carry -----------------------------------------------------
     def defect(self, extent_rad: float, depth_m: float) -> SquareDefect:
@@ -185,6 +196,8 @@ class ForwardModel:
                 if self._response is None:
                     self._response = RoughnessResponse(self.case, damped_balls="loaded")
                 psd = self._response.psd(np.maximum(f, 1.0))[:, ch]
+                if self.case.transfer_path is not None:  # seen through the housing
+                    psd = psd * self.case.transfer_path.power(f * scale)
                 self._background_cache[key] = (psd[:f_band.size], psd[f_band.size:])
             out[ch] = self._background_cache[key]
         return out
@@ -299,7 +312,9 @@ class Synthesizer:
             if not r.success:
                 out.append(None)
                 continue
-            one = r.sensor_acceleration[:m]
+            # the steady pass is periodic: the transfer path filters it exactly by a
+            # circular convolution, read at the rate the tiled record is analysed at
+            one = self.model.sensor(r.sensor_acceleration[:m], self.fs, periodic=True)
             out.append([one[:, i].copy() if self.present[i] else None for i in range(2)])
         return out
 

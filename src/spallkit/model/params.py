@@ -13,6 +13,7 @@ from dataclasses import dataclass, field, replace
 
 from .bearing import Bearing
 from .defect import Defect
+from .transfer import TransferPath
 
 
 def _positive(name: str, value: float, *, allow_zero: bool = False) -> None:
@@ -198,6 +199,9 @@ class Case:
     spectrum: SpectrumSettings = field(default_factory=SpectrumSettings)
     resonator: Resonator | None = None
     calibration: Calibration | None = None
+    #: outer ring to accelerometer (:mod:`spallkit.model.transfer`); the estimator's
+    #: synthesis passes every candidate through it; None: the sensor sees the outer ring
+    transfer_path: TransferPath | None = None
 
     def with_defect(self, defect: Defect | None) -> Case:
         return replace(self, defect=defect)

@@ -1,0 +1,167 @@
+"""Machines seen through a housing: the machines benchmark plus a transfer path.
+
+The machines of ``bench_calibrate.py`` (assembly off by factors of 0.5 to 2, load by up to
+20 %, 15-30 Hz, roughness, the other dashpot reading), but the accelerometer sits on a
+housing: the outer-ring acceleration of both channels reaches it through 1 to 4 lightly
+damped structural modes between 0.5 and 10 kHz (log-uniform; damping ratio 0.01 to 0.04;
+gains log-uniform 0.3 to 3) plus a direct term of 1
+(:class:`spallkit.model.transfer.TransferPath`), which the nominal case does not contain.
+
+Each defect record is estimated two ways, scored outside the degenerate zone:
+
+* **calibrated**: ``calibrate`` on the healthy baseline, then ``estimate`` with it;
+* **self-calibrated**: ``estimate`` with the nominal case and no baseline.
+
+With ``--no-transfer-path``, calibration and estimation ignore any transfer path (what
+spallkit did before the transfer path existed).
+
+Two streams, apart from the machines benchmark's: ``--tune`` (seed 2) for every decision,
+the default evaluation stream (seed 20261220) to report.
+
+Run:  python benchmarks/bench_transfer.py [--machines 8] [--records 3] [--tune]
+"""
+
+from __future__ import annotations
+
+import argparse
+import math
+import sys
+import time
+from dataclasses import replace
+from pathlib import Path
+
+sys.path.insert(0, str(Path(__file__).parent))
+import numpy as np  # noqa: E402
+
+from bench_calibrate import BASELINE_NOISE, FS, draw_machine  # noqa: E402  (pins one core)
+from spallkit import EstimatorSettings, Signal, estimate_defect, paper_case  # noqa: E402
+from spallkit.calibration.fit import calibrate  # noqa: E402
+from spallkit.errors import SpallkitError  # noqa: E402
+from spallkit.model.defect import SquareDefect  # noqa: E402
+from spallkit.model.dynamics import simulate  # noqa: E402
+from spallkit.model.params import SimulationSettings  # noqa: E402
+from spallkit.model.transfer import TransferPath  # noqa: E402
+
+
+def draw_housing(rng) -> TransferPath:
+    """1 to 4 housing modes, 0.5-10 kHz, zeta 0.01-0.04, gains 0.3-3, direct term 1."""
+    n = int(rng.integers(1, 5))
+    f = np.sort(np.exp(rng.uniform(math.log(500.0), math.log(10000.0), n)))
+    z = rng.uniform(0.01, 0.04, n)
+    g = np.exp(rng.uniform(math.log(0.3), math.log(3.0), n))
+    return TransferPath(tuple(map(float, f)), tuple(map(float, z)), tuple(map(float, g)))
+
+
+def record(truth, housing, rng, *, seconds, snr_db, defect=None, seed=0):
+    sim = SimulationSettings(duration_s=seconds, sample_rate_hz=FS, rtol=1e-7,
+                             initial_cage_angle_rad=float(rng.uniform(0, 2 * math.pi)))
+    case = replace(truth, operating=replace(truth.operating, seed=seed),
+                   simulation=sim).with_defect(defect)
+    a = housing.apply(simulate(case).sensor_acceleration, FS, axis=0)
+    for ch in range(2):
+        a[:, ch] += rng.normal(0.0, a[:, ch].std() / 10 ** (snr_db / 20), len(a))
+    return Signal(FS, a[:, 0], a[:, 1])
+
+
+def strip(case):
+    """The case without a transfer path (``--no-transfer-path``)."""
+    return replace(case, transfer_path=None) if hasattr(case, "transfer_path") else case
+
+
+def main() -> None:
+    ap = argparse.ArgumentParser()
+    ap.add_argument("--machines", type=int, default=8)
+    ap.add_argument("--records", type=int, default=3)
+    ap.add_argument("--tune", action="store_true", help="use the tuning stream")
+    ap.add_argument("--only", type=int, nargs="*", help="run these machine indices")
+    ap.add_argument("--no-transfer-path", action="store_true",
+                    help="calibrate and estimate without a transfer path")
+    args = ap.parse_args()
+    stream = 2 if args.tune else 20261220
+    nominal = paper_case()
+    s = 360.0 / nominal.bearing.n_balls
+    modes = ("calibrated", "self-calibrated")
+    rows = {m: [] for m in modes}
+    cal_times = []
+    for i in (args.only or range(args.machines)):
+        rng = np.random.default_rng([stream, i])
+        stated, truth = draw_machine(rng, nominal)
+        housing = draw_housing(rng)
+        print(f"machine {i}: housing modes "
+              + ", ".join(f"{f:.0f} Hz (zeta {z:.3f}, gain {g:.2f})" for f, z, g in
+                          zip(housing.frequency_hz, housing.damping_ratio, housing.gain,
+                              strict=True)), flush=True)
+        baseline = record(truth, housing, rng, seconds=2.0, snr_db=20 * math.log10(
+            1 / BASELINE_NOISE), seed=int(rng.integers(1 << 30)))
+        t0 = time.process_time()
+        try:
+            kw = {"transfer_path": False} if args.no_transfer_path else {}
+            cal = calibrate([baseline], stated, names=[f"machine {i} baseline"], **kw)
+            calibrated, cal_note = cal.case, f"{cal.message}; {cal.verdict}"
+        except SpallkitError as exc:
+            calibrated, cal_note = None, f"refused: {exc}"
+        except TypeError:  # before calibrate knew the transfer path
+            cal = calibrate([baseline], stated, names=[f"machine {i} baseline"])
+            calibrated, cal_note = cal.case, f"{cal.message}; {cal.verdict}"
+        cal_times.append(time.process_time() - t0)
+        print(f"  calibration: {cal_note} ({cal_times[-1]:.1f} s)", flush=True)
+        for j in range(args.records):
+            extent = rng.uniform(5.0, 120.0)
+            depth = rng.uniform(40.0, 100.0)
+            snr = rng.uniform(10.0, 30.0)
+            d = SquareDefect(math.radians(extent), depth * 1e-6, math.radians(270.0))
+            rec = record(truth, housing, rng, seconds=1.0, snr_db=snr, defect=d,
+                         seed=int(rng.integers(1 << 30)))
+            mod = extent % s
+            degenerate = min(mod, s - mod) < 3.0
+            line = [f"  {i:2d}.{j} extent {extent:6.2f}{' (degenerate)' if degenerate else ''}"]
+            for mode in modes:
+                # a refused calibration leaves the nominal case: what a user would do next
+                case = (calibrated or stated) if mode == "calibrated" else stated
+                settings = EstimatorSettings()
+                if args.no_transfer_path:
+                    case = strip(case)
+                    if hasattr(settings, "identify_transfer_path"):
+                        settings = replace(settings, identify_transfer_path=False)
+                t1 = time.process_time()
+                try:
+                    r = estimate_defect(rec, case, settings=settings)
+                    est = r.extent_deg
+                    lo, hi = (None, None) if r.extent_interval_rad is None else (
+                        math.degrees(r.extent_interval_rad[0]),
+                        math.degrees(r.extent_interval_rad[1]))
+                    cls = r.size_class
+                    scored = [c.score for c in r.candidates if c.feasible]
+                    score = min(scored) if scored else float("nan")
+                except SpallkitError as exc:
+                    est, lo, hi, cls, score = None, None, None, str(exc)[:40], float("nan")
+                cpu = time.process_time() - t1
+                ok = est is not None and int(est // s) == int(extent // s)
+                inside = lo is not None and lo <= extent <= hi
+                err = abs(est - extent) if est is not None else float("inf")
+                rows[mode].append((ok, err, inside, degenerate, cpu, score))
+                line.append(f"{mode[:5]} {'-' if est is None else f'{est:6.2f}'}"
+                            f"{'' if ok else '!'} [{'' if lo is None else f'{lo:.1f}'},"
+                            f"{'' if hi is None else f'{hi:.1f}'}] {cls} S={score:.2f} "
+                            f"{cpu:.1f}s")
+            print(" | ".join(line), flush=True)
+    print(f"\ntransfer-path benchmark ({'tuning' if args.tune else 'evaluation'} stream, "
+          f"{len(cal_times)} machines, {args.records} records each"
+          f"{', transfer path ignored' if args.no_transfer_path else ''})")
+    print(f"  calibrate time: median {np.median(cal_times):.1f} s, max "
+          f"{max(cal_times):.1f} s CPU (target <= 30 s)")
+    for mode, r in rows.items():
+        a = np.array(r, dtype=float)
+        valid = a[:, 3] == 0
+        acc = a[valid, 0].mean()
+        errs = a[valid & (a[:, 0] == 1), 1]
+        print(f"  {mode}: correct branch {acc * 100:.1f} % ({int(a[valid, 0].sum())} of "
+              f"{int(valid.sum())}), |error| median "
+              f"{np.median(errs) if errs.size else float('nan'):.2f} deg, "
+              f"p95 {np.percentile(errs, 95) if errs.size else float('nan'):.2f} deg, "
+              f"90 % intervals containing the truth {a[valid, 2].mean() * 100:.1f} %, "
+              f"estimate CPU median {np.median(a[:, 4]):.2f} s")
+
+
+if __name__ == "__main__":
+    main()

@@ -1,0 +1,343 @@
+"""The transfer path from the outer ring to the accelerometer, identified from the machine's
+own healthy records, jointly with the assembly.
+
+A healthy record's spectrum is the model's outer-ring spectrum under roughness seen through
+the housing (:class:`~spallkit.model.transfer.TransferPath`), plus the sensor's floor:
+
+    S_meas(f) = a |T(f)|^2 S_model(f; s) + b,
+
+with ``S_model`` the linearised assembly's response to roughness
+(:func:`spallkit.model.response.roughness_response_psd`), ``s`` the assembly's log scale
+factors (:mod:`spallkit.calibration.parameters`), and ``a, b >= 0`` free per channel
+(non-negative least squares). The housing modes (frequency, damping ratio, gain) and ``s``
+are fitted together by maximum a posteriori least squares on the log Welch spectra over
+the whole band (``scipy.optimize.least_squares``; the same statistics as
+:mod:`spallkit.calibration.fit`): an output-only, frequency-domain estimate of the poles of
+the structure (R. Pintelon and J. Schoukens, *System Identification: A Frequency Domain
+Approach*, 2nd ed., Wiley-IEEE, 2012, ch. 7; A. Brandt, *Noise and Vibration Analysis*,
+Wiley, 2011, Sec. 16.5 on the modal parameters of a spectrum's peaks).
+
+Modes are added one at a time (forward selection), each started at the strongest peak
+the current fit leaves unexplained, and kept only if it lowers the weighted squared
+residual by ``min_improvement`` times the fit's reduced chi-square (a likelihood-ratio
+test with the model error of the Birge ratio) and is lightly damped (a structure's mode,
+not the heavily damped bearing modes it could mimic). The housing's modes are shared by
+both channels, which is what tells them apart from the assembly's (``x`` modes in ``ax``,
+``y`` in ``ay``); a single channel leaves the two confounded, which the verdict says.
+Uncertainties come from the Gauss-Newton covariance, inflated by the Birge ratio.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Sequence
+from dataclasses import dataclass
+
+import numpy as np
+from scipy.ndimage import uniform_filter1d
+from scipy.optimize import least_squares, nnls
+
+from ..estimator.recording import Signal
+from ..model.params import Case
+from ..model.response import RoughnessResponse
+from ..model.transfer import TransferPath
+from ..signal import welch_spectrum
+from .parameters import FitPlan, apply_factors
+
+#: The fit's band: this fraction of the nominal model's lowest bearing mode ...
+BAND_LOW_FACTOR = 0.15
+#: ... to this multiple of its highest, below this fraction of the sample rate.
+BAND_HIGH_FACTOR = 4.0
+BAND_NYQUIST_FRACTION = 0.45
+#: Welch resolution of the spectra, Hz: lightly damped housing modes are narrow (a 1 %
+#: mode at 1 kHz is 20 Hz wide), coarser where the record is too short for 16 averages.
+RESOLUTION_HZ = 8.0
+MIN_AVERAGES = 16
+#: At most this many housing modes.
+MAX_MODES = 6
+#: A mode is kept when it lowers the weighted squared residual by this many reduced
+#: chi-squares (25: ~5 sigma for one parameter, as for a visible mode in identify) ...
+MIN_IMPROVEMENT = 25.0
+#: ... and its damping ratio is below this (lightly damped: a structure, not a bearing
+#: mode, whose contact and support damping give ~0.03-0.15).
+MAX_DAMPING_RATIO = 0.05
+#: Bounds of a mode's damping ratio and gain in the fit.
+ZETA_BOUNDS = (0.002, 0.2)
+GAIN_BOUNDS = (0.01, 100.0)
+#: A new mode is started at the largest excess of the log spectrum over the fit, smoothed
+#: over this many bins, if it exceeds this (a factor 1.65); at most this many tries.
+SMOOTH_BINS = 5
+MIN_EXCESS = 0.5
+MAX_TRIES = 8
+#: A fit left above this reduced chi-square is tried again from the prior's assembly.
+RETRY_REDUCED_CHI2 = 10.0
+#: Most evaluations of the assembly-only fit and of the final joint fit.
+MAX_ASSEMBLY_NFEV = 100
+MAX_JOINT_NFEV = 40
+#: Cage angles of the frozen spectra (the response module's 12 at half the cost: the fit
+#: evaluates the assembly a few hundred times).
+CAGE_STEPS = 6
+#: Dashpots on the loaded balls, as :mod:`spallkit.calibration.fit` linearises them.
+DAMPED_BALLS = "loaded"
+
+
+@dataclass(frozen=True)
+class TransferFit:
+    """A joint fit of the assembly and the housing: what :func:`fit_transfer_path` found."""
+
+    path: TransferPath | None  # None: no housing mode is supported by the records
+    log_factors: np.ndarray  # the assembly's fitted log scale factors, (n_free,)
+    log_factors_std: np.ndarray  # their posterior standard deviations
+    jac_data: np.ndarray  # data rows of the Jacobian in the log factors (for the verdict)
+    chi2: float
+    n_data: int
+    chi2_without: float  # the same fit without any housing mode
+    note: str  # why the path was or was not used, in words
+    #: per channel: (channel name, frequency_hz, measured, fitted model), for the plot
+    spectra: tuple = ()
+
+
+def record_spectra(records: Sequence[Signal], band_hz: tuple[float, float]) -> list:
+    """``[(record index, channel, frequency_hz, psd, averages)]`` of every present channel,
+    Welch spectra in ``band_hz``."""
+    out = []
+    for r, rec in enumerate(records):
+        fs = rec.sample_rate_hz
+        for ch, x in enumerate(rec.channels):
+            if x is None:
+                continue
+            x = np.asarray(x, dtype=float)
+            res = max(RESOLUTION_HZ, fs * (MIN_AVERAGES + 1) / (2 * x.size) * 1.001)
+            sp = welch_spectrum(x - x.mean(), sample_rate_hz=fs, resolution_hz=res,
+                                detrend=False)
+            nperseg = max(8, int(round(fs / res)))
+            averages = max(1, 2 * x.size // nperseg - 1)
+            hi = min(band_hz[1], BAND_NYQUIST_FRACTION * fs)
+            keep = (sp.frequency_hz >= band_hz[0]) & (sp.frequency_hz <= hi) & (sp.psd > 0)
+            if keep.sum() >= 16:
+                out.append((r, ch, sp.frequency_hz[keep], sp.psd[keep], averages))
+    return out
+
+
+def _path(x_modes: np.ndarray) -> TransferPath:
+    m = np.exp(x_modes.reshape(-1, 3))
+    order = np.argsort(m[:, 0])
+    m = m[order]
+    return TransferPath(tuple(map(float, m[:, 0])), tuple(map(float, m[:, 1])),
+                        tuple(map(float, m[:, 2])))
+
+
+def fit_transfer_path(records: Sequence[Signal], case: Case, plan: FitPlan,
+                      defects: Sequence, band_hz: tuple[float, float],
+                      names: Sequence[str]) -> TransferFit:
+    """Fit the assembly's free log factors and up to ``MAX_MODES`` housing modes to the
+    records' spectra (see the module docstring).
+
+    Parameters
+    ----------
+    records : sequence of Signal
+    case : Case
+        The nominal machine (without a defect).
+    plan : FitPlan
+        Which assembly parameters are free, with their priors.
+    defects : sequence of Defect or None
+        The defect each record shows (None: healthy).
+    band_hz : (low, high)
+        The fit's band, Hz.
+    names : sequence of str
+        The records' names, for the path's provenance.
+
+    Returns
+    -------
+    TransferFit
+    """
+    spectra = record_spectra(records, band_hz)
+    mu = np.array([p.mean for p, f in zip(plan.priors, plan.free, strict=True) if f])
+    sig = np.array([p.sigma for p, f in zip(plan.priors, plan.free, strict=True) if f])
+    n_s = mu.size
+    n_data = int(sum(f.size for _, _, f, _, _ in spectra))
+    if not spectra:
+        return TransferFit(None, mu, sig, np.zeros((0, n_s)), math.nan, 0, math.nan,
+                           "no record holds enough spectrum to identify a transfer path")
+    logs = [np.log(p) for _, _, _, p, _ in spectra]
+    weights = [math.sqrt(n) for *_, n in spectra]
+    used = sorted({r for r, *_ in spectra})
+    cache: dict = {}
+
+    def assembly_psd(s_vec) -> list:
+        """The model's outer-ring spectra of each (record, channel), cached: the housing's
+        parameters change far more often in a fit than the assembly's."""
+        key = tuple(np.round(s_vec, 12))
+        if key not in cache:
+            if len(cache) > 64:
+                cache.clear()
+            c = apply_factors(case, plan, s_vec)
+            psd = {}
+            for r in used:
+                resp = RoughnessResponse(c.with_defect(defects[r]), cage_steps=CAGE_STEPS,
+                                         damped_balls=DAMPED_BALLS)
+                f_r = np.unique(np.concatenate([f for q, _, f, _, _ in spectra if q == r]))
+                psd[r] = (f_r, resp.psd(f_r))
+            cache[key] = [psd[r][1][np.searchsorted(psd[r][0], f), ch]
+                          for r, ch, f, _, _ in spectra]
+        return cache[key]
+
+    def models(x):
+        path = _path(x[n_s:]) if x.size > n_s else None
+        out = []
+        for (_, _, f, p, _), s in zip(spectra, assembly_psd(x[:n_s]), strict=True):
+            if path is not None:
+                s = s * path.power(f)
+            w = 1.0 / p
+            design = np.column_stack([s * w, w])
+            coef, _ = nnls(design, np.ones_like(p))
+            out.append(np.maximum(design @ coef / w, 1e-300))
+        return out
+
+    def data_residual(x):
+        return np.concatenate([(lp - np.log(m)) * w for lp, m, w
+                               in zip(logs, models(x), weights, strict=True)])
+
+    def residual(x, fixed=None):
+        full = x if fixed is None else np.concatenate([fixed, x])
+        return np.concatenate([data_residual(full), (full[:n_s] - mu) / sig])
+
+    def jacobian(x, fixed=None):
+        """Forward differences (steps of 1e-4 in the logs)."""
+        r0 = residual(x, fixed)
+        out = np.empty((r0.size, x.size))
+        for k in range(x.size):
+            xk = x.copy()
+            xk[k] += 1e-4
+            out[:, k] = (residual(xk, fixed) - r0) / 1e-4
+        return out
+
+    def solve(x0, lower, upper, *, fixed=None, max_nfev=None):
+        n_modes = (x0.size - (0 if fixed is not None else n_s)) // 3
+        scale = np.tile([0.01, 0.5, 0.5], n_modes)
+        if fixed is None:
+            scale = np.concatenate([sig, scale])
+        return least_squares(residual, np.clip(x0, lower, upper), jac=jacobian,
+                             bounds=(lower, upper), x_scale=scale, args=(fixed,),
+                             max_nfev=max_nfev)
+
+    lo_s, hi_s = mu - 4 * sig, mu + 4 * sig
+    sol = solve(mu.copy(), lo_s, hi_s, max_nfev=MAX_ASSEMBLY_NFEV) if n_s else None
+    x = sol.x if sol is not None else mu.copy()
+    chi2 = float(np.sum(data_residual(x) ** 2))
+    chi2_without = chi2
+    def greedy(x):
+        """Housing modes added one at a time from the assembly ``x`` (see the module
+        docstring): ``(x, chi2, note)``."""
+        chi2 = float(np.sum(data_residual(x) ** 2))
+        kept: list[float] = []
+        excluded: list[float] = []
+        note = ""
+        for _ in range(MAX_TRIES):
+            if len(kept) >= MAX_MODES:
+                break
+            f0, z0, g0 = _next_peak(spectra, logs, models(x), kept + excluded)
+            if f0 is None:
+                break
+            lo_m = [math.log(f0 / 1.1), math.log(ZETA_BOUNDS[0]), math.log(GAIN_BOUNDS[0])]
+            hi_m = [math.log(f0 * 1.1), math.log(ZETA_BOUNDS[1]), math.log(GAIN_BOUNDS[1])]
+            prev_modes = x[n_s:]
+            lower = np.concatenate([_mode_bounds(prev_modes, 0), lo_m])
+            upper = np.concatenate([_mode_bounds(prev_modes, 1), hi_m])
+            # the housing's modes with the assembly held (cheap), then decide
+            trial = solve(np.concatenate([prev_modes, [math.log(f0), math.log(z0),
+                                                       math.log(g0)]]),
+                          lower, upper, fixed=x[:n_s])
+            x_new = np.concatenate([x[:n_s], trial.x])
+            chi2_new = float(np.sum(data_residual(x_new) ** 2))
+            red = max(1.0, chi2_new / max(1, n_data - x_new.size))
+            zeta = math.exp(x_new[-2])
+            if (chi2 - chi2_new) / red < MIN_IMPROVEMENT:
+                note = (f"a mode near {f0:.0f} Hz would not explain the records "
+                        "significantly better")
+                excluded.append(f0)
+                continue
+            if zeta > MAX_DAMPING_RATIO:
+                note = (f"the peak at {math.exp(x_new[-3]):.0f} Hz is damped like a bearing "
+                        f"mode (zeta {zeta:.3f}), not a housing mode")
+                excluded.append(f0)
+                continue
+            kept.append(math.exp(x_new[-3]))
+            x = x_new
+            if n_s:  # then the assembly and the housing together
+                lower = np.concatenate([lo_s, _mode_bounds(x[n_s:], 0)])
+                upper = np.concatenate([hi_s, _mode_bounds(x[n_s:], 1)])
+                x = solve(x, lower, upper, max_nfev=MAX_JOINT_NFEV).x
+            chi2 = float(np.sum(data_residual(x) ** 2))
+        return x, chi2, note
+
+    x, chi2, note = greedy(x)
+    if chi2 / max(1, n_data - x.size) > RETRY_REDUCED_CHI2 and n_s:
+        # the assembly alone may have taken the housing's peaks for its modes: start
+        # again from the prior, the housing first; keep the better (BIC)
+        x2, chi2_2, note2 = greedy(mu.copy())
+        if chi2_2 + math.log(n_data) * x2.size < chi2 + math.log(n_data) * x.size:
+            x, chi2, note = x2, chi2_2, note2
+    # the posterior covariance (Gauss-Newton, Birge-inflated), for the path and the assembly
+    jac = jacobian(x)
+    j_data = jac[:n_data]
+    birge = max(1.0, chi2 / max(1, n_data - x.size))
+    prior = np.zeros(x.size)
+    prior[:n_s] = 1.0 / sig ** 2
+    cov = np.linalg.pinv(j_data.T @ j_data / birge + np.diag(prior))
+    std = np.sqrt(np.maximum(np.diag(cov), 0.0))
+    final = models(x)
+    shown = tuple((("ax", "ay")[ch], f, p, m) for (_, ch, f, p, _), m
+                  in zip(spectra, final, strict=True))
+    if x.size == n_s:
+        return TransferFit(None, x[:n_s], std[:n_s], j_data[:, :n_s], chi2, n_data,
+                           chi2_without, note or "no housing mode stands out of the model's "
+                           "spectrum", shown)
+    path = _path(x[n_s:])
+    m_std = std[n_s:].reshape(-1, 3)[np.argsort(np.exp(x[n_s:].reshape(-1, 3)[:, 0]))]
+    path = TransferPath(
+        path.frequency_hz, path.damping_ratio, path.gain, 1.0,
+        tuple(float(f * s) for f, s in zip(path.frequency_hz, m_std[:, 0], strict=True)),
+        tuple(float(z * s) for z, s in zip(path.damping_ratio, m_std[:, 1], strict=True)),
+        tuple(float(g * s) for g, s in zip(path.gain, m_std[:, 2], strict=True)),
+        method=("joint MAP fit of the housing modes and the assembly to the log Welch "
+                "spectra of healthy records (spallkit.calibration.transfer)"),
+        records=tuple(names[r] for r in used))
+    return TransferFit(path, x[:n_s], std[:n_s], j_data[:, :n_s], chi2, n_data,
+                       chi2_without, note, shown)
+
+
+def _mode_bounds(modes: np.ndarray, which: int) -> np.ndarray:
+    """Bounds of already-kept modes: their frequency within 10 %, the rest as for a new
+    one."""
+    out = []
+    for f_log, _, _ in modes.reshape(-1, 3):
+        if which == 0:
+            out += [f_log - math.log(1.1), math.log(ZETA_BOUNDS[0]), math.log(GAIN_BOUNDS[0])]
+        else:
+            out += [f_log + math.log(1.1), math.log(ZETA_BOUNDS[1]), math.log(GAIN_BOUNDS[1])]
+    return np.array(out)
+
+
+def _next_peak(spectra, logs, models, excluded):
+    """Where the current fit leaves the strongest excess, averaged over the channels (a
+    housing mode shows in all): ``(frequency_hz, damping ratio, gain)`` to start a mode
+    at, or Nones. Frequencies within 5 % of ``excluded`` are skipped."""
+    f_grid = np.geomspace(max(min(f[0] for _, _, f, _, _ in spectra), 1.0),
+                          max(f[-1] for _, _, f, _, _ in spectra), 4000)
+    excess = np.zeros(f_grid.size)
+    count = np.zeros(f_grid.size)
+    for (_, _, f, _, _), lp, m in zip(spectra, logs, models, strict=True):
+        r = uniform_filter1d(lp - np.log(m), SMOOTH_BINS, mode="nearest")
+        inside = (f_grid >= f[0]) & (f_grid <= f[-1])
+        excess[inside] += np.interp(f_grid[inside], f, r)
+        count[inside] += 1
+    excess = np.where(count > 0, excess / np.maximum(count, 1), -np.inf)
+    for f_k in excluded:
+        excess[np.abs(np.log(f_grid / f_k)) < 0.05] = -np.inf
+    i = int(np.argmax(excess))
+    if not np.isfinite(excess[i]) or excess[i] <= MIN_EXCESS:
+        return None, None, None
+    z0 = 0.02
+    g0 = float(np.clip(2 * z0 * math.sqrt(max(math.expm1(excess[i]), 1e-6)), *GAIN_BOUNDS))
+    return float(f_grid[i]), z0, g0
