@@ -22,6 +22,7 @@ from .console import Table, _state, err, out, run
 from .console import emit as _emit
 from .console import print_calibration as _print_calibration
 from .console import print_case as _print_case
+from .console import print_combined as _print_combined
 from .console import print_estimate as _print_estimate
 from .console import print_fleet as _print_fleet
 from .console import print_modes as _print_modes
@@ -214,8 +215,9 @@ def simulate(
 
 @app.command()
 def estimate(
-    signal_file: Annotated[Path, typer.Argument(help="Recording: .csv (t,ax,ay), .wav, .mat, "
-                                                ".npy, .npz or .nc.", show_default=False)],
+    signal_files: Annotated[list[Path], typer.Argument(
+        help="Recording(s): .csv (t,ax,ay), .wav, .mat, .npy, .npz or .nc; several with "
+        "--same-defect.", show_default=False, metavar="SIGNAL...")],
     case_file: Annotated[Path, typer.Option("--case", help="Case file without [defect]: "
                                             "bearing, assembly, damping, operating point.",
                                             show_default=False)],
@@ -238,11 +240,20 @@ def estimate(
     = False,
     baseline: Annotated[list[Path] | None, typer.Option(
         "--baseline", help="Healthy record(s) of the same machine: calibrate the assembly "
-        "on them first (read like SIGNAL; repeat for several).", show_default=False)]
+        "on them first (read like SIGNAL; several after one flag, before the next "
+        "option).", show_default=False, metavar="HEALTHY...")]
     = None,
+    same_defect: Annotated[bool, typer.Option(
+        "--same-defect", help="The records show one defect: combine their likelihoods "
+        "into one answer (tempered for the model's common error).")] = False,
 ) -> None:
     """Estimate the size of an outer-race defect from a housing vibration record."""
+    from .errors import SignalError
     from .estimator.recording import read_signal
+
+    if len(signal_files) > 1 and not same_defect:
+        raise SignalError(f"{len(signal_files)} records given: add --same-defect to combine "
+                          "records of one defect, or give one record")
 
     if plot_file is not None:
         from .files import check_output_file
@@ -251,8 +262,8 @@ def estimate(
                           suffixes=(".png", ".svg", ".pdf"))
     _, validated = _read_case(case_file)
     case = validated.to_case()
-    signal = read_signal(signal_file, sample_rate_hz=sample_rate, channel=channel,
-                         calibration=calibration)
+    signals = [read_signal(f, sample_rate_hz=sample_rate, channel=channel,
+                           calibration=calibration) for f in signal_files]
     if baseline:
         cal = _calibrate_on(baseline, validated, sample_rate=sample_rate,
                             channel=channel, calibration=calibration)
@@ -263,14 +274,26 @@ def estimate(
 
     center = None if center_deg is None else math.radians(center_deg)
     depth = None if depth_um is None else depth_um * 1e-6
-    result = estimate_defect(signal, case, center_rad=center, depth_m=depth)
+    results = [estimate_defect(sig, case, center_rad=center, depth_m=depth)
+               for sig in signals]
+    result, signal = results[0], signals[0]
     if plot_file is not None and result.extent_deg is not None:
         from .estimator.plot import estimate_plot
         from .files import atomic_write
 
-        fig = estimate_plot(result, signal)
+        fig = estimate_plot(result, signal, case=case)
         with atomic_write(plot_file) as tmp:
             fig.savefig(tmp, format=plot_file.suffix.lstrip(".").lower(), dpi=110)
+    if same_defect:
+        from .estimator.combine import combine_estimates
+
+        combined = combine_estimates(results, spacing_rad=case.bearing.ball_spacing_rad,
+                                     names=[str(f) for f in signal_files])
+        if as_json:
+            _emit(json.dumps(combined.to_dict(), indent=2, default=float) + "\n")
+            return
+        _print_combined(combined)
+        return
     if as_json:
         _emit(json.dumps(result.to_dict(), indent=2, default=float) + "\n")
         return
@@ -565,6 +588,35 @@ def _provenance(case_file: Path) -> dict:
             "case_toml": read_case_text(case_file), "case_file": str(case_file)}
 
 
+def spread_option_values(argv: list[str], command: str = "estimate",
+                         option: str = "--baseline") -> list[str]:
+    """``--baseline A B`` as ``--baseline A --baseline B``: the values after ``option`` of
+    ``command`` up to the next option (click gives an option one value per flag).
+
+    Examples
+    --------
+    >>> spread_option_values(["estimate", "r.csv", "--baseline", "a", "b", "--case", "m"])
+    ['estimate', 'r.csv', '--baseline', 'a', '--baseline', 'b', '--case', 'm']
+    """
+    if command not in argv:
+        return list(argv)
+    out, i, after = [], 0, argv.index(command)
+    while i < len(argv):
+        out.append(argv[i])
+        if i > after and argv[i] == option:
+            j = i + 1
+            while j < len(argv) and not argv[j].startswith("-"):
+                if j > i + 1:
+                    out.append(option)
+                out.append(argv[j])
+                j += 1
+            i = j
+            continue
+        i += 1
+    return out
+
+
 def main() -> None:
     """Console entry point with spallkit's error policy (:func:`spallkit.console.run`)."""
+    sys.argv[1:] = spread_option_values(sys.argv[1:])
     run(app)

@@ -319,6 +319,22 @@ def print_estimate(result) -> None:
     wide().print(table)
 
 
+def print_combined(combined) -> None:
+    """The text answer of ``spallkit estimate ... --same-defect``: the combined answer,
+    then each record's own."""
+    out.print(f"[bold]one defect, {len(combined.used)} records:[/bold] {combined.answer}",
+              highlight=False)
+    table = Table("record", "used", "size class", "extent deg", "90 % interval deg",
+                  title="each record alone")
+    for i, (name, r) in enumerate(zip(combined.names, combined.records, strict=True)):
+        iv = r.extent_interval_rad
+        table.add_row(name, "yes" if i in combined.used else "no", r.size_class or "no fault",
+                      "-" if r.extent_deg is None else f"{r.extent_deg:.2f}",
+                      "-" if iv is None else
+                      f"{math.degrees(iv[0]):.1f} to {math.degrees(iv[1]):.1f}")
+    wide().print(table)
+
+
 def print_calibration(result, out_file) -> None:
     """The text answer of ``spallkit calibrate``: parameters, modes, verdict."""
     out.print(result.message + f"; wrote {out_file}", highlight=False, markup=False)

@@ -262,12 +262,17 @@ def fit_transfer_path(records: Sequence[Signal], case: Case, plan: FitPlan,
                         f"mode (zeta {zeta:.3f}), not a housing mode")
                 excluded.append(f0)
                 continue
+            if n_s:  # then the assembly and the housing together
+                lower = np.concatenate([lo_s, _mode_bounds(x_new[n_s:], 0)])
+                upper = np.concatenate([hi_s, _mode_bounds(x_new[n_s:], 1)])
+                x_new = solve(x_new, lower, upper, max_nfev=MAX_JOINT_NFEV).x
+            if np.exp(x_new[n_s + 1::3]).max() > MAX_DAMPING_RATIO:
+                note = (f"the peak at {f0:.0f} Hz is damped like a bearing mode once the "
+                        "assembly is fitted with it, not like a housing mode")
+                excluded.append(f0)
+                continue
             kept.append(math.exp(x_new[-3]))
             x = x_new
-            if n_s:  # then the assembly and the housing together
-                lower = np.concatenate([lo_s, _mode_bounds(x[n_s:], 0)])
-                upper = np.concatenate([hi_s, _mode_bounds(x[n_s:], 1)])
-                x = solve(x, lower, upper, max_nfev=MAX_JOINT_NFEV).x
             chi2 = float(np.sum(data_residual(x) ** 2))
         return x, chi2, note
 

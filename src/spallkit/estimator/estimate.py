@@ -94,6 +94,9 @@ class EstimateResult:
     assembly: str = ""  # which assembly was used, and whether it was calibrated
     calibrated: bool = False
     mm_per_rad: float = float("nan")  # arc length of a radian on the outer raceway, mm
+    #: spread of the extent around each candidate in the interval's mixture, rad (for
+    #: combining records: :mod:`spallkit.estimator.combine`)
+    extent_std_rad: float | None = None
 
     @property
     def extent_deg(self) -> float | None:
@@ -309,4 +312,4 @@ def _stage_two(model: ForwardModel, s1: Stage1Result, depth_m: float | None,
         branch_probabilities=verdict.branch_probabilities, size_class=verdict.size_class,
         bound_rad=verdict.bound_rad, answer=verdict.words, assembly=assembly,
         calibrated=cal is not None and cal.calibrated,
-        mm_per_rad=model.arc_length_m(1.0) * 1e3)
+        mm_per_rad=model.arc_length_m(1.0) * 1e3, extent_std_rad=verdict.std_rad)

@@ -79,6 +79,8 @@ class Verdict:
     size_class: str
     bound_rad: tuple[float, float] | None  # the bound of a bound-only answer
     words: str  # the answer in words, for the text line and the figure headline
+    #: standard deviation of the extent around each candidate (the mixture's), rad
+    std_rad: float = float("nan")
 
 
 def judge(extents_rad: np.ndarray, probabilities: np.ndarray, *, spacing_rad: float,
@@ -149,4 +151,4 @@ def judge(extents_rad: np.ndarray, probabilities: np.ndarray, *, spacing_rad: fl
                  f"ball spacing ({deg(s):.0f} deg; branches {alternatives}); 90 % interval "
                  f"{deg(lo):.1f} to {deg(hi):.1f} deg ({mm(lo):.2f} to {mm(hi):.2f} mm), "
                  f"most likely {deg(best_extent_rad):.1f} deg")
-    return Verdict((lo, hi), branches, size_class, bound, words)
+    return Verdict((lo, hi), branches, size_class, bound, words, std)

@@ -1,0 +1,189 @@
+"""Records of one defect, together: one answer from several single-record estimates.
+
+Each record's estimate (:func:`~spallkit.estimator.estimate.estimate_defect`) is a
+posterior over its candidates, each standing for a normal distribution of the extent
+around it (:mod:`~spallkit.estimator.verdict`): a likelihood of the extent ``L_i(e)``
+under a flat prior. Records of the same defect multiply their likelihoods, but only if
+their errors are independent and as stated; the model's own error is common to them all,
+so ten records must not claim ten times the certainty. The product is therefore tempered
+(a power posterior, ``prod_i L_i(e)^(1/kappa)``) by the Birge ratio of the records' point
+answers, the reduced chi-square of their scatter about the weighted mean given their
+stated spreads (R. T. Birge, Phys. Rev. 40, 1932, 207; the same inflation of a fit's
+covariance as :mod:`spallkit.calibration.fit`): ``kappa = max(1, chi2 / (N - 1))``. Where
+the records agree within what each states, the product stands; where they scatter more,
+every record's certainty is divided by that much (for normal likelihoods, each variance is
+multiplied by ``kappa``), the branches' probabilities included.
+
+Records that answer "not sized" (no candidate reproduces them) carry no size and are left
+out, as are records without a detected fault; the answer says so.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Sequence
+from dataclasses import dataclass, field
+
+import numpy as np
+from scipy.special import logsumexp
+
+from .estimate import EstimateResult
+from .settings import DEFAULT_SETTINGS, EstimatorSettings
+from .verdict import BRANCH_UNCERTAIN, NOT_SIZED, SIZED
+
+#: Resolution of the common extent grid, rad (0.02 deg).
+GRID_STEP_RAD = math.radians(0.02)
+#: Of a 90 % interval: half-width / z.
+_Z90 = 1.6448536269514722
+
+
+@dataclass(frozen=True)
+class CombinedEstimate:
+    """One answer for records of one defect (:func:`combine_estimates`), SI units."""
+
+    success: bool
+    answer: str
+    size_class: str
+    extent_rad: float | None
+    extent_interval_rad: tuple[float, float] | None
+    branch_probabilities: dict
+    tempering: float  # kappa, the Birge ratio of the records' answers (>= 1)
+    used: tuple[int, ...]  # indices of the records combined
+    records: tuple[EstimateResult, ...] = field(repr=False, default=())
+    names: tuple[str, ...] = ()
+    mm_per_rad: float = float("nan")
+    method: str = ("likelihoods of the records multiplied, tempered by the Birge ratio of "
+                   "their answers (spallkit.estimator.combine)")
+
+    @property
+    def extent_deg(self) -> float | None:
+        return None if self.extent_rad is None else math.degrees(self.extent_rad)
+
+    @property
+    def extent_mm(self) -> float | None:
+        return None if self.extent_rad is None else self.extent_rad * self.mm_per_rad
+
+    def to_dict(self) -> dict:
+        iv = self.extent_interval_rad
+        return {
+            "success": self.success, "answer": self.answer, "size_class": self.size_class,
+            "extent_deg": self.extent_deg, "extent_mm": self.extent_mm,
+            "extent_interval_deg": None if iv is None else [math.degrees(v) for v in iv],
+            "extent_interval_mm": None if iv is None else [v * self.mm_per_rad for v in iv],
+            "branch_probabilities": {str(k): v for k, v in self.branch_probabilities.items()},
+            "tempering": self.tempering, "method": self.method,
+            "records": [{"name": n, "used": i in self.used, **r.to_dict()}
+                        for i, (n, r) in enumerate(zip(self.names, self.records,
+                                                       strict=True))],
+        }
+
+
+def _log_likelihood(res: EstimateResult, grid: np.ndarray) -> np.ndarray:
+    """``log L_i`` of one record on ``grid`` (rad): its candidates' normal mixture."""
+    c = [x for x in res.candidates if x.feasible and x.probability > 0]
+    e = np.array([x.extent_rad for x in c])
+    p = np.array([x.probability for x in c])
+    p = p / p.sum()
+    std = res.extent_std_rad
+    z = (grid[None, :] - e[:, None]) / std
+    return logsumexp(-0.5 * z ** 2 + np.log(p)[:, None], axis=0) - math.log(
+        std * math.sqrt(2 * math.pi))
+
+
+def combine_estimates(results: Sequence[EstimateResult], *, spacing_rad: float,
+                      names: Sequence[str] | None = None,
+                      settings: EstimatorSettings = DEFAULT_SETTINGS) -> CombinedEstimate:
+    """One answer for records of one defect (see the module docstring).
+
+    Parameters
+    ----------
+    results : sequence of EstimateResult
+        The single-record estimates, each unchanged.
+    spacing_rad : float
+        The bearing's ball spacing (the branches are ``floor(extent / spacing)``).
+    names : sequence of str, optional
+        The records' names.
+
+    Returns
+    -------
+    CombinedEstimate
+
+    Examples
+    --------
+    >>> from spallkit.estimator.search import Candidate
+    >>> def one(deg):  # a record sure of its branch, 0.5 deg spread
+    ...     c = Candidate(math.radians(deg), 0, "direct", score=0.1, probability=1.0)
+    ...     return EstimateResult(True, "", {"detected": True}, extent_rad=c.extent_rad,
+    ...                           candidates=(c,), size_class="sized", mm_per_rad=30.0,
+    ...                           extent_std_rad=math.radians(0.5))
+    >>> both = combine_estimates([one(20.0), one(20.4)], spacing_rad=math.radians(40))
+    >>> round(both.extent_deg, 1), both.size_class, round(both.tempering, 2)
+    (20.2, 'sized', 1.0)
+    """
+    names = tuple(names) if names is not None else tuple(f"record {i + 1}"
+                                                         for i in range(len(results)))
+    mm = next((r.mm_per_rad for r in results if math.isfinite(r.mm_per_rad)), math.nan)
+    used = tuple(i for i, r in enumerate(results)
+                 if r.extent_rad is not None and r.size_class != NOT_SIZED
+                 and r.extent_std_rad is not None and any(c.feasible for c in r.candidates))
+    left = [names[i] for i in range(len(results)) if i not in used]
+    why = f"; left out (no fault, or not sized): {', '.join(left)}" if left else ""
+    if not used:
+        return CombinedEstimate(True, "no record gives a size to combine" + why, NOT_SIZED,
+                                None, None, {}, 1.0, (), tuple(results), names, mm)
+    top = max(max(c.extent_rad for c in results[i].candidates if c.feasible) for i in used)
+    grid = np.arange(0.0, top + 6 * max(results[i].extent_std_rad for i in used),
+                     GRID_STEP_RAD)
+    logs = np.array([_log_likelihood(results[i], grid) for i in used])
+    # the Birge ratio of the records' answers about their weighted mean
+    best = np.array([results[i].extent_rad for i in used])
+    sd = np.array([_answer_std(results[i]) for i in used])
+    w = 1.0 / sd ** 2
+    mean = float(np.sum(w * best) / np.sum(w))
+    chi2 = float(np.sum(w * (best - mean) ** 2))
+    kappa = max(1.0, chi2 / (len(used) - 1)) if len(used) > 1 else 1.0
+    total = logs.sum(axis=0) / kappa
+    post = np.exp(total - total.max())
+    post /= post.sum()
+    cdf = np.cumsum(post)
+    tail = 0.5 * (1.0 - settings.interval_level)
+    lo = float(np.interp(tail, cdf, grid))
+    hi = float(np.interp(1.0 - tail, cdf, grid))
+    e_best = float(grid[int(np.argmax(post))])
+    k = np.floor(grid / spacing_rad).astype(int)
+    branches = {int(b): float(post[k == b].sum()) for b in np.unique(k)
+                if post[k == b].sum() > 1e-4}
+    k_best = int(e_best // spacing_rad)
+    deg = math.degrees
+
+    def mm_(x):
+        return x * mm
+
+    merged = any(results[i].size_class not in (SIZED, BRANCH_UNCERTAIN) for i in used)
+    how = (f"{len(used)} records combined"
+           + (f", their certainty divided by {kappa:.2f} (they scatter more than each "
+              "states)" if kappa > 1 else "") + why)
+    if branches.get(k_best, 0.0) >= settings.sized_probability and not merged:
+        size_class = SIZED
+        words = (f"{deg(e_best):.1f} deg ({mm_(e_best):.2f} mm), 90 % interval "
+                 f"{deg(lo):.1f} to {deg(hi):.1f} deg ({mm_(lo):.2f} to {mm_(hi):.2f} mm); "
+                 + how)
+    else:
+        size_class = BRANCH_UNCERTAIN
+        alternatives = ", ".join(f"k = {b}: {q:.2f}" for b, q in branches.items() if q > 0.02)
+        reason = ("entry and exit merge in some records" if merged
+                  else "the records together do not single out one branch")
+        words = (f"cannot size it: {reason} (branches {alternatives}); 90 % interval "
+                 f"{deg(lo):.1f} to {deg(hi):.1f} deg ({mm_(lo):.2f} to {mm_(hi):.2f} mm), "
+                 f"most likely {deg(e_best):.1f} deg; " + how)
+    return CombinedEstimate(True, words, size_class, e_best, (lo, hi), branches, kappa,
+                            used, tuple(results), names, mm)
+
+
+def _answer_std(res: EstimateResult) -> float:
+    """A record's stated spread of its answer: its 90 % interval's half-width over z, and
+    at least the within-candidate spread."""
+    if res.extent_interval_rad is None:
+        return res.extent_std_rad
+    lo, hi = res.extent_interval_rad
+    return max(0.5 * (hi - lo) / _Z90, res.extent_std_rad)
