@@ -274,14 +274,15 @@ def estimate(
 
     center = None if center_deg is None else math.radians(center_deg)
     depth = None if depth_um is None else depth_um * 1e-6
-    results = [estimate_defect(sig, case, center_rad=center, depth_m=depth)
-               for sig in signals]
+    results = [estimate_defect(sig, case, center_rad=center, depth_m=depth,
+                               keep_views=plot_file is not None and i == 0)
+               for i, sig in enumerate(signals)]
     result, signal = results[0], signals[0]
     if plot_file is not None and result.extent_deg is not None:
         from .estimator.plot import estimate_plot
         from .files import atomic_write
 
-        fig = estimate_plot(result, signal, case=case)
+        fig = estimate_plot(result, signal)
         with atomic_write(plot_file) as tmp:
             fig.savefig(tmp, format=plot_file.suffix.lstrip(".").lower(), dpi=110)
     if same_defect:

@@ -57,6 +57,10 @@ STAGE1_LOG_ZETA_SIGMA = 0.2
 #: Verdict thresholds on posterior / prior standard deviation of a log factor.
 DETERMINED = 0.5
 PARTLY = 0.9
+#: A fit whose weighted log-spectral residual is above this many times the spectral noise
+#: is poor: the model's spectrum does not have the record's shape (at the noise it is 1;
+#: the machines benchmark's calibrations are 0.9-1.2, up to ~3 with housing modes).
+POOR_FIT_RMS = 3.0
 #: Cage angles of the modal analysis in stage one.
 STAGE1_CAGE_STEPS = 12
 
@@ -318,7 +322,8 @@ def calibrate(records: Sequence[Signal], case: Case, *, fixed: Sequence[str] = (
         else:
             estimates.append(ParameterEstimate(p.key, p.table, p.unit, nom, p.get(case),
                                                0.0, False, "fixed"))
-    verdict = _verdict(estimates, j_data, sig, free)
+    verdict = _verdict(estimates, j_data, sig, free) + poor_fit_words(
+        math.sqrt(chi2 / max(1, n_data)), tp_note)
     created = _dt.datetime.now(_dt.UTC).isoformat(timespec="seconds")
     log_std = tuple((e.key, math.log1p((e.std / e.value) ** 2) ** 0.5 if e.value else 0.0)
                     for e in estimates if e.fitted)
@@ -344,6 +349,22 @@ def calibrate(records: Sequence[Signal], case: Case, *, fixed: Sequence[str] = (
         nominal_modes=nominal_modes, residual_rms=rms, verdict=verdict, records=names,
         created_utc=created,
         identifications=tuple(idents), windows=shown)
+
+
+def poor_fit_words(rms: float, tp_note: str) -> str:
+    """``"; the fit is poor: ..."`` where the residual is above ``POOR_FIT_RMS`` times the
+    spectral noise, with the likely reasons; ``""`` otherwise."""
+    if not rms > POOR_FIT_RMS:
+        return ""
+    why = ["the record has no sensor noise (a simulated record?), so the fit weighs "
+           "spectral valleys that only an exact model reproduces",
+           "the sensor sees the machine through structural resonances that the model "
+           "lacks" + (" and that were not identified" if tp_note else ""),
+           "the case's operating point (speed, load) is not the record's"]
+    return (f"; the fit is poor: its residual is {rms:.1f} times the spectral noise "
+            f"(above {POOR_FIT_RMS:g}), so the model's spectrum does not have the record's "
+            "shape and the calibrated values are less certain than stated; likely reasons: "
+            + "; or ".join(why))
 
 
 def transfer_band(case: Case) -> tuple[float, float]:
@@ -381,7 +402,8 @@ def _transfer_result(case, plan, fit, sig, free, names, records, idents, nominal
     """The calibration of a joint fit of the assembly and the housing."""
     s_hat, post = fit.log_factors, fit.log_factors_std
     estimates = _estimates(plan, case, s_hat, post, sig)
-    verdict = _verdict(estimates, fit.jac_data, sig, free)
+    verdict = _verdict(estimates, fit.jac_data, sig, free) + poor_fit_words(
+        math.sqrt(fit.chi2 / max(1, fit.n_data)), "")
     created = _dt.datetime.now(_dt.UTC).isoformat(timespec="seconds")
     log_std = tuple((e.key, math.log1p((e.std / e.value) ** 2) ** 0.5 if e.value else 0.0)
                     for e in estimates if e.fitted)

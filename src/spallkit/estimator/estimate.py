@@ -97,6 +97,9 @@ class EstimateResult:
     #: spread of the extent around each candidate in the interval's mixture, rad (for
     #: combining records: :mod:`spallkit.estimator.combine`)
     extent_std_rad: float | None = None
+    #: for the record-versus-model view: ``(candidate, synthesized Features)`` of the
+    #: chosen candidate and the runner-up (``estimate_defect(..., keep_views=True)``)
+    views: tuple = field(default=(), repr=False)
 
     @property
     def extent_deg(self) -> float | None:
@@ -149,6 +152,7 @@ def estimate_defect(
     depth_m: float | None = None,
     max_order: int | None = None,
     settings: EstimatorSettings = DEFAULT_SETTINGS,
+    keep_views: bool = False,
 ) -> EstimateResult:
     """Estimate the extent of an outer-race defect from a housing acceleration record.
 
@@ -170,6 +174,10 @@ def estimate_defect(
         Largest branch ``k`` to consider; default as many as the bearing can carry.
     settings : EstimatorSettings, optional
         The thresholds (:mod:`spallkit.estimator.settings`).
+    keep_views : bool, optional
+        Keep the synthesized features of the chosen candidate and the runner-up
+        (``views``, for the record-versus-model view of the plot): two more syntheses,
+        the answer unchanged.
 
     Returns
     -------
@@ -201,14 +209,14 @@ def estimate_defect(
         return EstimateResult(success=True, message=s1.fault.message, fault=s1.fault_info,
                               **which)
     try:
-        return _stage_two(model, s1, depth_m, max_order)
+        return _stage_two(model, s1, depth_m, max_order, keep_views)
     except NoEquilibriumError as exc:  # a physics dead end must not crash an analysis
         return EstimateResult(success=False, fault=s1.fault_info, message=(
             f"an outer-race fault is present, but sizing stopped: {exc}"), **which)
 
 
 def _stage_two(model: ForwardModel, s1: Stage1Result, depth_m: float | None,
-               max_order: int | None) -> EstimateResult:
+               max_order: int | None, keep_views: bool = False) -> EstimateResult:
     """Candidates, analysis by synthesis and the posterior (see the module docstring)."""
     st = model.settings
     s = model.spacing_rad
@@ -294,6 +302,12 @@ def _stage_two(model: ForwardModel, s1: Stage1Result, depth_m: float | None,
                     depth_coupled=depth_m is None and (
                         model.floor_depth(best.extent_rad) > st.min_depth_m),
                     overlap=overlap, caveat=few_passes, settings=st)
+    views = ()
+    if keep_views:  # the chosen candidate and the runner-up, synthesized again to be shown
+        top = sorted(scored, key=lambda c: -c.probability)[:2]
+        runs = syn.run([c.extent_rad for c in top], [c.depth_m for c in top])
+        views = tuple((c, r[0].warped(c.predicted.get("frequency_scale", 1.0)))
+                      for c, r in zip(top, runs, strict=True) if r is not None)
     assembly = model.assembly_description()
     if self_calibrate:
         assembly += ("; self-calibrated on this record: the assembly's frequencies scaled "
@@ -312,4 +326,5 @@ def _stage_two(model: ForwardModel, s1: Stage1Result, depth_m: float | None,
         branch_probabilities=verdict.branch_probabilities, size_class=verdict.size_class,
         bound_rad=verdict.bound_rad, answer=verdict.words, assembly=assembly,
         calibrated=cal is not None and cal.calibrated,
-        mm_per_rad=model.arc_length_m(1.0) * 1e3, extent_std_rad=verdict.std_rad)
+        mm_per_rad=model.arc_length_m(1.0) * 1e3, extent_std_rad=verdict.std_rad,
+        views=views)

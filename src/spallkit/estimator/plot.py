@@ -42,7 +42,14 @@ def estimate_plot(result, signal, *, axes=None, passes: int = 3) -> Figure:
     the detected interval between them, and ``Delta t``, the edge-to-edge interval
     ``mod(extent, s) / w_c`` that the size implies.
     """
-    fig, grid = new_axes(axes, 3, 1, (8.0, 9.2))
+    views = getattr(result, "views", ())
+    if views and axes is None:  # the record-versus-model view below the answer
+        fig = Figure(figsize=(10.0, 9.2 + 3.0 * len(views)), layout="constrained")
+        rows = fig.subfigures(2, 1, height_ratios=[9.2, 3.0 * len(views)])
+        grid = rows[0].subplots(3, 1, squeeze=False)
+        model_view(result, axes=rows[1].subplots(len(views), 2, squeeze=False), first=3)
+    else:
+        fig, grid = new_axes(axes, 3, 1, (8.0, 9.2))
     if axes is None:
         fig.suptitle(headline(result), fontsize="medium", x=0.01, ha="left")
     chosen = max(result.candidates, key=lambda c: c.probability, default=None)
@@ -78,6 +85,65 @@ def estimate_plot(result, signal, *, axes=None, passes: int = 3) -> Figure:
                     "band and outside the others", transform=ax.transAxes, fontsize="x-small",
                     va="bottom", color="0.25")
     _events_panel(grid[2, 0], result, signal, passes)
+    return fig
+
+
+def model_view(result, *, axes=None, first: int = 0) -> Figure:
+    """The record against the model: for the chosen candidate and the runner-up (one row
+    each, ``result.views``), the measured and synthesized synchronous envelope averages
+    over a ball pass (left, each normalised to its mean) and mode-band spectra (right,
+    the synthesized one at the level that best matches in log terms), so that one can see
+    why a branch won.
+
+    Parameters
+    ----------
+    result : EstimateResult
+        From ``estimate_defect(..., keep_views=True)``.
+    axes : (n, 2) array of matplotlib axes, optional
+    first : int
+        Index of the first panel letter.
+    """
+    views = result.views
+    fig, grid = new_axes(axes, max(1, len(views)), 2, (10.0, 3.0 * max(1, len(views))))
+    tsa_m = result.timing.tsa
+    for row, (cand, syn) in enumerate(views):
+        what = "chosen" if row == 0 else "runner-up"
+        ax = grid[row, 0]
+        ph = np.arange(tsa_m.size) / tsa_m.size
+        ax.plot(ph, tsa_m / max(float(np.mean(tsa_m)), 1e-300), color="k", lw=1.2,
+                label="measured")
+        tsa_s = syn.timing.tsa
+        from .compare import tsa_shift
+
+        _, shift = tsa_shift(tsa_m, tsa_s)
+        ph_s = (np.arange(tsa_s.size) / tsa_s.size + shift) % 1.0
+        order = np.argsort(ph_s)
+        ax.plot(ph_s[order], (tsa_s / max(float(np.mean(tsa_s)), 1e-300))[order],
+                color="tab:red" if row == 0 else "tab:blue", lw=1.0,
+                label=f"model, {cand.extent_deg:.1f} deg")
+        ax.set_xlabel("ball-pass phase")
+        ax.set_ylabel("envelope / mean")
+        panel_title(ax, PANEL[(first + 2 * row) % len(PANEL)],
+                    f"{what} ({cand.extent_deg:.1f} deg, p = {cand.probability:.2f}, "
+                    f"score {cand.score:.3f}): envelope over a pass")
+        ax.legend(fontsize="x-small", loc="upper right")
+        ax = grid[row, 1]
+        for ch, colour in ((0, "0.45"), (1, "k")):
+            meas = result.spectra[ch] if len(result.spectra) > ch else None
+            if meas is None or syn.band_psd[ch] is None:
+                continue
+            f, p = meas
+            model = np.interp(f, syn.band_psd[ch][0], syn.band_psd[ch][1])
+            ok = (p > 0) & (model > 0)
+            level = float(np.exp(np.median(np.log(p[ok] / model[ok])))) if ok.any() else 1.0
+            name = ("x", "y")[ch]
+            ax.semilogy(f / 1e3, p, color=colour, lw=1.0, label=f"measured {name}")
+            ax.semilogy(f / 1e3, model * level, color=colour, lw=1.0, ls="--",
+                        label=f"model {name}")
+        ax.set_xlabel("frequency [kHz]")
+        ax.set_ylabel("PSD [(m/s²)²/Hz]")
+        panel_title(ax, PANEL[(first + 2 * row + 1) % len(PANEL)], f"{what}: mode-band spectra")
+        ax.legend(fontsize="x-small", loc="lower center", ncol=2)
     return fig
 
 
