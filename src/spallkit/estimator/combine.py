@@ -12,7 +12,10 @@ stated spreads (R. T. Birge, Phys. Rev. 40, 1932, 207; the same inflation of a f
 covariance as :mod:`spallkit.calibration.fit`): ``kappa = max(1, chi2 / (N - 1))``. Where
 the records agree within what each states, the product stands; where they scatter more,
 every record's certainty is divided by that much (for normal likelihoods, each variance is
-multiplied by ``kappa``), the branches' probabilities included.
+multiplied by ``kappa``), the branches' probabilities included. The estimator's own
+error within a branch (``extent_floor_std_rad``, the model's) is common to every record: it
+is taken out of each record's spread and added once to the product, so that no number of
+records makes the interval narrower than the model allows.
 
 Records that answer "not sized" (no candidate reproduces them) carry no size and are left
 out, as are records without a detected fault; the answer says so.
@@ -78,13 +81,15 @@ class CombinedEstimate:
         }
 
 
-def _log_likelihood(res: EstimateResult, grid: np.ndarray) -> np.ndarray:
-    """``log L_i`` of one record on ``grid`` (rad): its candidates' normal mixture."""
+def _log_likelihood(res: EstimateResult, grid: np.ndarray, common_rad: float
+                    ) -> np.ndarray:
+    """``log L_i`` of one record on ``grid`` (rad): its candidates' normal mixture, with
+    the spread that is the record's own (its stated spread less the common part)."""
     c = [x for x in res.candidates if x.feasible and x.probability > 0]
     e = np.array([x.extent_rad for x in c])
     p = np.array([x.probability for x in c])
     p = p / p.sum()
-    std = res.extent_std_rad
+    std = _own(res.extent_std_rad, common_rad)
     z = (grid[None, :] - e[:, None]) / std
     return logsumexp(-0.5 * z ** 2 + np.log(p)[:, None], axis=0) - math.log(
         std * math.sqrt(2 * math.pi))
@@ -134,16 +139,22 @@ def combine_estimates(results: Sequence[EstimateResult], *, spacing_rad: float,
     top = max(max(c.extent_rad for c in results[i].candidates if c.feasible) for i in used)
     grid = np.arange(0.0, top + 6 * max(results[i].extent_std_rad for i in used),
                      GRID_STEP_RAD)
-    logs = np.array([_log_likelihood(results[i], grid) for i in used])
+    common = settings.extent_floor_std_rad
+    logs = np.array([_log_likelihood(results[i], grid, common) for i in used])
     # the Birge ratio of the records' answers about their weighted mean
     best = np.array([results[i].extent_rad for i in used])
-    sd = np.array([_answer_std(results[i]) for i in used])
+    sd = np.array([_own(_answer_std(results[i]), common) for i in used])
     w = 1.0 / sd ** 2
     mean = float(np.sum(w * best) / np.sum(w))
     chi2 = float(np.sum(w * (best - mean) ** 2))
     kappa = max(1.0, chi2 / (len(used) - 1)) if len(used) > 1 else 1.0
     total = logs.sum(axis=0) / kappa
     post = np.exp(total - total.max())
+    # the model's own error is common to the records: it does not average out, so it is
+    # added once, to the product (a convolution with its normal)
+    half = int(math.ceil(5 * common / GRID_STEP_RAD))
+    kernel = np.exp(-0.5 * (np.arange(-half, half + 1) * GRID_STEP_RAD / common) ** 2)
+    post = np.convolve(np.pad(post, half), kernel, mode="valid")
     post /= post.sum()
     cdf = np.cumsum(post)
     tail = 0.5 * (1.0 - settings.interval_level)
@@ -178,6 +189,12 @@ def combine_estimates(results: Sequence[EstimateResult], *, spacing_rad: float,
                  f"most likely {deg(e_best):.1f} deg; " + how)
     return CombinedEstimate(True, words, size_class, e_best, (lo, hi), branches, kappa,
                             used, tuple(results), names, mm)
+
+
+def _own(std: float, common: float) -> float:
+    """The part of a spread ``std`` that is a record's own, not the ``common`` model
+    error (at least a quarter of it)."""
+    return math.sqrt(max(std ** 2 - common ** 2, (0.25 * std) ** 2))
 
 
 def _answer_std(res: EstimateResult) -> float:

@@ -1,0 +1,172 @@
+"""The transfer path (model.transfer), its identification (calibration.transfer), its
+case-file table, and records of one defect combined (estimator.combine)."""
+
+from __future__ import annotations
+
+import math
+import tomllib
+from dataclasses import replace
+
+import numpy as np
+import pytest
+import scipy.signal as ss
+
+from spallkit import Signal, paper_case
+from spallkit.calibration.fit import calibrate, poor_fit_words
+from spallkit.calibration.output import calibrated_case_text
+from spallkit.casefile import paper_case_text, parse_case
+from spallkit.cli import spread_option_values
+from spallkit.estimator.combine import combine_estimates
+from spallkit.estimator.estimate import EstimateResult
+from spallkit.estimator.search import Candidate
+from spallkit.model.dynamics import simulate
+from spallkit.model.params import SimulationSettings
+from spallkit.model.transfer import TransferPath
+
+
+def test_path_gives_a_sine_its_response():
+    """A sine through T comes out scaled by |T(f)| and shifted by arg T(f), with T the
+    rational function 1 + g w0^2 / (w0^2 - w^2 + 2 i zeta w0 w) (scipy.signal.freqs)."""
+    fs, n, f0, z, g = 32768.0, 32768, 1500.0, 0.02, 2.0
+    tp = TransferPath((f0,), (z,), (g,))
+    w0 = 2 * math.pi * f0
+    den = [1.0, 2 * z * w0, w0 * w0]
+    t = np.arange(n) / fs
+    for f in (300.0, 1500.0, 4000.0):
+        _, h = ss.freqs(np.polyadd(den, [g * w0 * w0]), den, worN=[2 * math.pi * f])
+        y = tp.apply(np.sin(2 * math.pi * f * t), fs)
+        expected = abs(h[0]) * np.sin(2 * math.pi * f * t + np.angle(h[0]))
+        tail = slice(n // 2, None)  # after the mode's transient (tau = 5 ms)
+        assert np.max(np.abs(y[tail] - expected[tail])) < 1e-3 * abs(h[0])
+    assert abs(tp.response(np.array([0.0]))[0] - (1 + g)) < 1e-12
+
+
+def test_periodic_filtering_is_a_circular_convolution():
+    """One period filtered with ``periodic=True`` equals the steady state of a long
+    repetition filtered as a record."""
+    fs = 16384.0
+    tp = TransferPath((900.0, 4000.0), (0.03, 0.02), (1.0, 0.5))
+    one = np.random.default_rng(1).normal(size=410)
+    long = np.tile(one, 60)
+    steady = tp.apply(long, fs)[-one.size:]
+    # the record's filter samples T on its finer FFT grid (T is not band-limited, so its
+    # discrete impulse response differs a little from the harmonics' exact values): 0.2 %
+    err = np.max(np.abs(tp.apply(one, fs, periodic=True) - steady))
+    assert err < 5e-3 * np.std(steady)
+
+
+def test_case_file_table_round_trip_and_template():
+    from spallkit.casetools import case_template
+
+    text = paper_case_text() + (
+        "\n[transfer_path]\nfrequency_hz = [1000.0, 2500.0]\ndamping_ratio = [0.02, 0.03]\n"
+        "gain = [1.5, 0.7]\nfrequency_hz_std = [2.0, 3.0]\nmethod = \"test\"\n")
+    case = parse_case(tomllib.loads(text))
+    assert case.transfer_path.frequency_hz == (1000.0, 2500.0)
+    assert case.transfer_path.gain == (1.5, 0.7)
+    assert "[transfer_path]" in case_template() and "damping_ratio_std" in case_template()
+    from spallkit.errors import CaseFileError
+
+    with pytest.raises(CaseFileError):  # one gain for two modes
+        parse_case(tomllib.loads(paper_case_text() + "\n[transfer_path]\nfrequency_hz = "
+                                 "[1000.0, 2000.0]\ndamping_ratio = [0.02, 0.02]\n"
+                                 "gain = [1.0]\n"))
+
+
+def _baseline(case, path, seconds=2.0, noise=0.05):
+    sim = SimulationSettings(duration_s=seconds, sample_rate_hz=32768.0, rtol=1e-6)
+    c = replace(case, operating=replace(case.operating, roughness_force_N=2.0),
+                simulation=sim).with_defect(None)
+    a = simulate(c).sensor_acceleration
+    if path is not None:
+        a = path.apply(a, 32768.0, axis=0)
+    rng = np.random.default_rng(5)
+    a = a + rng.normal(size=a.shape) * noise * a.std(axis=0)
+    return Signal(32768.0, a[:, 0], a[:, 1])
+
+
+def test_calibration_identifies_housing_modes_and_writes_them():
+    """A housing mode the model lacks, far from the bearing modes, is found to 1 % in
+    frequency and 25 % in damping, stored in [transfer_path], and loads back."""
+    case = paper_case().with_defect(None)
+    true = TransferPath((1200.0, 6000.0), (0.02, 0.015), (1.5, 1.0))
+    res = calibrate([_baseline(case, true)], case, names=["baseline"])
+    path = res.case.transfer_path
+    assert path is not None and "housing mode" in res.message
+    for f0, z0 in zip(true.frequency_hz, true.damping_ratio, strict=True):
+        i = int(np.argmin(np.abs(np.array(path.frequency_hz) - f0)))
+        assert abs(path.frequency_hz[i] / f0 - 1) < 0.01
+        assert abs(path.damping_ratio[i] / z0 - 1) < 0.25
+        assert path.frequency_hz_std[i] > 0
+    text = calibrated_case_text(tomllib.loads(paper_case_text()), res, source_name="p",
+                                version="test")
+    again = parse_case(tomllib.loads(text))
+    assert again.transfer_path.frequency_hz == tuple(float(f"{f:.6g}")
+                                                     for f in path.frequency_hz)
+    assert again.transfer_path.records == ("baseline",)
+
+
+def test_no_housing_no_transfer_path():
+    """The model's own machine seen directly: calibration uses no transfer path, says
+    so, and the mode-window fit is what it was without the option."""
+    case = paper_case().with_defect(None)
+    rec = _baseline(case, None)
+    res = calibrate([rec], case, names=["b"])
+    assert res.case.transfer_path is None and "no transfer path" in res.message
+    old = calibrate([rec], case, names=["b"], transfer_path=False)
+    assert [p.value for p in old.parameters] == [p.value for p in res.parameters]
+
+
+def test_poor_fit_is_said():
+    assert poor_fit_words(1.2, "") == ""
+    words = poor_fit_words(40.0, "")
+    assert "the fit is poor" in words and "40.0 times" in words and "sensor noise" in words
+
+
+def _one(deg, std_deg=0.5, prob=1.0, other=None):
+    cands = [Candidate(math.radians(deg), int(deg // 40), "direct", score=0.1,
+                       probability=prob)]
+    if other is not None:
+        cands.append(Candidate(math.radians(other), int(other // 40), "direct", score=0.2,
+                               probability=1 - prob))
+    half = 1.645 * std_deg
+    return EstimateResult(True, "", {"detected": True}, extent_rad=math.radians(deg),
+                          candidates=tuple(cands), size_class="sized", mm_per_rad=30.0,
+                          extent_std_rad=math.radians(std_deg),
+                          extent_interval_rad=(math.radians(deg - half),
+                                               math.radians(deg + half)))
+
+
+def test_combined_records_agreeing_narrow_the_interval():
+    """Two agreeing records of 1 deg each, 0.6 deg of it the model's common error: the
+    records' own 0.8 deg averages to 0.8 / sqrt(2), the common part stays."""
+    both = combine_estimates([_one(20.0, 1.0), _one(20.0, 1.0)],
+                             spacing_rad=math.radians(40))
+    lo, hi = (math.degrees(v) for v in both.extent_interval_rad)
+    assert both.tempering == 1.0 and both.size_class == "sized"
+    expected = 1.645 * math.hypot(0.8 / math.sqrt(2), 0.6)
+    assert abs((hi - lo) / 2 - expected) < 0.03
+
+
+def test_many_records_never_beat_the_model_error():
+    """Ten agreeing records: the interval keeps the model's common 0.6 deg."""
+    ten = combine_estimates([_one(20.0, 1.0)] * 10, spacing_rad=math.radians(40))
+    lo, hi = (math.degrees(v) for v in ten.extent_interval_rad)
+    assert (hi - lo) / 2 >= 1.645 * 0.6 * 0.99
+
+
+def test_combined_records_that_disagree_are_tempered():
+    """Answers 3 deg apart with 0.5 deg each: the Birge ratio tempers the product, and
+    the interval holds both answers."""
+    both = combine_estimates([_one(20.0), _one(23.0)], spacing_rad=math.radians(40))
+    lo, hi = (math.degrees(v) for v in both.extent_interval_rad)
+    assert both.tempering > 10
+    assert lo < 20.0 and hi > 23.0
+
+
+def test_several_baselines_after_one_flag():
+    argv = ["estimate", "r.csv", "--baseline", "a.csv", "b.csv", "--case", "m.toml"]
+    assert spread_option_values(argv) == ["estimate", "r.csv", "--baseline", "a.csv",
+                                          "--baseline", "b.csv", "--case", "m.toml"]
+    assert spread_option_values(["calibrate", "--baseline", "a", "b"]) == [
+        "calibrate", "--baseline", "a", "b"]
