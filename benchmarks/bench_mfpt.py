@@ -91,6 +91,16 @@ def main() -> int:
         verdict = (f"INCONSISTENT: {len(sized)} of {len(answers)} sized "
                    f"({', '.join(f'{a.extent_mm:.2f} mm' for a in sized)})")
     print(f"verdict: {verdict}")
+    if len(answers) > 1:  # the records of one defect together (estimate --same-defect)
+        from spallkit.estimator.combine import combine_estimates
+
+        both = combine_estimates(answers, spacing_rad=nominal.bearing.ball_spacing_rad,
+                                 names=[r.name for r in faults])
+        iv = both.extent_interval_rad
+        width = (iv[1] - iv[0]) * both.mm_per_rad if iv is not None else float("nan")
+        held = all(iv is not None and iv[0] <= a.extent_rad <= iv[1] for a in sized)
+        print(f"combined ({both.size_class}): {both.answer}; interval {width:.2f} mm wide "
+              f"(target <= 3 mm), {'holds' if held else 'does NOT hold'} each sized answer")
     return 0 if math.isfinite(len(answers)) else 1
 
 

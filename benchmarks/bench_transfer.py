@@ -10,7 +10,8 @@ gains log-uniform 0.3 to 3) plus a direct term of 1
 Each defect record is estimated two ways, scored outside the degenerate zone:
 
 * **calibrated**: ``calibrate`` on the healthy baseline, then ``estimate`` with it;
-* **self-calibrated**: ``estimate`` with the nominal case and no baseline.
+* **self-calibrated**: ``estimate`` with the nominal case and no baseline (no transfer
+  path: spallkit identifies it from healthy baselines only).
 
 With ``--no-transfer-path``, calibration and estimation ignore any transfer path (what
 spallkit did before the transfer path existed).
@@ -119,11 +120,9 @@ def main() -> None:
                 # a refused calibration leaves the nominal case: what a user would do next
                 case = (calibrated or stated) if mode == "calibrated" else stated
                 settings = EstimatorSettings()
+                t1 = time.process_time()  # the path's identification included
                 if args.no_transfer_path:
                     case = strip(case)
-                    if hasattr(settings, "identify_transfer_path"):
-                        settings = replace(settings, identify_transfer_path=False)
-                t1 = time.process_time()
                 try:
                     r = estimate_defect(rec, case, settings=settings)
                     est = r.extent_deg

@@ -215,15 +215,6 @@ def calibrate(records: Sequence[Signal], case: Case, *, fixed: Sequence[str] = (
             if f.size >= 8:
                 windows.append((m, f, p, n_avg))
                 owner.append(r)
-    visible = [(m, r) for m, r in zip((w[0] for w in windows), owner, strict=True)]
-    if not windows:
-        first = {}
-        for m in (m for i in idents for m in i.modes):
-            first.setdefault(m.label, m.note)  # one reason per mode: the first record's
-        why = "; ".join(f"{label}: {note}" for label, note in first.items())
-        raise CalibrationError("no rigid-body mode is visible in the records (" + why
-                               + "); record the machine running, with the sensor on the "
-                               "bearing housing, for at least 1 s")
     free = plan.free_parameters
     mu = np.array([p.mean for p, f in zip(plan.priors, plan.free, strict=True) if f])
     sig = np.array([p.sigma for p, f in zip(plan.priors, plan.free, strict=True) if f])
@@ -238,11 +229,27 @@ def calibrate(records: Sequence[Signal], case: Case, *, fixed: Sequence[str] = (
         fit = fit_transfer_path([records[i] for i in healthy], case, plan,
                                 [None] * len(healthy), transfer_band(case),
                                 [names[i] for i in healthy])
-        if fit.path is not None:
+        rms = math.sqrt(fit.chi2 / max(1, fit.n_data))
+        if fit.path is not None and rms <= POOR_FIT_RMS:
             return _transfer_result(case, plan, fit, sig, free, names, records, idents,
                                     nominal_modes)
-        tp_note = f"; no transfer path: {fit.note}"
+        if fit.path is not None:  # a poor fit would make the estimates worse, not better
+            tp_note = (f"; no transfer path: even with {fit.path.n_modes} housing mode(s) "
+                       f"the model's spectrum stays {rms:.1f} times the spectral noise from "
+                       "the records' (the records cannot support a calibration of the "
+                       "assembly behind a housing)")
+        else:
+            tp_note = f"; no transfer path: {fit.note}"
 
+    visible = [(m, r) for m, r in zip((w[0] for w in windows), owner, strict=True)]
+    if not windows:
+        first = {}
+        for m in (m for i in idents for m in i.modes):
+            first.setdefault(m.label, m.note)  # one reason per mode: the first record's
+        why = "; ".join(f"{label}: {note}" for label, note in first.items())
+        raise CalibrationError("no rigid-body mode is visible in the records (" + why
+                               + ")" + tp_note + "; record the machine running, with the "
+                               "sensor on the bearing housing, for at least 1 s")
     # stage one: identified modes against the mean modes of Eq. (22)
     records_used = sorted(set(owner))
 

@@ -61,6 +61,8 @@ MIN_IMPROVEMENT = 25.0
 #: ... and its damping ratio is below this (lightly damped: a structure, not a bearing
 #: mode, whose contact and support damping give ~0.03-0.15).
 MAX_DAMPING_RATIO = 0.05
+#: A mode must lie this far (relative) inside the band, not at its edge.
+EDGE_MARGIN = 0.05
 #: Bounds of a mode's damping ratio and gain in the fit.
 ZETA_BOUNDS = (0.002, 0.2)
 GAIN_BOUNDS = (0.01, 100.0)
@@ -129,7 +131,7 @@ def _path(x_modes: np.ndarray) -> TransferPath:
 
 def fit_transfer_path(records: Sequence[Signal], case: Case, plan: FitPlan,
                       defects: Sequence, band_hz: tuple[float, float],
-                      names: Sequence[str]) -> TransferFit:
+                      names: Sequence[str], *, retry: bool = True) -> TransferFit:
     """Fit the assembly's free log factors and up to ``MAX_MODES`` housing modes to the
     records' spectra (see the module docstring).
 
@@ -146,6 +148,8 @@ def fit_transfer_path(records: Sequence[Signal], case: Case, plan: FitPlan,
         The fit's band, Hz.
     names : sequence of str
         The records' names, for the path's provenance.
+    retry : bool
+        Where the fit stays poor, try again from the prior's assembly, housing first.
 
     Returns
     -------
@@ -172,13 +176,15 @@ def fit_transfer_path(records: Sequence[Signal], case: Case, plan: FitPlan,
             if len(cache) > 64:
                 cache.clear()
             c = apply_factors(case, plan, s_vec)
-            psd = {}
-            for r in used:
-                resp = RoughnessResponse(c.with_defect(defects[r]), cage_steps=CAGE_STEPS,
+            psd = {}  # one response per distinct defect (healthy records share one)
+            for d in {id(defects[r]): defects[r] for r in used}.values():
+                resp = RoughnessResponse(c.with_defect(d), cage_steps=CAGE_STEPS,
                                          damped_balls=DAMPED_BALLS)
-                f_r = np.unique(np.concatenate([f for q, _, f, _, _ in spectra if q == r]))
-                psd[r] = (f_r, resp.psd(f_r))
-            cache[key] = [psd[r][1][np.searchsorted(psd[r][0], f), ch]
+                f_d = np.unique(np.concatenate([f for q, _, f, _, _ in spectra
+                                                if defects[q] is d]))
+                psd[id(d)] = (f_d, resp.psd(f_d))
+            cache[key] = [psd[id(defects[r])][1][np.searchsorted(psd[id(defects[r])][0], f),
+                                                 ch]
                           for r, ch, f, _, _ in spectra]
         return cache[key]
 
@@ -222,6 +228,8 @@ def fit_transfer_path(records: Sequence[Signal], case: Case, plan: FitPlan,
                              max_nfev=max_nfev)
 
     lo_s, hi_s = mu - 4 * sig, mu + 4 * sig
+    f_lo = min(f[0] for _, _, f, _, _ in spectra)
+    f_hi = max(f[-1] for _, _, f, _, _ in spectra)
     sol = solve(mu.copy(), lo_s, hi_s, max_nfev=MAX_ASSEMBLY_NFEV) if n_s else None
     x = sol.x if sol is not None else mu.copy()
     chi2 = float(np.sum(data_residual(x) ** 2))
@@ -266,6 +274,13 @@ def fit_transfer_path(records: Sequence[Signal], case: Case, plan: FitPlan,
                 lower = np.concatenate([lo_s, _mode_bounds(x_new[n_s:], 0)])
                 upper = np.concatenate([hi_s, _mode_bounds(x_new[n_s:], 1)])
                 x_new = solve(x_new, lower, upper, max_nfev=MAX_JOINT_NFEV).x
+            f_new = math.exp(x_new[-3])
+            if not f_lo * (1 + EDGE_MARGIN) < f_new < f_hi * (1 - EDGE_MARGIN):
+                note = (f"the peak at {f_new:.0f} Hz lies at the edge of the band "
+                        f"{f_lo:.0f}-{f_hi:.0f} Hz, where a resonance cannot be told "
+                        "from a slope")
+                excluded.append(f0)
+                continue
             if np.exp(x_new[n_s + 1::3]).max() > MAX_DAMPING_RATIO:
                 note = (f"the peak at {f0:.0f} Hz is damped like a bearing mode once the "
                         "assembly is fitted with it, not like a housing mode")
@@ -277,7 +292,7 @@ def fit_transfer_path(records: Sequence[Signal], case: Case, plan: FitPlan,
         return x, chi2, note
 
     x, chi2, note = greedy(x)
-    if chi2 / max(1, n_data - x.size) > RETRY_REDUCED_CHI2 and n_s:
+    if retry and chi2 / max(1, n_data - x.size) > RETRY_REDUCED_CHI2 and n_s:
         # the assembly alone may have taken the housing's peaks for its modes: start
         # again from the prior, the housing first; keep the better (BIC)
         x2, chi2_2, note2 = greedy(mu.copy())

@@ -46,16 +46,21 @@ class Features:
         return replace(self, entry_spec=self.exit_spec, exit_spec=self.entry_spec,
                        gap_target=None if self.gap_target is None else 1 - self.gap_target)
 
-    def warped(self, scale: float) -> Features:
+    def warped(self, scale: float, path=None) -> Features:
         """The spectral features of an assembly whose every frequency is ``scale`` times
         this one's: the spectra read at ``f / scale`` (the damping ratios, and so the
         shapes on a log-frequency axis, stay; the timing is kinematic and stays too).
 
         Scaling all masses by ``1 / scale^2`` at fixed stiffness does exactly this to the
         linearised modes (Eq. 22); it is the main effect of an assembly known only to a
-        factor, which is why self-calibration fits it jointly with the defect."""
+        factor, which is why self-calibration fits it jointly with the defect.
+
+        ``path`` (a :class:`~spallkit.model.transfer.TransferPath` the features were
+        seen through) stays where it is: only the assembly's frequencies scale, so each
+        warped spectrum is corrected by ``|T(f)|^2 / |T(f / scale)|^2``."""
         def read(f, p):
-            return np.interp(f / scale, f, p)
+            out = np.interp(f / scale, f, p)
+            return out if path is None else out * path_ratio(path, f, scale)
 
         psd = [None if b is None else (b[0], read(b[0], b[1])) for b in self.band_psd]
         f = self.event_freq_hz
@@ -67,6 +72,18 @@ class Features:
         """Frequency of the mode-band PSD maximum of each present channel, Hz."""
         return {f"peak_{n}_hz": band_peak(self.band_psd[i])
                 for i, n in ((0, "ax"), (1, "ay")) if self.band_psd[i] is not None}
+
+
+def path_ratio(path, frequency_hz: np.ndarray, scale) -> np.ndarray:
+    """``|T(f)|^2 / |T(f / scale)|^2``: what keeps a transfer path in place when a
+    spectrum seen through it is read at ``f / scale`` (``scale`` scalar, or ``(B,)`` for
+    rows ``(B, n)``)."""
+    f = np.asarray(frequency_hz, dtype=float)
+    a = np.asarray(scale, dtype=float)
+    if a.ndim == 0:
+        return path.power(f) / np.maximum(path.power(f / a), 1e-300)
+    below = path.power((f[None, :] / a[:, None]).ravel()).reshape(a.size, f.size)
+    return path.power(f)[None, :] / np.maximum(below, 1e-300)
 
 
 @lru_cache(maxsize=16)
@@ -270,7 +287,7 @@ def compare_many(meas: Features, syns: list[Features], backgrounds: list[dict | 
 
 
 def compare_scaled(meas: Features, syn: Features, scales: np.ndarray,
-                   backgrounds: list[dict | None]) -> list[tuple[float, dict]]:
+                   backgrounds: list[dict | None], path=None) -> list[tuple[float, dict]]:
     """``compare_many(meas, [syn.warped(a) for a in scales], backgrounds)``, the same
     numbers, with each spectrum warped to all the scales in one interpolation (the
     self-calibration grid of every candidate)."""
@@ -280,8 +297,9 @@ def compare_scaled(meas: Features, syn: Features, scales: np.ndarray,
                          f"{scales.size} scales; give one (or None) per scale")
 
     def warp(f, p):  # row i: p read at f / scales[i], as Features.warped reads it
-        return np.interp((f[None, :] / scales[:, None]).ravel(), f, p).reshape(
+        out = np.interp((f[None, :] / scales[:, None]).ravel(), f, p).reshape(
             scales.size, f.size)
+        return out if path is None else out * path_ratio(path, f, scales)
 
     parts: list[dict] = [{} for _ in scales]
     for ch, name in ((0, "x"), (1, "y")):

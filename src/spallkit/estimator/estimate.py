@@ -306,7 +306,8 @@ def _stage_two(model: ForwardModel, s1: Stage1Result, depth_m: float | None,
     if keep_views:  # the chosen candidate and the runner-up, synthesized again to be shown
         top = sorted(scored, key=lambda c: -c.probability)[:2]
         runs = syn.run([c.extent_rad for c in top], [c.depth_m for c in top])
-        views = tuple((c, r[0].warped(c.predicted.get("frequency_scale", 1.0)))
+        views = tuple((c, r[0].warped(c.predicted.get("frequency_scale", 1.0),
+                                      model.case.transfer_path))
                       for c, r in zip(top, runs, strict=True) if r is not None)
     assembly = model.assembly_description()
     if self_calibrate:

@@ -98,13 +98,15 @@ class ForwardModel:
         record has (``present``), for the healthy/faulty decision."""
         c, st = self.case, self.settings
         key = (c.bearing, c.assembly, c.operating, c.damping, sample_rate_hz, band, present,
-               st.settle_s, st.healthy_duration_s, c.transfer_path)
+               st.settle_s, st.healthy_duration_s)
         if key not in _HEALTHY_CACHE:
             steady = replace(c, operating=replace(c.operating, slip_percent=0.0))
             res = simulate_batch([steady], duration_s=st.settle_s + st.healthy_duration_s,
                                  sample_rate_hz=sample_rate_hz)[0]
-            a = self.sensor(res.sensor_acceleration, sample_rate_hz)[
-                int(st.settle_s * sample_rate_hz):]
+            # the outer ring's level, without a transfer path: an identified path's
+            # common level is arbitrary (normalised to a direct gain of 1), and the fault
+            # check must not depend on it
+            a = res.sensor_acceleration[int(st.settle_s * sample_rate_hz):]
             filt, _ = combined_envelope([a[:, i] if present[i] else None for i in range(2)],
                                         sample_rate_hz, band)
             _HEALTHY_CACHE[key] = max(float(np.std(f)) for f in filt if f is not None)
