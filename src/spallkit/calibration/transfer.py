@@ -61,6 +61,9 @@ MIN_IMPROVEMENT = 25.0
 #: ... and its damping ratio is below this (lightly damped: a structure, not a bearing
 #: mode, whose contact and support damping give ~0.03-0.15).
 MAX_DAMPING_RATIO = 0.05
+#: The modes together must lower the summed squared residual by this factor (the RMS by
+#: its square root, 1.3): a housing that shapes the records, not a few noise peaks.
+MIN_CHI2_GAIN = 1.69
 #: A mode must lie this far (relative) inside the band, not at its edge.
 EDGE_MARGIN = 0.05
 #: Bounds of a mode's damping ratio and gain in the fit.
@@ -233,7 +236,7 @@ def fit_transfer_path(records: Sequence[Signal], case: Case, plan: FitPlan,
     sol = solve(mu.copy(), lo_s, hi_s, max_nfev=MAX_ASSEMBLY_NFEV) if n_s else None
     x = sol.x if sol is not None else mu.copy()
     chi2 = float(np.sum(data_residual(x) ** 2))
-    chi2_without = chi2
+    chi2_without, x_without = chi2, x.copy()
     def greedy(x):
         """Housing modes added one at a time from the assembly ``x`` (see the module
         docstring): ``(x, chi2, note)``."""
@@ -309,6 +312,11 @@ def fit_transfer_path(records: Sequence[Signal], case: Case, plan: FitPlan,
     final = models(x)
     shown = tuple((("ax", "ay")[ch], f, p, m) for (_, ch, f, p, _), m
                   in zip(spectra, final, strict=True))
+    if x.size > n_s and chi2_without < MIN_CHI2_GAIN * chi2:
+        note = (f"the housing modes found lower the residual by a factor of only "
+                f"{math.sqrt(chi2_without / chi2):.2f} (at least "
+                f"{math.sqrt(MIN_CHI2_GAIN):.2f} is asked for a transfer path)")
+        x, chi2 = x_without, chi2_without
     if x.size == n_s:
         return TransferFit(None, x[:n_s], std[:n_s], j_data[:, :n_s], chi2, n_data,
                            chi2_without, note or "no housing mode stands out of the model's "
