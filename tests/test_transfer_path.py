@@ -170,3 +170,27 @@ def test_several_baselines_after_one_flag():
                                           "--baseline", "b.csv", "--case", "m.toml"]
     assert spread_option_values(["calibrate", "--baseline", "a", "b"]) == [
         "calibrate", "--baseline", "a", "b"]
+
+
+def test_fleet_combines_records_the_trend_says_are_one_size():
+    """Daily records of a spall that does not grow: the latest size is the last records
+    together (narrower than one record's interval); a fast-growing one is not combined."""
+    import pandas as pd
+
+    from spallkit.fleet.trend import trend
+
+    def table(growth_mm_per_day):
+        t = pd.date_range("2024-03-01", periods=8, freq="1D")
+        size = 5.0 + growth_mm_per_day * np.arange(8) + np.tile([0.3, -0.3], 4)
+        return pd.DataFrame({"machine": "pump-1", "time": t, "status": "ok",
+                             "fault_detected": True, "size_class": "sized",
+                             "extent_mm": size, "extent_deg": size / 0.343,
+                             "extent_mm_low": size - 1.0, "extent_mm_high": size + 1.0,
+                             "upper_bound_mm": np.nan})
+
+    flat = trend(table(0.0)).iloc[0]
+    assert "records together" in flat["message"]
+    assert flat["latest_extent_mm_high"] - flat["latest_extent_mm_low"] < 2.0 * 0.9
+    fast = trend(table(1.0)).iloc[0]
+    assert "records together" not in fast["message"]
+    assert fast["latest_extent_mm_high"] - fast["latest_extent_mm_low"] == pytest.approx(2.0)

@@ -116,11 +116,11 @@ def combine_estimates(results: Sequence[EstimateResult], *, spacing_rad: float,
     Examples
     --------
     >>> from spallkit.estimator.search import Candidate
-    >>> def one(deg):  # a record sure of its branch, 0.5 deg spread
+    >>> def one(deg):  # a record sure of its branch, 1 deg spread
     ...     c = Candidate(math.radians(deg), 0, "direct", score=0.1, probability=1.0)
     ...     return EstimateResult(True, "", {"detected": True}, extent_rad=c.extent_rad,
     ...                           candidates=(c,), size_class="sized", mm_per_rad=30.0,
-    ...                           extent_std_rad=math.radians(0.5))
+    ...                           extent_std_rad=math.radians(1.0))
     >>> both = combine_estimates([one(20.0), one(20.4)], spacing_rad=math.radians(40))
     >>> round(both.extent_deg, 1), both.size_class, round(both.tempering, 2)
     (20.2, 'sized', 1.0)
@@ -189,6 +189,27 @@ def combine_estimates(results: Sequence[EstimateResult], *, spacing_rad: float,
                  f"most likely {deg(e_best):.1f} deg; " + how)
     return CombinedEstimate(True, words, size_class, e_best, (lo, hi), branches, kappa,
                             used, tuple(results), names, mm)
+
+
+def combine_normals(values: np.ndarray, stds: np.ndarray, common: float
+                    ) -> tuple[float, float, float]:
+    """The same combination for answers summarised as normals (``values`` with standard
+    deviations ``stds``, any unit, ``common`` the model's share of each): ``(value, std,
+    kappa)``, the tempered product of the records' own parts with the common part added
+    once. What :mod:`spallkit.fleet` uses across a machine's consecutive records.
+
+    Examples
+    --------
+    >>> v, s, k = combine_normals(np.array([5.0, 5.0]), np.array([0.5, 0.5]), 0.3)
+    >>> round(v, 3), round(s, 3), k  # own 0.4 each: 0.4 / sqrt(2), and 0.3 once
+    (5.0, 0.412, 1.0)
+    """
+    own = np.array([_own(float(x), common) for x in stds])
+    w = 1.0 / own ** 2
+    mean = float(np.sum(w * values) / np.sum(w))
+    chi2 = float(np.sum(w * (values - mean) ** 2))
+    kappa = max(1.0, chi2 / (values.size - 1)) if values.size > 1 else 1.0
+    return mean, math.sqrt(kappa / np.sum(w) + common ** 2), kappa
 
 
 def _own(std: float, common: float) -> float:

@@ -229,7 +229,49 @@ def _one(machine: str, g: pd.DataFrame, limit_mm: float | None, as_of: pd.Timest
             f"{int(sized.sum())}: a trend needs {MIN_POINTS} sized records{failed}"))
         return t
     _fit(t, g, sized, bound, limit_mm, as_of, failed)
+    _combine_latest(t, g, sized)
     return t
+
+
+#: Consecutive records are combined where the trend's growth over their span (its 90 %
+#: upper bound) is below this fraction of the latest record's standard deviation.
+UNCHANGED_FRACTION = 0.25
+
+
+def _combine_latest(t: MachineTrend, g: pd.DataFrame, sized: np.ndarray) -> None:
+    """The latest size from the machine's latest sized records taken together, as
+    ``estimate --same-defect`` does (:func:`spallkit.estimator.combine.combine_normals`),
+    going back while the fitted growth says the size cannot have changed."""
+    from ..estimator.combine import combine_normals
+    from ..estimator.settings import DEFAULT_SETTINGS
+
+    rows = np.flatnonzero(sized)
+    if t.fit is None or rows.size < 2 or rows[-1] != np.flatnonzero(
+            g["fault_detected"].fillna(False).astype(bool).to_numpy())[-1]:
+        return
+    _, _, hi = t.fit.rate_interval()
+    obs = g.iloc[rows]
+    sigma = sigma_from_interval(obs["extent_mm_low"].to_numpy(float),
+                                obs["extent_mm_high"].to_numpy(float))
+    days = t.days(obs["time"])
+    take = [len(rows) - 1]
+    for i in range(len(rows) - 2, -1, -1):
+        if not (math.isfinite(hi) and max(hi, 0.0) * (days[-1] - days[i])
+                < UNCHANGED_FRACTION * sigma[-1]):
+            break
+        take.append(i)
+    if len(take) < 2:
+        return
+    e = obs["extent_mm"].to_numpy(float)[take]
+    mm_per_deg = float(obs["extent_mm"].iloc[-1] / obs["extent_deg"].iloc[-1]) if (
+        "extent_deg" in obs and obs["extent_deg"].iloc[-1]) else 0.0
+    common = math.degrees(DEFAULT_SETTINGS.extent_floor_std_rad) * mm_per_deg
+    value, std, _ = combine_normals(e, sigma[take], common)
+    q = 1.6448536269514722
+    t.row.update(latest_extent_mm=value, latest_extent_mm_low=value - q * std,
+                 latest_extent_mm_high=value + q * std)
+    t.row["message"] += (f"; latest size from its last {len(take)} records together (the "
+                         "trend's growth over them is below a quarter of their spread)")
 
 
 def _fit(t: MachineTrend, g: pd.DataFrame, sized: np.ndarray, bound: np.ndarray,
