@@ -194,3 +194,39 @@ def test_fleet_combines_records_the_trend_says_are_one_size():
     fast = trend(table(1.0)).iloc[0]
     assert "records together" not in fast["message"]
     assert fast["latest_extent_mm_high"] - fast["latest_extent_mm_low"] == pytest.approx(2.0)
+
+
+def _cli(*args, cwd=None):
+    import subprocess
+    import sys
+
+    return subprocess.run([sys.executable, "-m", "spallkit", *args], capture_output=True,
+                          text=True, timeout=600, cwd=cwd)
+
+
+def test_cli_same_defect_and_several_baselines(tmp_path):
+    """The README's calibrate example runs; two records with --same-defect give one
+    answer; two baselines after one --baseline are both used; --help shows metavars."""
+    import json
+    from pathlib import Path
+
+    root = Path(__file__).resolve().parents[1]
+    base, rec = tmp_path / "baseline.csv", tmp_path / "rec.csv"
+    r = _cli("simulate", str(root / "examples" / "healthy_baseline.toml"), "--duration", "1",
+             "--out", str(base))
+    assert r.returncode == 0, r.stderr
+    r = _cli("simulate", str(root / "src" / "spallkit" / "data" / "paper.toml"), "--duration",
+             "0.6", "--out", str(rec))
+    assert r.returncode == 0, r.stderr
+    case = str(root / "examples" / "unknown_defect.toml")
+    r = _cli("estimate", str(rec), str(rec), "--case", case)
+    assert r.returncode == 2 and "--same-defect" in r.stderr
+    r = _cli("estimate", str(rec), str(rec), "--same-defect", "--case", case, "--baseline",
+             str(base), str(base), "--json")
+    assert r.returncode == 0, r.stderr
+    out = json.loads(r.stdout)
+    assert len(out["records"]) == 2 and all(x["used"] for x in out["records"])
+    assert out["size_class"] == "sized" and 17.0 < out["extent_deg"] < 23.0
+    assert "of 2 record(s)" in r.stderr  # both baselines calibrated on
+    helptext = _cli("estimate", "--help").stdout
+    assert "HEALTHY..." in helptext and "list[Path]" not in helptext

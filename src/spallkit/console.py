@@ -355,6 +355,18 @@ def print_calibration(result, out_file) -> None:
                       f"{mm.get('damping_ratio', float('nan')):.4f}",
                       "" if m.visible else m.note)
     wide().print(modes)
+    path = result.case.transfer_path
+    if path is not None:
+        housing = Table("housing mode", "frequency Hz", "zeta", "gain",
+                        title="transfer path (the housing between the bearing and the sensor)")
+        for k, (f, z, g) in enumerate(zip(path.frequency_hz, path.damping_ratio, path.gain,
+                                          strict=True)):
+            sf = path.frequency_hz_std[k] if path.frequency_hz_std else float("nan")
+            sz = path.damping_ratio_std[k] if path.damping_ratio_std else float("nan")
+            sg = path.gain_std[k] if path.gain_std else float("nan")
+            housing.add_row(str(k + 1), f"{f:.1f} +- {sf:.1f}", f"{z:.4f} +- {sz:.4f}",
+                            f"{g:.3g} +- {sg:.2g}")
+        wide().print(housing)
     out.print("identifiability: " + result.verdict, highlight=False, markup=False)
 
 

@@ -113,7 +113,9 @@ class CalibrationResult:
                 "measured_modes": [m.to_dict() for m in self.measured],
                 "model_modes": self.model_modes, "nominal_modes": self.nominal_modes,
                 "residual_rms": self.residual_rms, "identifiability": self.verdict,
-                "records": list(self.records), "created_utc": self.created_utc}
+                "records": list(self.records), "created_utc": self.created_utc,
+                "transfer_path": None if self.case.transfer_path is None
+                else self.case.transfer_path.to_dict()}
 
 
 #: The contact dashpots act only on balls in contact (ERRATA note 6, the simulator's

@@ -31,9 +31,16 @@ def calibration_plot(result: CalibrationResult, *, axes=None) -> Figure:
     for row, (label, channel, f, p, nominal, fitted) in enumerate(windows):
         ax = grid[row, 0]
         ax.semilogy(f / 1e3, p, color="k", lw=1.0, label="measured")
-        ax.semilogy(f / 1e3, nominal, color="tab:blue", ls="--", lw=1.2,
-                    label="nominal model")
-        ax.semilogy(f / 1e3, fitted, color="tab:red", lw=1.4, label="calibrated model")
+        if nominal is not fitted:  # a transfer-path fit shows the calibrated model only
+            ax.semilogy(f / 1e3, nominal, color="tab:blue", ls="--", lw=1.2,
+                        label="nominal model")
+        ax.semilogy(f / 1e3, fitted, color="tab:red", lw=1.4, label="calibrated model"
+                    + (" (with the transfer path)" if label == "band" else ""))
+        path = result.case.transfer_path
+        if label == "band" and path is not None:
+            for k, fk in enumerate(path.frequency_hz):
+                ax.axvline(fk / 1e3, color="tab:green", lw=0.8, ls=":",
+                           label="housing modes" if k == 0 else None)
         m = measured.get((label, channel))
         if m is not None and math.isfinite(m.frequency_hz):
             lo = (m.frequency_hz - 2 * m.frequency_std_hz) / 1e3
@@ -47,7 +54,8 @@ def calibration_plot(result: CalibrationResult, *, axes=None) -> Figure:
                        alpha=0.1, lw=0, label=f"model {label} over a ball pass (Eq. 22)")
         ax.set_xlabel("frequency [kHz]")
         ax.set_ylabel(f"{channel} PSD [(m/s²)²/Hz]")
-        panel_title(ax, PANEL[row % len(PANEL)], f"mode {label} in channel {channel}")
+        panel_title(ax, PANEL[row % len(PANEL)], f"the whole band in channel {channel}"
+                    if label == "band" else f"mode {label} in channel {channel}")
         ax.legend(fontsize="x-small", loc="lower center")
         ax.set_xlim(float(np.min(f)) / 1e3, float(np.max(f)) / 1e3)
     return fig
