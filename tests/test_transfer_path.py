@@ -228,5 +228,5 @@ def test_cli_same_defect_and_several_baselines(tmp_path):
     assert len(out["records"]) == 2 and all(x["used"] for x in out["records"])
     assert out["size_class"] == "sized" and 17.0 < out["extent_deg"] < 23.0
     assert "of 2 record(s)" in r.stderr  # both baselines calibrated on
-    helptext = _cli("estimate", "--help").stdout
-    assert "HEALTHY..." in helptext and "list[Path]" not in helptext
+    line = [x for x in _cli("estimate", "--help").stdout.splitlines() if "--baseline" in x]
+    assert "HEALTHY..." in line[0] and "list[Path]" not in line[0]

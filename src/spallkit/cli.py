@@ -217,7 +217,7 @@ def simulate(
 def estimate(
     signal_files: Annotated[list[Path], typer.Argument(
         help="Recording(s): .csv (t,ax,ay), .wav, .mat, .npy, .npz or .nc; several with "
-        "--same-defect.", show_default=False, metavar="SIGNAL...")],
+        "--same-defect.", show_default=False, metavar="SIGNAL")],
     case_file: Annotated[Path, typer.Option("--case", help="Case file without [defect]: "
                                             "bearing, assembly, damping, operating point.",
                                             show_default=False)],
