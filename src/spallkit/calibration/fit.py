@@ -61,6 +61,10 @@ PARTLY = 0.9
 #: is poor: the model's spectrum does not have the record's shape (at the noise it is 1;
 #: the machines benchmark's calibrations are 0.9-1.2, up to ~3 with housing modes).
 POOR_FIT_RMS = 3.0
+#: ... and above this many, the records cannot support a calibration: it is refused
+#: (a calibrated case that misfits its own baseline so far makes the estimates worse than
+#: the nominal case's self-calibration).
+REFUSED_FIT_RMS = 6.0
 #: Cage angles of the modal analysis in stage one.
 STAGE1_CAGE_STEPS = 12
 
@@ -344,6 +348,14 @@ def calibrate(records: Sequence[Signal], case: Case, *, fixed: Sequence[str] = (
     shown = tuple((m.label, m.channel, f, p, nom_w, fin_w) for (m, f, p, _), nom_w, fin_w
                   in zip(windows, nominal_windows, final_windows, strict=True))
     rms = math.sqrt(chi2 / max(1, n_data))
+    if rms > REFUSED_FIT_RMS:
+        raise CalibrationError(
+            f"the records cannot support a calibration: the best fit of the model's "
+            f"spectrum stays {rms:.1f} times the spectral noise from the records' (at most "
+            f"{REFUSED_FIT_RMS:g} is accepted){tp_note}; likely reasons: "
+            + poor_fit_words(rms, tp_note).split("likely reasons: ", 1)[1]
+            + "; estimate without a calibration (self-calibrated), or record a baseline "
+            "with sensor noise at the case's operating point")
     labels = sorted({m.label for m, _ in visible})
     message = (f"calibrated on {', '.join(labels)} of {len(records)} record(s); residual "
                f"{rms:.2f} of the spectral noise{tp_note}")
