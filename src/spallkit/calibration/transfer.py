@@ -273,7 +273,8 @@ def fit_transfer_path(records: Sequence[Signal], case: Case, plan: FitPlan,
                         f"mode (zeta {zeta:.3f}), not a housing mode")
                 excluded.append(f0)
                 continue
-            if n_s:  # then the assembly and the housing together
+            if n_s:  # then the assembly and the housing together (the assembly may
+                # have taken a housing peak for one of its modes: the new mode frees it)
                 lower = np.concatenate([lo_s, _mode_bounds(x_new[n_s:], 0)])
                 upper = np.concatenate([hi_s, _mode_bounds(x_new[n_s:], 1)])
                 x_new = solve(x_new, lower, upper, max_nfev=MAX_JOINT_NFEV).x
@@ -282,11 +283,6 @@ def fit_transfer_path(records: Sequence[Signal], case: Case, plan: FitPlan,
                 note = (f"the peak at {f_new:.0f} Hz lies at the edge of the band "
                         f"{f_lo:.0f}-{f_hi:.0f} Hz, where a resonance cannot be told "
                         "from a slope")
-                excluded.append(f0)
-                continue
-            if np.exp(x_new[n_s + 1::3]).max() > MAX_DAMPING_RATIO:
-                note = (f"the peak at {f0:.0f} Hz is damped like a bearing mode once the "
-                        "assembly is fitted with it, not like a housing mode")
                 excluded.append(f0)
                 continue
             kept.append(math.exp(x_new[-3]))
