@@ -41,6 +41,7 @@ from ..model.params import Calibration, Case
 from ..model.response import linearised_system, roughness_response_psd
 from .identify import IdentifiedMode, ModeIdentification, identify_modes
 from .parameters import apply_factors, plan_fit
+from .quality import POOR_FIT_RMS, REFUSED_FIT_RMS, poor_fit_words
 from .transfer import fit_transfer_path
 
 #: Search bands reach this factor either side of the nominal model's mode range: each
@@ -57,14 +58,6 @@ STAGE1_LOG_ZETA_SIGMA = 0.2
 #: Verdict thresholds on posterior / prior standard deviation of a log factor.
 DETERMINED = 0.5
 PARTLY = 0.9
-#: A fit whose weighted log-spectral residual is above this many times the spectral noise
-#: is poor: the model's spectrum does not have the record's shape (at the noise it is 1;
-#: the machines benchmark's calibrations are 0.9-1.2, up to ~3 with housing modes).
-POOR_FIT_RMS = 3.0
-#: ... and above this many, the records cannot support a calibration: it is refused
-#: (a calibrated case that misfits its own baseline so far makes the estimates worse than
-#: the nominal case's self-calibration).
-REFUSED_FIT_RMS = 6.0
 #: Cage angles of the modal analysis in stage one.
 STAGE1_CAGE_STEPS = 12
 
@@ -370,22 +363,6 @@ def calibrate(records: Sequence[Signal], case: Case, *, fixed: Sequence[str] = (
         nominal_modes=nominal_modes, residual_rms=rms, verdict=verdict, records=names,
         created_utc=created,
         identifications=tuple(idents), windows=shown)
-
-
-def poor_fit_words(rms: float, tp_note: str) -> str:
-    """``"; the fit is poor: ..."`` where the residual is above ``POOR_FIT_RMS`` times the
-    spectral noise, with the likely reasons; ``""`` otherwise."""
-    if not rms > POOR_FIT_RMS:
-        return ""
-    why = ["the record has no sensor noise (a simulated record?), so the fit weighs "
-           "spectral valleys that only an exact model reproduces",
-           "the sensor sees the machine through structural resonances that the model "
-           "lacks" + (" and that were not identified" if tp_note else ""),
-           "the case's operating point (speed, load) is not the record's"]
-    return (f"; the fit is poor: its residual is {rms:.1f} times the spectral noise "
-            f"(above {POOR_FIT_RMS:g}), so the model's spectrum does not have the record's "
-            "shape and the calibrated values are less certain than stated; likely reasons: "
-            + "; or ".join(why))
 
 
 def transfer_band(case: Case) -> tuple[float, float]:
