@@ -361,6 +361,22 @@ def print_diagnosis(result) -> None:
     wide().print(table)
 
 
+def print_combined(combined) -> None:
+    """The text answer of ``spallkit estimate ... --same-defect``: the combined answer,
+    then each record's own."""
+    out.print(f"[bold]one defect, {len(combined.used)} records:[/bold] {combined.answer}",
+              highlight=False)
+    table = Table("record", "used", "size class", "extent deg", "90 % interval deg",
+                  title="each record alone")
+    for i, (name, r) in enumerate(zip(combined.names, combined.records, strict=True)):
+        iv = r.extent_interval_rad
+        table.add_row(name, "yes" if i in combined.used else "no", r.size_class or "no fault",
+                      "-" if r.extent_deg is None else f"{r.extent_deg:.2f}",
+                      "-" if iv is None else
+                      f"{math.degrees(iv[0]):.1f} to {math.degrees(iv[1]):.1f}")
+    wide().print(table)
+
+
 def print_calibration(result, out_file) -> None:
     """The text answer of ``spallkit calibrate``: parameters, modes, verdict."""
     out.print(result.message + f"; wrote {out_file}", highlight=False, markup=False)
@@ -381,6 +397,18 @@ def print_calibration(result, out_file) -> None:
                       f"{mm.get('damping_ratio', float('nan')):.4f}",
                       "" if m.visible else m.note)
     wide().print(modes)
+    path = result.case.transfer_path
+    if path is not None:
+        housing = Table("housing mode", "frequency Hz", "zeta", "gain",
+                        title="transfer path (the housing between the bearing and the sensor)")
+        for k, (f, z, g) in enumerate(zip(path.frequency_hz, path.damping_ratio, path.gain,
+                                          strict=True)):
+            sf = path.frequency_hz_std[k] if path.frequency_hz_std else float("nan")
+            sz = path.damping_ratio_std[k] if path.damping_ratio_std else float("nan")
+            sg = path.gain_std[k] if path.gain_std else float("nan")
+            housing.add_row(str(k + 1), f"{f:.1f} +- {sf:.1f}", f"{z:.4f} +- {sz:.4f}",
+                            f"{g:.3g} +- {sg:.2g}")
+        wide().print(housing)
     out.print("identifiability: " + result.verdict, highlight=False, markup=False)
 
 
