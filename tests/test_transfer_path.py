@@ -12,8 +12,8 @@ import pytest
 import scipy.signal as ss
 
 from spallkit import Signal, paper_case
+from spallkit.calibrated_case import calibrated_case_text
 from spallkit.calibration.fit import calibrate, poor_fit_words
-from spallkit.calibration.output import calibrated_case_text
 from spallkit.casefile import paper_case_text, parse_case
 from spallkit.cli import spread_option_values
 from spallkit.estimator.combine import combine_estimates

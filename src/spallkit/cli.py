@@ -452,7 +452,7 @@ def calibrate(
     The records are of the machine itself, a healthy baseline at best.
     """
     from . import __version__
-    from .calibration.output import calibrated_case_text
+    from .calibrated_case import calibrated_case_text
     from .files import atomic_write, check_output_file
 
     check_output_file(out_file, force=force, option="--out", suffixes=(".toml",))

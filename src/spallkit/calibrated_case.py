@@ -8,9 +8,9 @@ import math
 import tomllib
 from typing import Any
 
-from ..casefile import read_case_file
-from ..tomlwrite import toml_text
-from .fit import CalibrationResult
+from .calibration.fit import CalibrationResult
+from .casefile import read_case_file
+from .tomlwrite import toml_text
 
 
 def calibrated_case_text(source: dict[str, Any], result: CalibrationResult, *,
