@@ -101,9 +101,6 @@ def main() -> None:
             calibrated, cal_note = cal.case, f"{cal.message}; {cal.verdict}"
         except SpallkitError as exc:
             calibrated, cal_note = None, f"refused: {exc}"
-        except TypeError:  # before calibrate knew the transfer path
-            cal = calibrate([baseline], stated, names=[f"machine {i} baseline"])
-            calibrated, cal_note = cal.case, f"{cal.message}; {cal.verdict}"
         cal_times.append(time.process_time() - t0)
         print(f"  calibration: {cal_note} ({cal_times[-1]:.1f} s)", flush=True)
         for j in range(args.records):

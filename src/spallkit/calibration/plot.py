@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import math
+import textwrap
 
 import numpy as np
 from matplotlib.figure import Figure
@@ -26,7 +27,7 @@ def calibration_plot(result: CalibrationResult, *, axes=None) -> Figure:
     windows = result.windows
     n = max(1, len(windows))
     fig, grid = new_axes(axes, n, 1, (8.0, 2.8 * n + 0.6))
-    fig.suptitle(f"calibration: {result.message}", fontsize="medium")
+    fig.suptitle(textwrap.fill(f"calibration: {result.message}", 110), fontsize="medium")
     measured = {(m.label, m.channel): m for m in result.measured}
     for row, (label, channel, f, p, nominal, fitted) in enumerate(windows):
         ax = grid[row, 0]
