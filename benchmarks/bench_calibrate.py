@@ -160,6 +160,12 @@ def main() -> None:
             print(" | ".join(line), flush=True)
     print(f"\ncalibration benchmark ({'tuning' if args.tune else 'evaluation'} stream, "
           f"{len(cal_times)} machines, {args.records} records each)")
+    print_summary(rows, cal_times)
+
+
+def print_summary(rows: dict, cal_times: list[float]) -> None:
+    """Calibration times, then per mode the branch accuracy, errors, interval coverage and
+    estimate CPU (rows: (ok, error, inside, degenerate, cpu, score) per record)."""
     print(f"  calibrate time: median {np.median(cal_times):.1f} s, max "
           f"{max(cal_times):.1f} s CPU (target <= 30 s)")
     for mode, r in rows.items():
@@ -167,8 +173,9 @@ def main() -> None:
         valid = a[:, 3] == 0
         acc = a[valid, 0].mean()
         errs = a[valid & (a[:, 0] == 1), 1]
-        print(f"  {mode}: correct branch {acc * 100:.1f} % of {int(valid.sum())}, "
-              f"|error| median {np.median(errs) if errs.size else float('nan'):.2f} deg, "
+        print(f"  {mode}: correct branch {acc * 100:.1f} % ({int(a[valid, 0].sum())} of "
+              f"{int(valid.sum())}), |error| median "
+              f"{np.median(errs) if errs.size else float('nan'):.2f} deg, "
               f"p95 {np.percentile(errs, 95) if errs.size else float('nan'):.2f} deg, "
               f"90 % intervals containing the truth {a[valid, 2].mean() * 100:.1f} %, "
               f"estimate CPU median {np.median(a[:, 4]):.2f} s")

@@ -34,7 +34,12 @@ from pathlib import Path
 sys.path.insert(0, str(Path(__file__).parent))
 import numpy as np  # noqa: E402
 
-from bench_calibrate import BASELINE_NOISE, FS, draw_machine  # noqa: E402  (pins one core)
+from bench_calibrate import (  # noqa: E402  (pins one core)
+    BASELINE_NOISE,
+    FS,
+    draw_machine,
+    print_summary,
+)
 from spallkit import EstimatorSettings, Signal, estimate_defect, paper_case  # noqa: E402
 from spallkit.calibration.fit import calibrate  # noqa: E402
 from spallkit.errors import SpallkitError  # noqa: E402
@@ -144,20 +149,7 @@ def main() -> None:
     print(f"\ntransfer-path benchmark ({'tuning' if args.tune else 'evaluation'} stream, "
           f"{len(cal_times)} machines, {args.records} records each"
           f"{', transfer path ignored' if args.no_transfer_path else ''})")
-    print(f"  calibrate time: median {np.median(cal_times):.1f} s, max "
-          f"{max(cal_times):.1f} s CPU (target <= 30 s)")
-    for mode, r in rows.items():
-        a = np.array(r, dtype=float)
-        valid = a[:, 3] == 0
-        acc = a[valid, 0].mean()
-        errs = a[valid & (a[:, 0] == 1), 1]
-        print(f"  {mode}: correct branch {acc * 100:.1f} % ({int(a[valid, 0].sum())} of "
-              f"{int(valid.sum())}), |error| median "
-              f"{np.median(errs) if errs.size else float('nan'):.2f} deg, "
-              f"p95 {np.percentile(errs, 95) if errs.size else float('nan'):.2f} deg, "
-              f"90 % intervals containing the truth {a[valid, 2].mean() * 100:.1f} %, "
-              f"estimate CPU median {np.median(a[:, 4]):.2f} s")
-
+    print_summary(rows, cal_times)
 
 if __name__ == "__main__":
     main()

@@ -22,6 +22,12 @@ def run_cli(args, capsys) -> tuple[int, str, str]:
     return code, captured.out, captured.err
 
 
+def run_cli_err(args, capsys) -> tuple[int, str]:
+    """``(exit code, stderr)`` of ``spallkit ARGS``."""
+    code, _, err = run_cli(args, capsys)
+    return code, err
+
+
 def unknown_case(folder):
     """The paper's case file without its ``[defect]``: what ``estimate`` takes."""
     from spallkit.casefile import paper_case_text

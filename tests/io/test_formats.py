@@ -14,7 +14,7 @@ from spallkit import cli
 from spallkit.errors import SignalError
 from spallkit.io import read_signal
 from spallkit.io.units import G
-from tests.clirun import run_cli, unknown_case
+from tests.clirun import run_cli_err
 
 from . import formats_writers as w
 
@@ -189,14 +189,7 @@ for _fmt in ("tdms", "uff", "mdf4", "mdf3", "mat73", "parquet"):
         ODD[f"{_fmt} cut to {_keep:.0%}"] = (_cut(WRITERS[_fmt][0], _keep), "")
 
 
-def run(args, capsys):
-    code, _, err = run_cli(args, capsys)
-    return code, err
-
-
-@pytest.fixture(scope="module")
-def case(tmp_path_factory):
-    return unknown_case(tmp_path_factory.mktemp("case"))
+run = run_cli_err
 
 
 @pytest.mark.parametrize("name", list(ODD))

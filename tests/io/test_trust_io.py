@@ -12,7 +12,7 @@ import pytest
 
 from spallkit.errors import SignalError
 from spallkit.io import read_signal
-from tests.clirun import run_cli, unknown_case
+from tests.clirun import run_cli_err
 
 FS = 20000.0
 N = 4000
@@ -21,14 +21,7 @@ T = np.arange(N) / FS
 X, Y = rng.normal(size=N), rng.normal(size=N)
 
 
-def run(args, capsys):
-    code, _, err = run_cli(args, capsys)
-    return code, err
-
-
-@pytest.fixture(scope="module")
-def case(tmp_path_factory):
-    return unknown_case(tmp_path_factory.mktemp("case"))
+run = run_cli_err
 
 
 def refused_by_estimate(capsys, case, signal, *extra):
