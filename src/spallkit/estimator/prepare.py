@@ -81,10 +81,7 @@ def run_stage1(signal: Signal, model: ForwardModel, *,
     if diagnosis is not None and diagnosis.fault != "none":
         # the fault is named by the diagnosis (every family, the whole record); the mode
         # band's own line gives the frequency the passes are tracked at
-        # an outer race significant beside a stronger fault is still there to size (faults
-        # coexist); only where the diagnosis finds another part alone is sizing refused
-        found = "BPFO" in diagnosis.significant
-        kind = "outer race" if found else kind
+        found = diagnosis.fault == "outer race"
         fc = FaultCheck(found, fc.frequency_hz, fc.prominence_db, fc.bpfi_prominence_db,
                         fc.message if found else
                         "no outer-race fault to size: " + diagnosis.message)
