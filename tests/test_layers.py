@@ -32,7 +32,6 @@ LONG = {
     "model/dynamics/simulate.py": "the time integration's driver: chunks, restarts, output",
     "testing/bearing_signals.py": "one generator of textbook records and its streams",
     "files.py": "output files (to be split into io writers: issue 22's house order)",
-    "cli.py": "the command line (to be split one module per command: issue 22)",
     "casefile.py": "the case-file schema, one pydantic table per TOML table",
     "fleet/manifest.py": "the fleet manifest: its formats, globs and checks",
 }
