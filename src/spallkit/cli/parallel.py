@@ -54,14 +54,9 @@ def sweep(
     _state["interrupted"] = f"resume with: {resume_hint}"
     start = time.perf_counter()
     with _progress("sweep", None, unit="pt") as advance:
-        def progress(state) -> None:
-            if not last and state.dashboard:
-                err.print(f"dask dashboard: {state.dashboard}", markup=False,
-                          highlight=False, soft_wrap=True)
-            last["state"] = state
-            _state["interrupted"] = (f"{state.done_chunks} of {state.total_chunks} chunks "
-                                     f"are saved in {out_dir}; resume with: {resume_hint}")
-            advance(state.done_points, total=state.total_points)
+        progress = _reporter(last, advance, lambda st: (
+            f"{st.done_chunks} of {st.total_chunks} chunks are saved in {out_dir}; resume "
+            f"with: {resume_hint}"), lambda st: (st.done_points, st.total_points))
 
         ds = run_sweep(plan, out_dir=out_dir, scheduler=scheduler, workers=workers,
                        resume=resume, progress=progress, force=force)
@@ -117,14 +112,9 @@ def fleet(
     # what Ctrl-C or SIGTERM leaves, said by the exit policy of every command (console.run)
     _state["interrupted"] = f"no records are saved in {out_dir}; {rerun}"
     with _progress("fleet", None, unit="rec") as advance:
-        def progress(state) -> None:
-            if not last and state.dashboard:
-                err.print(f"dask dashboard: {state.dashboard}", markup=False,
-                          highlight=False, soft_wrap=True)
-            last["state"] = state
-            _state["interrupted"] = (f"{state.done} of {state.total} records are saved in "
-                                     f"{out_dir}; {rerun}")
-            advance(state.done, total=state.total)
+        progress = _reporter(last, advance, lambda st: (
+            f"{st.done} of {st.total} records are saved in {out_dir}; {rerun}"),
+            lambda st: (st.done, st.total))
 
         df = run_fleet(plan, out_dir=out_dir, workers=workers, scheduler=scheduler,
                        resume=resume, limit_mm=limit_mm, progress=progress)
@@ -140,3 +130,20 @@ def fleet(
               + ", ".join(f"{n} {s}" for s, n in counts.items())
               + f"; wrote {out_dir / 'report.html'}",
               highlight=False, markup=False, soft_wrap=True)
+
+
+def _reporter(last: dict, advance, saved, counts):
+    """The progress callback of a Dask run: the dashboard's address once, the latest state
+    kept in ``last``, what an interrupt would leave (``saved(state)``, said by the exit
+    policy) and the bar advanced to ``counts(state)`` = (done, total)."""
+
+    def progress(state) -> None:
+        if not last and state.dashboard:
+            err.print(f"dask dashboard: {state.dashboard}", markup=False, highlight=False,
+                      soft_wrap=True)
+        last["state"] = state
+        _state["interrupted"] = saved(state)
+        done, total = counts(state)
+        advance(done, total=total)
+
+    return progress
