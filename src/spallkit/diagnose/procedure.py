@@ -75,8 +75,19 @@ def diagnose(signal, bearing: BearingGeometry | Bearing, *, shaft_speed_hz: floa
 
     Examples
     --------
-    >>> from spallkit import Signal
-    >>> from spallkit.testing import textbook_record  # doctest: +SKIP
+    An MFPT-like rig with an outer-race fault, running 1 % below its nominal speed, the
+    bearing's impacts at 0 dB SNR among shaft and gear tones:
+
+    >>> import numpy as np
+    >>> from spallkit.testing import GEOMETRIES, textbook_record
+    >>> rec = textbook_record(np.random.default_rng(11), fault="outer race",
+    ...                       sample_rate_hz=20000.0, duration_s=2.0, shaft_speed_hz=24.75,
+    ...                       geometry=GEOMETRIES["mfpt_nice"], snr_db=0.0)
+    >>> r = diagnose(rec.to_signal(), rec.truth.geometry, shaft_speed_hz=25.0)
+    >>> r.fault, r.shaft_speed.source
+    ('outer race', 'signal')
+    >>> bool(abs(r.fault_frequency_hz / rec.truth.fault_frequency_hz - 1) < 5e-3)
+    True
     """
     geometry = bearing.geometry if isinstance(bearing, Bearing) else bearing
     st = settings
