@@ -119,7 +119,8 @@ def family_lines(orders: FaultOrders, family: str, *, harmonics: int, sidebands:
     return h, s, h * f0 + s * ds
 
 
-def _label(family: str, h: int, s: int) -> str:
+def line_label(family: str, h: int, s: int) -> str:
+    """A line's label, ``"2xBPFI-fs"``, ``"1x2xBSF+FTF"``."""
     base = f"{h}x{'2xBSF' if family == 'BSF' else family}"
     if s == 0:
         return base
@@ -174,7 +175,7 @@ def fault_bands(geometry: BearingGeometry, shaft_speed_hz: float = 1.0, *,
     for fam in families:
         h, s, o = family_lines(orders, fam, harmonics=harmonics, sidebands=sidebands)
         half = width_fraction * h * orders.fundamental(fam)
-        rows += [(_label(fam, hi, si), fam, hi, si, oi, oi - w, oi + w)
+        rows += [(line_label(fam, hi, si), fam, hi, si, oi, oi - w, oi + w)
                  for hi, si, oi, w in zip(h, s, o, half, strict=True)]
     lab, fam, h, s, o, lo, hi = zip(*rows, strict=True)
     return FaultBands(float(shaft_speed_hz), lab, fam, np.array(h), np.array(s), np.array(o),

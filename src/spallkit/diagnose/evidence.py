@@ -33,7 +33,7 @@ import scipy.linalg
 import scipy.ndimage
 
 from ..signal.averaging import parabolic_vertex
-from .bands import PART, FaultOrders, _label, family_lines
+from .bands import PART, FaultOrders, family_lines, line_label
 
 _LN2 = math.log(2.0)
 
@@ -203,7 +203,7 @@ def _lines(spec, family, h, s, expected, masked) -> tuple[Line, ...]:
             xv, curv = parabolic_vertex((-1.0, 0.0, 1.0), y)
             if curv < 0 and abs(xv) <= 1:
                 at = (j + xv) * spec.step
-        out.append(Line(_label(family, int(hi), int(si)), int(hi), int(si), float(e),
+        out.append(Line(line_label(family, int(hi), int(si)), int(hi), int(si), float(e),
                         float(at), float(level), bool(mk)))
     return tuple(out)
 

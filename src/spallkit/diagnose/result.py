@@ -11,7 +11,7 @@ from ..model.bearing import BearingGeometry
 from ..signal.kurtogram import Kurtogram
 from ..signal.spectra import Spectrum, welch_spectrum
 from ..signal.speed import SpeedProfile
-from .bands import FAMILIES, PART, FaultOrders, fault_bands
+from .bands import FAMILIES, PART, FaultOrders
 from .evidence import FamilyEvidence, NormalisedSpectrum
 from .settings import DiagnoseSettings
 
@@ -220,9 +220,3 @@ def format_p(p: float) -> str:
     """A p-value as the report and the messages print it."""
     return "< 1e-300" if p == 0 else f"{p:.2g}" if p >= 1e-3 or not math.isfinite(p) \
         else f"{p:.1e}"
-
-
-def bands_for(result: DiagnosisResult, *, harmonics: int = 3, sidebands: int = 1):
-    """The labelled fault bands at the result's measured mean speed."""
-    return fault_bands(result.geometry, result.shaft_speed.mean_hz, harmonics=harmonics,
-                       sidebands=sidebands)
