@@ -14,7 +14,7 @@ from spallkit.diagnose import diagnose
 from spallkit.diagnose.report import write_report
 from spallkit.io import read_signal
 
-from ..test_report_browser import _CHECK, ARTIFACTS, CHROMIUM, _chromium
+from ..paper.test_report_browser import _CHECK, ARTIFACTS, CHROMIUM, _chromium
 
 pytestmark = pytest.mark.skipif(
     not CHROMIUM.exists(),

@@ -57,7 +57,7 @@ MIN_SEGMENT = 3
 MAX_CHANGE_POINTS = 2
 #: a change point must lower the robust BIC by this much: 6 is "strong" evidence on the
 #: scale of Kass and Raftery (1995, J. Am. Stat. Assoc. 90, 773-795); a smaller margin
-#: finds kinks in straight trends too often (tests/test_fleet_trend.py measures it)
+#: finds kinks in straight trends too often (tests/fleet/test_fleet_trend.py measures it)
 BIC_MARGIN = 6.0
 #: smallest standard error of one size, mm: keeps a zero-width interval from taking all
 #: the weight

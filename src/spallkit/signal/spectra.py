@@ -75,7 +75,7 @@ def _welch_frames(x: np.ndarray, fs: float, window: str, nperseg: int):
 
     Why not scipy itself: scipy 1.17 transforms segment by segment, which is most of the cost
     of the estimator's hundreds of synthetic spectra. Tested equal to scipy
-    (``tests/test_signal.py``)."""
+    (``tests/signal/test_filters_spectra.py``)."""
     step = nperseg - nperseg // 2  # scipy: noverlap = nperseg // 2
     n_seg = (x.size - nperseg) // step + 1
     w = window_of(window, nperseg)

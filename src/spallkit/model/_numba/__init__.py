@@ -9,7 +9,7 @@
   location in :mod:`.events`).
 
 The integrator is tested against scipy's ``solve_ivp`` on the numpy twin of the
-right-hand side (``tests/test_dynamics.py``) rather than against a twin of its own.
+right-hand side (``tests/model/test_dynamics.py``) rather than against a twin of its own.
 
 Numba invalidates the on-disk cache of a function only when its own file changes, not when
 a function it compiled in from another file does (a documented numba limitation): after an

@@ -221,7 +221,7 @@ from concurrent.futures import ThreadPoolExecutor  # noqa: E402
 from dataclasses import dataclass, field  # noqa: E402
 from pathlib import Path  # noqa: E402
 
-SRC = Path(__file__).resolve().parents[1] / "src"
+SRC = Path(__file__).resolve().parents[2] / "src"
 
 
 @dataclass
@@ -619,7 +619,7 @@ def pipe_inputs(tmp_path_factory, paper_text, good_signal):
     ``calibrate``, a record with the paper's 20 deg defect for ``estimate``."""
     from spallkit.casefile import paper_case
 
-    from .test_calibration import gaussian_record
+    from ..calibration.test_calibration import gaussian_record
 
     tmp = tmp_path_factory.mktemp("pipes")
     unknown = _case(tmp, _unknown(paper_text), "unknown.toml")

@@ -7,7 +7,7 @@ import pytest
 
 from spallkit.model.defect import TabulatedDefect, actual_square_profile, depth_profile
 
-from .conftest import DEG, square
+from ..conftest import DEG, square
 
 
 def test_profile_bounds_and_support(paper):

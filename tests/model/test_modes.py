@@ -16,7 +16,7 @@ from spallkit.model.modes import (
     modal_analysis,
 )
 
-from .conftest import square
+from ..conftest import square
 
 
 @pytest.fixture(scope="module")

@@ -214,7 +214,7 @@ def test_timestamp_forms_in_names():
 def test_the_example_manifest_reads_the_benchmark_fleet(tmp_path):
     from spallkit.fleet.synthetic import MachineSpec, write_fleet
 
-    example = Path(__file__).resolve().parents[1] / "examples" / "fleet.toml"
+    example = Path(__file__).resolve().parents[2] / "examples" / "fleet.toml"
     (tmp_path / "examples").mkdir()
     (tmp_path / "examples" / "fleet.toml").write_text(example.read_text(encoding="utf-8"))
     names = ["pump-01", "pump-02", "fan-03", "fan-04", "motor-05", "motor-06"]

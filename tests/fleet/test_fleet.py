@@ -20,7 +20,7 @@ from spallkit.fleet.synthetic import MachineSpec, linear, write_fleet
 
 pytestmark = pytest.mark.timeout(600)
 
-SRC = str(Path(__file__).resolve().parents[1] / "src")
+SRC = str(Path(__file__).resolve().parents[2] / "src")
 #: 12 deg + 0.5 deg/day, 0.5 s records; mm per degree of the paper's outer raceway
 RATE_DEG_PER_DAY, MM_PER_DEG = 0.5, (19.66 + 3.97) * np.pi / 180.0
 DAYS = [0.0, 7.0, 14.0, 21.0]

@@ -14,7 +14,7 @@ from spallkit.estimator.estimate import estimate_defect
 from spallkit.io import Signal
 from spallkit.model.dynamics import simulate
 
-from .conftest import square
+from ..conftest import square
 
 FS = 32768.0
 

@@ -90,7 +90,7 @@ def test_a_tiled_pass_is_tracked_as_the_middle_of_a_long_repetition():
     np.testing.assert_allclose(filtered[0][mid], filt_l[0][mid], rtol=0,
                                atol=1e-9 * np.abs(filt_l[0][mid]).max())
     # the long record's filter edges leak into its envelope through the Hilbert transform
-    # (see tests/test_signal.py): 1e-4 of the level at this length
+    # (see tests/signal/test_filters_spectra.py): 1e-4 of the level at this length
     np.testing.assert_allclose(env[mid] / env[mid].mean(), env_l[mid] / env_l[mid].mean(),
                                rtol=0, atol=1e-4 * env[mid].max() / env[mid].mean())
     # the same leak moves the long record's tracked phase by ~3e-5 of a pass

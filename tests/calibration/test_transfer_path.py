@@ -210,7 +210,7 @@ def test_cli_same_defect_and_several_baselines(tmp_path):
     import json
     from pathlib import Path
 
-    root = Path(__file__).resolve().parents[1]
+    root = Path(__file__).resolve().parents[2]
     base, rec = tmp_path / "baseline.csv", tmp_path / "rec.csv"
     r = _cli("simulate", str(root / "examples" / "healthy_baseline.toml"), "--duration", "1",
              "--out", str(base))

@@ -9,7 +9,7 @@ from spallkit.errors import NoEquilibriumError
 from spallkit.model.bearing import Bearing
 from spallkit.model.quasistatic import load_distribution
 
-from .conftest import DEG, square
+from ..conftest import DEG, square
 
 PHI = np.linspace(0, 40 * DEG, 90, endpoint=False)
 

@@ -20,7 +20,7 @@ from spallkit.model.dynamics import (
 )
 from spallkit.model.params import ContactDamping, OperatingPoint, Resonator
 
-from .conftest import square
+from ..conftest import square
 
 
 def _variants(paper):

@@ -14,7 +14,7 @@ import pytest
 from spallkit.fleet.report import write_report
 from spallkit.fleet.trend import machine_trends
 
-from .test_report_browser import ARTIFACTS, CHROMIUM, _chromium
+from ..paper.test_report_browser import ARTIFACTS, CHROMIUM, _chromium
 
 pytestmark = pytest.mark.skipif(
     not CHROMIUM.exists(),

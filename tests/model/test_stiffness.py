@@ -7,7 +7,7 @@ from spallkit.model.params import ContactDamping
 from spallkit.model.quasistatic import load_distribution
 from spallkit.model.stiffness import bearing_damping, bearing_stiffness, contact_damping_constant
 
-from .conftest import DEG, square
+from ..conftest import DEG, square
 
 
 def _forces(bearing, defect, phi_c, dx, dy):

@@ -24,7 +24,7 @@ from spallkit.model.response import roughness_response_psd
 from spallkit.model.roughness import force_psd, roughness_force
 from spallkit.signal import welch_spectrum
 
-from .conftest import square
+from ..conftest import square
 
 FS = 32768.0
 # vy_inner at the last sample and the sum of vy_outer of the paper case over 0.05 s
