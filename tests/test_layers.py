@@ -19,7 +19,7 @@ SRC = Path(__file__).resolve().parents[1] / "src" / "spallkit"
 #: layer of each top-level module or package (a higher number may import a lower one)
 LAYERS = {
     "errors": 0, "validation": 0, "tomlwrite": 0, "figure_grid": 0, "filelock": 0,
-    "files": 0, "__init__": 0, "data": 0,
+    "files": 0, "textfiles": 0, "__init__": 0, "data": 0,
     "model": 1, "signal": 1, "io": 1,
     "testing": 2, "diagnose": 2,
     "estimator": 3, "calibration": 3,
@@ -31,8 +31,9 @@ LAYERS = {
 LONG = {
     "model/dynamics/simulate.py": "the time integration's driver: chunks, restarts, output",
     "testing/bearing_signals.py": "one generator of textbook records and its streams",
-    "files.py": "output files (to be split into io writers: issue 22's house order)",
     "casefile.py": "the case-file schema, one pydantic table per TOML table",
+    "files.py": "writing outputs (checked destinations, atomic locked writes, CSV and netCDF; "
+                "its writers are to move beside the readers in io: issue 22)",
     "fleet/manifest.py": "the fleet manifest: its formats, globs and checks",
 }
 

@@ -419,14 +419,14 @@ def read_case_file(data: dict[str, Any], *, source: str = "case") -> CaseFile:
 def read_case_text(path: str | Path) -> str:
     """The text of a case file (UTF-8, with or without a byte-order mark, or UTF-16 with
     one); one :class:`CaseFileError` line for a missing, binary, huge or non-UTF-8 file."""
-    from .files import read_text
+    from .textfiles import read_text
 
     return read_text(path, what="case file", error=CaseFileError, example="paper.toml")
 
 
 def load_toml(path: str | Path) -> dict[str, Any]:
     path = Path(path)
-    from .files import parse_toml
+    from .textfiles import parse_toml
 
     return parse_toml(read_case_text(path), path, error=CaseFileError)
 

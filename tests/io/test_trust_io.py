@@ -96,7 +96,7 @@ def test_a_named_pipe_is_refused_without_waiting_for_a_writer(tmp_path):
         with open(fifo, "w"):
             pass
         pytest.fail("reading a named pipe waited for a writer")
-    assert outcome and "a named pipe, not a recording file" in outcome[0]
+    assert outcome and "a named pipe (FIFO), not a recording file" in outcome[0]
 
 
 def test_fleet_manifest_names_the_real_reason(tmp_path):

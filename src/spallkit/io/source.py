@@ -21,9 +21,7 @@ import stat
 from pathlib import Path
 
 from ..errors import SignalError
-
-_KINDS = ((stat.S_ISCHR, "a character device"), (stat.S_ISBLK, "a block device"),
-          (stat.S_ISFIFO, "a named pipe"), (stat.S_ISSOCK, "a socket"))
+from ..textfiles import special_kind
 
 
 def check_recording_path(path: str | Path, *, suffixes: str = "") -> Path:
@@ -48,10 +46,10 @@ def check_recording_path(path: str | Path, *, suffixes: str = "") -> Path:
     if stat.S_ISDIR(st.st_mode):
         hint = f" ({suffixes})" if suffixes else ""
         raise SignalError(f"{path} is a folder; give a recording file{hint}")
-    for test, kind in _KINDS:
-        if test(st.st_mode):
-            raise SignalError(f"{path}: {kind}, not a recording file; save the recording to "
-                              "a file and give that")
+    kind = special_kind(st.st_mode)
+    if kind is not None:
+        raise SignalError(f"{path}: {kind}, not a recording file; save the recording to "
+                          "a file and give that")
     if not os.access(path, os.R_OK):
         raise SignalError(f"{path}: cannot read it (permission denied)")
     return path
