@@ -137,17 +137,7 @@ def main() -> None:
                 if case is None:
                     est, lo, hi, cls = None, None, None, "no calibration"
                 else:
-                    try:
-                        r = estimate_defect(rec, case, settings=settings)
-                        est = r.extent_deg
-                        lo, hi = (None, None) if r.extent_interval_rad is None else (
-                            math.degrees(r.extent_interval_rad[0]),
-                            math.degrees(r.extent_interval_rad[1]))
-                        cls = r.size_class
-                        scored = [c.score for c in r.candidates if c.feasible]
-                        score = min(scored) if scored else float("nan")
-                    except SpallkitError as exc:
-                        est, lo, hi, cls = None, None, None, str(exc)[:40]
+                    est, lo, hi, cls, score = estimate_record(rec, case, settings)
                 cpu = time.process_time() - t1
                 ok = est is not None and int(est // s) == int(extent // s)
                 inside = lo is not None and lo <= extent <= hi
@@ -161,6 +151,19 @@ def main() -> None:
     print(f"\ncalibration benchmark ({'tuning' if args.tune else 'evaluation'} stream, "
           f"{len(cal_times)} machines, {args.records} records each)")
     print_summary(rows, cal_times)
+
+
+def estimate_record(rec, case, settings):
+    """``(extent_deg, low_deg, high_deg, size class, best score)`` of one record's estimate;
+    a refused record gives Nones, the refusal's start as its class and a NaN score."""
+    try:
+        r = estimate_defect(rec, case, settings=settings)
+    except SpallkitError as exc:
+        return None, None, None, str(exc)[:40], float("nan")
+    lo, hi = (None, None) if r.extent_interval_rad is None else (
+        math.degrees(r.extent_interval_rad[0]), math.degrees(r.extent_interval_rad[1]))
+    scored = [c.score for c in r.candidates if c.feasible]
+    return r.extent_deg, lo, hi, r.size_class, min(scored) if scored else float("nan")
 
 
 def print_summary(rows: dict, cal_times: list[float]) -> None:

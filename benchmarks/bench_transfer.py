@@ -38,9 +38,10 @@ from bench_calibrate import (  # noqa: E402  (pins one core)
     BASELINE_NOISE,
     FS,
     draw_machine,
+    estimate_record,
     print_summary,
 )
-from spallkit import EstimatorSettings, Signal, estimate_defect, paper_case  # noqa: E402
+from spallkit import EstimatorSettings, Signal, paper_case  # noqa: E402
 from spallkit.calibration.fit import calibrate  # noqa: E402
 from spallkit.errors import SpallkitError  # noqa: E402
 from spallkit.model.defect import SquareDefect  # noqa: E402
@@ -125,17 +126,7 @@ def main() -> None:
                 t1 = time.process_time()  # the path's identification included
                 if args.no_transfer_path:
                     case = strip(case)
-                try:
-                    r = estimate_defect(rec, case, settings=settings)
-                    est = r.extent_deg
-                    lo, hi = (None, None) if r.extent_interval_rad is None else (
-                        math.degrees(r.extent_interval_rad[0]),
-                        math.degrees(r.extent_interval_rad[1]))
-                    cls = r.size_class
-                    scored = [c.score for c in r.candidates if c.feasible]
-                    score = min(scored) if scored else float("nan")
-                except SpallkitError as exc:
-                    est, lo, hi, cls, score = None, None, None, str(exc)[:40], float("nan")
+                est, lo, hi, cls, score = estimate_record(rec, case, settings)
                 cpu = time.process_time() - t1
                 ok = est is not None and int(est // s) == int(extent // s)
                 inside = lo is not None and lo <= extent <= hi

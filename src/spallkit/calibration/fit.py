@@ -313,21 +313,7 @@ def calibrate(records: Sequence[Signal], case: Case, *, fixed: Sequence[str] = (
         r_data = data_residual(s_hat)
         chi2 = float(np.sum(r_data ** 2))
         j_data = np.zeros((n_data, 0))
-    estimates, k = [], 0
-    for p, nom, is_free in zip(plan.parameters, plan.nominal, plan.free, strict=True):
-        if is_free:
-            value = nom * math.exp(s_hat[k])
-            ratio = post[k] / sig[k]
-            verdict = ("determined" if ratio < DETERMINED else "partly determined"
-                       if ratio < PARTLY else "not determined (prior)")
-            # a log-normal's standard deviation, for the case file
-            std = value * math.sqrt(math.exp(post[k] ** 2) - 1.0)
-            estimates.append(ParameterEstimate(p.key, p.table, p.unit, nom, value, std,
-                                               True, verdict))
-            k += 1
-        else:
-            estimates.append(ParameterEstimate(p.key, p.table, p.unit, nom, p.get(case),
-                                               0.0, False, "fixed"))
+    estimates = _estimates(plan, case, s_hat, post, sig)
     verdict = _verdict(estimates, j_data, sig, free) + poor_fit_words(
         math.sqrt(chi2 / max(1, n_data)), tp_note)
     created = _dt.datetime.now(_dt.UTC).isoformat(timespec="seconds")
