@@ -334,7 +334,12 @@ def _speed(signal, x, fs, nominal_hz, pulses_per_rev, orders, st) -> SpeedProfil
         sharp_t = _sharpness(low, rate, tracked)
         if sharp_t > sharp + st.speed_choice_db:
             sharp, best = sharp_t, tracked
-    return best if sharp >= st.speed_check_db else nominal
+    if sharp < st.speed_check_db:
+        return nominal
+    if abs(best.mean_hz / nominal_hz - 1.0) > st.case_speed_tolerance and (
+            sharp < _sharpness(low, rate, nominal) + st.far_speed_db):
+        return nominal
+    return best
 
 
 _SHAFT_ORDERS = 8  # the shaft's lines are looked for up to this order

@@ -78,6 +78,11 @@ class DiagnoseSettings:
     #: tuned: a tracked (varying) speed is preferred to a steady one only when it makes
     #: the shaft's lines stand this much higher.
     speed_choice_db: float = 1.0
+    #: physics: a measured mean speed further from the nominal than ``case_speed_tolerance``
+    #: must make the shaft's lines stand this much sharper than the nominal speed does:
+    #: sidebands and intermodulation lines of a fault (BPFI - BPFO = N_b (f_s - 2 f_c),
+    #: strong on machines without unbalance) can pose as the harmonics of a wrong speed.
+    far_speed_db: float = 10.0
     #: signal: fewest revolutions for measuring the speed in the signal (its lines are a
     #: bin wide: 1 / revolutions of the speed); shorter records use the nominal.
     min_speed_revolutions: float = 15.0
