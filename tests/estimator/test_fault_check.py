@@ -66,5 +66,5 @@ def test_noise_alone_does_not_make_a_fault(seconds):
     for _ in range(40):
         _, env = combined_envelope([rng.normal(size=int(seconds * fs)), None], fs,
                                       (700.0, 6000.0))
-        hits += fault_check(env, fs, f_bpo_hz=71.8, f_bpi_hz=108.2).detected
+        hits += fault_check(env, fs, fault_hz=71.8, other_hz=108.2).detected
     assert hits == 0

@@ -101,10 +101,10 @@ def test_a_tiled_pass_is_tracked_as_the_middle_of_a_long_repetition():
 
 def test_fault_check_sees_a_pulse_train_and_not_noise():
     env = pulse_envelope(0.3)
-    fc = fault_check(env, FS, f_bpo_hz=F_PASS, f_bpi_hz=108.2)
+    fc = fault_check(env, FS, fault_hz=F_PASS, other_hz=108.2)
     assert fc.detected and fc.frequency_hz == pytest.approx(F_PASS, rel=0.01)
     noise = np.random.default_rng(1).exponential(size=env.size)
-    assert not fault_check(noise, FS, f_bpo_hz=F_PASS, f_bpi_hz=108.2).detected
+    assert not fault_check(noise, FS, fault_hz=F_PASS, other_hz=108.2).detected
 
 
 def test_chance_level_rises_with_the_bins_searched():

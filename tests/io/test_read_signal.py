@@ -134,8 +134,8 @@ def test_check_signal_messages(xy):
     from spallkit.io import Signal
 
     ok = Signal(FS, ay=np.sin(np.arange(N)) + 0.01 * xy[1])
-    check_signal(ok, f_bpo_hz=100.0, band_top_hz=5000.0)
+    check_signal(ok, f_pass_hz=100.0, band_top_hz=5000.0)
     with pytest.raises(SignalError, match="ball passes"):
-        check_signal(ok, f_bpo_hz=1.0, band_top_hz=5000.0)
+        check_signal(ok, f_pass_hz=1.0, band_top_hz=5000.0)
     with pytest.raises(SignalError, match="too low"):
-        check_signal(ok, f_bpo_hz=100.0, band_top_hz=15000.0)
+        check_signal(ok, f_pass_hz=100.0, band_top_hz=15000.0)

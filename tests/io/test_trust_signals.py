@@ -103,11 +103,11 @@ def test_eight_bit_wav_is_centred_and_not_called_clipped(tmp_path):
     scipy.io.wavfile.write(p, int(FS), (x + 128).astype(np.uint8))
     s = read_signal(p)
     assert abs(s.ay.mean()) < 2 and s.full_scale == 127.0
-    check_signal(s, f_bpo_hz=100.0, band_top_hz=5000.0)  # no "clipped"
+    check_signal(s, f_pass_hz=100.0, band_top_hz=5000.0)  # no "clipped"
     clipped = tmp_path / "c.wav"
     scipy.io.wavfile.write(clipped, int(FS), np.clip(60 * Y + 128, 0, 255).astype(np.uint8))
     with pytest.raises(SignalError, match="clipped"):
-        check_signal(read_signal(clipped), f_bpo_hz=100.0, band_top_hz=5000.0)
+        check_signal(read_signal(clipped), f_pass_hz=100.0, band_top_hz=5000.0)
 
 
 def test_truncated_wav_is_refused_not_half_read(tmp_path):
@@ -139,4 +139,4 @@ def test_npy_and_npz_columns(tmp_path):
 
 def test_integer_full_scale_is_where_clipping_is_judged():
     s = Signal(FS, ay=np.round(1000 * Y), full_scale=32767.0)
-    check_signal(s, f_bpo_hz=100.0, band_top_hz=5000.0)
+    check_signal(s, f_pass_hz=100.0, band_top_hz=5000.0)

@@ -118,7 +118,8 @@ def event_spectra(filtered, times_s: np.ndarray, sample_rate_hz: float, window_s
 
 
 def _features(channels, filtered, env, cycles, tm: EventTiming, fs, band, window_s,
-              align_to: Features | None, settings: EstimatorSettings) -> Features:
+              align_to: Features | None, settings: EstimatorSettings,
+              loaded_only: bool = False) -> Features:
     gap = tm.gap_fraction
     if window_s is None:
         window_s = min(settings.ring_window_max_s,
@@ -129,6 +130,10 @@ def _features(channels, filtered, env, cycles, tm: EventTiming, fs, band, window
         _, shift = tsa_shift(align_to.timing.tsa, tm.tsa, blur=settings.tsa_blur)
         t = np.arange(env.size) / fs
         passes = np.arange(np.ceil(cycles[0]), np.floor(cycles[-1]) - 1.0)
+        if loaded_only:  # the passes this record's timing kept (time_events' grid)
+            timed = np.isfinite(tm.times_a_s) & np.isfinite(tm.times_b_s)
+            n = min(passes.size, timed.size)
+            passes = passes[:n][timed[:n]]
         times_a, times_b = (np.interp(passes + (ph - shift) % 1.0, cycles, t)
                             for ph in (align_to.timing.phase_a, align_to.timing.phase_b))
     freq, spec_a = event_spectra(filtered, times_a, fs, window_s, n_fft)
@@ -165,6 +170,7 @@ def measure(channels, fs, band, timing_ref_hz, *, window_s=None,
             align_to: Features | None = None,
             edges: tuple[float, float, float] | None = None,
             tile: int | None = None,
+            tracking_width: float | None = None, loaded_only: bool = False,
             settings: EstimatorSettings = DEFAULT_SETTINGS) -> Features:
     """Features of a record given as channels; ``window_s`` (ring-down window) defaults
     from its timing.
@@ -183,10 +189,15 @@ def measure(channels, fs, band, timing_ref_hz, *, window_s=None,
     record's synchronous average puts the measured events A and B, after the circular
     shift that best matches the two averages (:func:`tsa_shift`), instead of at this
     record's own detected events: detection can pick another beat of a ringing event as a
-    candidate changes by a fraction of a degree, which made the scores jump."""
+    candidate changes by a fraction of a degree, which made the scores jump.
+
+    ``tracking_width`` and ``loaded_only`` are those of
+    :func:`~spallkit.estimator.stage1.track_passes` and
+    :func:`~spallkit.estimator.stage1.time_events` (an inner-race record); the ring-downs
+    are then read in the timed passes alone."""
     if tile is None:
         filtered, env = combined_envelope(channels, fs, band)
-        cycles = track_passes(env, fs, timing_ref_hz, settings=settings)
+        cycles = track_passes(env, fs, timing_ref_hz, width=tracking_width, settings=settings)
     else:
         channels, filtered, env, cycles = tiled_envelope(channels, fs, band, tile,
                                                          settings=settings)
@@ -197,9 +208,9 @@ def measure(channels, fs, band, timing_ref_hz, *, window_s=None,
         pe = float(np.interp(t_mid, np.arange(env.size) / fs, cycles)) % 1.0
         edges_phase = (pe, (pe + extent_passes) % 1.0, reach)
     tm = time_events(env, fs, timing_ref_hz, cycles=cycles, edges_phase=edges_phase,
-                     settings=settings)
+                     loaded_only=loaded_only, settings=settings)
     return _features(channels, filtered, env, cycles, tm, fs, band, window_s, align_to,
-                     settings)
+                     settings, loaded_only)
 
 
 def log_distance(measured: np.ndarray, model: np.ndarray,

@@ -45,7 +45,7 @@ from ..io import Signal
 from ..model.params import Case
 from .compare import measure_record
 from .forward import ForwardModel
-from .prepare import run_stage1
+from .prepare import check_record, diagnose_record, race_to_size, run_stage1, sizing_speed
 from .search import (
     Candidate,
     SearchContext,
@@ -71,7 +71,9 @@ class EstimateResult:
     message: str
     fault: dict
     extent_rad: float | None = None
-    extent_m: float | None = None  # arc length on the outer raceway
+    extent_m: float | None = None  # arc length on the defective raceway
+    #: the race whose defect was sized ("outer" or "inner"), None where none was
+    race: str | None = None
     order: int | None = None
     family: str | None = None
     depth_m: float | None = None  # depth of the best candidate (assumed or searched)
@@ -94,7 +96,7 @@ class EstimateResult:
     answer: str = ""  # the answer in words (text line and figure headline)
     assembly: str = ""  # which assembly was used, and whether it was calibrated
     calibrated: bool = False
-    mm_per_rad: float = float("nan")  # arc length of a radian on the outer raceway, mm
+    mm_per_rad: float = float("nan")  # arc length of a radian on the sized raceway, mm
     #: spread of the extent around each candidate in the interval's mixture, rad (for
     #: combining records: :mod:`spallkit.estimator.combine`)
     extent_std_rad: float | None = None
@@ -127,6 +129,7 @@ class EstimateResult:
         below = self.size_class == BELOW_RESOLUTION and self.bound_rad is not None
         return {
             "success": self.success, "message": self.message, "answer": self.answer,
+            "race": self.race,
             "size_class": self.size_class, "extent_deg": self.extent_deg,
             "extent_mm": self.extent_mm,
             "extent_interval_deg": deg(self.extent_interval_rad),
@@ -155,7 +158,14 @@ def estimate_defect(
     settings: EstimatorSettings = DEFAULT_SETTINGS,
     keep_views: bool = False,
 ) -> EstimateResult:
-    """Estimate the extent of an outer-race defect from a housing acceleration record.
+    """Estimate the extent of an outer- or inner-race defect from a housing acceleration
+    record.
+
+    The race is the one the diagnosis names (:func:`spallkit.diagnose.diagnose`); the
+    case file's ``[defect] race``, if any, is a hint, and a record that contradicts it is
+    refused with the evidence quoted. A ball or cage fault is reported, never sized. The
+    shaft speed is the one measured in the record (tachometer or shaft lines) where it
+    differs from the case's.
 
     Parameters
     ----------
@@ -164,10 +174,10 @@ def estimate_defect(
         Nyquist), at least 20 ball passes.
     case : Case
         Bearing, assembly, damping and operating point (shaft speed, load); its
-        ``defect``, if any, is ignored.
+        ``defect``, if any, gives the race hint and is otherwise ignored.
     center_rad : float, optional
-        Defect centre; default the centre of the load zone, which lies in the direction of
-        the load on the inner ring (270 deg for a downward load).
+        Outer-race defect centre; default the centre of the load zone, which lies in the
+        direction of the load on the inner ring (270 deg for a downward load).
     depth_m : float, optional
         Defect depth; default deep enough that balls fully destress, except where balls
         over a large defect reach its floor, where the depth is searched (>= 30 um).
@@ -183,8 +193,10 @@ def estimate_defect(
     Returns
     -------
     EstimateResult
-        ``extent_rad`` is None when no outer-race fault is seen (``fault["detected"]``
-        False); ``candidates`` lists every hypothesis, scored or ruled out with a reason.
+        ``extent_rad`` is None when no race fault is seen (``fault["detected"]`` False)
+        or the fault is not sized (a ball or cage fault, ``size_class`` "not sized");
+        ``race`` names the race sized; ``candidates`` lists every hypothesis, scored or
+        ruled out with a reason.
 
     Raises
     ------
@@ -200,8 +212,29 @@ def estimate_defect(
     >>> res.success, res.extent_rad, res.fault["detected"]
     (True, None, False)
     """
-    model = ForwardModel(case, center_rad=center_rad, settings=settings)
-    s1 = run_stage1(signal, model, settings=settings)
+    hint = None if case.defect is None else case.defect.race
+    first = ForwardModel(case, race=hint or "outer", center_rad=center_rad, settings=settings)
+    check_record(signal, first, settings=settings)
+    diagnosis = diagnose_record(signal, first.case)
+    race, why = race_to_size(diagnosis, hint)
+    speed_hz, source = sizing_speed(diagnosis, case.operating.shaft_speed_hz,
+                                    settings=settings)
+    if race is None:  # a fault that is not sized here, or one the case file contradicts
+        unsized = diagnosis.fault in ("ball", "cage")
+        info = {"detected": unsized, "type": diagnosis.fault, "race": None,
+                "frequency_hz": diagnosis.fault_frequency_hz, "expected_hz": None,
+                "shaft_speed_hz": speed_hz, "speed_source": source,
+                "diagnosis": diagnosis.message}
+        return EstimateResult(success=unsized, message=why, fault=info, answer=why,
+                              size_class="not sized" if unsized else None,
+                              assembly=first.assembly_description(),
+                              mm_per_rad=first.arc_length_m(1.0) * 1e3)
+    model = first
+    if race != first.race or speed_hz != case.operating.shaft_speed_hz:
+        at = replace(case, operating=replace(case.operating, shaft_speed_hz=speed_hz))
+        model = ForwardModel(at, race=race, center_rad=center_rad, settings=settings)
+    s1 = run_stage1(signal, model, diagnosis=diagnosis, settings=settings)
+    s1.fault_info["speed_source"] = source
     cal = model.case.calibration
     which = {"assembly": model.assembly_description(),
              "calibrated": cal is not None and cal.calibrated,
@@ -212,8 +245,8 @@ def estimate_defect(
     try:
         return _stage_two(model, s1, depth_m, max_order, keep_views)
     except NoEquilibriumError as exc:  # a physics dead end must not crash an analysis
-        return EstimateResult(success=False, fault=s1.fault_info, message=(
-            f"an outer-race fault is present, but sizing stopped: {exc}"), **which)
+        return EstimateResult(success=False, fault=s1.fault_info, race=race, message=(
+            f"an {race}-race fault is present, but sizing stopped: {exc}"), **which)
 
 
 def _stage_two(model: ForwardModel, s1: Stage1Result, depth_m: float | None,
@@ -254,9 +287,10 @@ def _stage_two(model: ForwardModel, s1: Stage1Result, depth_m: float | None,
         scored = best_of_groups(ctx.score_all(live))
     scored = polish(ctx, scored, free_depth=depth_m is None)
     if not scored:
-        return EstimateResult(success=False, fault=s1.fault_info, timing=tm, message=(
-            "an outer-race fault is present but no defect size the bearing can carry "
-            "reproduces it; check the load and speed in the case file"),
+        return EstimateResult(success=False, fault=s1.fault_info, timing=tm, race=model.race,
+                              message=(
+            f"an {model.race}-race fault is present but no defect size the bearing can "
+            "carry reproduces it; check the load and speed in the case file"),
             assembly=model.assembly_description(), mm_per_rad=model.arc_length_m(1.0) * 1e3)
     prob = posterior(np.array([c.score for c in scored]), settings=st)
     scored = [replace(c, probability=float(p)) for c, p in zip(scored, prob, strict=True)]
@@ -315,11 +349,12 @@ def _stage_two(model: ForwardModel, s1: Stage1Result, depth_m: float | None,
         assembly += ("; self-calibrated on this record: the assembly's frequencies scaled "
                      f"by {best.predicted.get('frequency_scale', 1.0):.3f}, fitted with the "
                      "defect")
-    msg = f"outer-race defect: {verdict.words}; confidence {conf:.2f}; {assembly}"
+    msg = f"{model.race}-race defect: {verdict.words}; confidence {conf:.2f}; {assembly}"
     if notes:
         msg += "; " + "; ".join(notes)
     return EstimateResult(
-        success=True, message=msg, fault=s1.fault_info, extent_rad=float(best.extent_rad),
+        success=True, message=msg, fault=s1.fault_info, race=model.race,
+        extent_rad=float(best.extent_rad),
         extent_m=float(extent_m), order=best.order, family=best.family,
         depth_m=best.depth_m, delta_t_s=float(dt), delta_t_std_s=float(dt_std),
         delta_t_events_s=float(dt_events), confidence=conf, ambiguous=bool(notes),

@@ -1,7 +1,9 @@
 """The estimator's single door to the physics of :mod:`spallkit.model`.
 
 Everything the inverse problem asks of the paper's model goes through a
-:class:`ForwardModel` of the machine (the case without its defect):
+:class:`ForwardModel` of the machine (the case without its defect) and the race whose
+defect is sized (outer: fixed, Section 2.3; inner: turning with the shaft,
+``phi_f(t) = phi_f0 + w_s t``):
 
 * the characteristic frequencies (Section 2.2) and the defect-free bearing modes ``x2, y2``
   (Section 3.4, Eq. 22), hence the analysis band;
@@ -10,8 +12,8 @@ Everything the inverse problem asks of the paper's model goes through a
   its floor, and the de-/restressing offset of a ball at an edge (quasi-static, Eq. 15;
   profile of Eq. 5);
 * the mode bands of a candidate over a ball pass (Fig. 3b, d);
-* synthetic records of candidates (:class:`Synthesizer`, the batch simulator of
-  Section 2.5).
+* synthetic records of candidates (:class:`Synthesizer` for the outer race,
+  :class:`InnerSynthesizer` for the inner; the batch simulator of Section 2.5).
 """
 
 from __future__ import annotations
@@ -24,7 +26,7 @@ import numpy as np
 from ..errors import NoEquilibriumError
 from ..model.bearing import characteristic_frequencies
 from ..model.contact import reference_deflection
-from ..model.defect import SquareDefect
+from ..model.defect import SquareDefect, TabulatedDefect, race_radius, square_profile
 from ..model.dynamics import simulate_batch
 from ..model.modes import modal_analysis
 from ..model.params import Case
@@ -33,7 +35,7 @@ from ..model.response import RoughnessResponse
 from ..signal import combined_envelope
 from .compare import Features, measure
 from .settings import DEFAULT_SETTINGS, EstimatorSettings
-from .stage1 import EventTiming, tiled_envelope, time_events
+from .stage1 import EventTiming, tiled_envelope, time_events, track_passes
 
 _HEALTHY_CACHE: dict = {}
 _MODE_RANGE_CACHE: dict = {}
@@ -46,21 +48,32 @@ class ForwardModel:
     ----------
     case : Case
         Bearing, assembly, damping and operating point; its defect is ignored.
+    race : {"outer", "inner"}
+        The race whose defect is sized.
     center_rad : float, optional
-        Centre of the candidate defects; default the centre of the load zone, which lies in
-        the direction of the load on the inner ring (270 deg for a downward load).
+        Centre of the candidate defects (outer race); default the centre of the load zone,
+        which lies in the direction of the load on the inner ring (270 deg for a downward
+        load). An inner-race defect passes through every angle; its quasi-static checks
+        put it at the load zone's centre, where it is struck hardest.
     settings : EstimatorSettings, optional
     """
 
-    def __init__(self, case: Case, *, center_rad: float | None = None,
+    def __init__(self, case: Case, *, race: str = "outer", center_rad: float | None = None,
                  settings: EstimatorSettings = DEFAULT_SETTINGS) -> None:
+        if race not in ("outer", "inner"):
+            raise ValueError(f"race {race!r}: use 'outer' or 'inner'")
         self.case = case.with_defect(None)
+        self.race = race
         self.settings = settings
         self.center_rad = (case.operating.load_angle_rad if center_rad is None
                            else float(center_rad))
         self.frequencies = characteristic_frequencies(case.bearing,
                                                       case.operating.shaft_speed_hz)
+        #: the ball-pass frequency of the race (Section 2.2): the passes are timed at it
+        self.fault_frequency_hz = (self.frequencies.bpfo_hz if race == "outer"
+                                   else self.frequencies.bpfi_hz)
         self.spacing_rad = case.bearing.ball_spacing_rad
+        self.race_radius_m = race_radius(case.bearing, race)
         self._static_cache: dict = {}
         self._background_cache: dict = {}
         self._response: RoughnessResponse | None = None
@@ -83,8 +96,8 @@ class ForwardModel:
         defect's own low envelope lines."""
         st = self.settings
         f_min, f_max = self.bearing_mode_range()
-        return (max(st.band_low_factor * f_min, st.band_min_bpo_harmonics
-                    * self.frequencies.bpfo_hz),
+        return (max(st.band_low_factor * f_min, st.band_min_pass_harmonics
+                    * self.fault_frequency_hz),
                 min(st.band_high_factor * f_max, st.band_nyquist_fraction * sample_rate_hz))
 
     def required_band_top(self) -> float:
@@ -122,10 +135,37 @@ class ForwardModel:
             return acceleration
         return path.apply(acceleration, sample_rate_hz, periodic=periodic, axis=0)
 
+    def tracking_width(self) -> float | None:
+        """Half-width of the pass-tracking band, a fraction of the pass frequency: the
+        default for the outer race; inside the shaft-rate sidebands for the inner."""
+        if self.race == "outer":
+            return None
+        st = self.settings
+        return min(st.tracking_width, st.sideband_tracking_fraction
+                   * self.frequencies.shaft_hz / self.fault_frequency_hz)
+
     # --- what the bearing can carry -----------------------------------------------------
     def defect(self, extent_rad: float, depth_m: float) -> SquareDefect:
-        """The square defect (Eq. 5) of a candidate, at the candidate centre."""
-        return SquareDefect(extent_rad, depth_m, self.center_rad)
+        """The square defect (Eq. 5) of a candidate, at the candidate centre (for the
+        inner race, its centre at t = 0: it turns with the shaft)."""
+        return SquareDefect(extent_rad, depth_m, self.center_rad, race=self.race)
+
+    def loaded_defect(self, extent_rad: float, depth_m: float):
+        """The candidate held at the centre of the load zone while the balls pass it: the
+        outer race's own defect; for the inner race, its profile (Eq. 5 on the inner
+        raceway's radius) on a fixed centre, the worst position for carrying the load and
+        the one whose modes the strong events ring at."""
+        if self.race == "outer":
+            return self.defect(extent_rad, depth_m)
+        b = self.case.bearing
+        half = 0.5 * extent_rad
+        # the profile's ramps are ~a ball radius long over the whole extent; 801 points
+        # put several on each ramp for the extents sized (down to half a degree)
+        psi = np.linspace(-half, half, 801)
+        depth = square_profile(psi, extent_rad=extent_rad, depth_m=depth_m,
+                               race_radius_m=self.race_radius_m, ball_radius_m=b.ball_radius_m)
+        depth[[0, -1]] = 0.0
+        return TabulatedDefect(tuple(psi), tuple(depth), self.case.operating.load_angle_rad)
 
     def _static(self, extent_rad: float, depth_m: float):
         """Quasi-static solution (Eq. 15) at ``probe_cage_steps`` cage angles over a ball
@@ -139,7 +179,7 @@ class ForwardModel:
             try:
                 self._static_cache[key] = load_distribution(
                     self.case.bearing, load_x_N=op.load_x_N, load_y_N=op.load_y_N,
-                    cage_angle_rad=phi, defect=self.defect(extent_rad, depth_m))
+                    cage_angle_rad=phi, defect=self.loaded_defect(extent_rad, depth_m))
             except NoEquilibriumError:
                 self._static_cache[key] = None
         return self._static_cache[key]
@@ -179,7 +219,7 @@ class ForwardModel:
         st, op, b = self.settings, self.case.operating, self.case.bearing
         d_ref = reference_deflection(math.hypot(op.load_x_N, op.load_y_N), b.n_balls,
                                      b.load_deflection_factor, stribeck=st.offset_stribeck)
-        return 2 * math.sqrt(2 * b.ball_radius_m * d_ref) / b.outer_race_radius_m
+        return 2 * math.sqrt(2 * b.ball_radius_m * d_ref) / self.race_radius_m
 
     def background(self, meas: Features, scale: float = 1.0) -> dict:
         """Shapes of the machine's stationary response to roughness
@@ -230,22 +270,24 @@ class ForwardModel:
 
     def mode_bands(self, extent_rad: float, depth_m: float) -> dict:
         """Range (Hz) of the bearing modes x2 and y2 over a ball pass for a candidate
-        (Fig. 3b, d)."""
-        res = modal_analysis(self.case.with_defect(self.defect(extent_rad, depth_m)),
+        (Fig. 3b, d), with the defect in the load zone."""
+        res = modal_analysis(self.case.with_defect(self.loaded_defect(extent_rad, depth_m)),
                              cage_steps=self.settings.shown_cage_steps)
         return {f"band_{m}_hz": [float(res.frequency_hz(m).min()),
                                  float(res.frequency_hz(m).max())]
                 for m in ("x2", "y2")}
 
     def arc_length_m(self, extent_rad: float) -> float:
-        """Length of an outer-raceway arc, m."""
-        return extent_rad * self.case.bearing.outer_race_radius_m
+        """Length of an arc of the defective raceway, m."""
+        return extent_rad * self.race_radius_m
 
     def synthesizer(self, *, sample_rate_hz: float, band, channels, window_s: float,
-                    reference: Features | None = None) -> Synthesizer:
-        """A :class:`Synthesizer` of records like the given one."""
-        return Synthesizer(self, sample_rate_hz=sample_rate_hz, band=band, channels=channels,
-                           window_s=window_s, reference=reference)
+                    reference: Features | None = None):
+        """A :class:`Synthesizer` (outer race) or :class:`InnerSynthesizer` of records
+        like the given one."""
+        kind = Synthesizer if self.race == "outer" else InnerSynthesizer
+        return kind(self, sample_rate_hz=sample_rate_hz, band=band, channels=channels,
+                    window_s=window_s, reference=reference)
 
 
 def _entry_is_a(tm: EventTiming, phase_entry_s: float, pass_period_s: float) -> bool:
@@ -353,6 +395,109 @@ class Synthesizer:
                           edges=(t_edge, e / spacing, reach), tile=self.n_tile,
                           settings=self.settings)
             entry_first = _entry_is_a(syn.timing, t_edge, 1.0 / self.f_pass_read)
+            if not entry_first and self.reference is None:
+                syn = syn.mirrored()
+            gap = syn.timing.gap_fraction if entry_first else 1 - syn.timing.gap_fraction
+            out.append((syn, gap))
+        return out
+
+
+class InnerSynthesizer:
+    """Simulates candidate inner-race defects like the record: same sample rate, channels
+    and band, no slip.
+
+    The defect turns with the shaft (Section 2.3), so the response repeats over a shaft
+    revolution (the load zone) and, within it, over a pass of the balls over the defect;
+    the two periods are incommensurate, so there is no short periodic steady state to
+    tile. Each candidate is integrated for ``settle_s`` without output and then for
+    ``inner_revolutions`` whole revolutions, starting with the defect opposite the load
+    (no strong event at the record's edges, where the filters start), and its features are
+    those of that record, measured as the recorded one is: passes tracked at the
+    ball-pass frequency of the inner race inside the shaft sidebands, and timed only where
+    the defect is loaded (:func:`~spallkit.estimator.stage1.time_events`).
+    """
+
+    def __init__(self, model: ForwardModel, *, sample_rate_hz: float, band, channels,
+                 window_s: float, reference: Features | None = None) -> None:
+        st = model.settings
+        self.model = model
+        self.base = replace(model.case, operating=replace(model.case.operating,
+                                                          slip_percent=0.0))
+        self.settings = st
+        self.fs, self.band = sample_rate_hz, band
+        self.present = [x is not None for x in channels]
+        self.f_pass = model.fault_frequency_hz
+        self.f_shaft = model.frequencies.shaft_hz
+        self.window_s = window_s
+        self.reference = reference
+        self.width = model.tracking_width()
+        self.record_s = st.inner_revolutions / self.f_shaft
+        # the defect's centre at t = 0 that puts it opposite the load when the kept record
+        # starts, after settle_s
+        self.center0_rad = (model.case.operating.load_angle_rad + math.pi
+                            - 2 * math.pi * self.f_shaft * st.settle_s)
+        self.runs = 0
+
+    def records(self, extents_rad, depths_m) -> list:
+        """The record's channels over each candidate's ``inner_revolutions`` (None where
+        the simulation failed)."""
+        cases = [self.base.with_defect(SquareDefect(e, d, self.center0_rad, race="inner"))
+                 for e, d in zip(extents_rad, depths_m, strict=True)]
+        self.runs += len(cases)
+        st = self.settings
+        res = simulate_batch(cases, duration_s=st.settle_s + self.record_s,
+                             sample_rate_hz=self.fs, rtol=st.synth_rtol, start_s=st.settle_s)
+        out = []
+        for r in res:
+            if not r.success:
+                out.append(None)
+                continue
+            acc = self.model.sensor(r.sensor_acceleration, self.fs)
+            out.append([acc[:, i].copy() if self.present[i] else None for i in range(2)])
+        return out
+
+    def tsa(self, extents_rad, depths_m) -> list:
+        """Synchronous envelope averages of the candidates (``None`` on failure)."""
+        st = self.settings
+        out = []
+        for chans in self.records(extents_rad, depths_m):
+            if chans is None:
+                out.append(None)
+                continue
+            _, env = combined_envelope(chans, self.fs, self.band)
+            cycles = track_passes(env, self.fs, self.f_pass, width=self.width, settings=st)
+            out.append(time_events(env, self.fs, self.f_pass, cycles=cycles,
+                                   loaded_only=True, settings=st).tsa)
+        return out
+
+    def _entry_time_s(self, extent_rad: float) -> float:
+        """When a ball reaches the entry edge, mod a pass, in the kept record's time.
+
+        Ball ``j`` sits at ``j s + w_c t`` and the defect's centre at ``phi_f0 + w_s t``
+        (Section 2.3): the balls move backwards over the defect at ``w_s - w_c`` and enter
+        it at its leading edge, ``+extent / 2`` from the centre."""
+        s = self.model.spacing_rad
+        w_rel = 2 * math.pi * (self.f_shaft - self.model.frequencies.cage_hz)
+        t_edge = ((-self.center0_rad - 0.5 * extent_rad) % s) / w_rel
+        return (t_edge - self.settings.settle_s) % (1.0 / self.f_pass)
+
+    def run(self, extents_rad, depths_m) -> list:
+        """``[(features, entry-exit gap fraction) or None]`` for each candidate, as
+        :meth:`Synthesizer.run`."""
+        records = self.records(extents_rad, depths_m)
+        out = []
+        spacing = self.model.spacing_rad
+        reach = self.settings.event_reach_rad / spacing
+        for e, chans in zip(extents_rad, records, strict=True):
+            if chans is None:
+                out.append(None)
+                continue
+            t_edge = self._entry_time_s(e)
+            syn = measure(chans, self.fs, self.band, self.f_pass, window_s=self.window_s,
+                          align_to=self.reference, edges=(t_edge, e / spacing, reach),
+                          tracking_width=self.width, loaded_only=True,
+                          settings=self.settings)
+            entry_first = _entry_is_a(syn.timing, t_edge, 1.0 / self.f_pass)
             if not entry_first and self.reference is None:
                 syn = syn.mirrored()
             gap = syn.timing.gap_fraction if entry_first else 1 - syn.timing.gap_fraction

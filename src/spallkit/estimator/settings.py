@@ -43,7 +43,7 @@ class EstimatorSettings:
     #: ... to this multiple of the highest (a defect lowers the y modes: Fig. 3b, d) ...
     band_high_factor: float = 2.0
     #: ... and starts above this many ball-pass harmonics (the defect's own low lines).
-    band_min_bpo_harmonics: float = 10.0
+    band_min_pass_harmonics: float = 10.0
     #: signal: the band's top stays below this fraction of the sample rate (Nyquist margin).
     band_nyquist_fraction: float = 0.45
     #: physics: the record must resolve the highest bearing mode with this margin.
@@ -94,6 +94,18 @@ class EstimatorSettings:
     #: signal: ball-pass tracking band, relative half-width around the pass frequency
     #: (wide enough to follow the pass-to-pass speed fluctuation of slip).
     tracking_width: float = 0.25
+    #: signal: an inner-race fault's envelope carries sidebands at the shaft speed (the
+    #: defect turns through the load zone, Randall & Antoni 2011, Sec. 2.2): its tracking
+    #: band's half-width is at most this fraction of the sideband spacing f_s / f_bpi.
+    sideband_tracking_fraction: float = 0.5
+    #: signal: a measured shaft speed replaces the case file's where they differ by more
+    #: than this fraction (a smaller difference moves no fault line out of its bin).
+    speed_update_fraction: float = 0.002
+    #: signal: an inner-race fault's passes are timed only where its events reach this
+    #: fraction of the strong passes' level (the ``loaded_pass_quantile`` of the per-pass
+    #: event maxima): outside the load zone the balls barely touch the defect.
+    loaded_pass_level: float = 0.35
+    loaded_pass_quantile: float = 0.9
 
     # --- Features -----------------------------------------------------------------------
     #: signal: longest ring-down window after an event, ...
@@ -115,6 +127,9 @@ class EstimatorSettings:
     #: sets how many passes the Welch segments and event spectra see: 0.0625, 0.125 and
     #: 0.25 s gave the same answers on the tuning stream; 0.125 s keeps >= 6 passes.
     tile_s: float = 0.125
+    #: tuned: an inner-race candidate is synthesised over this many shaft revolutions
+    #: (its load-zone passes, several per revolution, are what its features average).
+    inner_revolutions: int = 4
     #: physics: a synthetic event is sought this far inside its geometric edge: balls de-
     #: and restress a few degrees inside the edges, up to ~7 deg where they sink gradually
     #: into a large defect (10 deg).

@@ -37,14 +37,20 @@ from ..signal import (
 from .settings import DEFAULT_SETTINGS, EstimatorSettings
 
 
+#: per race: its name in words, its fault frequency's symbol, and the other race's
+RACE_WORDS = {"outer": ("outer-race", "f_bpo", "f_bpi", "an inner-race fault?"),
+              "inner": ("inner-race", "f_bpi", "f_bpo", "an outer-race fault?")}
+
+
 @dataclass(frozen=True)
 class FaultCheck:
-    """Envelope-spectrum evidence for an outer-race fault (line at ``f_bpo``)."""
+    """Envelope-spectrum evidence for a race fault (the line at its ball-pass frequency,
+    ``f_bpo`` for the outer race and ``f_bpi`` for the inner)."""
 
     detected: bool
     frequency_hz: float  # measured fault frequency (from the stronger of the 1st/2nd line)
     prominence_db: float  # line power over the median envelope-spectrum level
-    bpfi_prominence_db: float
+    other_prominence_db: float  # the same at the other race's ball-pass frequency
     message: str
 
 
@@ -118,15 +124,17 @@ def chance_db(bins: int, false_alarm: float) -> float:
     return 10.0 * math.log10(t / math.log(2.0))
 
 
-def fault_check(env: np.ndarray, sample_rate_hz: float, *, f_bpo_hz: float, f_bpi_hz: float,
-                settings: EstimatorSettings = DEFAULT_SETTINGS) -> FaultCheck:
-    """Is there an outer-race fault?
+def fault_check(env: np.ndarray, sample_rate_hz: float, *, fault_hz: float, other_hz: float,
+                race: str = "outer", settings: EstimatorSettings = DEFAULT_SETTINGS
+                ) -> FaultCheck:
+    """Is there a fault of this race (``"outer"`` or ``"inner"``)?
 
-    The envelope shows the harmonic series of ``f_bpo``: its strongest line among the
-    first two harmonics (within ``fault_line_width`` for slip) stands above the median
-    envelope-spectrum level by ``fault_threshold_db`` and by what noise reaches there once
-    in ``1 / fault_false_alarm`` records; another of the first four stands above chance;
-    and the series is stronger than any line at the inner-race frequency ``f_bpi``.
+    The envelope shows the harmonic series of its ball-pass frequency ``fault_hz``: its
+    strongest line among the first two harmonics (within ``fault_line_width`` for slip)
+    stands above the median envelope-spectrum level by ``fault_threshold_db`` and by what
+    noise reaches there once in ``1 / fault_false_alarm`` records; another of the first
+    four stands above chance; and the series is stronger than any line at the other race's
+    frequency ``other_hz``.
 
     Two events per pass can cancel a harmonic (the fundamental when they are equal and
     half a pass apart, the 2nd at a quarter, the 3rd at a sixth), never all of them.
@@ -134,17 +142,17 @@ def fault_check(env: np.ndarray, sample_rate_hz: float, *, f_bpo_hz: float, f_bp
     st = settings
     es = envelope_spectrum(env, sample_rate_hz)
     freq, spec = es.frequency_hz, es.psd
-    ref_band = (freq > 0.3 * f_bpo_hz) & (freq < 6.0 * max(f_bpo_hz, f_bpi_hz))
+    ref_band = (freq > 0.3 * fault_hz) & (freq < 6.0 * max(fault_hz, other_hz))
     floor = float(np.median(spec[ref_band])) if ref_band.any() else float(np.median(spec))
     floor = max(floor, 1e-300)
-    first = _line(freq, spec, f_bpo_hz, st.fault_line_width)
-    second = _line(freq, spec, 2 * f_bpo_hz, st.fault_line_width)
+    first = _line(freq, spec, fault_hz, st.fault_line_width)
+    second = _line(freq, spec, 2 * fault_hz, st.fault_line_width)
     main_n, (fm, p1, k1) = (1, first) if first[1] >= second[1] else (2, second)
     f1 = fm / main_n
     harmonics = [_line(freq, spec, n * f1, st.harmonic_line_width) for n in (1, 2, 3, 4)
                  if n != main_n]
     p_harm = max(h[1] for h in harmonics)
-    _, pi, _ = _line(freq, spec, f_bpi_hz, st.fault_line_width)
+    _, pi, _ = _line(freq, spec, other_hz, st.fault_line_width)
     need = max(st.fault_threshold_db, chance_db(k1, st.fault_false_alarm))
     need_h = max(st.fault_threshold_db - st.harmonic_relief_db,
                  chance_db(sum(h[2] for h in harmonics), st.harmonic_false_alarm))
@@ -152,19 +160,19 @@ def fault_check(env: np.ndarray, sample_rate_hz: float, *, f_bpo_hz: float, f_bp
     prom_h = 10 * np.log10(max(p_harm, 1e-300) / floor)
     prom_i = 10 * np.log10(max(pi, 1e-300) / floor)
     detected = bool(prom >= need and prom_h >= need_h and prom > prom_i)
+    name, sym, other, guess = RACE_WORDS[race]
     if detected:
-        msg = (f"outer-race fault: envelope line at {fm:.2f} Hz ({main_n} f_bpo), {prom:.1f} dB "
+        msg = (f"{name} fault: envelope line at {fm:.2f} Hz ({main_n} {sym}), {prom:.1f} dB "
                "above the floor")
     elif prom_i > prom and prom_i >= need:
-        msg = (f"no outer-race fault: the envelope line at f_bpi ({f_bpi_hz:.1f} Hz, "
-               f"{prom_i:.1f} dB) is stronger than at f_bpo ({prom:.1f} dB); an inner-race "
-               "fault?")
+        msg = (f"no {name} fault: the envelope line at {other} ({other_hz:.1f} Hz, "
+               f"{prom_i:.1f} dB) is stronger than at {sym} ({prom:.1f} dB); {guess}")
     elif prom >= need:
-        msg = (f"no outer-race fault detected: the envelope line at {main_n} f_bpo "
+        msg = (f"no {name} fault detected: the envelope line at {main_n} {sym} "
                f"({fm:.1f} Hz, {prom:.1f} dB) has no other harmonic above {need_h:.1f} dB: "
                "a single line is not a fault signature")
     else:
-        msg = (f"no outer-race fault detected: the envelope line at {main_n} f_bpo "
+        msg = (f"no {name} fault detected: the envelope line at {main_n} {sym} "
                f"({fm:.1f} Hz) is {prom:.1f} dB above the floor, below the {need:.1f} dB "
                "threshold")
     return FaultCheck(detected, f1, float(prom), float(prom_i), msg)
@@ -172,14 +180,18 @@ def fault_check(env: np.ndarray, sample_rate_hz: float, *, f_bpo_hz: float, f_bp
 
 def track_passes(env: np.ndarray, sample_rate_hz: float, f_pass_hz: float, *,
                  settings: EstimatorSettings = DEFAULT_SETTINGS,
-                 periodic: bool = False) -> np.ndarray:
+                 periodic: bool = False, width: float | None = None) -> np.ndarray:
     """Ball-pass count against time (order tracking): the unwrapped phase of the envelope's
     fundamental at the measured pass frequency, in cycles.
 
     With ``periodic``, ``env`` is one pass of a periodic envelope (``f_pass_hz`` its
     repetition rate) and the result that of the endless repetition over that pass
-    (:func:`~spallkit.signal.periodic_filtfilt`); :func:`tile_cycles` extends it."""
-    w = settings.tracking_width
+    (:func:`~spallkit.signal.periodic_filtfilt`); :func:`tile_cycles` extends it.
+
+    ``width`` is the tracking band's half-width as a fraction of ``f_pass_hz`` (default
+    ``tracking_width``); an inner-race fault needs it narrower, inside the shaft-rate
+    sidebands of its load-zone modulation."""
+    w = settings.tracking_width if width is None else width
     band = (2, (1 - w) * f_pass_hz, (1 + w) * f_pass_hz, sample_rate_hz)
     if periodic:
         fund = periodic_filtfilt(*band, env - env.mean())
@@ -229,6 +241,7 @@ def _peak_in(tsa: np.ndarray, lo: float, hi: float) -> int:
 def time_events(env: np.ndarray, sample_rate_hz: float, f_pass_hz: float, *,
                 cycles: np.ndarray | None = None,
                 edges_phase: tuple[float, float, float] | None = None,
+                loaded_only: bool = False,
                 settings: EstimatorSettings = DEFAULT_SETTINGS) -> EventTiming:
     """Locate the two event families in the synchronous average, then time them pass by
     pass: each event is the onset of the envelope maximum within a window around its
@@ -247,6 +260,10 @@ def time_events(env: np.ndarray, sample_rate_hz: float, f_pass_hz: float, *,
         is sought from just before the entry edge's pass phase to ``reach`` after it, the
         exit event from ``reach`` before the exit edge's to just after it (events are seen
         inside the edges); otherwise the two most prominent peaks are taken.
+    loaded_only : bool
+        Time only the passes whose events stand out (``loaded_pass_level`` of the strong
+        ones): an inner-race defect turns with the shaft and is struck hard only while it
+        is in the load zone; its other passes hold noise, not events.
     """
     st = settings
     bins = st.tsa_bins
@@ -286,9 +303,14 @@ def time_events(env: np.ndarray, sample_rate_hz: float, f_pass_hz: float, *,
     n_full = int(np.floor(cycles[-1] - cycles[0]))
     half_win = 0.5 * min(pb - pa, 1.0 - (pb - pa)) * st.event_window_fraction
     bases = np.ceil(cycles[0]) + np.arange(max(n_full - 1, 0))
-    onsets = _onsets(env, cycles, t, bases[:, None] + np.array([pa, pb]), half_win,
-                     st.onset_level, sample_rate_hz)
+    onsets, peaks = _onsets(env, cycles, t, bases[:, None] + np.array([pa, pb]), half_win,
+                            st.onset_level, sample_rate_hz)
     ta, tb = onsets[:, 0], onsets[:, 1]
+    if loaded_only and bases.size:
+        strong = np.nanmax(np.where(np.isfinite(peaks), peaks, -np.inf), axis=1)
+        ref = float(np.percentile(strong, 100.0 * st.loaded_pass_quantile))
+        quiet = ~(strong >= st.loaded_pass_level * ref)
+        ta, tb = np.where(quiet, np.nan, ta), np.where(quiet, np.nan, tb)
     periods = []
     ok = np.isfinite(ta) & np.isfinite(tb)
     period = np.median(np.diff(ta[np.isfinite(ta)])) if np.isfinite(ta).sum() > 2 else (
@@ -296,8 +318,15 @@ def time_events(env: np.ndarray, sample_rate_hz: float, f_pass_hz: float, *,
     for i in range(ta.size - 1):
         if np.isfinite(ta[i]) and np.isfinite(ta[i + 1]):
             periods.append(ta[i + 1] - ta[i])
+    if loaded_only and bases.size:
+        # timed passes come in runs, one per shaft revolution: each pass's own period is
+        # read from the track, not from its neighbours (which may not be timed)
+        per_pass = np.interp(bases + 1.0, cycles, t) - np.interp(bases, cycles, t)
+        period = float(np.median(per_pass))
+        periods = list(per_pass[ok])
     if ok.sum() >= 3 and len(periods) >= 2:
-        local = np.interp(np.flatnonzero(ok), np.arange(len(periods)), periods)
+        local = (np.asarray(periods) if loaded_only else
+                 np.interp(np.flatnonzero(ok), np.arange(len(periods)), periods))
         g = (tb[ok] - ta[ok]) / local
         gap = float(np.median(g))
         mad = float(np.median(np.abs(g - gap))) * 1.4826
@@ -311,11 +340,12 @@ def time_events(env: np.ndarray, sample_rate_hz: float, f_pass_hz: float, *,
                        phase_b=_mean_phase(tb, t, cycles, pb), separation=separation)
 
 
-def _onsets(env, cycles, t, centers, half_win, onset_level, fs) -> np.ndarray:
+def _onsets(env, cycles, t, centers, half_win, onset_level, fs):
     """Onset time of the envelope maximum in the window of ``half_win`` passes either side
     of each center (pass count), shape of ``centers``: the first crossing of
     ``onset_level`` of the way from the minimum before the maximum to the maximum,
-    interpolated between samples; NaN where a window holds fewer than 3 samples.
+    interpolated between samples; NaN where a window holds fewer than 3 samples. Returns
+    ``(onsets, maxima)``, the envelope maximum of each window beside its onset.
 
     All windows at once: each is a row of a padded matrix of envelope samples."""
     flat = centers.ravel()
@@ -327,6 +357,7 @@ def _onsets(env, cycles, t, centers, half_win, onset_level, fs) -> np.ndarray:
     i0, i1 = ends[:, 0], ends[:, 1]
     width = i1 - i0
     out = np.full(flat.size, np.nan)
+    top = np.full(flat.size, np.nan)
     rows = np.flatnonzero(width >= 3)
     if rows.size:
         col = np.arange(int(width[rows].max()))
@@ -341,7 +372,8 @@ def _onsets(env, cycles, t, centers, half_win, onset_level, fs) -> np.ndarray:
         prev = seg[r, np.maximum(k - 1, 0)]
         frac = (thr - prev) / np.maximum(seg[r, k] - prev, 1e-300)
         out[rows] = np.where(k == 0, t[first], t[first + k] - (1.0 - frac) / fs)
-    return out.reshape(centers.shape)
+        top[rows] = seg[r, j]
+    return out.reshape(centers.shape), top.reshape(centers.shape)
 
 
 def _mean_phase(times, t, cycles, default: float) -> float:
@@ -353,13 +385,14 @@ def _mean_phase(times, t, cycles, default: float) -> float:
     return float(np.angle(z) / (2 * np.pi)) % 1.0
 
 
-def settled_start(channels, fs: float, band, f_bpo_hz: float, *,
+def settled_start(channels, fs: float, band, f_pass_hz: float, *,
                   settings: EstimatorSettings = DEFAULT_SETTINGS) -> int:
     """First sample after any start-up transient (a simulator that starts from rest, a
     run-up).
 
     At least ``min_skip_s`` (or ``min_skip_fraction`` of a short record) is dropped; more
-    while the mode-band level, averaged over one ball pass, exceeds ``transient_level``
+    while the mode-band level, averaged over one period ``1 / f_pass_hz`` (a ball pass; a
+    shaft revolution for an inner-race fault, whose level the load zone modulates), exceeds ``transient_level``
     times its median, within ``max_skip_fraction`` of the record. The envelope here is of
     the whole record, transient included; the analysis filters the settled part afresh,
     so that no filter edge of the cut reaches into it."""
@@ -367,7 +400,7 @@ def settled_start(channels, fs: float, band, f_bpo_hz: float, *,
     n_total = len(next(x for x in channels if x is not None))
     minimum = int(min(st.min_skip_s * fs, st.min_skip_fraction * n_total))
     _, env = combined_envelope(channels, fs, band)
-    w = max(1, int(fs / f_bpo_hz))
+    w = max(1, int(fs / f_pass_hz))
     n = env.size // w
     if n < 6:
         return minimum
