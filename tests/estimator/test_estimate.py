@@ -79,12 +79,11 @@ def test_single_channel(records, unknown, channel):
     assert res.order == 1 and res.extent_deg == pytest.approx(60.0, abs=1.5)
 
 
-def test_healthy_and_inner_race_records_are_refused(paper, unknown):
-    for extent, race in ((None, "outer"), (20.0, "inner")):
-        a = record(paper, extent, race=race)
-        res = estimate_defect(Signal(FS, a[:, 0], a[:, 1]), unknown)
-        assert res.fault["detected"] is False and res.extent_deg is None
-        assert "no outer-race fault" in res.message
+def test_healthy_record_is_refused(paper, unknown):
+    a = record(paper, None)
+    res = estimate_defect(Signal(FS, a[:, 0], a[:, 1]), unknown)
+    assert res.fault["detected"] is False and res.extent_deg is None and res.race is None
+    assert "no outer-race fault" in res.message
 
 
 def test_bad_signals_are_refused_before_work(records, unknown):
