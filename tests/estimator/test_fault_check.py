@@ -47,8 +47,12 @@ def test_impulse_model_records_are_classified(paper, fs):
     assert outer.fault["frequency_hz"] == pytest.approx(fr.bpfo_hz, rel=0.02)
     inner = estimate_defect(Signal(fs, ay=impulse_record(
         fs, fr.bpfi_hz, f_shaft, shaft_modulation=0.9)), case)
-    assert not inner.fault["detected"] and "inner race fault" in inner.message
-    assert inner.fault["type"] == "inner race"  # the diagnosis names it
+    # the diagnosis names the race, and the passes are timed at f_bpi; an impulse a pass
+    # has no entry and exit to tell apart, so no size beyond the timing's resolution
+    assert inner.fault["detected"] and inner.race == "inner"
+    assert inner.fault["type"] == "inner race"
+    assert inner.fault["frequency_hz"] == pytest.approx(fr.bpfi_hz, rel=0.02)
+    assert inner.size_class in ("below resolution", "branch uncertain")
     rng = np.random.default_rng(3)
     t = np.arange(int(2 * fs)) / fs
     healthy = 10 * np.sin(2 * math.pi * f_shaft * t) + rng.normal(0, 5.0, t.size)

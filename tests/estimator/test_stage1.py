@@ -185,6 +185,6 @@ def test_vectorised_onsets_equal_the_window_by_window_definition():
         bases = np.ceil(cycles[0]) + np.arange(max(int(cycles[-1] - cycles[0]) - 1, 0))
         centers = bases[:, None] + np.array([pa, pb])
         half = 0.5 * min(pb - pa, 1 - (pb - pa)) * 0.8
-        got = _onsets(env, cycles, t, centers, half, 0.5, fs)
+        got, _ = _onsets(env, cycles, t, centers, half, 0.5, fs)
         want = _onsets_one_by_one(env, cycles, t, centers, half, 0.5, fs)
         assert np.array_equal(got, want, equal_nan=True), trial

@@ -307,8 +307,10 @@ def time_events(env: np.ndarray, sample_rate_hz: float, f_pass_hz: float, *,
                             st.onset_level, sample_rate_hz)
     ta, tb = onsets[:, 0], onsets[:, 1]
     if loaded_only and bases.size:
-        strong = np.nanmax(np.where(np.isfinite(peaks), peaks, -np.inf), axis=1)
-        ref = float(np.percentile(strong, 100.0 * st.loaded_pass_quantile))
+        strong = np.max(np.where(np.isfinite(peaks), peaks, -np.inf), axis=1)
+        seen = strong[np.isfinite(strong)]
+        ref = (float(np.percentile(seen, 100.0 * st.loaded_pass_quantile)) if seen.size
+               else np.inf)
         quiet = ~(strong >= st.loaded_pass_level * ref)
         ta, tb = np.where(quiet, np.nan, ta), np.where(quiet, np.nan, tb)
     periods = []
