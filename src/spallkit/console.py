@@ -323,8 +323,9 @@ def print_estimate(result) -> None:
     if result.extent_deg is None:
         out.print(result.message, highlight=False)
         return
+    race = getattr(result, "race", None) or "outer"
     out.print(f"[bold]{result.extent_deg:.2f} deg[/bold] ({result.extent_mm:.2f} mm on the "
-              f"outer raceway), branch k = {result.order}, Delta t = "
+              f"{race} raceway), branch k = {result.order}, Delta t = "
               f"{result.delta_t_s * 1e3:.3f} +- {result.delta_t_std_s * 1e3:.3f} ms, "
               f"confidence {result.confidence:.2f}", highlight=False)
     out.print(result.message, highlight=False)

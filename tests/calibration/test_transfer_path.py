@@ -230,3 +230,13 @@ def test_cli_same_defect_and_several_baselines(tmp_path):
     assert "of 2 record(s)" in r.stderr  # both baselines calibrated on
     line = [x for x in _cli("estimate", "--help").stdout.splitlines() if "--baseline" in x]
     assert "HEALTHY..." in line[0] and "list[Path]" not in line[0]
+
+
+def test_records_of_two_races_are_not_combined():
+    """An outer- and an inner-race spall are two defects: no product of their likelihoods."""
+    from dataclasses import replace as _replace
+
+    both = combine_estimates([_one(20.0), _replace(_one(20.0), race="inner")],
+                             spacing_rad=math.radians(40))
+    assert both.extent_rad is None and both.size_class == "not sized"
+    assert "different races" in both.answer and "record 2: inner" in both.answer

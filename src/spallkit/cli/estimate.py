@@ -62,10 +62,11 @@ def estimate(
         "--same-defect", help="The records show one defect: combine their likelihoods "
         "into one answer (tempered for the model's common error).")] = False,
 ) -> None:
-    """Estimate the size of an outer-race defect from a record.
+    """Estimate the size of an outer- or inner-race defect from a record.
 
     The record is a housing vibration signal; the case file gives the bearing, assembly,
-    damping and operating point.
+    damping and operating point. The race is the one the record shows (a case file's
+    [defect] race is a hint); ball and cage faults are reported, not sized.
     """
     from ..errors import SignalError
     from ..io import read_signal

@@ -1,1 +1,1 @@
-"""The inverse problem: size an extended outer-race defect from a recording."""
+"""The inverse problem: size an extended outer- or inner-race defect from a recording."""

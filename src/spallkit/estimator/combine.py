@@ -136,6 +136,14 @@ def combine_estimates(results: Sequence[EstimateResult], *, spacing_rad: float,
     if not used:
         return CombinedEstimate(True, "no record gives a size to combine" + why, NOT_SIZED,
                                 None, None, {}, 1.0, (), tuple(results), names, mm)
+    races = sorted({getattr(results[i], "race", None) or "outer" for i in used})
+    if len(races) > 1:  # an outer- and an inner-race spall are two defects, not one
+        each = ", ".join(f"{names[i]}: {getattr(results[i], 'race', None) or 'outer'}"
+                         for i in used)
+        return CombinedEstimate(True, "the records show defects on different races "
+                                f"({each}): they are not one defect, so they are not "
+                                "combined" + why, NOT_SIZED, None, None, {}, 1.0, (),
+                                tuple(results), names, mm)
     top = max(max(c.extent_rad for c in results[i].candidates if c.feasible) for i in used)
     grid = np.arange(0.0, top + 6 * max(results[i].extent_std_rad for i in used),
                      GRID_STEP_RAD)

@@ -22,6 +22,7 @@ import math
 from dataclasses import replace
 
 import numpy as np
+import scipy.fft
 
 from ..errors import NoEquilibriumError
 from ..model.bearing import characteristic_frequencies
@@ -431,7 +432,10 @@ class InnerSynthesizer:
         self.window_s = window_s
         self.reference = reference
         self.width = model.tracking_width()
-        self.record_s = st.inner_revolutions / self.f_shaft
+        # a length the FFTs of the envelope and the tracking take quickly (5-smooth)
+        self.record_s = scipy.fft.next_fast_len(
+            int(math.ceil(st.inner_revolutions / self.f_shaft * sample_rate_hz)), real=True
+        ) / sample_rate_hz
         # the defect's centre at t = 0 that puts it opposite the load when the kept record
         # starts, after settle_s
         self.center0_rad = (model.case.operating.load_angle_rad + math.pi

@@ -17,7 +17,8 @@ RULED_OUT = ("tab:blue", "tab:green", "tab:purple", "tab:orange", "tab:brown", "
 def headline(result) -> str:
     """The answer in words with its confidence, and the depth with its caveat."""
     answer = result.answer or (f"{result.extent_deg:.1f} deg" if result.extent_deg else "")
-    lines = [f"outer-race defect: {answer}; confidence {result.confidence:.2f}"]
+    race = getattr(result, "race", None) or "outer"
+    lines = [f"{race}-race defect: {answer}; confidence {result.confidence:.2f}"]
     parts = []
     if result.order is not None:
         parts.append(f"branch k = {result.order}")
