@@ -171,6 +171,7 @@ def measure(channels, fs, band, timing_ref_hz, *, window_s=None,
             edges: tuple[float, float, float] | None = None,
             tile: int | None = None,
             tracking_width: float | None = None, loaded_only: bool = False,
+            steady: bool = False,
             settings: EstimatorSettings = DEFAULT_SETTINGS) -> Features:
     """Features of a record given as channels; ``window_s`` (ring-down window) defaults
     from its timing.
@@ -194,10 +195,14 @@ def measure(channels, fs, band, timing_ref_hz, *, window_s=None,
     ``tracking_width`` and ``loaded_only`` are those of
     :func:`~spallkit.estimator.stage1.track_passes` and
     :func:`~spallkit.estimator.stage1.time_events` (an inner-race record); the ring-downs
-    are then read in the timed passes alone."""
+    are then read in the timed passes alone. ``steady``: the record's passes come exactly
+    at ``timing_ref_hz`` (a synthetic record without slip), so they are counted, not
+    tracked (tracking a short record's passes drifts at its ends)."""
     if tile is None:
         filtered, env = combined_envelope(channels, fs, band)
-        cycles = track_passes(env, fs, timing_ref_hz, width=tracking_width, settings=settings)
+        cycles = (np.arange(env.size) * (timing_ref_hz / fs) if steady else
+                  track_passes(env, fs, timing_ref_hz, width=tracking_width,
+                               settings=settings))
     else:
         channels, filtered, env, cycles = tiled_envelope(channels, fs, band, tile,
                                                          settings=settings)

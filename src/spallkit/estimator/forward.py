@@ -36,7 +36,7 @@ from ..model.response import RoughnessResponse
 from ..signal import combined_envelope
 from .compare import Features, measure
 from .settings import DEFAULT_SETTINGS, EstimatorSettings
-from .stage1 import EventTiming, tiled_envelope, time_events, track_passes
+from .stage1 import EventTiming, tiled_envelope, time_events
 
 _HEALTHY_CACHE: dict = {}
 _MODE_RANGE_CACHE: dict = {}
@@ -413,9 +413,10 @@ class InnerSynthesizer:
     tile. Each candidate is integrated for ``settle_s`` without output and then for
     ``inner_revolutions`` whole revolutions, starting with the defect opposite the load
     (no strong event at the record's edges, where the filters start), and its features are
-    those of that record, measured as the recorded one is: passes tracked at the
-    ball-pass frequency of the inner race inside the shaft sidebands, and timed only where
-    the defect is loaded (:func:`~spallkit.estimator.stage1.time_events`).
+    those of that record, measured as the recorded one is, but for its passes, which come
+    exactly at the inner race's ball-pass frequency (no slip) and are counted, not
+    tracked; they are timed only where the defect is loaded
+    (:func:`~spallkit.estimator.stage1.time_events`).
     """
 
     def __init__(self, model: ForwardModel, *, sample_rate_hz: float, band, channels,
@@ -469,7 +470,7 @@ class InnerSynthesizer:
                 out.append(None)
                 continue
             _, env = combined_envelope(chans, self.fs, self.band)
-            cycles = track_passes(env, self.fs, self.f_pass, width=self.width, settings=st)
+            cycles = np.arange(env.size) * (self.f_pass / self.fs)  # no slip: counted
             out.append(time_events(env, self.fs, self.f_pass, cycles=cycles,
                                    loaded_only=True, settings=st).tsa)
         return out
@@ -499,7 +500,7 @@ class InnerSynthesizer:
             t_edge = self._entry_time_s(e)
             syn = measure(chans, self.fs, self.band, self.f_pass, window_s=self.window_s,
                           align_to=self.reference, edges=(t_edge, e / spacing, reach),
-                          tracking_width=self.width, loaded_only=True,
+                          tracking_width=self.width, loaded_only=True, steady=True,
                           settings=self.settings)
             entry_first = _entry_is_a(syn.timing, t_edge, 1.0 / self.f_pass)
             if not entry_first and self.reference is None:

@@ -52,8 +52,8 @@ def check_signal(signal: Signal, *, f_pass_hz: float, band_top_hz: float,
     passes = signal.duration_s * f_pass_hz
     if passes < min_passes:
         raise SignalError(f"the record holds {passes:.1f} ball passes (ball-pass "
-                          f"frequency {f_pass_hz:.1f} Hz); at least {min_passes} are needed, record "
-                          f"{min_passes / f_pass_hz:.2f} s or more")
+                          f"frequency {f_pass_hz:.1f} Hz); at least {min_passes} are "
+                          f"needed, record {min_passes / f_pass_hz:.2f} s or more")
     if 0.5 * fs < band_top_hz:
         raise SignalError(f"sample rate {fs:g} Hz is too low: the rigid-body mode band reaches "
                           f"{band_top_hz:.0f} Hz, so at least {2 * band_top_hz:.0f} Hz is "

@@ -106,6 +106,9 @@ class EstimatorSettings:
     #: event maxima): outside the load zone the balls barely touch the defect.
     loaded_pass_level: float = 0.35
     loaded_pass_quantile: float = 0.9
+    #: signal: an inner-race event's synchronous-average peak is sought up to this long
+    #: after its edge (the rise of its ring-down; the outer race's 1 % of a pass).
+    event_late_s: float = 0.5e-3
 
     # --- Features -----------------------------------------------------------------------
     #: signal: longest ring-down window after an event, ...

@@ -25,6 +25,7 @@ import numpy as np
 import scipy.signal as ss
 
 from ..signal import (
+    band_phase,
     butter_band,
     circular_peak,
     circular_smooth,
@@ -35,7 +36,6 @@ from ..signal import (
     synchronous_average,
 )
 from .settings import DEFAULT_SETTINGS, EstimatorSettings
-
 
 #: per race: its name in words, its fault frequency's symbol, and the other race's
 RACE_WORDS = {"outer": ("outer-race", "f_bpo", "f_bpi", "an inner-race fault?"),
@@ -188,9 +188,13 @@ def track_passes(env: np.ndarray, sample_rate_hz: float, f_pass_hz: float, *,
     repetition rate) and the result that of the endless repetition over that pass
     (:func:`~spallkit.signal.periodic_filtfilt`); :func:`tile_cycles` extends it.
 
-    ``width`` is the tracking band's half-width as a fraction of ``f_pass_hz`` (default
-    ``tracking_width``); an inner-race fault needs it narrower, inside the shaft-rate
-    sidebands of its load-zone modulation."""
+    ``width``, the tracking band's half-width as a fraction of ``f_pass_hz``, is for an
+    inner-race fault, whose envelope's load-zone modulation puts strong sidebands at the
+    shaft rate beside the line: the band then lies inside them and is ideal
+    (:func:`~spallkit.signal.band_phase`), so that they do not modulate the phase."""
+    if width is not None and not periodic:
+        return band_phase(env, sample_rate_hz, (1 - width) * f_pass_hz,
+                          min((1 + width) * f_pass_hz, 0.5 * sample_rate_hz))
     w = settings.tracking_width if width is None else width
     band = (2, (1 - w) * f_pass_hz, (1 + w) * f_pass_hz, sample_rate_hz)
     if periodic:
@@ -273,8 +277,11 @@ def time_events(env: np.ndarray, sample_rate_hz: float, f_pass_hz: float, *,
     if edges_phase is not None:
         pe, px, reach = edges_phase
         inside = min(reach, 0.5 * ((px - pe) % 1.0))
-        first = _peak_in(tsa, pe - 0.01, pe + inside)
-        second = _peak_in(tsa, px - inside, px + 0.01)
+        # an event's average peaks just after its edge (a ring-down's rise); an inner-race
+        # pass is short (f_bpi is 1.5 f_bpo), so there that delay is a larger share of it
+        late = 0.01 if not loaded_only else max(0.01, st.event_late_s * f_pass_hz)
+        first = _peak_in(tsa, pe - late, pe + inside)
+        second = _peak_in(tsa, px - inside, px + late)
         if first == second:
             second = None
     else:
@@ -394,10 +401,10 @@ def settled_start(channels, fs: float, band, f_pass_hz: float, *,
 
     At least ``min_skip_s`` (or ``min_skip_fraction`` of a short record) is dropped; more
     while the mode-band level, averaged over one period ``1 / f_pass_hz`` (a ball pass; a
-    shaft revolution for an inner-race fault, whose level the load zone modulates), exceeds ``transient_level``
-    times its median, within ``max_skip_fraction`` of the record. The envelope here is of
-    the whole record, transient included; the analysis filters the settled part afresh,
-    so that no filter edge of the cut reaches into it."""
+    shaft revolution for an inner-race fault, whose level the load zone modulates),
+    exceeds ``transient_level`` times its median, within ``max_skip_fraction`` of the
+    record. The envelope here is of the whole record, transient included; the analysis
+    filters the settled part afresh, so that no filter edge of the cut reaches into it."""
     st = settings
     n_total = len(next(x for x in channels if x is not None))
     minimum = int(min(st.min_skip_s * fs, st.min_skip_fraction * n_total))

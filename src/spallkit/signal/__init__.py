@@ -12,11 +12,11 @@ a bearing (fault frequencies, the model) lives above this layer.
 
 from .averaging import circular_peak, circular_smooth, parabolic_vertex, synchronous_average
 from .envelope import combined_envelope, squared_envelope
-from .filters import bandpass, butter_band, filtfilt, periodic_filtfilt
+from .filters import band_phase, bandpass, butter_band, filtfilt, periodic_filtfilt
 from .spectra import Spectrum, envelope_spectrum, welch_spectrum, window_of
 
 __all__ = [
-    "Spectrum", "bandpass", "butter_band", "circular_peak", "circular_smooth",
+    "Spectrum", "band_phase", "bandpass", "butter_band", "circular_peak", "circular_smooth",
     "combined_envelope", "envelope_spectrum", "filtfilt", "parabolic_vertex",
     "periodic_filtfilt", "squared_envelope", "synchronous_average", "welch_spectrum",
     "window_of",

@@ -117,3 +117,46 @@ def periodic_filtfilt(order: int, low_hz: float, high_hz: float, sample_rate_hz:
     n = x.shape[-1]
     gain = _periodic_gain(order, low_hz, high_hz, sample_rate_hz, n)
     return np.fft.irfft(np.fft.rfft(x, axis=-1) * gain, n, axis=-1)
+
+
+def band_phase(x: np.ndarray, sample_rate_hz: float, low_hz: float, high_hz: float
+               ) -> np.ndarray:
+    """Unwrapped phase, in cycles, of the analytic signal of ``x`` in an ideal band.
+
+    The band's positive-frequency FFT bins alone, inverse-transformed, are the analytic
+    signal of ``x`` band-passed with no leakage from outside the band (phase demodulation
+    of one harmonic, as order tracking from the vibration signal does it: Bonnardot,
+    Randall & Guillet, MSSP 19 (2005) 766). A Butterworth band-pass lets strong lines just
+    outside the band through, attenuated by only a few tens of dB, and they modulate the
+    phase; an amplitude-modulated carrier (a line with sidebands) keeps its own phase here.
+
+    Parameters
+    ----------
+    x : ndarray, shape (n,)
+    sample_rate_hz, low_hz, high_hz : float
+        ``0 <= low_hz < high_hz <= sample_rate_hz / 2``.
+
+    Returns
+    -------
+    ndarray, shape (n,)
+        The phase, cycles (turns), unwrapped.
+
+    Examples
+    --------
+    >>> t = np.arange(4096) / 1024.0
+    >>> am = (1 + np.cos(2 * np.pi * 3 * t)) * np.cos(2 * np.pi * 20 * t)  # 20 Hz, +-3 Hz
+    >>> turns = band_phase(am, 1024.0, 18.5, 21.5)
+    >>> round(float((turns[-1] - turns[0]) / (t[-1] - t[0])), 3)  # the carrier's 20 Hz
+    20.0
+    """
+    x = np.asarray(x, dtype=float)
+    if not 0.0 <= low_hz < high_hz <= 0.5 * sample_rate_hz:
+        raise ValueError(f"band {low_hz}-{high_hz} Hz: need 0 <= low < high <= "
+                         f"{0.5 * sample_rate_hz} Hz (half the sample rate)")
+    n = x.size
+    spec = np.fft.rfft(x - x.mean())
+    f = np.fft.rfftfreq(n, 1.0 / sample_rate_hz)
+    keep = (f >= low_hz) & (f <= high_hz)
+    full = np.zeros(n, dtype=complex)
+    full[:spec.size][keep] = 2.0 * spec[keep]
+    return np.unwrap(np.angle(np.fft.ifft(full))) / (2 * np.pi)
