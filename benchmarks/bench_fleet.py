@@ -3,7 +3,7 @@
 Six machines, twelve 1 s recordings each over 90 days (the paper's bearing at each
 machine's own speed and load; records drawn as in ``bench_estimate.py``: 1 % slip, the
 "relative" contact dashpot for the truth, random initial cage angle; see
-:mod:`spallkit.fleet.synthetic`):
+:mod:`spallkit.testing.fleet_records`):
 
 ==========  ====================================================  =====  =====  ======
 machine     outer-race spall, extent in deg (day d)                noise  SNR    Hz / N
@@ -53,7 +53,7 @@ import numpy as np
 import pandas as pd
 
 from spallkit.fleet import TIMING_COLUMNS, run_fleet
-from spallkit.fleet.synthetic import MachineSpec, accelerating, linear, write_fleet
+from spallkit.testing.fleet_records import MachineSpec, accelerating, linear, write_fleet
 
 LIMIT_MM = 16.0
 START = datetime(2025, 1, 6, 8, 0)

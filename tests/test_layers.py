@@ -21,9 +21,11 @@ LAYERS = {
     "errors": 0, "validation": 0, "tomlwrite": 0, "figure_grid": 0, "filelock": 0,
     "files": 0, "textfiles": 0, "__init__": 0, "data": 0,
     "model": 1, "signal": 1, "io": 1,
-    "testing": 2, "diagnose": 2,
+    "diagnose": 2,
     "estimator": 3, "calibration": 3,
     "casefile": 4, "casetools": 4, "calibrated_case": 4,
+    # test data: its fleets are written as case files; nothing in the library imports it
+    "testing": 5,
     "paper": 5, "sweep": 5, "fleet": 5, "console": 5, "cli": 6, "__main__": 7,
 }
 

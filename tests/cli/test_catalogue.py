@@ -664,7 +664,7 @@ def test_cause_9_fleet_on_sigterm_exits_143_through_the_one_exit_policy(tmp_path
     import signal
     import time
 
-    from spallkit.fleet.synthetic import MachineSpec, linear, write_fleet
+    from spallkit.testing.fleet_records import MachineSpec, linear, write_fleet
 
     write_fleet(tmp_path / "f", [MachineSpec("pump-1", linear(12.0, 0.5)),
                                  MachineSpec("fan-2", None)],

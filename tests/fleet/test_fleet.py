@@ -16,7 +16,7 @@ import pandas as pd
 import pytest
 
 from spallkit.fleet import TIMING_COLUMNS, FleetError, ManifestError, run_fleet
-from spallkit.fleet.synthetic import MachineSpec, linear, write_fleet
+from spallkit.testing.fleet_records import MachineSpec, linear, write_fleet
 
 pytestmark = pytest.mark.timeout(600)
 

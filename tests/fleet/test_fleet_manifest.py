@@ -212,7 +212,7 @@ def test_timestamp_forms_in_names():
 
 
 def test_the_example_manifest_reads_the_benchmark_fleet(tmp_path):
-    from spallkit.fleet.synthetic import MachineSpec, write_fleet
+    from spallkit.testing.fleet_records import MachineSpec, write_fleet
 
     example = Path(__file__).resolve().parents[2] / "examples" / "fleet.toml"
     (tmp_path / "examples").mkdir()

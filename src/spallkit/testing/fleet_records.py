@@ -1,4 +1,5 @@
-"""Synthetic fleets with known spall growth, for the tests, the benchmark and trying out.
+"""Synthetic fleets with known spall growth, for the tests, the benchmark and trying out
+``spallkit fleet`` (``python benchmarks/bench_fleet.py --data-only`` writes one).
 
 Each machine is the paper's bearing at its own operating point, with an outer-race spall
 whose extent follows a known function of time (or none: healthy). Each recording is
