@@ -421,11 +421,12 @@ def print_fleet(machines, limit_mm: float | None, rows: int = 15) -> None:
     def day(v) -> str:
         return "" if pd.isna(v) else str(v)[:10]
 
-    table = Table("#", "machine", "status", "latest mm", "growth mm/day", "90 %",
+    table = Table("#", "machine", "race", "status", "latest mm", "growth mm/day", "90 %",
                   *(("limit date", "90 %") if limit_mm is not None else ()),
                   title=f"most urgent machines (of {len(machines)})", title_justify="left")
     for r in machines.head(rows).itertuples(index=False):
-        cells = [str(r.urgency), r.machine, r.status, num(r.latest_extent_mm, "{:.2f}"),
+        cells = [str(r.urgency), r.machine, getattr(r, "race", "") or "", r.status,
+                 num(r.latest_extent_mm, "{:.2f}"),
                  num(r.growth_mm_per_day, "{:.3f}"),
                  "" if pd.isna(r.growth_mm_per_day_low) else
                  f"{num(r.growth_mm_per_day_low, '{:.3f}')} to "

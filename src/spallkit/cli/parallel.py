@@ -83,9 +83,12 @@ def fleet(
     resume: Annotated[bool, typer.Option(
         "--resume", help="Keep the records already in --out; compute only the missing "
         "ones (new rows of the manifest, changed files).")] = False,
+    force: Annotated[bool, typer.Option(
+        "--force", help="Start over in an --out that holds a fleet run (this spallkit's or "
+        "an older one's), replacing its records/, tables and report.")] = False,
     limit_mm: Annotated[float | None, typer.Option(
         "--limit-mm", help="Size at which a bearing is replaced "
-        "(mm of outer-raceway arc): predict the date each spall reaches it.",
+        "(mm of arc on the spall's raceway): predict the date each spall reaches it.",
         show_default=False)] = None,
 ) -> None:
     """Estimate a fleet's recordings on Dask, trend each machine.
@@ -108,7 +111,8 @@ def fleet(
         sys.exit(2)
     last: dict = {}
     start = time.perf_counter()
-    rerun = "rerun the same command with --resume to compute the rest"
+    rerun = ("rerun the same command with --resume" + (" instead of --force" if force else "")
+             + " to compute the rest")
     # what Ctrl-C or SIGTERM leaves, said by the exit policy of every command (console.run)
     _state["interrupted"] = f"no records are saved in {out_dir}; {rerun}"
     with _progress("fleet", None, unit="rec") as advance:
@@ -117,7 +121,7 @@ def fleet(
             lambda st: (st.done, st.total))
 
         df = run_fleet(plan, out_dir=out_dir, workers=workers, scheduler=scheduler,
-                       resume=resume, limit_mm=limit_mm, progress=progress)
+                       resume=resume, force=force, limit_mm=limit_mm, progress=progress)
     wall = time.perf_counter() - start
     machines = pd.read_parquet(out_dir / "machines.parquet")
     _print_fleet(machines, limit_mm)
@@ -126,7 +130,7 @@ def fleet(
     failed = int((df["status"] != "ok").sum())
     counts = machines["status"].value_counts(sort=False)
     out.print(f"{len(df)} records ({failed} failed), {computed} computed in {wall:.3g} s; "
-              f"{len(machines)} machines: "
+              f"{machines['machine'].nunique()} machines: "
               + ", ".join(f"{n} {s}" for s, n in counts.items())
               + f"; wrote {out_dir / 'report.html'}",
               highlight=False, markup=False, soft_wrap=True)

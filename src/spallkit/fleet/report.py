@@ -1,6 +1,8 @@
-"""``report.html``: the fleet at a glance, one row per machine, most urgent first.
+"""``report.html``: the fleet at a glance, one row per machine (and race), most urgent first.
 
-Self-contained and offline: inline CSS, and each machine's trend plot an inline SVG. The
+Self-contained and offline: inline CSS, a few lines of inline script that sort the
+overview by the column whose header is clicked (:data:`_SORT`; without script the page
+reads the same, in order of urgency), and each machine's trend plot an inline SVG. The
 plots are written here as a few SVG elements rather than by matplotlib: a matplotlib SVG
 is ~30 kB and ~50 ms per machine, which for a plant of a thousand machines makes a
 30 MB page that takes a minute to write; these are ~2 kB each. The page depends on
@@ -54,7 +56,52 @@ details svg { display: block; margin: 6px 0; }
 ol.records { margin: 4px 0; padding-left: 20px; }
 .legend { font-size: 12px; color: #555; margin: 8px 0 16px; }
 .legend span { margin-right: 14px; }
+th button { font: inherit; font-weight: bold; color: inherit; background: none; border: 0;
+            padding: 0; cursor: pointer; text-align: left; }
+th[aria-sort=ascending] button::after { content: " \\25B2"; font-size: 10px; }
+th[aria-sort=descending] button::after { content: " \\25BC"; font-size: 10px; }
 """
+
+#: Sorts ``#machines`` by a header's column on a click on it (again: the other way). A
+#: cell's key is its ``data-sort`` (numbers for the numeric columns, the urgency rank of
+#: its status for the status), else its text; empty keys go last either way, and ties keep
+#: the order of urgency. Written here (30 lines) rather than taken from a library: the
+#: page must work offline and load nothing.
+_SORT = """
+(function () {
+  var table = document.getElementById('machines'), body = table.tBodies[0];
+  var heads = table.tHead.rows[0].cells;
+  function key(row, i) {
+    var c = row.cells[i];
+    return c.hasAttribute('data-sort') ? c.getAttribute('data-sort') : c.textContent.trim();
+  }
+  function sort(i, num, dir) {
+    var rows = Array.prototype.slice.call(body.rows);
+    rows.sort(function (a, b) {
+      var x = key(a, i), y = key(b, i);
+      var d = (x === '') - (y === '');
+      if (!d && x !== '') { d = dir * (num ? parseFloat(x) - parseFloat(y) : x.localeCompare(y)); }
+      return d || a.getAttribute('data-urgency') - b.getAttribute('data-urgency');
+    });
+    rows.forEach(function (r) { body.appendChild(r); });
+    for (var j = 0; j < heads.length; j++) { heads[j].removeAttribute('aria-sort'); }
+    heads[i].setAttribute('aria-sort', dir > 0 ? 'ascending' : 'descending');
+  }
+  Array.prototype.forEach.call(heads, function (th, i) {
+    var button = th.querySelector('button');
+    if (!button) { return; }
+    button.addEventListener('click', function () {
+      var dir = th.getAttribute('aria-sort') === 'ascending' ? -1 : 1;
+      sort(i, th.getAttribute('data-type') === 'num', dir);
+    });
+  });
+})();
+"""
+#: the overview's columns: header, and how it sorts ("num", "text", or None: it does not)
+_COLUMNS = (("#", "num"), ("machine", "text"), ("status, fault", "num"),
+            ("latest size, mm (90 %)", "num"), ("growth, mm/day (90 %)", "num"),
+            ("limit date (90 %)", "text"), ("days to limit", "num"), ("records", "num"),
+            ("trend", None), ("notes", "text"))
 
 
 def write_report(path: Path, trends: list[MachineTrend], *, results: pd.DataFrame,
@@ -75,8 +122,11 @@ def render(trends: list[MachineTrend], *, results: pd.DataFrame, limit_mm: float
     failed = int((results["status"] != "ok").sum()) if len(results) else 0
     summary = ", ".join(f"{n} {s}" for s, n in counts.items() if n)
     limit = f"limit {limit_mm:g} mm" if limit_mm is not None else "no limit given (--limit-mm)"
-    head = (f"<h1>Fleet report: {len(trends)} machines</h1>"
-            f"<p class='meta'>{html.escape(summary)}. {len(results)} recordings "
+    machines = len({t.machine for t in trends})
+    per_race = "" if machines == len(trends) else (
+        f" ({len(trends)} rows: a machine with a spall on each race has a row for each)")
+    head = (f"<h1>Fleet report: {machines} machines</h1>"
+            f"<p class='meta'>{html.escape(summary)}{per_race}. {len(results)} recordings "
             f"({failed} failed) from {html.escape(str(source))}; newest "
             f"{html.escape(str(as_of)[:19]) if as_of is not None else '-'}; "
             f"{html.escape(limit)}; spallkit {html.escape(__version__)}.</p>")
@@ -85,18 +135,31 @@ def render(trends: list[MachineTrend], *, results: pd.DataFrame, limit_mm: float
               "<span style='color:#e66101'>&#9472; trend and 90 % band</span>"
               "<span style='color:#b2182b'>- - limit</span>"
               "<span>| change point</span></div>")
-    cols = ("#", "machine", "status, fault", "latest size, mm (90 %)", "growth, mm/day (90 %)",
-            "limit date (90 %)", "days to limit", "records", "trend", "notes")
     rows = "\n".join(_row(t, limit_mm) for t in trends)
-    table = ("<table id='machines'><thead><tr>" + "".join(f"<th>{html.escape(c)}</th>"
-                                                        for c in cols)
+    table = ("<table id='machines'><thead><tr>" + "".join(_head(c, kind)
+                                                        for c, kind in _COLUMNS)
              + f"</tr></thead><tbody>\n{rows}\n</tbody></table>")
     details = ("<h2>Machines in detail</h2>"
                + "\n".join(_detail(t, limit_mm) for t in trends))
     return ("<!DOCTYPE html>\n<html lang='en'><head><meta charset='utf-8'>"
             "<title>spallkit fleet report</title>"
-            f"<style>{_CSS}</style></head><body>{head}{legend}{table}{details}</body>"
-            "</html>\n")
+            f"<style>{_CSS}</style></head><body>{head}{legend}{table}{details}"
+            f"<script>{_SORT}</script></body></html>\n")
+
+
+def _head(label: str, kind: str | None) -> str:
+    """A header of the overview: a button that sorts by its column, where it sorts."""
+    text = html.escape(label)
+    if kind is None:
+        return f"<th>{text}</th>"
+    now = " aria-sort='ascending'" if label == "#" else ""  # the rows come by urgency
+    return (f"<th data-type='{kind}'{now}><button type='button' title='sort by {text}'>"
+            f"{text}</button></th>")
+
+
+def _key(v) -> str:
+    """A numeric sort key (``data-sort``): "" for a missing value."""
+    return "" if v is None or pd.isna(v) or not math.isfinite(float(v)) else repr(float(v))
 
 
 def _text(v) -> str:
@@ -130,19 +193,37 @@ def _row(t: MachineTrend, limit_mm: float | None) -> str:
                  f"{(r['limit_date_high'] or 'later')[:10]}</small>")
     days = _num(r["days_to_limit"], "{:.0f}")
     records = f"{r['n_records']}" + (f" ({r['n_failed']} failed)" if r["n_failed"] else "")
-    kind = r.get("latest_fault_type")
-    fault = f"<br><small>{html.escape(kind)}</small>" if kind and kind != "none" else ""
+    fault = f"<br><small>{html.escape(_fault(t))}</small>" if _fault(t) else ""
+    latest = r["latest_extent_mm"] if r["latest_extent_mm"] is not None else r[
+        "latest_upper_bound_mm"]
     cells = [f"<td class='num'>{r['urgency']}</td>",
              f"<td class='machine'><a href='#machine-{r['urgency']}'>"
              f"{html.escape(t.machine)}</a></td>",
-             f"<td><span class='status' style='background:{colour}'>"
-             f"{html.escape(r['status'])}</span>{fault}</td>",
-             f"<td class='num'>{size}</td>", f"<td class='num'>{growth}</td>",
-             f"<td class='num'>{date}</td>", f"<td class='num'>{days}</td>",
-             f"<td class='num'>{records}</td>", f"<td>{plot(t, limit_mm)}</td>",
+             f"<td data-sort='{URGENCY.index(r['status'])}'><span class='status' "
+             f"style='background:{colour}'>{html.escape(r['status'])}</span>{fault}</td>",
+             f"<td class='num' data-sort='{_key(latest)}'>{size}</td>",
+             f"<td class='num' data-sort='{_key(r['growth_mm_per_day'])}'>{growth}</td>",
+             f"<td class='num' data-sort='{html.escape(r['limit_date'] or '')}'>{date}</td>",
+             f"<td class='num' data-sort='{_key(r['days_to_limit'])}'>{days}</td>",
+             f"<td class='num' data-sort='{r['n_records']}'>{records}</td>",
+             f"<td>{plot(t, limit_mm)}</td>",
              f"<td class='msg'>{html.escape(r['message'] or '')}</td>"]
     return (f"<tr data-machine='{html.escape(t.machine, quote=True)}' "
+            f"data-race='{html.escape(t.race)}' data-urgency='{r['urgency']}' "
             f"data-status='{html.escape(r['status'])}'>" + "".join(cells) + "</tr>")
+
+
+def _fault(t: MachineTrend) -> str:
+    """What the row is about: the race of its spall, else the latest fault named."""
+    if t.race:
+        return f"{t.race}-race spall"
+    kind = t.row.get("latest_fault_type")
+    return "" if not kind or kind == "none" else f"{kind} fault"
+
+
+def _title(t: MachineTrend) -> str:
+    """The machine's name, with its spall's race where it has one."""
+    return f"{t.machine} ({t.race} race)" if t.race else t.machine
 
 
 def _detail(t: MachineTrend, limit_mm: float | None) -> str:
@@ -159,14 +240,16 @@ def _detail(t: MachineTrend, limit_mm: float | None) -> str:
         elif _num(rec.get("upper_bound_mm"), "{:.2f}"):
             size = f"&le; {rec['upper_bound_mm']:.2f}"
         size = f"{size} mm" if size else "no size"
+        kind = _text(rec.get("fault_type"))
         words = [f"{pd.Timestamp(rec['time']):%Y-%m-%d %H:%M}", html.escape(_text(rec["status"])),
+                 html.escape(f"{kind} fault") if kind and kind != "none" else "",
                  size, html.escape(_text(rec.get("size_class"))),
                  html.escape(_text(rec.get("message")))]
         rows.append("<li>" + " &middot; ".join(w for w in words if w) + "</li>")
     # a list, not a table: the overview's rows stay the only rows of #machines
     r = t.row
     return (f"<details class='machine' id='machine-{r['urgency']}'><summary>"
-            f"{r['urgency']}. {html.escape(t.machine)}: {html.escape(r['status'])}, "
+            f"{r['urgency']}. {html.escape(_title(t))}: {html.escape(r['status'])}, "
             f"{len(g)} records</summary>"
             f"{plot(t, limit_mm, width=DETAIL_W, height=DETAIL_H, css='detail')}"
             f"<ol class='records'>{''.join(rows)}</ol></details>")
@@ -254,7 +337,7 @@ def plot(t: MachineTrend, limit_mm: float | None, *, width: int = W, height: int
                      f"text-anchor='middle'>0 to {y_hi:.3g} mm</text>"
                      f"<text x='{w - PAD - 2}' y='{y}' font-size='9' fill='#666' "
                      f"text-anchor='end'>{end:%Y-%m-%d}</text>")
-    title = html.escape(f"{t.machine}: {t.row['status']}")
+    title = html.escape(f"{_title(t)}: {t.row['status']}")
     return (f"<svg class='{css}' xmlns='http://www.w3.org/2000/svg' width='{w}' "
             f"height='{h}' viewBox='0 0 {w} {h}' role='img'><title>{title}</title>"
             f"{''.join(parts)}</svg>")

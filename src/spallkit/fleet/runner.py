@@ -61,6 +61,7 @@ def run_fleet(
     workers: int | None = None,
     scheduler: str | None = None,
     resume: bool = False,
+    force: bool = False,
     limit_mm: float | None = None,
     progress: Callable[[FleetProgress], Any] | None = None,
 ) -> pd.DataFrame:
@@ -83,6 +84,9 @@ def run_fleet(
         default a local cluster; ``"synchronous"``: in this process, without Dask.
     resume : bool
         Keep the records already in ``out_dir`` and compute only the missing ones.
+    force : bool
+        Start over in an ``out_dir`` that holds a fleet run (of any spallkit format),
+        removing its records and tables first.
     limit_mm : float, optional
         Size at which a bearing is replaced: adds the predicted dates to the machines.
     progress : callable, optional
@@ -103,7 +107,9 @@ def run_fleet(
     ManifestError
         Bad manifest rows, all of them listed, before any work.
     FleetError
-        ``out_dir`` cannot be used, or the cluster cannot be reached.
+        ``out_dir`` cannot be used, or the cluster cannot be reached;
+        :class:`~spallkit.fleet.store.StoreFormatError` where it holds the run of an
+        older (or newer) spallkit and ``force`` is not given.
 
     Examples
     --------
@@ -141,7 +147,7 @@ def run_fleet(
     claim(out)  # a second fleet run into the same folder is refused while this one runs
     made = [p for p in (out, out / RECORDS, out / META) if not p.exists()]
     try:
-        open_out_dir(out, resume=resume, manifest=m)
+        open_out_dir(out, resume=resume, manifest=m, force=force)
         keys = [record_key(r) for r in m.records]
         rows = read_done(out, keys) if resume else {}
         todo = [(k, record_task(r, k)) for r, k in zip(m.records, keys, strict=True)

@@ -5,7 +5,7 @@ Layout of ``out_dir``::
     fleet.json            what wrote the folder (written first, before any record)
     records/<key>.json    one finished record (its computed columns), atomic
     results.parquet/.csv  one row per recording (written last, with the rest)
-    machines.parquet/.csv one row per machine
+    machines.parquet/.csv one row per machine (per machine and race where it has two spalls)
     report.html           the fleet at a glance
 
 A record's ``key`` is the SHA-256 of everything its estimate depends on: the recording
@@ -34,8 +34,10 @@ from .task import ESTIMATE_COLUMNS, RecordTask
 
 log = logging.getLogger("spallkit.fleet")
 
-#: 2: results carry each record's fault type (the diagnosis)
-FORMAT = 2
+#: 2: results carry each record's fault type (the diagnosis); 3: race-neutral names
+#: (``fault_frequency_hz``, ``expected_fault_frequency_hz`` for ``bpfo_hz``,
+#: ``bpfo_expected_hz``) and each record's ``race``, machines trended per race
+FORMAT = 3
 META = "fleet.json"
 RECORDS = "records"
 RESULTS = "results"
@@ -46,6 +48,10 @@ LABEL_COLUMNS = ("machine", "timestamp", "time", "path", "case", "case_sha256", 
                  "calibration", "sample_rate_hz", "row", "key", "file_size_bytes",
                  "spallkit_version")
 _DTYPES = {"str": "string", "float": "float64", "int": "Int64", "bool": "boolean"}
+
+
+class StoreFormatError(FleetError):
+    """An output folder holds a fleet run of another format (an older or newer spallkit)."""
 
 
 def _settings_hash() -> str:
@@ -74,36 +80,39 @@ def record_task(rec: FleetRecord, key: str) -> RecordTask:
                       calibration=rec.calibration, sample_rate_hz=rec.sample_rate_hz)
 
 
-def open_out_dir(out_dir: Path, *, resume: bool, manifest: FleetManifest) -> None:
+def open_out_dir(out_dir: Path, *, resume: bool, manifest: FleetManifest,
+                 force: bool = False) -> None:
     """Check ``out_dir`` before any work and claim it (``fleet.json``).
+
+    A folder that holds a fleet run is continued with ``resume`` (if this spallkit wrote
+    it: same :data:`FORMAT`) or started over with ``force``, which removes its records and
+    tables first, whatever the format; one that holds anything else is refused either way.
 
     Raises
     ------
+    StoreFormatError
+        ``out_dir`` holds a fleet run of another format and ``force`` is False.
     FleetError
-        ``out_dir`` is a file, holds other files, holds a fleet run and ``resume`` is
-        False, or cannot be written.
+        ``out_dir`` is a file, holds other files, holds a fleet run and neither ``resume``
+        nor ``force`` is given, both are given, or it cannot be written.
     """
     from .. import __version__
 
     meta = out_dir / META
     records = out_dir / RECORDS
+    if resume and force:
+        raise FleetError("--resume continues the run in --out and --force starts it over; "
+                         "pass one of them")
     if out_dir.exists() and not out_dir.is_dir():
         raise FleetError(f"--out {out_dir} is a file; give a folder")
-    if meta.exists():
+    if meta.exists() and not force:
+        _check_format(out_dir)
         has_records = records.is_dir() and any(records.glob("*.json"))
         if has_records and not resume:
             raise FleetError(f"--out {out_dir} already holds a fleet run; pass --resume to "
-                             "continue it (only missing records are computed), or choose "
-                             "another --out")
-        try:
-            found = json.loads(meta.read_text(encoding="utf-8"))
-        except (OSError, ValueError) as exc:
-            raise FleetError(f"{meta}: unreadable ({exc}); choose another --out") from None
-        if found.get("format") != FORMAT:
-            raise FleetError(f"{meta}: written by another spallkit (format "
-                             f"{found.get('format')!r}, this one writes {FORMAT}); choose "
-                             "another --out")
-    elif out_dir.is_dir() and any(out_dir.iterdir()):
+                             "continue it (only missing records are computed), --force to "
+                             "start it over, or choose another --out")
+    elif not meta.exists() and out_dir.is_dir() and any(out_dir.iterdir()):
         raise FleetError(f"--out {out_dir} is not empty and holds no {META}; choose a new or "
                          "empty folder")
     # a record's JSON is 2 to 4 kB, and it is a row of the tables and the report too
@@ -113,6 +122,10 @@ def open_out_dir(out_dir: Path, *, resume: bool, manifest: FleetManifest) -> Non
         records.mkdir(parents=True, exist_ok=True)
         for stale in records.glob(".*.part"):  # left by a killed writer
             stale.unlink(missing_ok=True)
+        if force:  # start over: no record or table of the run before is left to mix in
+            for old in [*records.glob("*.json"), *(out_dir / f"{stem}.{ext}" for stem in (
+                    RESULTS, MACHINES) for ext in ("parquet", "csv")), out_dir / REPORT]:
+                old.unlink(missing_ok=True)
         with atomic_write(meta) as tmp:
             tmp.write_text(json.dumps({
                 "format": FORMAT, "written_by": "spallkit fleet",
@@ -121,6 +134,28 @@ def open_out_dir(out_dir: Path, *, resume: bool, manifest: FleetManifest) -> Non
     except OSError as exc:
         raise FleetError(f"--out {out_dir}: cannot write there ({exc.strerror or exc})"
                          ) from None
+
+
+def _check_format(out_dir: Path) -> None:
+    """Refuse a fleet run of another format: its records and tables have other columns
+    (format 2's ``bpfo_hz``, no ``race``), and their keys never match this one's."""
+    meta = out_dir / META
+    try:
+        found = json.loads(meta.read_text(encoding="utf-8")).get("format")
+    except (OSError, ValueError, AttributeError) as exc:
+        raise StoreFormatError(f"{meta}: unreadable ({exc}); write to a new folder, or rerun "
+                               "with --force to start it over") from None
+    if found == FORMAT:
+        return
+    if isinstance(found, int) and not isinstance(found, bool) and found < FORMAT:
+        raise StoreFormatError(
+            f"results store {out_dir} was written by an older spallkit (format {found}, "
+            f"this one writes {FORMAT}); write to a new folder, or rerun with --force to "
+            "start it over")
+    raise StoreFormatError(
+        f"results store {out_dir} was written by a newer or another spallkit (format "
+        f"{found!r}, this one reads {FORMAT}); write to a new folder, or rerun with --force "
+        "to start it over")
 
 
 def read_done(out_dir: Path, keys: list[str]) -> dict[str, dict[str, Any]]:

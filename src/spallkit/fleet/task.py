@@ -22,7 +22,7 @@ from ..errors import SpallkitError
 
 #: ``status`` of a row: the estimate ran (whatever it found) ...
 OK = "ok"
-#: ... an outer-race fault is present but the estimator could not size it ...
+#: ... a fault on a race is present but the estimator could not size it ...
 NOT_SIZED = "not_sized"
 #: ... the recording (or its channel, rate, calibration) is unfit: ``message`` says why ...
 BAD_INPUT = "bad_input"
@@ -39,7 +39,8 @@ TIMING_COLUMNS = ("cpu_s", "wall_s", "worker")
 #: the computed columns of a row and their types (the schema of results.parquet)
 ESTIMATE_COLUMNS: dict[str, str] = {
     "status": "str", "message": "str", "answer": "str", "size_class": "str",
-    "fault_detected": "bool", "fault_type": "str", "bpfo_hz": "float", "bpfo_expected_hz": "float",
+    "fault_detected": "bool", "fault_type": "str", "race": "str",
+    "fault_frequency_hz": "float", "expected_fault_frequency_hz": "float",
     "fault_prominence_db": "float", "bpfi_prominence_db": "float",
     "band_rms_m_per_s2": "float", "healthy_band_rms_m_per_s2": "float",
     "extent_deg": "float", "extent_deg_low": "float", "extent_deg_high": "float",
@@ -138,8 +139,11 @@ def flatten_estimate(d: dict[str, Any]) -> dict[str, Any]:
     --------
     >>> row = flatten_estimate({"success": True, "message": "no fault", "answer": "",
     ...                         "fault": {"detected": False, "frequency_hz": 71.6}})
-    >>> row["status"], row["fault_detected"], row["bpfo_hz"], row["extent_mm"]
+    >>> row["status"], row["fault_detected"], row["fault_frequency_hz"], row["extent_mm"]
     ('ok', False, 71.6, None)
+    >>> flatten_estimate({"race": "inner", "fault": {"detected": True, "type": "inner race",
+    ...                   "frequency_hz": 118.2, "expected_hz": 118.0}})["race"]
+    'inner'
     """
     fault = d.get("fault") or {}
 
@@ -151,9 +155,9 @@ def flatten_estimate(d: dict[str, Any]) -> dict[str, Any]:
     row.update(
         answer=d.get("answer") or "", size_class=d.get("size_class"),
         fault_detected=bool(fault.get("detected", False)),
-        fault_type=fault.get("type"),
-        bpfo_hz=_float(fault.get("frequency_hz")),
-        bpfo_expected_hz=_float(fault.get("expected_hz")),
+        fault_type=fault.get("type"), race=race_of(d),
+        fault_frequency_hz=_float(fault.get("frequency_hz")),
+        expected_fault_frequency_hz=_float(fault.get("expected_hz")),
         fault_prominence_db=_float(fault.get("prominence_db")),
         bpfi_prominence_db=_float(fault.get("bpfi_prominence_db")),
         band_rms_m_per_s2=_float(fault.get("band_rms_m_per_s2")),
@@ -172,6 +176,37 @@ def flatten_estimate(d: dict[str, Any]) -> dict[str, Any]:
         assembly=d.get("assembly"), calibrated=d.get("calibrated"),
     )
     return row
+
+
+#: the race of each fault the diagnosis names (ball and cage faults are on no race)
+RACE_OF_FAULT = {"outer race": "outer", "inner race": "inner"}
+
+
+def race_of(d: dict[str, Any]) -> str:
+    """The race of an estimate's fault (``EstimateResult.to_dict()``): ``"outer"``,
+    ``"inner"``, or ``""`` for none or a fault on no race (ball, cage).
+
+    The result's own ``race`` (or its fault's) where it gives one; from an estimator
+    that gives none, the race of the fault type, and a detected fault of no named type
+    is an outer-race one (such an estimator sized nothing else).
+
+    Examples
+    --------
+    >>> race_of({"race": "inner", "fault": {"type": "inner race"}})
+    'inner'
+    >>> race_of({"race": None, "fault": {"detected": False, "type": "ball"}})
+    ''
+    >>> race_of({"fault": {"detected": True, "type": None}})
+    'outer'
+    """
+    fault = d.get("fault") or {}
+    for source in (d, fault):
+        if "race" in source:
+            return str(source["race"] or "")
+    kind = fault.get("type")
+    if kind in RACE_OF_FAULT:
+        return RACE_OF_FAULT[kind]
+    return "outer" if fault.get("detected") and kind is None else ""
 
 
 def _float(value: Any) -> float | None:

@@ -1,14 +1,17 @@
 """Per-machine trends: which machines have a spall, how fast it grows, when it reaches a limit.
 
 From the fleet's results (one row per recording, :func:`spallkit.fleet.run_fleet`) to one
-row per machine. The statistics are in :mod:`spallkit.fleet.regression`; this module
-decides what each machine's records can honestly say:
+row per machine, or one per machine and race where its records show a spall on each race
+(the records of one race's spall are trended, and combined, apart from the other's). The
+statistics are in :mod:`spallkit.fleet.regression`; this module decides what each
+machine's records can honestly say:
 
-* **healthy**: no record shows an outer-race fault (a single detection in an older record,
+* **healthy**: no record shows a fault (a single race-fault detection in an older record,
   not confirmed by the later ones, is reported in ``message`` but does not flag the
   machine). There is no trend without a detected fault.
 * **watch**: a fault is detected but fewer than ``MIN_POINTS`` records size it (a new
-  detection, or only bounds).
+  detection, or only bounds), or the diagnosis names a fault whose size is not estimated
+  (ball, cage: never "healthy").
 * **growing** / **not growing**: a trend is fitted; growing when the growth rate's 90 %
   interval lies above zero.
 * **limit reached**: with a limit, the trend (or the latest record's whole interval) is at
@@ -38,7 +41,7 @@ from .regression import (
     limit_crossing,
     sigma_from_interval,
 )
-from .task import OK
+from .task import OK, RACE_OF_FAULT
 
 DAY_S = 86400.0
 #: a limit date is predicted at most this many days past a machine's last record, and at
@@ -47,15 +50,16 @@ MIN_HORIZON_DAYS = 30.0
 
 HEALTHY, WATCH, GROWING, NOT_GROWING, LIMIT_REACHED, NO_DATA = (
     "healthy", "watch", "growing", "not growing", "limit reached", "no data")
-#: faults the diagnosis names that the estimator does not size
-UNSIZED_FAULTS = ("inner race", "ball", "cage")
+#: faults the diagnosis names that are on no race: detected, never sized
+UNSIZED_FAULTS = ("ball", "cage")
 #: statuses from the most to the least urgent (``urgency`` ranks within them)
 URGENCY = (LIMIT_REACHED, GROWING, WATCH, NOT_GROWING, NO_DATA, HEALTHY)
 
 _S, _F, _I = "string", "float64", "Int64"
-#: the columns of machines.parquet, in order, and their types (dates are ISO strings)
+#: the columns of machines.parquet (one row per machine, or per machine and race), in
+#: order, and their types (dates are ISO strings)
 MACHINE_COLUMNS: dict[str, str] = {
-    "urgency": _I, "machine": _S, "status": _S, "message": _S, "n_records": _I,
+    "urgency": _I, "machine": _S, "race": _S, "status": _S, "message": _S, "n_records": _I,
     "n_failed": _I, "n_detected": _I, "n_sized": _I, "n_bounds": _I, "first_timestamp": _S,
     "last_timestamp": _S, "latest_timestamp": _S, "latest_fault_type": _S,
     "latest_size_class": _S,
@@ -70,7 +74,9 @@ MACHINE_COLUMNS: dict[str, str] = {
 
 @dataclass
 class MachineTrend:
-    """One machine: its records (sorted by time), the fit if any, and the summary row."""
+    """One machine's spall on one race (``race``: "outer", "inner", or "" where no record
+    shows a race fault): its records (sorted by time; those showing a fault on its other
+    race left out), the fit if any, and the summary row."""
 
     machine: str
     records: pd.DataFrame
@@ -78,6 +84,10 @@ class MachineTrend:
     fit: SegmentedFit | None = None
     origin: pd.Timestamp | None = None  # t = 0 of the fit's days
     used: np.ndarray = field(default_factory=lambda: np.zeros(0, bool))  # rows in the fit
+    race: str = ""
+    #: the date of the one detection of this race's fault, where later records do not
+    #: confirm it (then there is no trend)
+    isolated: pd.Timestamp | None = None
 
     def days(self, times) -> np.ndarray:
         return (pd.DatetimeIndex(times) - self.origin).total_seconds().to_numpy() / DAY_S
@@ -98,7 +108,8 @@ def trend(results: pd.DataFrame, *, limit_mm: float | None = None,
         One row per recording, as returned by :func:`~spallkit.fleet.run_fleet` (or read
         from ``results.parquet``): at least ``machine``, ``time``, ``status``,
         ``fault_detected``, ``size_class``, ``extent_mm``, ``extent_mm_low``,
-        ``extent_mm_high`` and ``upper_bound_mm``.
+        ``extent_mm_high`` and ``upper_bound_mm``; ``race`` and ``fault_type`` where
+        known (without them a detected fault is of one, unnamed, race).
     limit_mm : float, optional
         Size at which the bearing is replaced; adds the predicted date and its interval.
     as_of : datetime-like, optional
@@ -108,6 +119,7 @@ def trend(results: pd.DataFrame, *, limit_mm: float | None = None,
     -------
     pandas.DataFrame
         The :data:`MACHINE_COLUMNS`; dates as ISO strings, empty (None) where not predicted.
+        One row per machine, two for a machine with a spall on each race (``race``).
 
     Examples
     --------
@@ -159,9 +171,9 @@ def machine_trends(results: pd.DataFrame, *, limit_mm: float | None = None,
     stamp = pd.Timestamp(as_of) if as_of is not None else df["time"].max()
     if stamp.tzinfo is None and df["time"].dt.tz is not None:
         stamp = stamp.tz_localize(df["time"].dt.tz)
-    out = [_one(str(name), g.sort_values("time", kind="stable").reset_index(drop=True),
-                limit_mm, stamp)
-           for name, g in df.groupby("machine", sort=True)]
+    out = [t for name, g in df.groupby("machine", sort=True)
+           for t in _machine(str(name), g.sort_values("time", kind="stable")
+                             .reset_index(drop=True), limit_mm, stamp)]
     out.sort(key=_urgency_key)
     for rank, t in enumerate(out, start=1):
         t.row["urgency"] = rank
@@ -177,7 +189,7 @@ def _urgency_key(t: MachineTrend):
         return default if v is None or not math.isfinite(v) else v
 
     return (URGENCY.index(r["status"]), num("days_to_limit_low"), num("days_to_limit"),
-            -num("growth_mm_per_day_high", -big), t.machine)
+            -num("growth_mm_per_day_high", -big), t.machine, t.race)
 
 
 def _iso(ts: pd.Timestamp | None) -> str | None:
@@ -188,21 +200,71 @@ def _f(v) -> float | None:
     return None if v is None or not math.isfinite(float(v)) else float(v)
 
 
-def _one(machine: str, g: pd.DataFrame, limit_mm: float | None, as_of: pd.Timestamp
-         ) -> MachineTrend:
+def _kinds(g: pd.DataFrame) -> tuple[pd.Series, pd.Series]:
+    """Each record's fault type (the diagnosis; None where unknown) and race ("" for none:
+    no fault, a ball or cage fault, or a race not given)."""
+    none = pd.Series([None] * len(g), index=g.index, dtype=object)
+    kind = g["fault_type"].astype(object).where(g["fault_type"].notna(), None) \
+        if "fault_type" in g else none
+    if "race" in g:
+        race = g["race"].astype(object).where(g["race"].notna(), "").astype(str)
+    else:
+        race = kind.map(lambda k: RACE_OF_FAULT.get(k, "")).astype(str)
+    return kind, race
+
+
+def _detected(g: pd.DataFrame, kind: pd.Series) -> np.ndarray:
+    """The records whose estimate ran and detected a fault on a race (not a ball or cage
+    fault: those are on no race)."""
+    return (g["status"] == OK).to_numpy() & g["fault_detected"].fillna(False).astype(
+        bool).to_numpy() & ~kind.isin(UNSIZED_FAULTS).to_numpy()
+
+
+def _race_fault(race: str) -> str:
+    return f"{race}-race fault" if race else "fault"
+
+
+def _machine(machine: str, g: pd.DataFrame, limit_mm: float | None, as_of: pd.Timestamp
+             ) -> list[MachineTrend]:
+    """A machine's trends: one per race its detected faults are on (one if none)."""
+    kind, race = _kinds(g)
+    found = _detected(g, kind)
+    races = sorted(set(race[found]))
+    if len(races) <= 1:
+        return [_one(machine, g, races[0] if races else "", limit_mm, as_of)]
+    trends = []
+    for r in races:  # each race's spall from its own records and the fault-free ones
+        keep = ~(found & (race != r).to_numpy())
+        trends.append(_one(machine, g[keep].reset_index(drop=True), r, limit_mm, as_of))
+    # a race seen once and not since is a note on the machine's other rows, not a row
+    lone = [t for t in trends if t.isolated is not None]
+    rest = [t for t in trends if t.isolated is None]
+    if lone and rest:
+        for other in lone:
+            for t in rest:
+                t.row["message"] += (f"; one isolated {_race_fault(other.race)} detection "
+                                     f"({other.isolated.date()}) not confirmed later")
+        return rest
+    return trends
+
+
+def _one(machine: str, g: pd.DataFrame, race: str, limit_mm: float | None,
+         as_of: pd.Timestamp) -> MachineTrend:
+    """The trend of ``g``, a machine's records whose detected race faults are on ``race``."""
     ok = (g["status"] == OK).to_numpy()
-    detected = ok & g["fault_detected"].fillna(False).astype(bool).to_numpy()
+    kind, _ = _kinds(g)
+    detected = _detected(g, kind)
     bound = detected & (g["size_class"] == BELOW_RESOLUTION).fillna(False).to_numpy() & \
         np.isfinite(g["upper_bound_mm"].astype(float).to_numpy())
     sized = detected & ~bound & np.isfinite(g[["extent_mm", "extent_mm_low",
                                                "extent_mm_high"]].astype(float)
                                             .to_numpy()).all(axis=1)
     row: dict[str, Any] = dict.fromkeys(MACHINE_COLUMNS)
-    row.update(machine=machine, n_records=len(g), n_failed=int((~ok).sum()),
+    row.update(machine=machine, race=race, n_records=len(g), n_failed=int((~ok).sum()),
                n_detected=int(detected.sum()), n_sized=int(sized.sum()),
                n_bounds=int(bound.sum()), limit_mm=limit_mm,
                first_timestamp=_iso(g["time"].iloc[0]), last_timestamp=_iso(g["time"].iloc[-1]))
-    t = MachineTrend(machine, g, row, origin=g["time"].iloc[0], used=sized)
+    t = MachineTrend(machine, g, row, origin=g["time"].iloc[0], used=sized, race=race)
     failed = f"; {row['n_failed']} of {len(g)} records failed" if row["n_failed"] else ""
     if not ok.any():
         first = g["message"].dropna()
@@ -210,26 +272,30 @@ def _one(machine: str, g: pd.DataFrame, limit_mm: float | None, as_of: pd.Timest
         row.update(status=NO_DATA, message=f"no record could be estimated{why}")
         return t
     last_ok = int(np.flatnonzero(ok)[-1])
-    kind = g["fault_type"] if "fault_type" in g else pd.Series([None] * len(g), index=g.index)
     row["latest_fault_type"] = kind.iloc[last_ok]
-    other = ok & kind.isin(UNSIZED_FAULTS).to_numpy()
-    if not detected.any() and other.any():
-        # a fault that cannot be sized is still a fault: never "healthy"
+    # a fault the diagnosis names that no record sizes (ball, cage; or a race fault an
+    # estimator could not take up): still a fault, never "healthy"
+    other = ok & ~detected & kind.notna().to_numpy() & ~kind.isin(("none", "")).to_numpy()
+    unsized_note = ""
+    if other.any():
         latest = kind[other].iloc[-1]
-        row.update(status=WATCH, latest_timestamp=_iso(g["time"].iloc[int(
-            np.flatnonzero(other)[-1])]), message=(
-            f"{latest} fault in {int(other.sum())} of {int(ok.sum())} records (the "
-            f"diagnosis); its size is not estimated: spallkit sizes outer-race defects"
-            f"{failed}"))
-        return t
+        unsized_note = (f"{latest} fault in {int(other.sum())} of {int(ok.sum())} records "
+                        "(the diagnosis): its size is not estimated")
+    fault = _race_fault(race)
     isolated = detected.sum() == 1 and not detected[last_ok] and ok.sum() >= 3
     if not detected.any() or isolated:
         note = ""
         if isolated:
-            when = g["time"].iloc[int(np.flatnonzero(detected)[0])]
-            note = f"; one isolated fault detection ({when.date()}) not confirmed later"
-        row.update(status=HEALTHY, message=f"no outer-race fault detected{note}{failed}")
+            t.isolated = g["time"].iloc[int(np.flatnonzero(detected)[0])]
+            note = (f"; one isolated {fault} detection ({t.isolated.date()}) not confirmed "
+                    "later")
+        if other.any():
+            row.update(status=WATCH, latest_timestamp=_iso(g["time"].iloc[int(
+                np.flatnonzero(other)[-1])]), message=unsized_note + note + failed)
+        else:
+            row.update(status=HEALTHY, message=f"no fault detected{note}{failed}")
         return t
+    also = f"; {unsized_note}" if unsized_note else ""
     latest = g.iloc[int(np.flatnonzero(detected)[-1])]
     row.update(latest_timestamp=_iso(latest["time"]), latest_size_class=latest["size_class"],
                latest_upper_bound_mm=_f(latest["upper_bound_mm"]) if bound[
@@ -240,11 +306,11 @@ def _one(machine: str, g: pd.DataFrame, limit_mm: float | None, as_of: pd.Timest
                    latest_extent_mm_high=_f(latest["extent_mm_high"]))
     if sized.sum() < MIN_POINTS:
         row.update(status=WATCH, message=(
-            f"outer-race fault detected in {int(detected.sum())} records, sized in "
-            f"{int(sized.sum())}: a trend needs {MIN_POINTS} sized records{failed}"))
+            f"{fault} detected in {int(detected.sum())} records, sized in "
+            f"{int(sized.sum())}: a trend needs {MIN_POINTS} sized records{also}{failed}"))
         return t
-    _fit(t, g, sized, bound, limit_mm, as_of, failed)
-    _combine_latest(t, g, sized)
+    _fit(t, g, sized, bound, limit_mm, as_of, also + failed)
+    _combine_latest(t, g, sized, detected)
     return t
 
 
@@ -253,16 +319,17 @@ def _one(machine: str, g: pd.DataFrame, limit_mm: float | None, as_of: pd.Timest
 UNCHANGED_FRACTION = 0.25
 
 
-def _combine_latest(t: MachineTrend, g: pd.DataFrame, sized: np.ndarray) -> None:
+def _combine_latest(t: MachineTrend, g: pd.DataFrame, sized: np.ndarray,
+                    detected: np.ndarray) -> None:
     """The latest size from the machine's latest sized records taken together, as
     ``estimate --same-defect`` does (:func:`spallkit.estimator.combine.combine_normals`),
-    going back while the fitted growth says the size cannot have changed."""
+    going back while the fitted growth says the size cannot have changed. ``g`` holds
+    one race's spall (:func:`_machine`): no record of the other race's is combined."""
     from ..estimator.combine import combine_normals
     from ..estimator.settings import DEFAULT_SETTINGS
 
     rows = np.flatnonzero(sized)
-    if t.fit is None or rows.size < 2 or rows[-1] != np.flatnonzero(
-            g["fault_detected"].fillna(False).astype(bool).to_numpy())[-1]:
+    if t.fit is None or rows.size < 2 or rows[-1] != np.flatnonzero(detected)[-1]:
         return
     _, _, hi = t.fit.rate_interval()
     obs = g.iloc[rows]
