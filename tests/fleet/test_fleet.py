@@ -16,6 +16,7 @@ import pandas as pd
 import pytest
 
 from spallkit.fleet import TIMING_COLUMNS, FleetError, ManifestError, run_fleet
+from spallkit.fleet.store import FORMAT, StoreFormatError
 from spallkit.testing.fleet_records import MachineSpec, linear, write_fleet
 
 pytestmark = pytest.mark.timeout(600)
@@ -78,11 +79,18 @@ def test_tables_trend_and_a_failing_record(serial):
     assert np.abs(pump["extent_mm"].to_numpy() - truth_mm).max() < 1.0
     assert ((pump["extent_mm_low"] < pump["extent_mm"])
             & (pump["extent_mm"] < pump["extent_mm_high"])).all()
-    assert (pump["bpfo_hz"] > 60).all() and (pump["cpu_s"] > 0).all()
+    assert (pump["fault_frequency_hz"] > 60).all() and (pump["cpu_s"] > 0).all()
+    # race-neutral names (issue 21): the measured fault line near the expected one, the race
+    assert not [c for c in df.columns if "bpfo" in c]
+    assert np.allclose(pump["fault_frequency_hz"], pump["expected_fault_frequency_hz"],
+                       rtol=0.02)
+    assert (pump["race"] == "outer").all() and (df.loc[df["machine"] == "fan-2", "race"]
+                                                == "").all()
     fan = df[(df["machine"] == "fan-2") & (df["status"] == "ok")]
     assert len(fan) == 4 and not fan["fault_detected"].any() and fan["extent_mm"].isna().all()
     machines = pd.read_parquet(out / "machines.parquet")
     assert list(machines["machine"]) == ["pump-1", "fan-2"]  # the urgent one first
+    assert list(machines["race"]) == ["outer", ""]
     m = machines.set_index("machine")
     assert m.loc["fan-2", "status"] == "healthy" and m.loc["fan-2", "n_failed"] == 1
     assert pd.isna(m.loc["fan-2", "growth_mm_per_day"])  # no trend without a fault
@@ -254,3 +262,79 @@ def test_destinations_are_checked_before_any_work(fleet, tmp_path):
     with pytest.raises(ManifestError):
         run_fleet(tmp_path / "none.csv", out_dir=tmp_path / "y")
     assert not (tmp_path / "y").exists()
+
+
+def _older(serial_out: Path, dest: Path, version: int) -> Path:
+    """A copy of a finished run, as an older spallkit would have left it."""
+    import json
+
+    shutil.copytree(serial_out, dest)
+    meta = json.loads((dest / "fleet.json").read_text())
+    (dest / "fleet.json").write_text(json.dumps({**meta, "format": version}))
+    return dest
+
+
+@pytest.mark.parametrize("version", [1, 2])
+def test_an_older_results_store_is_refused_and_force_starts_it_over(fleet, serial, tmp_path,
+                                                                    version):
+    """Issue 21: the results' columns were renamed (format 3); a store of format 1 or 2
+    is refused in one line, resumed or not, before any work, and left as it was;
+    --force starts it over and gives the same results as a new folder."""
+    out = _older(serial[0], tmp_path / "out", version)
+    before = {p: p.read_bytes() for p in out.rglob("*") if p.is_file()}
+    want = (f"results store {out} was written by an older spallkit (format {version}, this "
+            f"one writes {FORMAT}); write to a new folder, or rerun with --force to start it "
+            "over")
+    for resume in (False, True):
+        with pytest.raises(StoreFormatError) as info:
+            run_fleet(fleet / "fleet.csv", out_dir=out, scheduler="synchronous",
+                      resume=resume)
+        assert str(info.value) == want
+    assert {p: p.read_bytes() for p in out.rglob("*") if p.is_file()} == before
+    with pytest.raises(FleetError, match="--resume continues the run in --out and --force "
+                       "starts it over; pass one of them"):
+        run_fleet(fleet / "fleet.csv", out_dir=out, scheduler="synchronous", resume=True,
+                  force=True)
+    (out / "records" / "stale.json").write_text("{}")  # an older record: must not survive
+    states = []
+    df = run_fleet(fleet / "fleet.csv", out_dir=out, scheduler="synchronous", force=True,
+                   limit_mm=9.0, progress=states.append)
+    assert states[-1].computed == 9
+    assert_bit_identical(df, serial[1])
+    assert len(list((out / "records").glob("*.json"))) == 9
+    for name in ("machines.parquet", "report.html"):
+        assert (out / name).read_bytes() == (serial[0] / name).read_bytes(), name
+    # now of this format: resumed with nothing to compute
+    states.clear()
+    run_fleet(fleet / "fleet.csv", out_dir=out, scheduler="synchronous", resume=True,
+              progress=states.append)
+    assert states[-1].computed == 0
+
+
+def test_force_restarts_a_current_run_but_never_a_folder_it_did_not_write(fleet, serial,
+                                                                         tmp_path):
+    out = tmp_path / "out"
+    shutil.copytree(serial[0], out)
+    with pytest.raises(FleetError, match="already holds a fleet run; pass --resume"):
+        run_fleet(fleet / "fleet.csv", out_dir=out, scheduler="synchronous")
+    states = []
+    run_fleet(fleet / "fleet.csv", out_dir=out, scheduler="synchronous", force=True,
+              progress=states.append)
+    assert states[-1].computed == 9
+    other = tmp_path / "other"
+    other.mkdir()
+    (other / "notes.txt").write_text("mine")
+    with pytest.raises(FleetError, match="is not empty and holds no fleet.json"):
+        run_fleet(fleet / "fleet.csv", out_dir=other, scheduler="synchronous", force=True)
+    assert sorted(p.name for p in other.iterdir()) == ["notes.txt"]
+
+
+def test_cli_older_store_is_one_error_line(fleet, serial, tmp_path):
+    out = _older(serial[0], tmp_path / "out", 2)
+    for extra in ((), ("--resume",)):
+        r = _cli("fleet", str(fleet / "fleet.csv"), "--out", str(out), "--workers", "1",
+                 *extra)
+        assert r.returncode == 2 and r.stdout == "" and r.stderr.count("\n") == 1, r.stderr
+        assert r.stderr.startswith(f"error: results store {out} was written by an older "
+                                   "spallkit (format 2, ")
+        assert r.stderr.rstrip().endswith("rerun with --force to start it over")

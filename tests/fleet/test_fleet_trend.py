@@ -207,3 +207,101 @@ def test_report_detail_views_and_labels_clear_of_the_data():
         assert texts and all(y > bottom for y in texts)
         assert all(y <= bottom for y in points)
     assert f"width='{W}' height='{H}'" in page  # the overview's plots keep their size
+
+
+def raced(machine: str, sizes, race: str, *, start="2025-01-06", kind=None, detected=True,
+          half=0.4) -> pd.DataFrame:
+    """Records as a race-aware estimator gives them: ``race`` and the diagnosis' type."""
+    df = results(machine, sizes, detected=detected, start=start, half=half)
+    df["race"] = race
+    df["fault_type"] = kind or (f"{race} race" if race else "none")
+    df["extent_deg"] = df["extent_mm"] / 0.35  # mm per degree of some raceway
+    return df
+
+
+def test_a_spall_on_each_race_of_one_machine_is_trended_apart():
+    """Issue 21: the fleet trends each machine's spall per race. An outer-race spall
+    growing 0.1 mm/day and an inner-race one growing 0.02 mm/day, recorded on alternate
+    weeks: fitted together they would give neither rate; apart, each its own."""
+    days = 8.0 * np.arange(12)
+    wiggle = np.tile([0.05, -0.05], 6)
+    df = pd.concat([raced("m", 4.0 + 0.1 * days + wiggle, "outer"),
+                    raced("m", 2.0 + 0.02 * days + wiggle, "inner", start="2025-01-10")],
+                   ignore_index=True)
+    trends = machine_trends(df)
+    assert [(t.machine, t.race) for t in trends] == [("m", "outer"), ("m", "inner")]
+    by = {t.race: t for t in trends}
+    assert by["outer"].row["growth_mm_per_day"] == pytest.approx(0.1, rel=0.02)
+    assert by["inner"].row["growth_mm_per_day"] == pytest.approx(0.02, rel=0.05)
+    for race, t in by.items():
+        assert t.row["race"] == race and t.row["n_sized"] == 12
+        assert (t.records["race"] == race).all()  # the other race's records left out
+        assert t.row["latest_fault_type"] == f"{race} race"
+    table = trend(df)
+    assert list(zip(table["machine"], table["race"], strict=True)) == [
+        ("m", "outer"), ("m", "inner")]
+    # fitted as one spall (the race unknown), the rates mix
+    mixed = trend(df.drop(columns=["race", "fault_type"]))
+    assert len(mixed) == 1 and not 0.09 < mixed["growth_mm_per_day"].iloc[0] < 0.11
+
+
+def test_latest_size_combines_only_records_of_its_own_race():
+    """The latest records of one spall are combined (the growth over them is nil); an
+    inner-race record after them, of another size, must not enter the outer race's."""
+    flat = 6.0 + np.tile([0.02, -0.02], 6)
+    outer = raced("m", flat, "outer", half=0.5)
+    alone = trend(outer).iloc[0]
+    assert "latest size from its last" in alone["message"]
+    inner = raced("m", [2.0], "inner", start="2025-04-10", half=0.5)  # the machine's latest
+    both = machine_trends(pd.concat([outer, inner], ignore_index=True))
+    row = {t.race: t.row for t in both}
+    assert row["outer"]["latest_extent_mm"] == pytest.approx(alone["latest_extent_mm"],
+                                                             rel=0, abs=1e-12)
+    assert row["outer"]["latest_extent_mm_low"] == alone["latest_extent_mm_low"]
+    assert row["inner"]["status"] == "watch" and row["inner"]["latest_extent_mm"] == 2.0
+    assert "inner-race fault detected in 1 records" in row["inner"]["message"]
+
+
+@pytest.mark.parametrize("kind", ["ball", "cage"])
+def test_faults_on_no_race_are_watched_never_healthy(kind):
+    """Issue 21 item 2: a ball or cage fault is detected, not sized. Whether the
+    estimator flags it detected or not, the machine is "watch" and says why; it is never
+    "healthy", not even beside one isolated race-fault detection."""
+    for detected in (False, True):
+        df = raced("m", [np.nan] * 6, "", kind=kind, detected=detected)
+        row = trend(df).iloc[0]
+        assert row["status"] == "watch" and row["race"] == ""
+        assert row["message"] == (f"{kind} fault in 6 of 6 records (the diagnosis): its size "
+                                  "is not estimated")
+        assert row["n_detected"] == 0 and pd.isna(row["growth_mm_per_day"])
+    df = raced("m", [np.nan] * 6, "", kind=kind)
+    df.loc[1, ["fault_detected", "race", "fault_type", "extent_mm", "extent_mm_low",
+               "extent_mm_high"]] = [True, "outer", "outer race", 3.0, 2.6, 3.4]
+    row = trend(df).iloc[0]
+    assert row["status"] == "watch" and "one isolated outer-race fault detection" in row[
+        "message"] and row["message"].startswith(f"{kind} fault in 5 of 6 records")
+    # beside a spall that is trended, the unsized fault is said too
+    grow = raced("m", 4.0 + 0.8 * np.arange(8), "outer")
+    grow.loc[5, ["fault_type", "fault_detected", "race"]] = [kind, False, ""]
+    row = trend(grow).iloc[0]
+    assert row["status"] == "growing" and f"{kind} fault in 1 of 8 records" in row["message"]
+
+
+def test_an_isolated_detection_of_the_other_race_is_a_note_not_a_row():
+    days = 8.0 * np.arange(12)
+    df = raced("m", 4.0 + 0.1 * days + np.tile([0.05, -0.05], 6), "outer")
+    df.loc[3, ["race", "fault_type"]] = ["inner", "inner race"]  # one call of the other race
+    (t,) = machine_trends(df)
+    assert t.race == "outer" and t.row["n_records"] == 11 and t.row["status"] == "growing"
+    assert t.row["message"].endswith(
+        f"; one isolated inner-race fault detection ({df['time'][3].date()}) not confirmed "
+        "later")
+
+
+def test_messages_name_the_race_of_the_spall():
+    row = trend(raced("m", [3.0, 3.2], "inner")).iloc[0]
+    assert row["status"] == "watch" and row["message"].startswith(
+        "inner-race fault detected in 2 records, sized in 2")
+    row = trend(raced("m", [np.nan] * 4, "", detected=False)).iloc[0]
+    assert row["status"] == "healthy" and row["message"] == "no fault detected"
+    assert "outer" not in trend(results("m", [3.0, 3.2])).iloc[0]["message"]

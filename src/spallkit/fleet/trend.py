@@ -233,9 +233,14 @@ def _machine(machine: str, g: pd.DataFrame, limit_mm: float | None, as_of: pd.Ti
     if len(races) <= 1:
         return [_one(machine, g, races[0] if races else "", limit_mm, as_of)]
     trends = []
+    ok = (g["status"] == OK).to_numpy()
     for r in races:  # each race's spall from its own records and the fault-free ones
-        keep = ~(found & (race != r).to_numpy())
-        trends.append(_one(machine, g[keep].reset_index(drop=True), r, limit_mm, as_of))
+        mine = found & (race == r).to_numpy()
+        # one detection that the machine's later records, of either race, do not repeat
+        lone = mine.sum() == 1 and not mine[np.flatnonzero(ok)[-1]] and ok.sum() >= 3
+        keep = ~(found & ~mine)
+        trends.append(_one(machine, g[keep].reset_index(drop=True), r, limit_mm, as_of,
+                           isolated=lone))
     # a race seen once and not since is a note on the machine's other rows, not a row
     lone = [t for t in trends if t.isolated is not None]
     rest = [t for t in trends if t.isolated is None]
@@ -249,8 +254,9 @@ def _machine(machine: str, g: pd.DataFrame, limit_mm: float | None, as_of: pd.Ti
 
 
 def _one(machine: str, g: pd.DataFrame, race: str, limit_mm: float | None,
-         as_of: pd.Timestamp) -> MachineTrend:
-    """The trend of ``g``, a machine's records whose detected race faults are on ``race``."""
+         as_of: pd.Timestamp, isolated: bool | None = None) -> MachineTrend:
+    """The trend of ``g``, a machine's records whose detected race faults are on ``race``
+    (``isolated``: whether its one detection stands alone, if not judged from ``g``)."""
     ok = (g["status"] == OK).to_numpy()
     kind, _ = _kinds(g)
     detected = _detected(g, kind)
@@ -282,7 +288,8 @@ def _one(machine: str, g: pd.DataFrame, race: str, limit_mm: float | None,
         unsized_note = (f"{latest} fault in {int(other.sum())} of {int(ok.sum())} records "
                         "(the diagnosis): its size is not estimated")
     fault = _race_fault(race)
-    isolated = detected.sum() == 1 and not detected[last_ok] and ok.sum() >= 3
+    if isolated is None:
+        isolated = detected.sum() == 1 and not detected[last_ok] and ok.sum() >= 3
     if not detected.any() or isolated:
         note = ""
         if isolated:
