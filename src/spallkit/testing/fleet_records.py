@@ -1,8 +1,9 @@
 """Synthetic fleets with known spall growth, for the tests, the benchmark and trying out
 ``spallkit fleet`` (``python benchmarks/bench_fleet.py --data-only`` writes one).
 
-Each machine is the paper's bearing at its own operating point, with an outer-race spall
-whose extent follows a known function of time (or none: healthy). Each recording is
+Each machine is the paper's bearing at its own operating point, with a spall on its outer
+race (fixed, centred in the load zone) or its inner race (turning with the shaft, from a
+random angle) whose extent follows a known function of time (or none: healthy). Each recording is
 simulated as ``benchmarks/bench_estimate.py`` draws its records, so that the estimator is
 not graded on its own simulator's quirks: 1 % cage slip, a random initial cage angle, the
 other reading of the contact dashpot (``rate = "relative"``) and a tighter tolerance than
@@ -25,7 +26,8 @@ DEG = math.pi / 180.0
 
 @dataclass(frozen=True)
 class MachineSpec:
-    """One synthetic machine: ``extent_deg(day)`` (None: healthy) and its recordings."""
+    """One synthetic machine: ``extent_deg(day)`` (None: healthy) on ``race``, and its
+    recordings."""
 
     name: str
     extent_deg: Callable[[float], float] | None
@@ -34,6 +36,7 @@ class MachineSpec:
     noise: str = "white"  # or "pink"
     snr_db: float = 20.0
     depth_um: float = 60.0
+    race: str = "outer"  # or "inner"
 
 
 def linear(start_deg: float, rate_deg_per_day: float) -> Callable[[float], float]:
@@ -77,9 +80,10 @@ def machine_case_text(spec: MachineSpec, base_text: str | None = None) -> str:
 
 def simulate_record(case_text: str, extent_deg: float | None, *, kind: str, snr_db: float,
                     depth_um: float, duration_s: float, sample_rate_hz: float,
-                    seed: Sequence[int]) -> np.ndarray:
+                    seed: Sequence[int], race: str = "outer") -> np.ndarray:
     """One recording ``(n, 2)`` (ax, ay in m/s^2) of a machine with a spall of
-    ``extent_deg`` centred in the load zone (None: no spall)."""
+    ``extent_deg`` (None: no spall): on the outer race centred in the load zone, on the
+    inner race at a random angle at the record's start (from ``seed``)."""
     import tomllib
 
     from ..casefile import parse_case
@@ -94,8 +98,11 @@ def simulate_record(case_text: str, extent_deg: float | None, *, kind: str, snr_
                     simulation=SimulationSettings(
                         duration_s=duration_s, sample_rate_hz=sample_rate_hz, rtol=1e-7,
                         initial_cage_angle_rad=float(rng.uniform(0, 2 * math.pi))))
+    # the inner race's angle from a stream of its own: outer-race records stay as they were
+    center = 270.0 * DEG if race == "outer" else float(
+        np.random.default_rng([*seed, 2]).uniform(0, 2 * math.pi))
     defect = None if extent_deg is None else SquareDefect(
-        extent_deg * DEG, depth_um * 1e-6, 270.0 * DEG)
+        extent_deg * DEG, depth_um * 1e-6, center, race=race)
     a = simulate(truth.with_defect(defect)).sensor_acceleration.copy()
     for ch in range(2):
         a[:, ch] += noise(kind, len(a), a[:, ch].std() / 10 ** (snr_db / 20), rng)
@@ -133,7 +140,8 @@ def write_fleet(folder: str | Path, machines: Sequence[MachineSpec], *, days: Se
             extent = None if spec.extent_deg is None else float(spec.extent_deg(day))
             a = simulate_record(text, extent, kind=spec.noise, snr_db=spec.snr_db,
                                 depth_um=spec.depth_um, duration_s=duration_s,
-                                sample_rate_hz=sample_rate_hz, seed=(seed, i, j, 1))
+                                sample_rate_hz=sample_rate_hz, seed=(seed, i, j, 1),
+                                race=spec.race)
             rel = Path("data") / spec.name / f"{spec.name}_{when:%Y-%m-%dT%H-%M-%S}.npz"
             np.savez(folder / rel, ax=a[:, 0], ay=a[:, 1], sample_rate_hz=[sample_rate_hz])
             lines.append(f"{rel.as_posix()},{spec.name},{when.isoformat()},"
