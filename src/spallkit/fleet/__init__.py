@@ -4,10 +4,10 @@
 row, before any work; :func:`run_fleet` estimates each recording as one Dask task, writes
 every finished record to disk at once (``--resume`` computes only what is missing) and
 then writes ``results``, ``machines`` (Parquet and CSV) and ``report.html``;
-:func:`trend` turns the results into one row per machine: status, latest size, growth
-rate with its interval, change points and the date a size limit is reached. Dask is
-imported only when records are computed. The command line (``spallkit fleet``) is in
-:mod:`spallkit.cli`.
+:func:`trend` turns the results into one row per machine (per machine and race where it
+has a spall on each race): status, latest size, growth rate with its interval, change
+points and the date a size limit is reached. Dask is imported only when records are
+computed. The command line (``spallkit fleet``) is in :mod:`spallkit.cli`.
 
 Modules: :mod:`~spallkit.fleet.manifest` (the manifest), :mod:`~spallkit.fleet.task`
 (one record, on a worker), :mod:`~spallkit.fleet.store` (the output folder),
