@@ -34,3 +34,36 @@ def best_of(fn, *, repeat: int, number: int = 1, clock=time.perf_counter) -> flo
             fn()
         times.append((clock() - t0) / number)
     return statistics.median(times)
+
+
+# The estimator benchmarks' records are simulated with the other reading of the contact
+# dashpot of Eq. (9) (ring velocities only) and a tighter tolerance than the estimator's
+# own synthesis, so that the estimator is not graded on its own simulator's quirks.
+RECORD_DAMPING_RATE = "relative"
+RECORD_RTOL = 1e-7
+
+
+def add_white_noise(rng, a, snr_db: float) -> None:
+    """Add white noise to each column of ``a`` (shape ``(n, channels)``, in place) at
+    ``snr_db`` below that column's standard deviation."""
+    for ch in range(a.shape[1]):
+        a[:, ch] += rng.normal(0.0, a[:, ch].std() / 10 ** (snr_db / 20), len(a))
+
+
+def estimator_settings(assignments: list[str]):
+    """``spallkit.estimator.settings.DEFAULT_SETTINGS`` with ``field=value`` changes
+    (values parsed as Python literals; ``true``/``false`` as booleans), for ``--set``."""
+    import ast
+    from dataclasses import replace
+
+    from spallkit.estimator.settings import DEFAULT_SETTINGS
+
+    changes = {}
+    for item in assignments:
+        name, _, text = item.partition("=")
+        if not hasattr(DEFAULT_SETTINGS, name):
+            raise SystemExit(f"--set {item}: EstimatorSettings has no field {name!r}")
+        low = text.strip().lower()
+        changes[name] = {"true": True, "false": False}.get(low) if low in (
+            "true", "false") else ast.literal_eval(text)
+    return replace(DEFAULT_SETTINGS, **changes)

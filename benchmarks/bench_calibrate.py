@@ -22,20 +22,18 @@ Two streams: ``--tune`` (seed 1) for every decision, the default evaluation stre
 20261213) to report. Prints the correct-branch rate, median and 95th percentile of the
 extent error, the coverage of the 90 % intervals, and calibrate and estimate times.
 
-Run:  python benchmarks/bench_calibrate.py [--machines 20] [--records 3] [--tune]
+Run from the repository root:
+    python -m benchmarks.bench_calibrate [--machines 20] [--records 3] [--tune]
 """
 
 from __future__ import annotations
 
 import argparse
 import math
-import sys
 import time
 from dataclasses import replace
-from pathlib import Path
 
-sys.path.insert(0, str(Path(__file__).parent))
-from _common import pin_one_core  # noqa: E402
+from benchmarks._common import add_white_noise, pin_one_core
 
 pin_one_core()
 
@@ -87,8 +85,7 @@ def record(truth, rng, *, seconds, snr_db, defect=None, seed=0):
     case = replace(truth, operating=replace(truth.operating, seed=seed),
                    simulation=sim).with_defect(defect)
     a = simulate(case).sensor_acceleration.copy()
-    for ch in range(2):
-        a[:, ch] += rng.normal(0.0, a[:, ch].std() / 10 ** (snr_db / 20), len(a))
+    add_white_noise(rng, a, snr_db)
     return Signal(FS, a[:, 0], a[:, 1])
 
 

@@ -47,8 +47,8 @@ from benchmarks._common import pin_one_core
 pin_one_core()
 
 import numpy as np  # noqa: E402
-from benchmarks.diagnose_baseline import diagnose_baseline  # noqa: E402
 
+from benchmarks.diagnose_baseline import diagnose_baseline  # noqa: E402
 from spallkit import Signal  # noqa: E402
 from spallkit.errors import SpallkitError  # noqa: E402
 from spallkit.testing import (  # noqa: E402

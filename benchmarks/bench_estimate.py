@@ -15,21 +15,25 @@ the ``tuned`` fields of ``spallkit.estimator.settings``; the default evaluation 
 within 3 deg of 0 or the spacing), the median and 95th percentile of the extent error, the
 calibration of the confidence, and the time per estimate.
 
-Run:  python benchmarks/bench_estimate.py [--cases 100] [--tune] [--rate HZ] [--channel ay]
-      [--case CASE.toml] [--set self_calibrate=false ...]
+Run from the repository root:
+    python -m benchmarks.bench_estimate [--cases 100] [--tune] [--rate HZ] [--channel ay]
+        [--case CASE.toml] [--set self_calibrate=false ...]
 """
 
 from __future__ import annotations
 
 import argparse
 import math
-import sys
 import time
 from dataclasses import replace
-from pathlib import Path
 
-sys.path.insert(0, str(Path(__file__).parent))
-from _common import pin_one_core  # noqa: E402
+from benchmarks._common import (
+    RECORD_DAMPING_RATE,
+    RECORD_RTOL,
+    add_white_noise,
+    estimator_settings,
+    pin_one_core,
+)
 
 pin_one_core()
 
@@ -44,8 +48,6 @@ from spallkit.model.defect import SquareDefect  # noqa: E402
 from spallkit.model.dynamics import simulate  # noqa: E402
 from spallkit.model.params import ContactDamping, SimulationSettings  # noqa: E402
 
-RATE = "relative"
-
 
 def draw(rng, base, rate=32768.0):
     extent = rng.uniform(5.0, 120.0)
@@ -56,30 +58,14 @@ def draw(rng, base, rate=32768.0):
     op = replace(base.operating, shaft_speed_hz=speed, load_x_N=0.0, load_y_N=-load,
                  slip_percent=1.0, seed=int(rng.integers(1 << 30)))
     truth = replace(base, operating=op,
-                    damping=ContactDamping(ratio=1e-5, rate=RATE),
+                    damping=ContactDamping(ratio=1e-5, rate=RECORD_DAMPING_RATE),
                     simulation=SimulationSettings(duration_s=1.0, sample_rate_hz=rate,
-                                                  rtol=1e-7, initial_cage_angle_rad=float(
+                                                  rtol=RECORD_RTOL, initial_cage_angle_rad=float(
                                                       rng.uniform(0, 2 * math.pi))))
     truth = truth.with_defect(SquareDefect(math.radians(extent), depth * 1e-6,
                                            math.radians(270.0)))
     unknown = replace(base, operating=op).with_defect(None)
     return truth, unknown, extent, snr
-
-
-def _settings(assignments: list[str]):
-    """DEFAULT_SETTINGS with ``field=value`` changes (values parsed as Python literals;
-    ``true``/``false`` as booleans)."""
-    import ast
-
-    changes = {}
-    for item in assignments:
-        name, _, text = item.partition("=")
-        if not hasattr(DEFAULT_SETTINGS, name):
-            raise SystemExit(f"--set {item}: EstimatorSettings has no field {name!r}")
-        low = text.strip().lower()
-        changes[name] = {"true": True, "false": False}.get(low) if low in (
-            "true", "false") else ast.literal_eval(text)
-    return replace(DEFAULT_SETTINGS, **changes)
 
 
 def main() -> None:
@@ -96,7 +82,7 @@ def main() -> None:
                     help="estimator settings to change, e.g. self_calibrate=false "
                     "(a tuning experiment, or the estimator without self-calibration)")
     args = ap.parse_args()
-    settings = _settings(args.set)
+    settings = estimator_settings(args.set)
     stream = 1 if args.tune else 20261213
     base = paper_case() if args.case is None else load_case(args.case)
     s = 360.0 / base.bearing.n_balls
@@ -105,8 +91,7 @@ def main() -> None:
         rng = np.random.default_rng([stream, i])  # one generator per case: reproducible
         truth, unknown, extent, snr = draw(rng, base, args.rate)
         a = simulate(truth).sensor_acceleration.copy()
-        for ch in range(2):
-            a[:, ch] += rng.normal(0.0, a[:, ch].std() / 10 ** (snr / 20), len(a))
+        add_white_noise(rng, a, snr)
         t0 = time.process_time()
         try:
             ax = None if args.channel == "ay" else a[:, 0]

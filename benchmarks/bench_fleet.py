@@ -33,7 +33,8 @@ The recordings go to ``DIR/fleet`` (``fleet.csv``, ``cases/``, ``data/``; reused
 settings are the same), so ``--data-only`` makes a fleet to try ``spallkit fleet`` on
 (``examples/fleet.toml`` reads it).
 
-Run:  python benchmarks/bench_fleet.py [--out DIR] [--workers 1 2] [--records 12]
+Run from the repository root:
+    python -m benchmarks.bench_fleet [--out DIR] [--workers 1 2] [--records 12]
       [--machines pump-01 motor-05 ...] [--data-only]
 """
 

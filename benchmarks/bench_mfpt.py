@@ -13,7 +13,8 @@ guess). For each load group (the 270 lbf group of ``baseline_1..3`` and
 One fault, so the estimates must agree within 1 mm, or all must say that they cannot size
 it and why. The script prints each answer and that verdict.
 
-Run:  python benchmarks/bench_mfpt.py [--vload]
+Run from the repository root:
+    python -m benchmarks.bench_mfpt [--vload]
 """
 
 from __future__ import annotations
@@ -25,11 +26,10 @@ import sys
 import time
 from pathlib import Path
 
-sys.path.insert(0, str(Path(__file__).parent))
-import mfpt  # noqa: E402
-from spallkit import Signal, estimate_defect, load_case  # noqa: E402
-from spallkit.calibration.fit import calibrate  # noqa: E402
-from spallkit.errors import SpallkitError  # noqa: E402
+from benchmarks import mfpt
+from spallkit import Signal, estimate_defect, load_case
+from spallkit.calibration.fit import calibrate
+from spallkit.errors import SpallkitError
 
 CASE = Path(__file__).parent.parent / "examples" / "mfpt_nice.toml"
 LBF = 4.4482216152605

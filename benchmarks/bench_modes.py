@@ -3,17 +3,18 @@
 spallkit's vectorised path (compiled Newton, stacked eigenvalues) against a plain baseline
 that calls ``scipy.optimize.fsolve`` and ``scipy.linalg.eig`` once per cage angle, in the
 same run and on one core. Prints both times, their ratio and the largest difference in the
-mode frequencies. Run:  python benchmarks/bench_modes.py
+mode frequencies.
+
+Run from the repository root:
+    python -m benchmarks.bench_modes
 """
 
 from __future__ import annotations
 
+import argparse
 import math
-import sys
-from pathlib import Path
 
-sys.path.insert(0, str(Path(__file__).parent))
-from _common import best_of, pin_one_core  # noqa: E402
+from benchmarks._common import best_of, pin_one_core
 
 pin_one_core()
 
@@ -67,6 +68,8 @@ def baseline(case, phi_c, c_contact):
 
 
 def main() -> None:
+    # no options; --help says what the benchmark does instead of running it
+    argparse.ArgumentParser(description=__doc__.splitlines()[0]).parse_args()
     case = paper_case()
     case60 = case.with_defect(SquareDefect(math.radians(60.0), 50e-6, math.radians(270.0)))
     phi_c = np.linspace(0.0, 2 * math.pi / 9, 360, endpoint=False)

@@ -16,7 +16,8 @@ In one run, on one core, all on the paper case (20 deg square outer-race defect,
 and the accuracy of 1-3 against 4 (RMS of the acceleration difference over the RMS of the
 signal), the speed ratios, and the batch throughput for 64 cases.
 
-Run:  python benchmarks/bench_simulate.py [--duration 2.1] [--batch-duration 0.5] [--twin]
+Run from the repository root:
+    python -m benchmarks.bench_simulate [--duration 2.1] [--batch-duration 0.5] [--twin]
 The reference takes about a minute per simulated second; --duration 0.2 is a quick look.
 """
 
@@ -24,12 +25,9 @@ from __future__ import annotations
 
 import argparse
 import math
-import sys
 import time
-from pathlib import Path
 
-sys.path.insert(0, str(Path(__file__).parent))
-from _common import best_of, pin_one_core  # noqa: E402
+from benchmarks._common import best_of, pin_one_core
 
 pin_one_core()
 

@@ -14,7 +14,8 @@ Side by side, in one run:
 4. With ``--first-run``: ``spallkit paper --quick`` with an empty numba cache (every kernel
    compiled) against the same with the cache warm (about a minute on 2 cores).
 
-Run:  python benchmarks/bench_startup.py [--repeat 5] [--first-run]
+Run from the repository root:
+    python -m benchmarks.bench_startup [--repeat 5] [--first-run]
 """
 
 from __future__ import annotations
@@ -43,6 +44,10 @@ write_csv({out!r}, {{"t": r.time_s, "ax": a[:, 0], "ay": a[:, 1]}})
 
 
 def _env(**extra: str) -> dict[str, str]:
+    """The environment of the timed child processes: this tree's ``src`` first on
+    ``PYTHONPATH``, so that a new ``python -m spallkit`` times this checkout's code and
+    not whatever spallkit the interpreter has installed (a child does not inherit this
+    process's ``sys.path``)."""
     env = dict(os.environ)
     src = str(ROOT / "src")
     env["PYTHONPATH"] = src + (os.pathsep + env["PYTHONPATH"] if env.get("PYTHONPATH") else "")
@@ -65,6 +70,7 @@ def wall(args: list[str], *, repeat: int, env: dict | None = None, cwd: str | No
 
 def in_process(out: Path, *, repeat: int) -> float:
     """The simulation and CSV write of the command, in this process (warm)."""
+    # the same code as the children of _env(): this tree's src, not an installed copy
     sys.path.insert(0, str(ROOT / "src"))
     from spallkit.casefile import load_case
     from spallkit.files import write_csv

@@ -7,7 +7,8 @@
 2. The overhead check: a 10,000-point ``modes`` sweep end to end with 2 workers, cluster
    start, validation, chunk files and ``sweep.nc`` included (target < 60 s).
 
-Run:  python benchmarks/bench_sweep.py [--modes-points 2000] [--simulate-points 320]
+Run from the repository root:
+    python -m benchmarks.bench_sweep [--modes-points 2000] [--simulate-points 320]
       [--overhead-points 10000] [--overhead-cage-steps 360] [--skip-overhead]
 Numbers are noisy on a shared 2-core machine: the client and the scheduler share the cores
 with the workers, and so does anything else running. The overhead check therefore also
@@ -20,15 +21,12 @@ import argparse
 import os
 import resource
 import shutil
-import sys
 import tempfile
 import time
 from pathlib import Path
 
 for _var in ("OMP_NUM_THREADS", "OPENBLAS_NUM_THREADS", "MKL_NUM_THREADS"):
     os.environ.setdefault(_var, "1")  # one thread per worker process, as Dask's nanny does
-
-sys.path.insert(0, str(Path(__file__).parent))
 
 from spallkit.casefile import paper_case, paper_case_text  # noqa: E402
 from spallkit.model.modes import modal_analysis  # noqa: E402

@@ -19,22 +19,24 @@ spallkit did before the transfer path existed).
 Two streams, apart from the machines benchmark's: ``--tune`` (seed 2) for every decision,
 the default evaluation stream (seed 20261220) to report.
 
-Run:  python benchmarks/bench_transfer.py [--machines 8] [--records 3] [--tune]
+Run from the repository root:
+    python -m benchmarks.bench_transfer [--machines 8] [--records 3] [--tune]
 """
 
 from __future__ import annotations
 
 import argparse
 import math
-import sys
 import time
 from dataclasses import replace
-from pathlib import Path
 
-sys.path.insert(0, str(Path(__file__).parent))
+from benchmarks._common import add_white_noise, pin_one_core
+
+pin_one_core()  # before numpy is imported
+
 import numpy as np  # noqa: E402
 
-from bench_calibrate import (  # noqa: E402  (pins one core)
+from benchmarks.bench_calibrate import (  # noqa: E402
     BASELINE_NOISE,
     FS,
     draw_machine,
@@ -65,8 +67,7 @@ def record(truth, housing, rng, *, seconds, snr_db, defect=None, seed=0):
     case = replace(truth, operating=replace(truth.operating, seed=seed),
                    simulation=sim).with_defect(defect)
     a = housing.apply(simulate(case).sensor_acceleration, FS, axis=0)
-    for ch in range(2):
-        a[:, ch] += rng.normal(0.0, a[:, ch].std() / 10 ** (snr_db / 20), len(a))
+    add_white_noise(rng, a, snr_db)
     return Signal(FS, a[:, 0], a[:, 1])
 
 

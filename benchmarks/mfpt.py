@@ -15,7 +15,7 @@ pip into ``$SPALLKIT_CACHE/mfpt`` or ``~/.cache/spallkit/mfpt``; do not commit t
     for r in records("outer"):
         print(r.name, r.sample_rate_hz, r.load_N, r.signal.std())
 
-``python benchmarks/mfpt.py`` prints a table of the records.
+``python -m benchmarks.mfpt`` (from the repository root) prints a table of the records.
 """
 
 from __future__ import annotations
