@@ -67,3 +67,14 @@ def estimator_settings(assignments: list[str]):
         changes[name] = {"true": True, "false": False}.get(low) if low in (
             "true", "false") else ast.literal_eval(text)
     return replace(DEFAULT_SETTINGS, **changes)
+
+
+def called_race(res) -> str | None:
+    """The race an estimate names: ``res.race`` where the estimator states it, else its
+    diagnosis' fault type (``"inner race"`` -> ``"inner"``, ``"outer race"`` -> ``"outer"``;
+    "ball", "cage", "none" as they are), else None."""
+    race = getattr(res, "race", None)
+    if race is not None:
+        return race
+    kind = (res.fault or {}).get("type")
+    return {"outer race": "outer", "inner race": "inner"}.get(kind, kind)

@@ -49,6 +49,7 @@ from benchmarks._common import (
     RECORD_DAMPING_RATE,
     RECORD_RTOL,
     add_white_noise,
+    called_race,
     estimator_settings,
     pin_one_core,
 )
@@ -176,17 +177,6 @@ def inner_record(rng, base, rate: float = 32768.0, duration_s: float = 1.0,
              "slip_percent": SLIP_PERCENT, "seed": seed, "sample_rate_hz": rate,
              "duration_s": duration_s, "bpfi_hz": freqs.bpfi_hz, "bpfo_hz": freqs.bpfo_hz}
     return signal, replace(base, operating=op).with_defect(None), truth
-
-
-def called_race(res) -> str | None:
-    """The race the answer names: ``res.race`` where the estimator states it, else the
-    diagnosis' fault type (``"inner race"`` -> ``"inner"``; "ball", "cage", "none" as
-    they are), else None."""
-    race = getattr(res, "race", None)
-    if race is not None:
-        return race
-    kind = (res.fault or {}).get("type")
-    return {"outer race": "outer", "inner race": "inner"}.get(kind, kind)
 
 
 def degenerate(extent_deg: float, spacing_deg: float) -> bool:

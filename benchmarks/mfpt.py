@@ -187,15 +187,25 @@ def _sort_key(path: Path) -> tuple:
     return (kind_order, "vload" in name, int(num[-1]) if num else 0, name)
 
 
-def records(kind: str | None = None, *, names: list[str] | None = None) -> list[Record]:
-    """All records (fetched on first use), or those of one ``kind`` ("baseline", "outer",
-    "inner"), or those named in ``names``; baselines first, then by number."""
+def _paths(kind: str | None) -> list[Path]:
     if kind is not None and kind not in set(KINDS.values()):
         raise ValueError(f"kind {kind!r}: use one of {sorted(set(KINDS.values()))} or None")
-    data = fetch()
-    paths = sorted((p for p in data.glob("real_*/*.csv")), key=_sort_key)
-    if kind is not None:
-        paths = [p for p in paths if _kind(p.stem) == kind]
+    paths = sorted((p for p in fetch().glob("real_*/*.csv")), key=_sort_key)
+    return paths if kind is None else [p for p in paths if _kind(p.stem) == kind]
+
+
+def record_names(kind: str | None = None) -> list[str]:
+    """The names of all records, or of those of one ``kind``, in the order of
+    :func:`records`, without reading any: so that a benchmark reads only the records it
+    may use (development records apart from held-out ones)."""
+    return [p.stem for p in _paths(kind)]
+
+
+def records(kind: str | None = None, *, names: list[str] | None = None) -> list[Record]:
+    """All records (fetched on first use), or those of one ``kind`` ("baseline", "outer",
+    "inner"), or those named in ``names``; baselines first, then by number. Only the
+    records returned are read."""
+    paths = _paths(kind)
     if names is not None:
         wanted = set(names)
         paths = [p for p in paths if p.stem in wanted]
