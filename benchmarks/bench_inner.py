@@ -192,8 +192,11 @@ def score(res, truth: dict, spacing_deg: float) -> dict:
     iv_deg = None if iv is None else [math.degrees(v) for v in iv]
     t = truth["extent_deg"]
     race = None if res is None else called_race(res)
+    fault = {} if res is None else (res.fault or {})
     return {
         "race_called": race, "race_right": race == truth["race"],
+        # the speed the estimator sized with, and where it came from (issue #21, item 5)
+        "speed_used_hz": fault.get("shaft_speed_hz"), "speed_source": fault.get("speed_source"),
         "size_class": None if res is None else res.size_class,
         "extent_deg": est, "extent_mm": None if res is None else res.extent_mm,
         "extent_interval_deg": iv_deg,
