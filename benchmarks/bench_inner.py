@@ -19,10 +19,11 @@ shaft speed while the case given to the estimator keeps the nominal (issue #21: 
 Two streams, never mixed: ``--tune`` (seed ``TUNING_SEED``) for every decision, the default
 evaluation stream (seed ``EVALUATION_SEED``) to report, run once. The report: the race
 called right (``race == "inner"``, or the diagnosis' fault type "inner race"); the branch
-right (``|estimate - truth| < s / 2``, ``s`` the ball spacing) outside +-3 deg of a multiple
-of ``s``; the median and 95th percentile of the extent error of the "sized" answers; how
-often the 90 % interval holds the truth; the size classes; the refusals and why; the median
-CPU time per estimate; and issue #21's targets beside them.
+right (``|estimate - truth| < s / 2``, ``s`` the ball spacing; and, looser, the same
+``k = floor(extent / s)``) outside +-3 deg of a multiple of ``s``; the median and 95th
+percentile of the extent error of the "sized" answers; how often the 90 % interval holds
+the truth; the size classes; the refusals and why; the median CPU time per estimate; and
+issue #21's targets beside them.
 
 ``--outer-check`` draws the same records with an outer-race defect in the load zone
 (270 deg, where ``estimate`` assumes it) instead, to confirm that the race is called
@@ -204,6 +205,9 @@ def score(res, truth: dict, spacing_deg: float) -> dict:
         "order": None if res is None else res.order,
         "error_deg": None if est is None else abs(est - t),
         "right_branch": est is not None and abs(est - t) < spacing_deg / 2,
+        # bench_estimate's looser criterion: the same k = floor(extent / s), which forgives
+        # the mirror family's error within a branch
+        "same_k": est is not None and est // spacing_deg == t // spacing_deg,
         "degenerate": degenerate(t, spacing_deg),
         "refused": est is None,
     }
@@ -245,6 +249,7 @@ def summarise(rows: list[dict], *, outer_check: bool) -> dict:
     with_iv = [r for r in rows if r["covered"] is not None]
     out.update({
         "graded": len(graded), "right_branch": sum(r["right_branch"] for r in graded),
+        "same_k": sum(r["same_k"] for r in graded),
         "sized": len(sized),
         "median_error_deg": float(np.median(sized)) if sized else None,
         "p95_error_deg": float(np.percentile(sized, 95)) if sized else None,
@@ -265,6 +270,8 @@ def report(rows: list[dict], summary: dict, *, header: str, outer_check: bool) -
         print(f"  right branch, outside +-{DEGENERATE_DEG:g} deg of a multiple of the spacing: "
               f"{_pct(summary['right_branch'], summary['graded'])}   target >= "
               f"{TARGETS['branch_percent']:.0f} %")
+        print(f"    (the same k = floor(extent / s) as the truth: "
+              f"{_pct(summary['same_k'], summary['graded'])}, bench_estimate's criterion)")
         if summary["sized"]:
             print(f"  |extent error| of the {summary['sized']} 'sized': median "
                   f"{summary['median_error_deg']:.3f} deg (target <= "
