@@ -37,6 +37,8 @@ LONG = {
     "files.py": "writing outputs (checked destinations, atomic locked writes, CSV and netCDF; "
                 "its writers are to move beside the readers in io: issue 22)",
     "fleet/manifest.py": "the fleet manifest: its formats, globs and checks",
+    "estimator/forward.py": "the estimator's one door to the physics: the forward model and "
+                            "the synthesis of candidates for each race",
 }
 
 

@@ -62,7 +62,7 @@ def estimate(
         "--same-defect", help="The records show one defect: combine their likelihoods "
         "into one answer (tempered for the model's common error).")] = False,
 ) -> None:
-    """Estimate the size of an outer- or inner-race defect from a record.
+    """Size an outer- or inner-race defect from a record.
 
     The record is a housing vibration signal; the case file gives the bearing, assembly,
     damping and operating point. The race is the one the record shows (a case file's
