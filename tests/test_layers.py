@@ -2,8 +2,8 @@
 one, and no module over 500 lines unless it is listed here with the one idea it holds.
 
 Every import counts, at the top of a module or inside a function (a lazy import is still a
-dependency). The layers, from the bottom up: the ground (errors, messages, file writing),
-then the model, the signal layer and the readers of recordings, then the diagnosis, then
+dependency). The layers, from the bottom up: the ground (errors, messages), then
+the model, the signal layer and the files in and out (io), then the diagnosis, then
 the estimator and the calibration, then case files, then the applications and the CLI.
 """
 
@@ -18,9 +18,10 @@ SRC = Path(__file__).resolve().parents[1] / "src" / "spallkit"
 
 #: layer of each top-level module or package (a higher number may import a lower one)
 LAYERS = {
-    "errors": 0, "validation": 0, "tomlwrite": 0, "figure_grid": 0, "filelock": 0,
-    "files": 0, "textfiles": 0, "__init__": 0, "data": 0,
+    "errors": 0, "validation": 0, "figure_grid": 0, "__init__": 0, "data": 0,
     "model": 1, "signal": 1, "io": 1,
+    # only names io's output helpers for modules that still import them from here
+    "files": 1,
     "testing": 2, "diagnose": 2,
     "estimator": 3, "calibration": 3,
     "casefile": 4, "casetools": 4, "calibrated_case": 4,
@@ -32,8 +33,6 @@ LONG = {
     "model/dynamics/simulate.py": "the time integration's driver: chunks, restarts, output",
     "testing/bearing_signals.py": "one generator of textbook records and its streams",
     "casefile.py": "the case-file schema, one pydantic table per TOML table",
-    "files.py": "writing outputs (checked destinations, atomic locked writes, CSV and netCDF; "
-                "its writers are to move beside the readers in io: issue 22)",
     "fleet/manifest.py": "the fleet manifest: its formats, globs and checks",
 }
 

@@ -10,7 +10,7 @@ from typing import Any
 
 from .calibration.fit import CalibrationResult
 from .casefile import read_case_file
-from .tomlwrite import toml_text
+from .io.toml import toml_text
 
 
 def calibrated_case_text(source: dict[str, Any], result: CalibrationResult, *,

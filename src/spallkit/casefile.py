@@ -29,6 +29,7 @@ from annotated_types import Ge, Gt, Le, Lt
 from pydantic import BaseModel, ConfigDict, Field, ValidationError, model_validator
 
 from .errors import CaseFileError
+from .io.toml import toml_text
 from .model.bearing import Bearing, BearingGeometry
 from .model.contact import reference_deflection
 from .model.defect import Defect, SquareDefect, TabulatedDefect
@@ -43,7 +44,6 @@ from .model.params import (
     SpectrumSettings,
 )
 from .model.transfer import TransferPath
-from .tomlwrite import toml_text
 from .validation import Wording, describe_error
 
 MM, UM, DEG = 1e-3, 1e-6, math.pi / 180.0
@@ -419,14 +419,14 @@ def read_case_file(data: dict[str, Any], *, source: str = "case") -> CaseFile:
 def read_case_text(path: str | Path) -> str:
     """The text of a case file (UTF-8, with or without a byte-order mark, or UTF-16 with
     one); one :class:`CaseFileError` line for a missing, binary, huge or non-UTF-8 file."""
-    from .textfiles import read_text
+    from .io.textfiles import read_text
 
     return read_text(path, what="case file", error=CaseFileError, example="paper.toml")
 
 
 def load_toml(path: str | Path) -> dict[str, Any]:
     path = Path(path)
-    from .textfiles import parse_toml
+    from .io.textfiles import parse_toml
 
     return parse_toml(read_case_text(path), path, error=CaseFileError)
 

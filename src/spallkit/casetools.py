@@ -110,7 +110,7 @@ def _bounds(info) -> str:
 
 
 def _value(item: Any) -> str:
-    from .tomlwrite import toml_value
+    from .io.toml import toml_value
 
     return toml_value(item)
 

@@ -177,7 +177,7 @@ def _stop(code: int, line: str | None) -> None:
 
 
 def _interrupted() -> None:
-    files = sys.modules.get("spallkit.files")
+    files = sys.modules.get("spallkit.io.outputs")
     if files is not None:
         del files.removed_stale[:]
     what = _state["interrupted"] or "no file was left half-written"
@@ -222,9 +222,9 @@ def run(app, *, held: list[int] | None = None) -> None:
 
 
 def _release_outputs() -> None:
-    """Unlock the outputs this command claimed (:mod:`spallkit.filelock`), removing their
+    """Unlock the outputs this command claimed (:mod:`spallkit.io.locks`), removing their
     lock files: the process may end without its interpreter's teardown."""
-    locks = sys.modules.get("spallkit.filelock")
+    locks = sys.modules.get("spallkit.io.locks")
     if locks is not None:
         locks.release_all()
 
@@ -303,7 +303,7 @@ def _run(app, held: list[int]) -> None:
 
 
 def _note_stale() -> None:
-    files = sys.modules.get("spallkit.files")  # nothing to say if nothing was written
+    files = sys.modules.get("spallkit.io.outputs")  # nothing to say if nothing was written
     if files is None:
         return
     removed_stale = files.removed_stale

@@ -821,14 +821,15 @@ def test_cause_3_a_full_disk_is_said_to_be_full(tmp_path, capsys, paper_text, mo
     for a full disk, are both reported as a full disk; no temporary file is left."""
     import errno
 
-    import spallkit.files
+    import spallkit.io.outputs
+    import spallkit.io.writers
 
     case = _case(tmp_path, paper_text)
 
     def full(*a, **k):
         raise OSError(errno.ENOSPC, "No space left on device")
 
-    monkeypatch.setattr(spallkit.files.np, "savetxt", full)
+    monkeypatch.setattr(spallkit.io.writers.np, "savetxt", full)
     out = tmp_path / "sig.csv"
     code, _, err = run(["simulate", str(case), "--duration", "0.01", "--out", str(out)],
                        capsys)
@@ -844,7 +845,7 @@ def test_cause_3_a_full_disk_is_said_to_be_full(tmp_path, capsys, paper_text, mo
 
     monkeypatch.setattr(netCDF4.Dataset, "createVariable", denied)
     _disk_with(monkeypatch, 0)  # 20 MB at the check: then the disk filled up
-    monkeypatch.setattr(spallkit.files, "check_free_space", lambda *a, **k: None)
+    monkeypatch.setattr(spallkit.io.outputs, "check_free_space", lambda *a, **k: None)
     out = tmp_path / "sig.nc"
     code, _, err = run(["simulate", str(case), "--duration", "0.01", "--out", str(out)],
                        capsys)
@@ -926,8 +927,8 @@ def test_cause_6_the_final_rename_never_clobbers_a_file_made_meanwhile(tmp_path,
     """Another process (one that takes no lock) writes the destination while this run
     works: the finished output is dropped with an error, and the other file is kept."""
     from spallkit.errors import SpallkitError
-    from spallkit.filelock import release_all
-    from spallkit.files import atomic_write, check_output_file
+    from spallkit.io.locks import release_all
+    from spallkit.io.outputs import atomic_write, check_output_file
 
     out = tmp_path / "x.csv"
     if there_before:
@@ -957,7 +958,7 @@ def test_cause_6_a_folder_another_run_writes_is_refused(tmp_path, capsys, paper_
     out = tmp_path / "out"
     env = dict(os.environ, PYTHONPATH=str(SRC) + os.pathsep + os.environ.get("PYTHONPATH", ""))
     holder = subprocess.Popen(
-        [sys.executable, "-c", "import sys, time; from spallkit.filelock import claim; "
+        [sys.executable, "-c", "import sys, time; from spallkit.io.locks import claim; "
          "claim(sys.argv[1]); print('held', flush=True); time.sleep(120)", str(out)],
         stdout=subprocess.PIPE, text=True, env=env)
     try:

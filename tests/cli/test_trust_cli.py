@@ -167,7 +167,7 @@ def test_long_records_stream_to_disk_in_pieces(case, tmp_path, monkeypatch):
     from spallkit import casetools
     from spallkit.casefile import load_case
     from spallkit.cli import _provenance
-    from spallkit.files import write_csv, write_netcdf
+    from spallkit.io.writers import write_csv, write_netcdf
     from spallkit.model.dynamics import simulate
 
     whole = simulate(load_case(case), duration_s=0.2)
@@ -208,7 +208,7 @@ def test_netcdf_pieces_must_continue_the_record(tmp_path):
     import xarray as xr
 
     from spallkit.errors import SpallkitError
-    from spallkit.files import write_netcdf_pieces
+    from spallkit.io.writers import write_netcdf_pieces
 
     def piece(t0, n, extra=False, balls=3):
         t = np.arange(t0, t0 + n) / 10.0

@@ -112,7 +112,7 @@ def test_ctrl_c_during_paper(tmp_path):
 
 
 def test_stale_temporaries_of_killed_runs_are_removed(case, tmp_path):
-    from spallkit.files import _HOST
+    from spallkit.io.outputs import _HOST
 
     dead = subprocess.run([sys.executable, "-c", "import os; print(os.getpid())"],
                           capture_output=True, text=True).stdout.strip()

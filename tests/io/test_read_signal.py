@@ -84,7 +84,7 @@ def test_npy_and_npz(tmp_path, xy):
 
 
 def test_spallkit_netcdf(tmp_path, paper):
-    from spallkit.files import write_netcdf
+    from spallkit.io.writers import write_netcdf
     from spallkit.model.dynamics import simulate
 
     p = tmp_path / "a.nc"

@@ -75,7 +75,7 @@ def test_timestamps_with_few_digits_still_give_the_rate(tmp_path):
 def test_same_samples_same_rate_from_csv_and_wav(tmp_path):
     """Item 21: a time column written to 10 digits gives 32767.99999997 Hz; rounded to the
     nominal 32768 Hz, the CSV and the WAV of the same samples are the same record."""
-    from spallkit.files import write_csv
+    from spallkit.io.writers import write_csv
 
     fs = 32768.0
     t = np.arange(8192) / fs

@@ -4,7 +4,7 @@ One error path: a :class:`~spallkit.errors.SpallkitError` (the user's mistake) p
 line ``error: ...`` and exits with code 2; anything else is a bug, exits with code 1 and
 asks for a report, with the traceback under ``--debug``. Ctrl-C prints one line saying
 what was kept and exits with 130 (SIGTERM: 143); outputs are only ever renamed into place
-when complete (:mod:`spallkit.files`). A reader that closes the pipe early (``| head``)
+when complete (:mod:`spallkit.io.outputs`). A reader that closes the pipe early (``| head``)
 ends the command quietly, as Unix tools do. Destinations are checked before any work.
 
 The commands live one per module (``model``, ``estimate``, ``diagnose``, ``paper``,

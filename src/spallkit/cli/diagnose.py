@@ -59,8 +59,8 @@ def diagnose(
     geometry and a nominal shaft speed.
     """
     from ..casefile import load_geometry
-    from ..files import check_output_file
     from ..io import read_signal
+    from ..io.outputs import check_output_file
 
     if report_file is not None:
         check_output_file(report_file, force=force, option="--report", suffixes=(".html",))
@@ -84,7 +84,7 @@ def diagnose(
 
         write_report(report_file, result, source=str(signal_file))
     if plot_file is not None:
-        from ..files import atomic_write
+        from ..io.outputs import atomic_write
 
         fig = result.plot_report()
         with atomic_write(plot_file) as tmp:

@@ -75,7 +75,7 @@ def estimate(
                           "records of one defect, or give one record")
 
     if plot_file is not None:
-        from ..files import check_output_file
+        from ..io.outputs import check_output_file
 
         check_output_file(plot_file, force=force, option="--plot",
                           suffixes=(".png", ".svg", ".pdf"))
@@ -100,7 +100,7 @@ def estimate(
     result, signal = results[0], signals[0]
     if plot_file is not None and result.extent_deg is not None:
         from ..estimator.plot import estimate_plot
-        from ..files import atomic_write
+        from ..io.outputs import atomic_write
 
         fig = estimate_plot(result, signal)
         with atomic_write(plot_file) as tmp:
@@ -165,7 +165,7 @@ def calibrate(
     """
     from .. import __version__
     from ..calibrated_case import calibrated_case_text
-    from ..files import atomic_write, check_output_file
+    from ..io.outputs import atomic_write, check_output_file
 
     check_output_file(out_file, force=force, option="--out", suffixes=(".toml",))
     if plot_file is not None:

@@ -71,7 +71,8 @@ def simulate(
 
     from ..casefile import load_case
     from ..casetools import check_record, record_bytes, segment_samples
-    from ..files import check_free_space, check_output_file, write_csv_pieces, write_netcdf_pieces
+    from ..io.outputs import check_free_space, check_output_file
+    from ..io.writers import write_csv_pieces, write_netcdf_pieces
     from ..model.dynamics import simulate_segments
 
     if out_file is not None:

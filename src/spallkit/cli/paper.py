@@ -34,7 +34,7 @@ def paper(
     """
     from rich.markup import escape
 
-    from ..files import check_output_folder, held_interrupts
+    from ..io.outputs import check_output_folder, held_interrupts
 
     # matplotlib (with its pyparsing) and xarray, ~1-2 s of imports: an interrupt in the
     # middle of one could leave half-made modules behind (AttributeError tracebacks), so it

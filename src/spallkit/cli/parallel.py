@@ -40,7 +40,7 @@ def sweep(
     """
     import time
 
-    from ..files import check_output_folder
+    from ..io.outputs import check_output_folder
     from ..sweep.plan import load_sweep
     from ..sweep.runner import run_sweep
     from ..sweep.store import check_out_dir

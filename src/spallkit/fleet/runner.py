@@ -21,7 +21,7 @@ from typing import Any
 
 import pandas as pd
 
-from ..filelock import claim, release
+from ..io.locks import claim, release
 from .manifest import FleetError, FleetManifest, load_manifest
 from .store import (
     MACHINES,

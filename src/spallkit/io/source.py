@@ -21,7 +21,7 @@ import stat
 from pathlib import Path
 
 from ..errors import SignalError
-from ..textfiles import special_kind
+from .textfiles import special_kind
 
 
 def check_recording_path(path: str | Path, *, suffixes: str = "") -> Path:

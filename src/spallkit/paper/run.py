@@ -46,7 +46,7 @@ def prepare_out_dir(out_dir: Path, *, force: bool) -> None:
     """Create ``out_dir``, or accept it if empty or written by an earlier ``spallkit paper``;
     refuse a foreign non-empty folder unless ``force``. Then leave the marker file."""
     from .. import __version__
-    from ..files import atomic_write
+    from ..io.outputs import atomic_write
 
     out_dir = Path(out_dir)
     if out_dir.exists() and not out_dir.is_dir():
@@ -148,7 +148,7 @@ def _estimates(case, ds: xr.Dataset, estimator: Estimator, progress: Progress) -
 
 def _write_figures(ds: xr.Dataset, out_dir: Path, progress: Progress) -> dict[str, bytes]:
     """Figs. 2 to 5 as PNG and SVG; returns the PNG bytes for the report."""
-    from ..files import atomic_write
+    from ..io.outputs import atomic_write
     from . import figures
 
     draw = {"fig2": figures.plot_load_distribution, "fig3": figures.plot_stiffness_and_modes,
@@ -237,8 +237,8 @@ def run_paper(
     9
     """
     from ..casefile import load_case, paper_case, paper_case_text, read_case_text
-    from ..filelock import identity
-    from ..files import check_free_space
+    from ..io.locks import identity
+    from ..io.outputs import check_free_space
 
     start = time.perf_counter()
     out_dir = Path(out_dir)
@@ -288,7 +288,8 @@ def _run(case, settings, out_dir: Path, *, raw: bytes, text: str, source: str, q
          ) -> dict[str, Any]:
     from .. import __version__
     from ..casefile import case_hash
-    from ..files import atomic_write, write_netcdf
+    from ..io.outputs import atomic_write
+    from ..io.writers import write_netcdf
     from .report import case_rows, render_report
 
     stage = split_progress(progress, {"compute": 5.0, "estimator": 0.5 if estimator else 0.0,

@@ -11,7 +11,8 @@ Modules: :mod:`~spallkit.sweep.spec` (the sweep file format), :mod:`~spallkit.sw
 :mod:`~spallkit.sweep.runner` (scheduling and progress).
 """
 
-from .compute import flatten, units_of
+from ..io.cf import units_of
+from .compute import flatten
 from .plan import SweepPlan, load_sweep, parse_sweep, plan_sweep
 from .runner import SYNCHRONOUS, SweepProgress, run_sweep
 from .spec import (

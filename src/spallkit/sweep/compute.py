@@ -77,7 +77,7 @@ def run_chunk(task: ChunkTask) -> dict[str, Any]:
     -------
     dict
         ``index``, ``start`` (first point); ``stats``: statistic name -> array ``(m,)``
-        (units in the name, see :func:`units_of`); ``status``: int8 ``(m,)``;
+        (units in the name, see :func:`spallkit.io.cf.units_of`); ``status``: int8 ``(m,)``;
         ``message``: list of m str; ``signals``: None, or ``time_s`` ``(n_samples,)`` in s
         and ``ax``, ``ay`` ``(m, n_samples)`` in m/s^2 when the task stores signals.
     """
@@ -166,28 +166,3 @@ def _simulate_points(rows: list[dict[str, Any]], task: ChunkTask):
         fs = task.sample_rate_hz or cases[0].simulation.sample_rate_hz
         signals = {"time_s": np.arange(n) / fs, "ax": ax, "ay": ay}
     return records, signals
-
-
-# Units from the key names' suffixes (units are part of every spallkit key name).
-_SUFFIX_UNITS = (
-    ("_Ns_per_m", "N s/m"), ("_N_per_m", "N/m"), ("_m_per_s2", "m/s^2"), ("_hz", "Hz"),
-    ("_deg", "degree"), ("_um", "um"), ("_mm", "mm"), ("_kg", "kg"), ("_percent", "%"),
-    ("_N", "N"), ("_s", "s"), ("_m", "m"),
-)
-_DIMENSIONLESS = ("zeta", "balls_in_defect", "ratio", "n_balls", "seed", "rtol", "steps",
-                  "enabled")
-
-
-def units_of(name: str) -> str | None:
-    """Units of a case key or statistic from its name, e.g. ``k_xx_N_per_m_mean`` -> N/m."""
-    if name.endswith("load_deflection_factor"):
-        return "N/m^1.5"
-    base = name
-    for stat in ("_min", "_max", "_mean"):
-        base = base.removesuffix(stat)
-    for suffix, units in _SUFFIX_UNITS:
-        if base.endswith(suffix):
-            return units
-    if base.endswith(_DIMENSIONLESS):
-        return "1"
-    return None

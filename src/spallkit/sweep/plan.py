@@ -113,7 +113,7 @@ def load_sweep(path: str | os.PathLike) -> SweepPlan:
     SweepError
         One line starting with ``path``: the file, a key, an axis or a point is invalid.
     """
-    from ..textfiles import parse_toml, read_text
+    from ..io.textfiles import parse_toml, read_text
 
     path = Path(path)
     text = read_text(path, what="sweep file", error=SweepError,
@@ -198,7 +198,7 @@ def _read_base(spec: SweepSpec, src: str) -> tuple[str, dict[str, Any], bytes]:
         raise SweepError(f"{src}: base = '{spec.base}': no such case file (the path is "
                          "relative to the sweep file)")
     try:
-        from ..textfiles import parse_toml
+        from ..io.textfiles import parse_toml
 
         text = read_case_text(base)
         return text, parse_toml(text, base, error=CaseFileError), base.read_bytes()

@@ -7,7 +7,7 @@ Layout of ``out_dir``::
     sweep.nc                the combined, labelled dataset (written last)
 
 Every file is written through a temporary file and ``os.replace``
-(:func:`spallkit.files.atomic_write`), so a killed sweep leaves only whole chunks behind and
+(:func:`spallkit.io.outputs.atomic_write`), so a killed sweep leaves only whole chunks behind and
 a resumed one recomputes exactly the chunks that are missing.
 """
 
@@ -23,8 +23,9 @@ import numpy as np
 import xarray as xr
 
 from ..casefile import case_hash
-from ..files import atomic_write, cf_attributes, check_free_space, held_interrupts
-from .compute import STATUS_MEANINGS, units_of
+from ..io.cf import cf_attributes, units_of
+from ..io.outputs import atomic_write, check_free_space, held_interrupts
+from .compute import STATUS_MEANINGS
 from .plan import FORMAT_VERSION, SweepPlan
 from .spec import SweepError
 
@@ -257,7 +258,7 @@ def _local_io():
 
 
 def _write_dataset(path: Path, ds: xr.Dataset, *, compress: bool = True) -> None:
-    # Not spallkit.files.write_netcdf: failed points are NaN by design, values are kept
+    # Not spallkit.io.writers.write_netcdf: failed points are NaN by design, values are kept
     # bit for bit (resumed and uninterrupted sweeps agree exactly), and chunks are small
     # enough to write with Ctrl-C held throughout (HDF5 must not be interrupted).
     encoding = {name: {"zlib": True, "complevel": 1} for name in ds.data_vars

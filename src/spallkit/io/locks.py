@@ -8,7 +8,8 @@ earlier. Now every output goes through two steps:
   ends, even on ``kill -9``, so a lock is never stale) and notes what is there now (the
   file's identity, or nothing). A second run that claims the same destination is refused
   at once, in one line. Commands claim their outputs when they check them, before any work
-  (:func:`spallkit.files.check_output_file`, :func:`~spallkit.files.check_output_folder`).
+  (:func:`spallkit.io.outputs.check_output_file`,
+  :func:`~spallkit.io.outputs.check_output_folder`).
 * :func:`place` moves a finished temporary file onto the destination only if the
   destination is still what the claim found: a file that another process made or replaced
   meanwhile is kept, and this run's output is dropped with an error. A new file is put in
@@ -26,7 +27,7 @@ import os
 from dataclasses import dataclass
 from pathlib import Path
 
-from .errors import SpallkitError
+from ..errors import SpallkitError
 
 try:
     import fcntl

@@ -7,8 +7,8 @@ from __future__ import annotations
 import stat
 from pathlib import Path
 
-from .errors import SpallkitError
-from .files import format_size
+from ..errors import SpallkitError
+from .outputs import format_size
 
 _KINDS = ((stat.S_ISCHR, "a character device"), (stat.S_ISBLK, "a block device"),
           (stat.S_ISFIFO, "a named pipe (FIFO)"), (stat.S_ISSOCK, "a socket"))
@@ -33,7 +33,7 @@ def parse_toml(text: str, path: str | Path, *, error: type[Exception] = Spallkit
     """
     import tomllib
 
-    from .validation import one_line
+    from ..validation import one_line
 
     try:
         return tomllib.loads(text)
