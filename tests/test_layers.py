@@ -24,7 +24,7 @@ LAYERS = {
     "files": 1,
     "testing": 2, "diagnose": 2,
     "estimator": 3, "calibration": 3,
-    "casefile": 4, "casetools": 4, "calibrated_case": 4,
+    "casefile": 4, "casetools": 4, "calibrated_case": 4, "parallel": 4,
     "paper": 5, "sweep": 5, "fleet": 5, "console": 5, "cli": 6, "__main__": 7,
 }
 

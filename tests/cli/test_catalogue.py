@@ -697,7 +697,7 @@ def test_cause_5_workers_far_beyond_the_cores_are_refused_in_one_line(tmp_path, 
                                                                      paper_text, command):
     """--workers 500 on 2 cores started 500 processes, hung for minutes and printed
     thousands of lines of Dask warnings; it is refused before a cluster starts."""
-    from spallkit.sweep.cluster import WORKERS_PER_CORE, _cpu_count
+    from spallkit.parallel import WORKERS_PER_CORE, _cpu_count
 
     case = _case(tmp_path, paper_text)
     if command == "sweep":

@@ -2,7 +2,7 @@
 
 The records not yet in the output folder (:mod:`spallkit.fleet.store`) go to Dask as one
 task each (:func:`spallkit.fleet.task.run_record`) through the sweep's cluster helpers
-(:func:`spallkit.sweep.cluster.connect` and :func:`~spallkit.sweep.cluster.run_tasks`).
+(:func:`spallkit.parallel.connect` and :func:`~spallkit.parallel.run_tasks`).
 The worker processes live for the whole batch, so their compiled kernels stay warm; there
 is no process per record. The client writes each row to disk as soon as it arrives, so a
 killed run loses at most the records in flight, and the tables, trends and report are
@@ -131,12 +131,11 @@ def run_fleet(
     m = manifest if isinstance(manifest, FleetManifest) else load_manifest(manifest)
     out = Path(out_dir)
     if scheduler != SYNCHRONOUS:
-        from ..sweep.cluster import check_workers
-        from ..sweep.spec import SweepError
+        from ..parallel import ParallelError, check_workers
 
         try:
             check_workers(scheduler, workers)  # before the folder is made
-        except SweepError as exc:
+        except ParallelError as exc:
             raise FleetError(str(exc)) from None
     claim(out)  # a second fleet run into the same folder is refused while this one runs
     made = [p for p in (out, out / RECORDS, out / META) if not p.exists()]
@@ -221,8 +220,7 @@ def _compute(todo: list, out: Path, rows: dict[str, dict], *, total: int,
         for key, task in todo:
             save(key, run_record(task), None)
         return
-    from ..sweep.cluster import connect, run_tasks
-    from ..sweep.spec import SweepError
+    from ..parallel import ParallelError, connect, run_tasks
 
     try:
         with connect(scheduler, workers) as conn:
@@ -231,7 +229,7 @@ def _compute(todo: list, out: Path, rows: dict[str, dict], *, total: int,
             run_tasks(conn.client, run_record, todo, prefix="spallkit-fleet",
                       on_result=lambda k, r: save(k, r, conn.dashboard),
                       on_error=lambda k, e: save(k, _lost(k, e), conn.dashboard))
-    except SweepError as exc:  # the cluster's messages, as this command's error
+    except ParallelError as exc:  # the cluster's messages, as this command's error
         raise FleetError(str(exc)) from None
 
 

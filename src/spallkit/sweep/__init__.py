@@ -7,8 +7,8 @@ only when a sweep runs. The command line (``spallkit sweep``) is in :mod:`spallk
 
 Modules: :mod:`~spallkit.sweep.spec` (the sweep file format), :mod:`~spallkit.sweep.plan`
 (points, checks, chunk layout), :mod:`~spallkit.sweep.compute` (one chunk, on a worker),
-:mod:`~spallkit.sweep.store` (the output folder), :mod:`~spallkit.sweep.cluster` (Dask),
-:mod:`~spallkit.sweep.runner` (scheduling and progress).
+:mod:`~spallkit.sweep.store` (the output folder), :mod:`~spallkit.sweep.runner`
+(scheduling and progress, on the Dask of :mod:`spallkit.parallel`).
 """
 
 from ..io.cf import units_of

@@ -1,7 +1,7 @@
 """Running a sweep: its chunks as Dask tasks, each saved as it arrives, then combined.
 
 The chunks not yet in the output folder (:mod:`spallkit.sweep.store`) go to Dask
-(:mod:`spallkit.sweep.cluster`) as one task each (:func:`spallkit.sweep.compute.run_chunk`).
+(:mod:`spallkit.parallel`) as one task each (:func:`spallkit.sweep.compute.run_chunk`).
 The client writes each result to disk as soon as it arrives (``as_completed``), so a killed
 sweep loses at most the chunks in flight. Progress is reported through one plain callback
 that receives a :class:`SweepProgress`.
@@ -19,7 +19,7 @@ from typing import Any
 import numpy as np
 import xarray as xr
 
-from .cluster import connect
+from ..parallel import ParallelError, connect
 from .compute import run_chunk
 from .plan import SweepPlan, load_sweep, parse_sweep, plan_sweep
 from .spec import SweepError, SweepSpec
@@ -120,9 +120,12 @@ def run_sweep(
     out_dir = Path(out_dir)
     chunks_dir = out_dir / CHUNKS
     if scheduler != SYNCHRONOUS:
-        from .cluster import check_workers
+        from ..parallel import check_workers
 
-        check_workers(scheduler, workers)  # before the folder is made
+        try:
+            check_workers(scheduler, workers)  # before the folder is made
+        except ParallelError as exc:
+            raise SweepError(str(exc)) from None
     done = open_out_dir(plan, out_dir, resume=resume, force=force)
     todo = [i for i in range(plan.n_chunks) if i not in done]
     if todo:
@@ -185,9 +188,12 @@ def _compute(plan: SweepPlan, todo: list[int], chunks_dir: Path, *, scheduler: s
         for i in todo:
             save(run_chunk(plan.chunk_task(i)), None)
         return
-    with connect(scheduler, workers) as conn:
-        tally.report(conn.dashboard)
-        _run_on(conn.client, plan, todo, lambda r: save(r, conn.dashboard))
+    try:
+        with connect(scheduler, workers) as conn:
+            tally.report(conn.dashboard)
+            _run_on(conn.client, plan, todo, lambda r: save(r, conn.dashboard))
+    except ParallelError as exc:  # the cluster's messages, as this command's error
+        raise SweepError(str(exc)) from None
 
 
 def _run_on(client, plan: SweepPlan, todo: list[int], save: Callable) -> None:

@@ -1,8 +1,9 @@
-"""The Dask side of a sweep: start a LocalCluster or reach a running scheduler, check its
-workers, and shut down what was started.
+"""Dask for sweeps and fleets: start a LocalCluster or reach a running scheduler, check its
+workers, run a batch of tasks, and shut down what was started.
 
-dask.distributed is imported only here and only when a sweep connects, so validating a
-sweep file or reading its results does not pay for it.
+dask.distributed is imported only here and only when a batch connects, so validating a
+sweep file or a fleet manifest, or reading results, does not pay for it. Every problem
+with the cluster is a :class:`ParallelError`, which each application words as its own.
 """
 
 from __future__ import annotations
@@ -20,7 +21,11 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
-from .spec import SweepError
+from .errors import SpallkitError
+
+
+class ParallelError(SpallkitError):
+    """The Dask cluster cannot be started or reached, or its workers cannot be used."""
 
 
 @dataclass(frozen=True)
@@ -47,7 +52,7 @@ def connect(scheduler: str | None, workers: int | None) -> Iterator[Connection]:
 
     Raises
     ------
-    SweepError
+    ParallelError
         The scheduler cannot be reached, or its workers lack spallkit or run another
         version of it.
     """
@@ -139,14 +144,14 @@ def check_workers(scheduler: str | None, workers: int | None) -> None:
 
     Raises
     ------
-    SweepError
+    ParallelError
         One line with the limit on this machine.
     """
     cores = _cpu_count()
     if scheduler is None and workers is not None and workers > WORKERS_PER_CORE * cores:
-        raise SweepError(f"--workers {workers}: at most {WORKERS_PER_CORE * cores} local "
-                         f"workers ({WORKERS_PER_CORE} per core, {cores} cores here); each "
-                         "is a process computing on one core, so more only wait")
+        raise ParallelError(f"--workers {workers}: at most {WORKERS_PER_CORE * cores} local "
+                            f"workers ({WORKERS_PER_CORE} per core, {cores} cores here); each "
+                            "is a process computing on one core, so more only wait")
 
 
 def _open(scheduler: str | None, workers: int | None):
@@ -174,7 +179,7 @@ def _open(scheduler: str | None, workers: int | None):
         # for a minute trying to close itself.
         asyncio.run(_probe(address))
     except (OSError, TimeoutError, ValueError) as exc:
-        raise SweepError(f"--scheduler {scheduler}: cannot connect ({exc})") from None
+        raise ParallelError(f"--scheduler {scheduler}: cannot connect ({exc})") from None
     client = Client(address, timeout="30s", set_as_default=False)
     try:
         if workers:
@@ -201,8 +206,8 @@ def _address(scheduler: str) -> str:
     try:  # a scheduler file, as written by `dask scheduler --scheduler-file`
         return json.loads(Path(scheduler).read_text(encoding="utf-8"))["address"]
     except (OSError, ValueError, KeyError, TypeError) as exc:
-        raise SweepError(f"--scheduler {scheduler}: not a readable scheduler file ({exc})"
-                         ) from None
+        raise ParallelError(f"--scheduler {scheduler}: not a readable scheduler file ({exc})"
+                            ) from None
 
 
 async def _probe(address: str) -> None:
@@ -214,7 +219,7 @@ async def _probe(address: str) -> None:
 
 def _check_workers(client) -> None:
     """Workers of an external cluster must run the same spallkit (same numbers)."""
-    from .. import __version__
+    from . import __version__
 
     def version() -> str:
         import spallkit
@@ -224,12 +229,13 @@ def _check_workers(client) -> None:
     try:
         found = client.run(version)
     except ModuleNotFoundError:
-        raise SweepError("the Dask workers cannot import spallkit; install it on them") from None
+        raise ParallelError("the Dask workers cannot import spallkit; install it on them"
+                            ) from None
     other = {w: v for w, v in found.items() if v != __version__}
     if other:
         worker, v = next(iter(other.items()))
-        raise SweepError(f"worker {worker} runs spallkit {v}, this client {__version__}; "
-                         "install the same version everywhere")
+        raise ParallelError(f"worker {worker} runs spallkit {v}, this client {__version__}; "
+                            "install the same version everywhere")
 
 
 #: local workers allowed per core: a worker is a process computing on one thread, so more
