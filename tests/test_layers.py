@@ -18,7 +18,7 @@ SRC = Path(__file__).resolve().parents[1] / "src" / "spallkit"
 
 #: layer of each top-level module or package (a higher number may import a lower one)
 LAYERS = {
-    "errors": 0, "validation": 0, "figure_grid": 0, "__init__": 0, "data": 0,
+    "errors": 0, "validation": 0, "figure_grid": 0, "sampling": 0, "__init__": 0, "data": 0,
     "model": 1, "signal": 1, "io": 1,
     # only names io's output helpers for modules that still import them from here
     "files": 1,

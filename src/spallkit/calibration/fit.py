@@ -41,25 +41,9 @@ from ..model.params import Calibration, Case
 from ..model.response import linearised_system, roughness_response_psd
 from .identify import IdentifiedMode, ModeIdentification, identify_modes
 from .parameters import apply_factors, plan_fit
-from .quality import POOR_FIT_RMS, REFUSED_FIT_RMS, poor_fit_words
+from .quality import poor_fit_words
+from .settings import DEFAULT_SETTINGS, CalibrationSettings
 from .transfer import fit_transfer_path
-
-#: Search bands reach this factor either side of the nominal model's mode range: each
-#: parameter may be off by a factor of two, so a frequency by about that much.
-SEARCH_FACTOR = 2.5
-#: The spectral fit uses a window of this many half-power bandwidths either side of a
-#: visible mode (f_n (1 +- WINDOW_BANDWIDTHS zeta)).
-WINDOW_BANDWIDTHS = 4.0
-#: Stage one weighs log frequencies and log damping ratios with at least these scatters:
-#: the mean over a ball pass of Eq. (22) is not what a spectrum's peak shows when the
-#: stiffness varies with the cage angle, so stage one only has to land near the answer.
-STAGE1_LOG_F_SIGMA = 0.03
-STAGE1_LOG_ZETA_SIGMA = 0.2
-#: Verdict thresholds on posterior / prior standard deviation of a log factor.
-DETERMINED = 0.5
-PARTLY = 0.9
-#: Cage angles of the modal analysis in stage one.
-STAGE1_CAGE_STEPS = 12
 
 
 @dataclass(frozen=True)
@@ -115,37 +99,45 @@ class CalibrationResult:
                 else self.case.transfer_path.to_dict()}
 
 
-#: The contact dashpots act only on balls in contact (ERRATA note 6, the simulator's
-#: default), so the linearisation fitted to records damps only the loaded balls.
-DAMPED_BALLS = "loaded"
 
 
-def mean_modes(case: Case, cage_steps: int = STAGE1_CAGE_STEPS) -> dict:
+def mean_modes(case: Case, cage_steps: int | None = None, *,
+               settings: CalibrationSettings = DEFAULT_SETTINGS) -> dict:
     """Mean over a ball pass of each mode's frequency and damping ratio (Eq. 22, with the
-    dashpots of the loaded balls), and its frequency range:
-    ``label -> {"frequency_hz", "damping_ratio", "f_min_hz", "f_max_hz"}``."""
+    dashpots of ``settings.damped_balls``), and its frequency range:
+    ``label -> {"frequency_hz", "damping_ratio", "f_min_hz", "f_max_hz"}``. ``cage_steps``:
+    the cage angles over the pass (default ``settings.stage1_cage_steps``)."""
+    if cage_steps is None:
+        cage_steps = settings.stage1_cage_steps
     phi = np.linspace(0.0, case.bearing.ball_spacing_rad, cage_steps, endpoint=False)
-    omega, zeta, _ = eigen_modes(*linearised_system(case, phi, damped_balls=DAMPED_BALLS))
+    omega, zeta, _ = eigen_modes(*linearised_system(case, phi,
+                                                    damped_balls=settings.damped_balls))
     f = omega / (2 * math.pi)
     return {m: {"frequency_hz": float(f[:, i].mean()), "damping_ratio": float(zeta[:, i].mean()),
                 "f_min_hz": float(f[:, i].min()), "f_max_hz": float(f[:, i].max())}
             for i, m in enumerate(MODE_LABELS)}
 
 
-def search_bands(case: Case, sample_rate_hz: float) -> dict[str, tuple[float, float]]:
-    """Where each mode is sought: the nominal model's range, widened by SEARCH_FACTOR."""
+def search_bands(case: Case, sample_rate_hz: float, *,
+                 settings: CalibrationSettings = DEFAULT_SETTINGS
+                 ) -> dict[str, tuple[float, float]]:
+    """Where each mode is sought: the nominal model's range, widened by
+    ``settings.search_factor`` and ended at the Nyquist margin."""
+    st = settings
     out = {}
-    for label, m in mean_modes(case).items():
-        lo = m["f_min_hz"] / SEARCH_FACTOR
-        hi = min(m["f_max_hz"] * SEARCH_FACTOR, 0.45 * sample_rate_hz)
-        if hi > 1.2 * lo:
+    for label, m in mean_modes(case, settings=st).items():
+        lo = m["f_min_hz"] / st.search_factor
+        hi = min(m["f_max_hz"] * st.search_factor, st.nyquist_fraction * sample_rate_hz)
+        if hi > st.min_band_ratio * lo:
             out[label] = (lo, hi)
     return out
 
 
-def _window(mode: IdentifiedMode, spectrum) -> tuple[np.ndarray, np.ndarray, int]:
+def _window(mode: IdentifiedMode, spectrum, settings: CalibrationSettings
+            ) -> tuple[np.ndarray, np.ndarray, int]:
     f, p, n_avg = spectrum
-    half = WINDOW_BANDWIDTHS * max(mode.damping_ratio, 0.01)
+    half = settings.window_bandwidths * max(mode.damping_ratio,
+                                            settings.window_min_damping_ratio)
     keep = (f >= mode.frequency_hz / (1 + half)) & (f <= mode.frequency_hz * (1 + half)) \
         & (p > 0)
     return f[keep], p[keep], n_avg
@@ -163,7 +155,8 @@ def calibrate(records: Sequence[Signal], case: Case, *, fixed: Sequence[str] = (
               priors: Mapping[str, Sequence[float]] | None = None,
               names: Sequence[str] | None = None,
               defects: Sequence[Defect | None] | None = None,
-              transfer_path: bool | None = None) -> CalibrationResult:
+              transfer_path: bool | None = None,
+              settings: CalibrationSettings = DEFAULT_SETTINGS) -> CalibrationResult:
     """Calibrate the assembly of ``case`` on records of the machine.
 
     Parameters
@@ -188,6 +181,8 @@ def calibrate(records: Sequence[Signal], case: Case, *, fixed: Sequence[str] = (
         (:mod:`spallkit.calibration.transfer`) jointly with the assembly: None (default)
         decides from the records and uses it only where they show housing modes; False
         never (the assembly's modes alone, as fitted in mode windows).
+    settings : CalibrationSettings, optional
+        The calibration's thresholds (:mod:`spallkit.calibration.settings`).
 
     Returns
     -------
@@ -200,24 +195,26 @@ def calibrate(records: Sequence[Signal], case: Case, *, fixed: Sequence[str] = (
     """
     # a transfer path the case may already have is identified anew, or dropped
     case = replace(case.with_defect(None), transfer_path=None)
-    plan = plan_fit(case, fixed=fixed, priors=priors)
+    st = settings
+    plan = plan_fit(case, fixed=fixed, priors=priors, settings=st)
     names = tuple(names) if names is not None else tuple(f"record {i + 1}"
                                                          for i in range(len(records)))
     defects = list(defects) if defects is not None else [None] * len(records)
     idents, windows, owner = [], [], []
     for r, rec in enumerate(records):
         ident = identify_modes(rec.channels, rec.sample_rate_hz,
-                               search_bands(case, rec.sample_rate_hz))
+                               search_bands(case, rec.sample_rate_hz, settings=st),
+                               settings=st)
         idents.append(ident)
         for m in ident.visible:
-            f, p, n_avg = _window(m, ident.spectra[(m.label, m.channel)])
-            if f.size >= 8:
+            f, p, n_avg = _window(m, ident.spectra[(m.label, m.channel)], st)
+            if f.size >= st.window_min_bins:
                 windows.append((m, f, p, n_avg))
                 owner.append(r)
     free = plan.free_parameters
     mu = np.array([p.mean for p, f in zip(plan.priors, plan.free, strict=True) if f])
     sig = np.array([p.sigma for p, f in zip(plan.priors, plan.free, strict=True) if f])
-    nominal_modes = mean_modes(case)
+    nominal_modes = mean_modes(case, settings=st)
     tp_note = ""
     healthy = [i for i, d in enumerate(defects) if d is None]
     if transfer_path is not False and not healthy:
@@ -226,12 +223,12 @@ def calibrate(records: Sequence[Signal], case: Case, *, fixed: Sequence[str] = (
     elif transfer_path is not False:
         # a fault's impacts are not roughness: the housing is fitted on healthy records
         fit = fit_transfer_path([records[i] for i in healthy], case, plan,
-                                [None] * len(healthy), transfer_band(case),
-                                [names[i] for i in healthy])
+                                [None] * len(healthy), transfer_band(case, settings=st),
+                                [names[i] for i in healthy], settings=st)
         rms = math.sqrt(fit.chi2 / max(1, fit.n_data))
-        if fit.path is not None and rms <= POOR_FIT_RMS:
+        if fit.path is not None and rms <= st.poor_fit_rms:
             return _transfer_result(case, plan, fit, sig, free, names, records, idents,
-                                    nominal_modes)
+                                    nominal_modes, st)
         if fit.path is not None:  # a poor fit would make the estimates worse, not better
             tp_note = (f"; no transfer path: even with {fit.path.n_modes} housing mode(s) "
                        f"the model's spectrum stays {rms:.1f} times the spectral noise from "
@@ -254,19 +251,19 @@ def calibrate(records: Sequence[Signal], case: Case, *, fixed: Sequence[str] = (
 
     def stage1(s):
         c = apply_factors(case, plan, s)
-        mm = {i: mean_modes(c.with_defect(defects[i])) for i in records_used}
+        mm = {i: mean_modes(c.with_defect(defects[i]), settings=st) for i in records_used}
         r = []
         for m, i in visible:
-            s_f = max(m.frequency_std_hz / m.frequency_hz, STAGE1_LOG_F_SIGMA)
-            s_z = max(m.damping_ratio_std / m.damping_ratio, STAGE1_LOG_ZETA_SIGMA)
+            s_f = max(m.frequency_std_hz / m.frequency_hz, st.stage1_log_frequency_sigma)
+            s_z = max(m.damping_ratio_std / m.damping_ratio, st.stage1_log_damping_sigma)
             r.append(math.log(m.frequency_hz / mm[i][m.label]["frequency_hz"]) / s_f)
             r.append(math.log(m.damping_ratio / mm[i][m.label]["damping_ratio"]) / s_z)
         return np.concatenate([r, (s - mu) / sig])
 
-    lower, upper = mu - 4 * sig, mu + 4 * sig
+    lower, upper = mu - st.prior_bound_sigmas * sig, mu + st.prior_bound_sigmas * sig
     if free:
         start = least_squares(stage1, mu, bounds=(lower, upper), x_scale=sig,
-                              diff_step=1e-4).x
+                              diff_step=st.log_factor_step).x
     else:
         start = mu
 
@@ -282,7 +279,7 @@ def calibrate(records: Sequence[Signal], case: Case, *, fixed: Sequence[str] = (
         for i, idx in per_record.items():
             f_all = np.concatenate([windows[w][1] for w in idx])
             psd = roughness_response_psd(c.with_defect(defects[i]), f_all,
-                                         damped_balls=DAMPED_BALLS)
+                                         damped_balls=st.damped_balls)
             cut = 0
             for w in idx:
                 n = windows[w][1].size
@@ -299,7 +296,7 @@ def calibrate(records: Sequence[Signal], case: Case, *, fixed: Sequence[str] = (
 
     if free:
         sol = least_squares(stage2, np.clip(start, lower, upper), bounds=(lower, upper),
-                            x_scale=sig, diff_step=1e-4)
+                            x_scale=sig, diff_step=st.log_factor_step)
         s_hat, jac = sol.x, sol.jac
         r_data = data_residual(s_hat)
         chi2 = float(np.sum(r_data ** 2))
@@ -313,26 +310,26 @@ def calibrate(records: Sequence[Signal], case: Case, *, fixed: Sequence[str] = (
         r_data = data_residual(s_hat)
         chi2 = float(np.sum(r_data ** 2))
         j_data = np.zeros((n_data, 0))
-    estimates = _estimates(plan, case, s_hat, post, sig)
+    estimates = _estimates(plan, case, s_hat, post, sig, st)
     verdict = _verdict(estimates, j_data, sig, free) + poor_fit_words(
-        math.sqrt(chi2 / max(1, n_data)), tp_note)
+        math.sqrt(chi2 / max(1, n_data)), tp_note, settings=st)
     created = _dt.datetime.now(_dt.UTC).isoformat(timespec="seconds")
     log_std = tuple((e.key, math.log1p((e.std / e.value) ** 2) ** 0.5 if e.value else 0.0)
                     for e in estimates if e.fitted)
     calibrated = replace(apply_factors(case, plan, s_hat), calibration=Calibration(
         True, log_std, names, created, float(math.sqrt(chi2 / max(1, n_data)))))
-    fitted_modes = mean_modes(calibrated)
+    fitted_modes = mean_modes(calibrated, settings=st)
     nominal_windows = model_windows(np.zeros_like(s_hat)) if free else model_windows(s_hat)
     final_windows = model_windows(s_hat)
     shown = tuple((m.label, m.channel, f, p, nom_w, fin_w) for (m, f, p, _), nom_w, fin_w
                   in zip(windows, nominal_windows, final_windows, strict=True))
     rms = math.sqrt(chi2 / max(1, n_data))
-    if rms > REFUSED_FIT_RMS:
+    if rms > st.refused_fit_rms:
         raise CalibrationError(
             f"the records cannot support a calibration: the best fit of the model's "
             f"spectrum stays {rms:.1f} times the spectral noise from the records' (at most "
-            f"{REFUSED_FIT_RMS:g} is accepted){tp_note}; likely reasons: "
-            + poor_fit_words(rms, tp_note).split("likely reasons: ", 1)[1]
+            f"{st.refused_fit_rms:g} is accepted){tp_note}; likely reasons: "
+            + poor_fit_words(rms, tp_note, settings=st).split("likely reasons: ", 1)[1]
             + "; estimate without a calibration (self-calibrated), or record a baseline "
             "with sensor noise at the case's operating point")
     labels = sorted({m.label for m, _ in visible})
@@ -351,26 +348,27 @@ def calibrate(records: Sequence[Signal], case: Case, *, fixed: Sequence[str] = (
         identifications=tuple(idents), windows=shown)
 
 
-def transfer_band(case: Case) -> tuple[float, float]:
+def transfer_band(case: Case, *, settings: CalibrationSettings = DEFAULT_SETTINGS
+                  ) -> tuple[float, float]:
     """The band of the transfer-path fit: around the nominal bearing modes, wide enough
     for what the estimator analyses (:mod:`spallkit.calibration.transfer`)."""
-    from .transfer import BAND_HIGH_FACTOR, BAND_LOW_FACTOR
-
-    mm = mean_modes(case)
+    mm = mean_modes(case, settings=settings)
     lo = min(mm["x2"]["f_min_hz"], mm["y2"]["f_min_hz"])
     hi = max(mm["x2"]["f_max_hz"], mm["y2"]["f_max_hz"])
-    return BAND_LOW_FACTOR * lo, BAND_HIGH_FACTOR * hi
+    return settings.transfer_band_low_factor * lo, settings.transfer_band_high_factor * hi
 
 
-def _estimates(plan, case, s_hat, post, sig) -> list[ParameterEstimate]:
+def _estimates(plan, case, s_hat, post, sig, settings: CalibrationSettings
+               ) -> list[ParameterEstimate]:
     """Each parameter's value, uncertainty and verdict from the fitted log factors."""
     estimates, k = [], 0
     for p, nom, is_free in zip(plan.parameters, plan.nominal, plan.free, strict=True):
         if is_free:
             value = nom * math.exp(s_hat[k])
             ratio = post[k] / sig[k]
-            verdict = ("determined" if ratio < DETERMINED else "partly determined"
-                       if ratio < PARTLY else "not determined (prior)")
+            verdict = ("determined" if ratio < settings.determined_ratio else
+                       "partly determined" if ratio < settings.partly_determined_ratio
+                       else "not determined (prior)")
             std = value * math.sqrt(math.exp(post[k] ** 2) - 1.0)  # log-normal
             estimates.append(ParameterEstimate(p.key, p.table, p.unit, nom, value, std,
                                                True, verdict))
@@ -381,13 +379,13 @@ def _estimates(plan, case, s_hat, post, sig) -> list[ParameterEstimate]:
     return estimates
 
 
-def _transfer_result(case, plan, fit, sig, free, names, records, idents, nominal_modes
-                     ) -> CalibrationResult:
+def _transfer_result(case, plan, fit, sig, free, names, records, idents, nominal_modes,
+                     settings: CalibrationSettings) -> CalibrationResult:
     """The calibration of a joint fit of the assembly and the housing."""
     s_hat, post = fit.log_factors, fit.log_factors_std
-    estimates = _estimates(plan, case, s_hat, post, sig)
+    estimates = _estimates(plan, case, s_hat, post, sig, settings)
     verdict = _verdict(estimates, fit.jac_data, sig, free) + poor_fit_words(
-        math.sqrt(fit.chi2 / max(1, fit.n_data)), "")
+        math.sqrt(fit.chi2 / max(1, fit.n_data)), "", settings=settings)
     created = _dt.datetime.now(_dt.UTC).isoformat(timespec="seconds")
     log_std = tuple((e.key, math.log1p((e.std / e.value) ** 2) ** 0.5 if e.value else 0.0)
                     for e in estimates if e.fitted)
@@ -408,7 +406,8 @@ def _transfer_result(case, plan, fit, sig, free, names, records, idents, nominal
     shown = tuple(("band", ch, f, p, m, m) for ch, f, p, m in fit.spectra)
     return CalibrationResult(
         success=True, message=message, case=calibrated, parameters=tuple(estimates),
-        measured=tuple(m for i in idents for m in i.modes), model_modes=mean_modes(calibrated),
+        measured=tuple(m for i in idents for m in i.modes),
+        model_modes=mean_modes(calibrated, settings=settings),
         nominal_modes=nominal_modes, residual_rms=rms, verdict=verdict, records=names,
         created_utc=created, identifications=tuple(idents), windows=shown)
 
@@ -437,7 +436,7 @@ def _verdict(estimates, j_data: np.ndarray, sig: np.ndarray, free) -> str:
     if scale.any():
         u = scale / np.linalg.norm(scale)
         along = float(np.linalg.norm(j_data @ (u * sig))) if j_data.size else 0.0
-        if along < 1.0:
+        if along < 1.0:  # one prior sigma along it moves the data by less than the noise
             words.append("masses and stiffnesses trade off: the records fix their ratios "
                          "(the mode frequencies), not their common scale")
     return "; ".join(words)

@@ -34,24 +34,7 @@ import numpy as np
 from scipy.optimize import least_squares
 
 from ..signal import welch_spectrum
-
-#: Fewest Welch averages: below this the log PSD is too noisy to fit a resonance.
-MIN_AVERAGES = 8
-#: Starting frequencies of the fit across the search band.
-STARTS = 9
-#: Visibility: the resonance term must lower the summed squared log residual by this
-#: much over a floor-only fit (a likelihood-ratio statistic; 25 is ~5 sigma for one
-#: extra degree of freedom), ...
-MIN_IMPROVEMENT = 25.0
-#: ... stand this far above the floor at its peak, ...
-MIN_PROMINENCE_DB = 6.0
-#: ... have a damping ratio in this range, ...
-ZETA_RANGE = (1e-3, 0.45)
-#: ... and lie this far inside the search band (relative), not at its edge.
-EDGE_MARGIN = 0.03
-#: Relative frequency resolution of the PSD: a twentieth of the search band's lower edge,
-#: so that a resonance with zeta >= 0.01 spans a few bins.
-RESOLUTION_FRACTION = 0.01
+from .settings import DEFAULT_SETTINGS, CalibrationSettings
 
 
 def sdof_psd(frequency_hz: np.ndarray, f_n: float, zeta: float, a: float, b: float
@@ -110,15 +93,19 @@ class ModeIdentification:
         return {"modes": [m.to_dict() for m in self.modes]}
 
 
-def band_spectrum(x: np.ndarray, sample_rate_hz: float, band_hz: tuple[float, float]):
+def band_spectrum(x: np.ndarray, sample_rate_hz: float, band_hz: tuple[float, float], *,
+                  settings: CalibrationSettings = DEFAULT_SETTINGS):
     """Welch PSD of ``x`` in ``band_hz`` at a resolution set by the band (a hundredth of
-    its lower edge), coarser where the record is too short for ``MIN_AVERAGES`` averages.
+    its lower edge), coarser where the record is too short for
+    ``settings.identify_min_averages`` averages.
 
     Returns ``(frequency_hz, psd, averages)``."""
     x = np.asarray(x, dtype=float)
     # half-overlapping segments: n samples give 2 n / nperseg - 1 averages
-    res = max(RESOLUTION_FRACTION * band_hz[0],
-              sample_rate_hz * (MIN_AVERAGES + 1) / (2 * x.size) * 1.001)
+    # (0.1 % coarser than the fewest averages need: the rounding of the segment length
+    # must not cost the last one)
+    res = max(settings.identify_resolution_fraction * band_hz[0],
+              sample_rate_hz * (settings.identify_min_averages + 1) / (2 * x.size) * 1.001)
     sp = welch_spectrum(x - x.mean(), sample_rate_hz=sample_rate_hz, resolution_hz=res,
                         detrend=False)
     nperseg = max(8, int(round(sample_rate_hz / res)))
@@ -127,49 +114,59 @@ def band_spectrum(x: np.ndarray, sample_rate_hz: float, band_hz: tuple[float, fl
     return sp.frequency_hz[keep], sp.psd[keep], averages
 
 
-def _fit(f, logp, sigma, f0, band):
-    """Best SDOF + floor fit from one start; parameters are logs, bounded to the band."""
+def _fit(f, logp, sigma, f0, band, settings: CalibrationSettings):
+    """Best SDOF + floor fit from one start; parameters are logs, bounded to the band.
+
+    The level starts a twentieth of the floor, the floor at the spectrum's 20th
+    percentile, both with bounds wide enough never to hold a fit that means anything."""
     lo, hi = math.log(band[0]), math.log(band[1])
     p_floor = float(np.exp(np.percentile(logp, 20)))
-    x0 = [math.log(f0), math.log(0.05), math.log(max(p_floor, 1e-300) * 0.05),
+    x0 = [math.log(f0), math.log(settings.identify_start_damping_ratio),
+          math.log(max(p_floor, 1e-300) * 0.05),
           math.log(max(p_floor, 1e-300))]
 
     def residual(x):
         model = sdof_psd(f, math.exp(x[0]), math.exp(x[1]), math.exp(x[2]), math.exp(x[3]))
         return (np.log(np.maximum(model, 1e-300)) - logp) / sigma
 
-    bounds = ([lo, math.log(ZETA_RANGE[0] / 3), x0[2] - 60, x0[3] - 40],
+    bounds = ([lo, math.log(settings.identify_damping_ratio_range[0] / 3), x0[2] - 60,
+               x0[3] - 40],
               [hi, math.log(0.9), x0[2] + 60, x0[3] + 20])
     return least_squares(residual, x0, bounds=bounds, x_scale=[0.05, 0.5, 2.0, 2.0])
 
 
 def identify_mode(x: np.ndarray, sample_rate_hz: float, band_hz: tuple[float, float], *,
-                  label: str, channel: str) -> tuple[IdentifiedMode, tuple]:
+                  label: str, channel: str, settings: CalibrationSettings = DEFAULT_SETTINGS
+                  ) -> tuple[IdentifiedMode, tuple]:
     """Fit the strongest resonance of one channel in ``band_hz``.
 
     Returns the mode (``visible`` False, with a ``note``, where the band shows none) and
-    the fitted spectrum ``(frequency_hz, psd, averages)``.
+    the fitted spectrum ``(frequency_hz, psd, averages)``. The band ends at the Nyquist
+    margin (``settings.nyquist_fraction``), and its lower edge is kept positive (the fit
+    works in logs).
     """
-    band = (max(band_hz[0], 1e-6), min(band_hz[1], 0.49 * sample_rate_hz))
+    st = settings
+    band = (max(band_hz[0], 1e-6), min(band_hz[1], st.nyquist_fraction * sample_rate_hz))
     nan = float("nan")
-    f, p, n_avg = band_spectrum(x, sample_rate_hz, band)
+    f, p, n_avg = band_spectrum(x, sample_rate_hz, band, settings=st)
     spectrum = (f, p, n_avg)
 
     def refused(note):
         return IdentifiedMode(label, channel, False, nan, nan, nan, nan, nan, 0.0, band,
                               note), spectrum
 
-    if f.size < 12 or band[1] <= 1.2 * band[0]:
+    if f.size < st.identify_min_lines or band[1] <= st.min_band_ratio * band[0]:
         return refused(f"the band {band[0]:.0f}-{band[1]:.0f} Hz holds too few spectral "
                        "lines (record too short or sample rate too low)")
-    if n_avg < MIN_AVERAGES:
+    if n_avg < st.identify_min_averages:
         return refused(f"only {n_avg} spectral averages; record a longer signal")
     ok = p > 0
     f, logp = f[ok], np.log(p[ok])
     sigma = 1.0 / math.sqrt(n_avg)  # Bendat and Piersol: log-PSD scatter of n averages
     floor_only = float(np.sum(((logp - np.mean(logp)) / sigma) ** 2))
-    starts = np.geomspace(band[0] * 1.05, band[1] / 1.05, STARTS)
-    best = min((_fit(f, logp, sigma, f0, band) for f0 in starts), key=lambda r: r.cost)
+    inset = st.identify_start_inset_factor
+    starts = np.geomspace(band[0] * inset, band[1] / inset, st.identify_starts)
+    best = min((_fit(f, logp, sigma, f0, band, st) for f0 in starts), key=lambda r: r.cost)
     f_n, zeta, a, b = (math.exp(v) for v in best.x)
     chi2 = 2.0 * best.cost
     improvement = floor_only - chi2
@@ -182,23 +179,25 @@ def identify_mode(x: np.ndarray, sample_rate_hz: float, band_hz: tuple[float, fl
     cov = np.linalg.pinv(best.jac.T @ best.jac) * scale
     s_logf, s_logz = math.sqrt(max(cov[0, 0], 0.0)), math.sqrt(max(cov[1, 1], 0.0))
     notes = []
-    if improvement < MIN_IMPROVEMENT:
+    if improvement < st.identify_min_improvement:
         notes.append("no resonance stands out of the floor")
-    elif prominence < MIN_PROMINENCE_DB:
+    elif prominence < st.identify_min_prominence_db:
         notes.append(f"the resonance is only {prominence:.1f} dB above the floor")
-    if not ZETA_RANGE[0] <= zeta <= ZETA_RANGE[1]:
+    if not st.identify_damping_ratio_range[0] <= zeta <= st.identify_damping_ratio_range[1]:
         notes.append(f"damping ratio {zeta:.3g} is not that of a structural mode")
-    if not band[0] * (1 + EDGE_MARGIN) < f_n < band[1] * (1 - EDGE_MARGIN):
+    margin = st.identify_edge_margin_fraction
+    if not band[0] * (1 + margin) < f_n < band[1] * (1 - margin):
         notes.append("the fit runs into the edge of the search band")
-    if not s_logf < 0.1:
-        notes.append("the frequency is not determined to 10 %")
+    if not s_logf < st.identify_max_log_frequency_std:
+        notes.append(f"the frequency is not determined to "
+                     f"{100 * st.identify_max_log_frequency_std:g} %")
     mode = IdentifiedMode(label, channel, not notes, f_n, f_n * s_logf, zeta, zeta * s_logz,
                           prominence, improvement, band, "; ".join(notes))
     return mode, spectrum
 
 
-def identify_modes(channels, sample_rate_hz: float, search_bands: dict[str, tuple[float, float]]
-                   ) -> ModeIdentification:
+def identify_modes(channels, sample_rate_hz: float, search_bands: dict[str, tuple[float, float]],
+                   *, settings: CalibrationSettings = DEFAULT_SETTINGS) -> ModeIdentification:
     """Identify the modes of ``search_bands`` (label -> band in Hz) in the channels.
 
     Parameters
@@ -210,6 +209,8 @@ def identify_modes(channels, sample_rate_hz: float, search_bands: dict[str, tupl
     sample_rate_hz : float
     search_bands : dict
         E.g. ``{"x2": (1500.0, 6000.0)}``.
+    settings : CalibrationSettings, optional
+        The thresholds (``identify_*``, the Nyquist margin).
 
     Examples
     --------
@@ -233,7 +234,8 @@ def identify_modes(channels, sample_rate_hz: float, search_bands: dict[str, tupl
             modes.append(IdentifiedMode(label, name, False, nan, nan, nan, nan, nan, 0.0,
                                         tuple(band), f"the record has no {name} channel"))
             continue
-        mode, spectrum = identify_mode(x, sample_rate_hz, band, label=label, channel=name)
+        mode, spectrum = identify_mode(x, sample_rate_hz, band, label=label, channel=name,
+                                       settings=settings)
         modes.append(mode)
         spectra[(label, name)] = spectrum
     return ModeIdentification(tuple(modes), spectra)

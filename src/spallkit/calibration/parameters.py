@@ -18,6 +18,7 @@ from dataclasses import dataclass, replace
 
 from ..errors import CalibrationError
 from ..model.params import Case
+from .settings import DEFAULT_SETTINGS, CalibrationSettings
 
 #: Case-file keys of the calibratable parameters (the contact damping under the name the
 #: case gives it: a ratio or a constant).
@@ -28,8 +29,6 @@ CALIBRATABLE = ("load_deflection_factor", "inner_mass_kg", "outer_mass_kg",
 
 #: z of a two-sided 90 % normal interval: a "90 % range" spans +-1.645 sigma.
 Z90 = 1.6448536269514722
-#: Default prior: 90 % within a factor of two of the nominal value.
-DEFAULT_PRIOR_SIGMA = math.log(2.0) / Z90
 
 
 @dataclass(frozen=True)
@@ -97,8 +96,13 @@ def parameters_of(case: Case) -> tuple[Parameter, ...]:
 class Prior:
     """Normal prior of a parameter's log scale factor ``ln(value / nominal)``."""
 
-    mean: float = 0.0
-    sigma: float = DEFAULT_PRIOR_SIGMA
+    mean: float
+    sigma: float
+
+    @classmethod
+    def default(cls, settings: CalibrationSettings = DEFAULT_SETTINGS) -> Prior:
+        """90 % within ``settings.prior_factor`` of the nominal value."""
+        return cls(0.0, math.log(settings.prior_factor) / Z90)
 
     @classmethod
     def from_range(cls, key: str, nominal: float, low: float, high: float) -> Prior:
@@ -125,7 +129,8 @@ class FitPlan:
 
 
 def plan_fit(case: Case, *, fixed: Sequence[str] = (),
-             priors: Mapping[str, Sequence[float]] | None = None) -> FitPlan:
+             priors: Mapping[str, Sequence[float]] | None = None,
+             settings: CalibrationSettings = DEFAULT_SETTINGS) -> FitPlan:
     """What to fit: every parameter except the ``fixed`` ones and the load, which is fitted
     only when it has a prior. Keys are case-file keys (``outer_mass_kg``, ``load_N``);
     unknown keys are refused with the list of the known ones."""
@@ -151,7 +156,7 @@ def plan_fit(case: Case, *, fixed: Sequence[str] = (),
             pri.append(Prior.from_range(p.key, value, float(rng[0]), float(rng[1])))
             free.append(True)
         else:
-            pri.append(Prior())
+            pri.append(Prior.default(settings))
             free.append(p.fitted_by_default and p.key not in fixed and value > 0)
     return FitPlan(params, tuple(free), tuple(pri), tuple(nominal))
 

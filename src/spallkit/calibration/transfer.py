@@ -19,7 +19,7 @@ Wiley, 2011, Sec. 16.5 on the modal parameters of a spectrum's peaks).
 
 Modes are added one at a time (forward selection), each started at the strongest peak
 the current fit leaves unexplained, and kept only if it lowers the weighted squared
-residual by ``min_improvement`` times the fit's reduced chi-square (a likelihood-ratio
+residual by ``transfer_min_improvement`` times the fit's reduced chi-square (a likelihood-ratio
 test with the model error of the Birge ratio) and is lightly damped (a structure's mode,
 not the heavily damped bearing modes it could mimic). The housing's modes are shared by
 both channels, which is what tells them apart from the assembly's (``x`` modes in ``ax``,
@@ -43,47 +43,7 @@ from ..model.response import RoughnessResponse
 from ..model.transfer import TransferPath
 from ..signal import welch_spectrum
 from .parameters import FitPlan, apply_factors
-
-#: The fit's band: this fraction of the nominal model's lowest bearing mode ...
-BAND_LOW_FACTOR = 0.15
-#: ... to this multiple of its highest, below this fraction of the sample rate.
-BAND_HIGH_FACTOR = 4.0
-BAND_NYQUIST_FRACTION = 0.45
-#: Welch resolution of the spectra, Hz: lightly damped housing modes are narrow (a 1 %
-#: mode at 1 kHz is 20 Hz wide), coarser where the record is too short for 16 averages.
-RESOLUTION_HZ = 8.0
-MIN_AVERAGES = 16
-#: At most this many housing modes.
-MAX_MODES = 6
-#: A mode is kept when it lowers the weighted squared residual by this many reduced
-#: chi-squares (25: ~5 sigma for one parameter, as for a visible mode in identify) ...
-MIN_IMPROVEMENT = 25.0
-#: ... and its damping ratio is below this (lightly damped: a structure, not a bearing
-#: mode, whose contact and support damping give ~0.03-0.15).
-MAX_DAMPING_RATIO = 0.05
-#: The modes together must lower the summed squared residual by this factor (the RMS by
-#: its square root, 1.3): a housing that shapes the records, not a few noise peaks.
-MIN_CHI2_GAIN = 1.69
-#: A mode must lie this far (relative) inside the band, not at its edge.
-EDGE_MARGIN = 0.05
-#: Bounds of a mode's damping ratio and gain in the fit.
-ZETA_BOUNDS = (0.002, 0.2)
-GAIN_BOUNDS = (0.01, 100.0)
-#: A new mode is started at the largest excess of the log spectrum over the fit, smoothed
-#: over this many bins, if it exceeds this (a factor 1.65); at most this many tries.
-SMOOTH_BINS = 5
-MIN_EXCESS = 0.5
-MAX_TRIES = 8
-#: A fit left above this reduced chi-square is tried again from the prior's assembly.
-RETRY_REDUCED_CHI2 = 10.0
-#: Most evaluations of the assembly-only fit and of the final joint fit.
-MAX_ASSEMBLY_NFEV = 100
-MAX_JOINT_NFEV = 40
-#: Cage angles of the frozen spectra (the response module's 12 at half the cost: the fit
-#: evaluates the assembly a few hundred times).
-CAGE_STEPS = 6
-#: Dashpots on the loaded balls, as :mod:`spallkit.calibration.fit` linearises them.
-DAMPED_BALLS = "loaded"
+from .settings import DEFAULT_SETTINGS, CalibrationSettings
 
 
 @dataclass(frozen=True)
@@ -102,9 +62,11 @@ class TransferFit:
     spectra: tuple = ()
 
 
-def record_spectra(records: Sequence[Signal], band_hz: tuple[float, float]) -> list:
+def record_spectra(records: Sequence[Signal], band_hz: tuple[float, float], *,
+                   settings: CalibrationSettings = DEFAULT_SETTINGS) -> list:
     """``[(record index, channel, frequency_hz, psd, averages)]`` of every present channel,
-    Welch spectra in ``band_hz``."""
+    Welch spectra in ``band_hz`` below the Nyquist margin."""
+    st = settings
     out = []
     for r, rec in enumerate(records):
         fs = rec.sample_rate_hz
@@ -112,14 +74,16 @@ def record_spectra(records: Sequence[Signal], band_hz: tuple[float, float]) -> l
             if x is None:
                 continue
             x = np.asarray(x, dtype=float)
-            res = max(RESOLUTION_HZ, fs * (MIN_AVERAGES + 1) / (2 * x.size) * 1.001)
+            # 0.1 % coarser: the rounding of the segment length must not cost an average
+            res = max(st.transfer_resolution_hz,
+                      fs * (st.transfer_min_averages + 1) / (2 * x.size) * 1.001)
             sp = welch_spectrum(x - x.mean(), sample_rate_hz=fs, resolution_hz=res,
                                 detrend=False)
             nperseg = max(8, int(round(fs / res)))
             averages = max(1, 2 * x.size // nperseg - 1)
-            hi = min(band_hz[1], BAND_NYQUIST_FRACTION * fs)
+            hi = min(band_hz[1], st.nyquist_fraction * fs)
             keep = (sp.frequency_hz >= band_hz[0]) & (sp.frequency_hz <= hi) & (sp.psd > 0)
-            if keep.sum() >= 16:
+            if keep.sum() >= st.transfer_min_lines:
                 out.append((r, ch, sp.frequency_hz[keep], sp.psd[keep], averages))
     return out
 
@@ -134,9 +98,10 @@ def _path(x_modes: np.ndarray) -> TransferPath:
 
 def fit_transfer_path(records: Sequence[Signal], case: Case, plan: FitPlan,
                       defects: Sequence, band_hz: tuple[float, float],
-                      names: Sequence[str], *, retry: bool = True) -> TransferFit:
-    """Fit the assembly's free log factors and up to ``MAX_MODES`` housing modes to the
-    records' spectra (see the module docstring).
+                      names: Sequence[str], *, retry: bool = True,
+                      settings: CalibrationSettings = DEFAULT_SETTINGS) -> TransferFit:
+    """Fit the assembly's free log factors and up to ``settings.transfer_max_modes``
+    housing modes to the records' spectra (see the module docstring).
 
     Parameters
     ----------
@@ -153,12 +118,15 @@ def fit_transfer_path(records: Sequence[Signal], case: Case, plan: FitPlan,
         The records' names, for the path's provenance.
     retry : bool
         Where the fit stays poor, try again from the prior's assembly, housing first.
+    settings : CalibrationSettings, optional
+        The thresholds (``transfer_*``, the Nyquist margin, the fit's bounds and steps).
 
     Returns
     -------
     TransferFit
     """
-    spectra = record_spectra(records, band_hz)
+    st = settings
+    spectra = record_spectra(records, band_hz, settings=st)
     mu = np.array([p.mean for p, f in zip(plan.priors, plan.free, strict=True) if f])
     sig = np.array([p.sigma for p, f in zip(plan.priors, plan.free, strict=True) if f])
     n_s = mu.size
@@ -181,8 +149,8 @@ def fit_transfer_path(records: Sequence[Signal], case: Case, plan: FitPlan,
             c = apply_factors(case, plan, s_vec)
             psd = {}  # one response per distinct defect (healthy records share one)
             for d in {id(defects[r]): defects[r] for r in used}.values():
-                resp = RoughnessResponse(c.with_defect(d), cage_steps=CAGE_STEPS,
-                                         damped_balls=DAMPED_BALLS)
+                resp = RoughnessResponse(c.with_defect(d), cage_steps=st.transfer_cage_steps,
+                                         damped_balls=st.damped_balls)
                 f_d = np.unique(np.concatenate([f for q, _, f, _, _ in spectra
                                                 if defects[q] is d]))
                 psd[id(d)] = (f_d, resp.psd(f_d))
@@ -212,17 +180,20 @@ def fit_transfer_path(records: Sequence[Signal], case: Case, plan: FitPlan,
         return np.concatenate([data_residual(full), (full[:n_s] - mu) / sig])
 
     def jacobian(x, fixed=None):
-        """Forward differences (steps of 1e-4 in the logs)."""
+        """Forward differences (steps of ``settings.log_factor_step`` in the logs)."""
         r0 = residual(x, fixed)
         out = np.empty((r0.size, x.size))
+        h = st.log_factor_step
         for k in range(x.size):
             xk = x.copy()
-            xk[k] += 1e-4
-            out[:, k] = (residual(xk, fixed) - r0) / 1e-4
+            xk[k] += h
+            out[:, k] = (residual(xk, fixed) - r0) / h
         return out
 
     def solve(x0, lower, upper, *, fixed=None, max_nfev=None):
         n_modes = (x0.size - (0 if fixed is not None else n_s)) // 3
+        # the solver's scales of a mode's log frequency, damping and gain: a peak's
+        # frequency is far better determined than its width and height
         scale = np.tile([0.01, 0.5, 0.5], n_modes)
         if fixed is None:
             scale = np.concatenate([sig, scale])
@@ -230,10 +201,10 @@ def fit_transfer_path(records: Sequence[Signal], case: Case, plan: FitPlan,
                              bounds=(lower, upper), x_scale=scale, args=(fixed,),
                              max_nfev=max_nfev)
 
-    lo_s, hi_s = mu - 4 * sig, mu + 4 * sig
+    lo_s, hi_s = mu - st.prior_bound_sigmas * sig, mu + st.prior_bound_sigmas * sig
     f_lo = min(f[0] for _, _, f, _, _ in spectra)
     f_hi = max(f[-1] for _, _, f, _, _ in spectra)
-    sol = solve(mu.copy(), lo_s, hi_s, max_nfev=MAX_ASSEMBLY_NFEV) if n_s else None
+    sol = solve(mu.copy(), lo_s, hi_s, max_nfev=st.transfer_max_assembly_nfev) if n_s else None
     x = sol.x if sol is not None else mu.copy()
     chi2 = float(np.sum(data_residual(x) ** 2))
     chi2_without, x_without = chi2, x.copy()
@@ -244,17 +215,19 @@ def fit_transfer_path(records: Sequence[Signal], case: Case, plan: FitPlan,
         kept: list[float] = []
         excluded: list[float] = []
         note = ""
-        for _ in range(MAX_TRIES):
-            if len(kept) >= MAX_MODES:
+        for _ in range(st.transfer_max_tries):
+            if len(kept) >= st.transfer_max_modes:
                 break
-            f0, z0, g0 = _next_peak(spectra, logs, models(x), kept + excluded)
+            f0, z0, g0 = _next_peak(spectra, logs, models(x), kept + excluded, st)
             if f0 is None:
                 break
-            lo_m = [math.log(f0 / 1.1), math.log(ZETA_BOUNDS[0]), math.log(GAIN_BOUNDS[0])]
-            hi_m = [math.log(f0 * 1.1), math.log(ZETA_BOUNDS[1]), math.log(GAIN_BOUNDS[1])]
+            around = st.transfer_mode_frequency_factor
+            zeta_b, gain_b = st.transfer_damping_ratio_bounds, st.transfer_gain_bounds
+            lo_m = [math.log(f0 / around), math.log(zeta_b[0]), math.log(gain_b[0])]
+            hi_m = [math.log(f0 * around), math.log(zeta_b[1]), math.log(gain_b[1])]
             prev_modes = x[n_s:]
-            lower = np.concatenate([_mode_bounds(prev_modes, 0), lo_m])
-            upper = np.concatenate([_mode_bounds(prev_modes, 1), hi_m])
+            lower = np.concatenate([_mode_bounds(prev_modes, 0, st), lo_m])
+            upper = np.concatenate([_mode_bounds(prev_modes, 1, st), hi_m])
             # the housing's modes with the assembly held (cheap), then decide
             trial = solve(np.concatenate([prev_modes, [math.log(f0), math.log(z0),
                                                        math.log(g0)]]),
@@ -263,23 +236,24 @@ def fit_transfer_path(records: Sequence[Signal], case: Case, plan: FitPlan,
             chi2_new = float(np.sum(data_residual(x_new) ** 2))
             red = max(1.0, chi2_new / max(1, n_data - x_new.size))
             zeta = math.exp(x_new[-2])
-            if (chi2 - chi2_new) / red < MIN_IMPROVEMENT:
+            if (chi2 - chi2_new) / red < st.transfer_min_improvement:
                 note = (f"a mode near {f0:.0f} Hz would not explain the records "
                         "significantly better")
                 excluded.append(f0)
                 continue
-            if zeta > MAX_DAMPING_RATIO:
+            if zeta > st.transfer_max_damping_ratio:
                 note = (f"the peak at {math.exp(x_new[-3]):.0f} Hz is damped like a bearing "
                         f"mode (zeta {zeta:.3f}), not a housing mode")
                 excluded.append(f0)
                 continue
             if n_s:  # then the assembly and the housing together (the assembly may
                 # have taken a housing peak for one of its modes: the new mode frees it)
-                lower = np.concatenate([lo_s, _mode_bounds(x_new[n_s:], 0)])
-                upper = np.concatenate([hi_s, _mode_bounds(x_new[n_s:], 1)])
-                x_new = solve(x_new, lower, upper, max_nfev=MAX_JOINT_NFEV).x
+                lower = np.concatenate([lo_s, _mode_bounds(x_new[n_s:], 0, st)])
+                upper = np.concatenate([hi_s, _mode_bounds(x_new[n_s:], 1, st)])
+                x_new = solve(x_new, lower, upper, max_nfev=st.transfer_max_joint_nfev).x
             f_new = math.exp(x_new[-3])
-            if not f_lo * (1 + EDGE_MARGIN) < f_new < f_hi * (1 - EDGE_MARGIN):
+            margin = st.transfer_edge_margin_fraction
+            if not f_lo * (1 + margin) < f_new < f_hi * (1 - margin):
                 note = (f"the peak at {f_new:.0f} Hz lies at the edge of the band "
                         f"{f_lo:.0f}-{f_hi:.0f} Hz, where a resonance cannot be told "
                         "from a slope")
@@ -291,7 +265,7 @@ def fit_transfer_path(records: Sequence[Signal], case: Case, plan: FitPlan,
         return x, chi2, note
 
     x, chi2, note = greedy(x)
-    if retry and chi2 / max(1, n_data - x.size) > RETRY_REDUCED_CHI2 and n_s:
+    if retry and chi2 / max(1, n_data - x.size) > st.transfer_retry_reduced_chi2 and n_s:
         # the assembly alone may have taken the housing's peaks for its modes: start
         # again from the prior, the housing first; keep the better (BIC)
         x2, chi2_2, note2 = greedy(mu.copy())
@@ -308,10 +282,10 @@ def fit_transfer_path(records: Sequence[Signal], case: Case, plan: FitPlan,
     final = models(x)
     shown = tuple((("ax", "ay")[ch], f, p, m) for (_, ch, f, p, _), m
                   in zip(spectra, final, strict=True))
-    if x.size > n_s and chi2_without < MIN_CHI2_GAIN * chi2:
+    if x.size > n_s and chi2_without < st.transfer_min_chi2_gain * chi2:
         note = (f"the housing modes found lower the residual by a factor of only "
                 f"{math.sqrt(chi2_without / chi2):.2f} (at least "
-                f"{math.sqrt(MIN_CHI2_GAIN):.2f} is asked for a transfer path)")
+                f"{math.sqrt(st.transfer_min_chi2_gain):.2f} is asked for a transfer path)")
         x, chi2 = x_without, chi2_without
     if x.size == n_s:
         return TransferFit(None, x[:n_s], std[:n_s], j_data[:, :n_s], chi2, n_data,
@@ -331,37 +305,42 @@ def fit_transfer_path(records: Sequence[Signal], case: Case, plan: FitPlan,
                        chi2_without, note, shown)
 
 
-def _mode_bounds(modes: np.ndarray, which: int) -> np.ndarray:
-    """Bounds of already-kept modes: their frequency within 10 %, the rest as for a new
-    one."""
+def _mode_bounds(modes: np.ndarray, which: int, settings: CalibrationSettings) -> np.ndarray:
+    """Bounds of already-kept modes: their frequency within
+    ``settings.transfer_mode_frequency_factor``, the rest as for a new one."""
+    around = math.log(settings.transfer_mode_frequency_factor)
+    zeta_b, gain_b = settings.transfer_damping_ratio_bounds, settings.transfer_gain_bounds
     out = []
     for f_log, _, _ in modes.reshape(-1, 3):
         if which == 0:
-            out += [f_log - math.log(1.1), math.log(ZETA_BOUNDS[0]), math.log(GAIN_BOUNDS[0])]
+            out += [f_log - around, math.log(zeta_b[0]), math.log(gain_b[0])]
         else:
-            out += [f_log + math.log(1.1), math.log(ZETA_BOUNDS[1]), math.log(GAIN_BOUNDS[1])]
+            out += [f_log + around, math.log(zeta_b[1]), math.log(gain_b[1])]
     return np.array(out)
 
 
-def _next_peak(spectra, logs, models, excluded):
+def _next_peak(spectra, logs, models, excluded, settings: CalibrationSettings):
     """Where the current fit leaves the strongest excess, averaged over the channels (a
     housing mode shows in all): ``(frequency_hz, damping ratio, gain)`` to start a mode
-    at, or Nones. Frequencies within 5 % of ``excluded`` are skipped."""
+    at, or Nones. Frequencies within ``settings.transfer_exclude_log_distance`` (in log)
+    of ``excluded`` are skipped."""
+    st = settings
     f_grid = np.geomspace(max(min(f[0] for _, _, f, _, _ in spectra), 1.0),
-                          max(f[-1] for _, _, f, _, _ in spectra), 4000)
+                          max(f[-1] for _, _, f, _, _ in spectra), st.transfer_peak_grid_points)
     excess = np.zeros(f_grid.size)
     count = np.zeros(f_grid.size)
     for (_, _, f, _, _), lp, m in zip(spectra, logs, models, strict=True):
-        r = uniform_filter1d(lp - np.log(m), SMOOTH_BINS, mode="nearest")
+        r = uniform_filter1d(lp - np.log(m), st.transfer_smooth_bins, mode="nearest")
         inside = (f_grid >= f[0]) & (f_grid <= f[-1])
         excess[inside] += np.interp(f_grid[inside], f, r)
         count[inside] += 1
     excess = np.where(count > 0, excess / np.maximum(count, 1), -np.inf)
     for f_k in excluded:
-        excess[np.abs(np.log(f_grid / f_k)) < 0.05] = -np.inf
+        excess[np.abs(np.log(f_grid / f_k)) < st.transfer_exclude_log_distance] = -np.inf
     i = int(np.argmax(excess))
-    if not np.isfinite(excess[i]) or excess[i] <= MIN_EXCESS:
+    if not np.isfinite(excess[i]) or excess[i] <= st.transfer_min_log_excess:
         return None, None, None
-    z0 = 0.02
-    g0 = float(np.clip(2 * z0 * math.sqrt(max(math.expm1(excess[i]), 1e-6)), *GAIN_BOUNDS))
+    z0 = st.transfer_start_damping_ratio
+    g0 = float(np.clip(2 * z0 * math.sqrt(max(math.expm1(excess[i]), 1e-6)),
+                       *st.transfer_gain_bounds))
     return float(f_grid[i]), z0, g0

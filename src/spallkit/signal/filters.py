@@ -8,6 +8,14 @@ from functools import lru_cache
 import numpy as np
 import scipy.signal
 
+from ..sampling import NYQUIST_FRACTION
+
+#: A band-pass's top edge is capped at this fraction of the sample rate: halfway from the
+#: analysis bands' Nyquist margin to Nyquist itself (0.475, 95 % of Nyquist). Every band
+#: analysed (up to the margin) passes unclipped, and the digital design stays off Nyquist,
+#: where a Butterworth edge (``Wn`` -> 1) cannot be designed.
+FILTER_EDGE_FRACTION = NYQUIST_FRACTION + (0.5 - NYQUIST_FRACTION) / 2
+
 
 def bandpass(x: np.ndarray, sample_rate_hz: float, low_hz: float, high_hz: float, *,
              order: int = 4, periodic: bool = False) -> np.ndarray:
@@ -18,7 +26,7 @@ def bandpass(x: np.ndarray, sample_rate_hz: float, low_hz: float, high_hz: float
     x : ndarray, shape (n,) or (channels, n)
     sample_rate_hz : float
     low_hz, high_hz : float
-        Pass band; ``high_hz`` is capped at 95 % of Nyquist.
+        Pass band; ``high_hz`` is capped at 95 % of Nyquist (:data:`FILTER_EDGE_FRACTION`).
     order : int
         Order of the Butterworth prototype (the forward-backward pass doubles it).
     periodic : bool
@@ -39,7 +47,7 @@ def bandpass(x: np.ndarray, sample_rate_hz: float, low_hz: float, high_hz: float
     >>> bool(np.allclose(y[1000:-1000], np.sin(2 * np.pi * 1000 * t)[1000:-1000], atol=0.01))
     True
     """
-    high = min(high_hz, 0.95 * 0.5 * sample_rate_hz)
+    high = min(high_hz, FILTER_EDGE_FRACTION * sample_rate_hz)
     if periodic:
         return periodic_filtfilt(order, low_hz, high, sample_rate_hz, x)
     return filtfilt(butter_band(order, low_hz, high, sample_rate_hz), x)

@@ -18,6 +18,7 @@ import scipy.interpolate
 import scipy.ndimage
 import scipy.signal
 
+from ..sampling import NYQUIST_FRACTION
 from .speed import SpeedProfile
 
 #: An interval below this fraction of its neighbours' median holds a spurious pulse; above
@@ -226,7 +227,8 @@ def angular_resample(x, sample_rate_hz: float, revolutions, *, samples_per_rev: 
     content above half of it at the slowest speed would alias. Before resampling, the
     signal is low-passed (zero-phase 8th-order Butterworth, ``scipy.signal.sosfiltfilt``) at 0.4 *
     ``samples_per_rev`` * the slowest speed (over 64-sample blocks), unless that lies
-    above 0.45 of the time sample rate. Orders below ``0.4 * samples_per_rev * min / max``
+    above the Nyquist margin (:data:`spallkit.sampling.NYQUIST_FRACTION`, 0.45 of the time
+    sample rate). Orders below ``0.4 * samples_per_rev * min / max``
     speed thus pass whole at every speed; the first and last few periods of the cut-off
     carry the filter's end effects.
 
@@ -277,7 +279,8 @@ def angular_resample(x, sample_rate_hz: float, revolutions, *, samples_per_rev: 
     block = min(64, x.size - 1)
     slowest = np.min(np.diff(revs[::block])) * sample_rate_hz / block
     cutoff = 0.4 * spr * slowest
-    if cutoff < 0.45 * sample_rate_hz:
+    # at or above the margin, the recorder's anti-alias filter has already done it
+    if cutoff < NYQUIST_FRACTION * sample_rate_hz:
         sos = scipy.signal.butter(8, cutoff, fs=sample_rate_hz, output="sos")
         # padded by ten periods of the cut-off, so the filter's end transients (which
         # scipy's three filter lengths leave at a low cut-off) decay before the record
