@@ -8,7 +8,8 @@ and the sanity checks of a record before it is simulated.
   frequencies (f_c, BPFO, BPFI, BSF), the static load distribution, the defect and the
   rigid-body modes.
 * :func:`check_record` refuses a simulation whose record would be empty, aliased or too
-  large for the machine's memory, before it runs.
+  large for the machine's memory (:mod:`spallkit.io.memory`), before it runs;
+  :func:`record_bytes` is the memory a record of the case needs.
 """
 
 from __future__ import annotations
@@ -20,6 +21,7 @@ from typing import Any
 
 from .casefile import CaseFile, paper_case_text
 from .errors import SpallkitError
+from .io.memory import available_bytes, piece_samples
 from .validation import range_text
 
 #: What each key means (units are in the key names).
@@ -196,22 +198,6 @@ def highest_mode_hz(case) -> tuple[str, float]:
     return name, f
 
 
-def _available_memory() -> float | None:
-    try:
-        with open("/proc/meminfo", encoding="ascii") as fh:
-            for line in fh:
-                if line.startswith("MemAvailable:"):
-                    return float(line.split()[1]) * 1024.0
-    except OSError:
-        pass
-    try:
-        import os
-
-        return float(os.sysconf("SC_AVPHYS_PAGES") * os.sysconf("SC_PAGE_SIZE"))
-    except (ValueError, OSError, AttributeError):
-        return None
-
-
 def record_bytes(case, n_samples: int, *, netcdf: bool) -> float:
     """Memory a simulation of ``n_samples`` needs, in bytes: the integrator's state,
     accelerations and contact forces, plus the labelled dataset for a netCDF output."""
@@ -223,12 +209,9 @@ def record_bytes(case, n_samples: int, *, netcdf: bool) -> float:
 
 
 def segment_samples(case, n_samples: int, *, netcdf: bool) -> int:
-    """Samples per piece of a record streamed to disk: at most 256 MiB of memory, or a
-    quarter of what is available."""
-    free = _available_memory()
-    budget = min(2.0 ** 28, free / 4.0) if free is not None else 2.0 ** 28
-    per_sample = record_bytes(case, 1, netcdf=netcdf)
-    return int(max(2, min(n_samples, budget // per_sample)))
+    """Samples per piece of a record streamed to disk, within the memory budget of
+    :func:`spallkit.io.memory.piece_samples`."""
+    return piece_samples(record_bytes(case, 1, netcdf=netcdf), n_samples)
 
 
 def check_record(case, duration_s: float, sample_rate_hz: float, *, duration_from: str,
@@ -251,7 +234,7 @@ def check_record(case, duration_s: float, sample_rate_hz: float, *, duration_fro
             f"to {f_top:.0f} Hz): the record would be aliased; give at least "
             f"{2.0 * f_top:.0f} Hz (the paper uses 32768)")
     need = record_bytes(case, n, netcdf=netcdf)
-    free = None if streamed else _available_memory()
+    free = None if streamed else available_bytes()
     if free is not None and need > free:
         fit = duration_s * free / need
         raise SpallkitError(

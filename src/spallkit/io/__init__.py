@@ -17,7 +17,8 @@ Writing outputs:
   held around C libraries; :mod:`.locks`: a lock on each destination and a final rename
   that never clobbers another run's output;
 - :mod:`.writers`: CSV and netCDF writers; :mod:`.cf`: CF names and units from the units
-  in spallkit's names; :mod:`.toml`: TOML out (case files written back).
+  in spallkit's names; :mod:`.toml`: TOML out (case files written back); :mod:`.memory`:
+  the memory available, and the length of a streamed output's pieces.
 
 This package sits low in the layers: it knows files and units, no bearing and no model.
 Its names are imported on first use, so that a writer does not load every reader.
