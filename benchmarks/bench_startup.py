@@ -34,7 +34,7 @@ PAPER = ROOT / "src" / "spallkit" / "data" / "paper.toml"
 
 SCRIPT = """
 from spallkit.casefile import load_case
-from spallkit.files import write_csv
+from spallkit.io.writers import write_csv
 from spallkit.model.dynamics import simulate
 case = load_case({case!r})
 r = simulate(case, duration_s=2.1)
@@ -73,7 +73,7 @@ def in_process(out: Path, *, repeat: int) -> float:
     # the same code as the children of _env(): this tree's src, not an installed copy
     sys.path.insert(0, str(ROOT / "src"))
     from spallkit.casefile import load_case
-    from spallkit.files import write_csv
+    from spallkit.io.writers import write_csv
     from spallkit.model.dynamics import simulate
 
     def once() -> None:

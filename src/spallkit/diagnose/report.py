@@ -100,7 +100,7 @@ strong and labelled. Bottom right: the shaft speed over the record.</figcaption>
 
 def write_report(path: Path, result: DiagnosisResult, *, source: str) -> None:
     """Write the page atomically."""
-    from ..files import atomic_write
+    from ..io.outputs import atomic_write
 
     text = render(result, source=source)
     with atomic_write(path) as tmp:

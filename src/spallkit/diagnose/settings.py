@@ -13,6 +13,8 @@ from __future__ import annotations
 
 from dataclasses import dataclass
 
+from ..sampling import NYQUIST_FRACTION
+
 
 @dataclass(frozen=True)
 class DiagnoseSettings:
@@ -68,7 +70,7 @@ class DiagnoseSettings:
     #: line (below it lie the shaft's and the gear mesh's lowest lines).
     band_low_fraction: float = 0.5
     #: signal: the demodulation band stays below this fraction of the sample rate.
-    nyquist_fraction: float = 0.45
+    nyquist_fraction: float = NYQUIST_FRACTION
     #: signal: a speed profile varying less than this (max/min - 1) is taken as constant
     #: (no angular resampling).
     constant_speed_fraction: float = 2e-3

@@ -19,6 +19,8 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass
 
+from ..sampling import NYQUIST_FRACTION
+
 _DEG = math.pi / 180.0
 
 
@@ -45,7 +47,7 @@ class EstimatorSettings:
     #: ... and starts above this many ball-pass harmonics (the defect's own low lines).
     band_min_pass_harmonics: float = 10.0
     #: signal: the band's top stays below this fraction of the sample rate (Nyquist margin).
-    band_nyquist_fraction: float = 0.45
+    band_nyquist_fraction: float = NYQUIST_FRACTION
     #: physics: the record must resolve the highest bearing mode with this margin.
     required_band_margin: float = 1.2
     #: signal: cage-angle resolution of the defect-free modal analysis behind the band.

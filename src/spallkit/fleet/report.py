@@ -18,7 +18,7 @@ from pathlib import Path
 import numpy as np
 import pandas as pd
 
-from ..files import atomic_write
+from ..io.outputs import atomic_write
 from .trend import (
     GROWING,
     HEALTHY,

@@ -14,7 +14,7 @@ sample rate, the spallkit version and the estimator settings. Machine names and
 timestamps are labels joined in afterwards, so relabelling a recording costs nothing, an
 edited recording or case file is recomputed, and rows appended to a manifest are the only
 ones computed by ``--resume``. Each record is written through a temporary file and
-``os.replace`` (:func:`spallkit.files.atomic_write`): a killed run leaves whole records only.
+``os.replace`` (:func:`spallkit.io.outputs.atomic_write`): a killed run leaves whole records only.
 """
 
 from __future__ import annotations
@@ -28,7 +28,7 @@ from typing import Any
 
 import pandas as pd
 
-from ..files import atomic_write, check_free_space
+from ..io.outputs import atomic_write, check_free_space
 from .manifest import FleetError, FleetManifest, FleetRecord
 from .task import ESTIMATE_COLUMNS, RecordTask
 

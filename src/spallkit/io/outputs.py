@@ -1,24 +1,23 @@
-"""Writing results: destinations checked first, atomic files, CSV signals, labelled netCDF.
+"""Writing outputs safely: destinations checked first, free space, atomic locked files.
 
-Three rules, for every output of every command:
+Three rules, for every output of every command (the writers of :mod:`.writers` and the
+applications' own files follow them through :func:`atomic_write`):
 
 * **Check before work.** :func:`check_output_file` and :func:`check_output_folder` refuse a
   destination that cannot be written (missing or read-only folder, a folder where a file is
   wanted, an existing file without ``--force``) before anything is computed, by creating
   and removing a probe file there: the only test that also holds for read-only mounts,
-  network file systems and root.
+  network file systems and root. They claim the destination (:mod:`.locks`), and
+  :func:`check_free_space` refuses an output its file system cannot hold.
 * **Atomic.** :func:`atomic_write` writes to a hidden temporary file beside the target and
   renames it onto the target only when complete, so an interrupted run never leaves a
   half-written output. The temporary file's name carries this host and process id, so that
   one left behind by a killed run (``kill -9``) is recognised as stale by the next write to
   the same target and removed (:data:`removed_stale` lists them for the command line).
 * **Interruptible.** C libraries (HDF5 under netCDF) must not be interrupted half-way: an
-  interrupt there can leave their locks held and hang the process. :func:`write_netcdf`
-  therefore holds Ctrl-C (:func:`held_interrupts`) while the library runs and acts on it
+  interrupt there can leave their locks held and hang the process. The netCDF writers
+  therefore hold Ctrl-C (:func:`held_interrupts`) while the library runs and act on it
   between variables, so an interrupt ends the write within one variable's time.
-
-netCDF outputs follow the CF conventions (:func:`cf_attributes`): every variable has
-``long_name`` and ``units``, ``time_s`` has ``standard_name = "time"``.
 """
 
 from __future__ import annotations
@@ -34,15 +33,9 @@ import threading
 import time
 from collections.abc import Callable, Iterator
 from pathlib import Path
-from typing import TYPE_CHECKING
 
-import numpy as np
-
-from .errors import SpallkitError
-from .filelock import claim, claimed, place, release
-
-if TYPE_CHECKING:  # xarray costs ~0.25 s to import; only netCDF writers need it
-    import xarray as xr
+from ..errors import SpallkitError
+from .locks import claim, claimed, place, release
 
 #: Stale temporary files removed by :func:`atomic_write` in this process (for a note).
 removed_stale: list[Path] = []
@@ -51,9 +44,6 @@ removed_stale: list[Path] = []
 STALE_AGE_S = 3600.0
 
 _HOST = re.sub(r"[^A-Za-z0-9]", "", socket.gethostname())[:12] or "host"
-#: Significant digits kept in netCDF floats: those of the CSV writer (``%.9e``), far below
-#: the integration tolerance (rtol ~5e-7), and a third smaller files than lossless.
-NETCDF_DIGITS = 10
 
 
 # --- destinations ------------------------------------------------------------------------
@@ -336,203 +326,3 @@ def held_interrupts() -> Iterator[Callable[[], None]]:
         restore()
     if held:
         signal.raise_signal(held[0])
-
-
-# --- writers -------------------------------------------------------------------------------
-
-def write_csv(path: str | Path, columns: dict[str, np.ndarray], *, overwrite: bool = True,
-              fmt: str = "%.9e") -> None:
-    """Write equal-length columns with a header line (e.g. ``t,ax,ay``)."""
-    write_csv_pieces(path, list(columns), [columns], overwrite=overwrite, fmt=fmt)
-
-
-def write_csv_pieces(path: str | Path, names: list[str], pieces, *, overwrite: bool = True,
-                     fmt: str = "%.9e") -> None:
-    """Write a CSV of the columns ``names`` from consecutive pieces (each a dict of
-    equal-length columns), each piece as it comes: a record longer than memory streams to
-    disk. Atomic: on an error or interrupt nothing is left but what was there before."""
-    with atomic_write(path, overwrite=overwrite) as tmp, open(tmp, "w", encoding="ascii") as fh:
-        fh.write(",".join(names) + "\n")
-        for columns in pieces:
-            data = np.column_stack([np.asarray(columns[n], dtype=float) for n in names])
-            if not np.all(np.isfinite(data)):
-                raise SpallkitError(f"refusing to write non-finite values to {path}")
-            np.savetxt(fh, data, delimiter=",", fmt=fmt)
-
-
-def _netcdf_encoding(var) -> dict:
-    """Compression of a variable: zlib level 1, floats kept to :data:`NETCDF_DIGITS`
-    significant digits (granular bit rounding, which compresses)."""
-    if var.dtype.kind not in "fiu":
-        return {}
-    enc = {"zlib": True, "complevel": 1}
-    if var.dtype.kind == "f":
-        enc.update(significant_digits=NETCDF_DIGITS, quantize_mode="GranularBitRound")
-    return enc
-
-
-def _check_finite(ds: xr.Dataset, path) -> None:
-    for name, var in ds.data_vars.items():
-        if var.dtype.kind == "f" and not np.all(np.isfinite(var.values)):
-            raise SpallkitError(f"refusing to write non-finite values of {name} to {path}")
-
-
-def write_netcdf(path: str | Path, ds: xr.Dataset, *, overwrite: bool = True,
-                 allow_nan: bool = False) -> None:
-    """Write a dataset as netCDF4, compressed, with CF attributes, atomically.
-
-    Floats are kept to :data:`NETCDF_DIGITS` significant digits and compressed (zlib level
-    1). The variables are written one at a time with interrupts held in between
-    (:func:`held_interrupts`), so Ctrl-C ends the write promptly and leaves nothing.
-    """
-    if not allow_nan:
-        _check_finite(ds, path)
-    ds = cf_attributes(ds)
-    with atomic_write(path, overwrite=overwrite) as tmp, held_interrupts() as check:
-        ds.drop_vars(list(ds.data_vars)).to_netcdf(tmp, engine="netcdf4")
-        for name in ds.data_vars:
-            check()
-            one = ds[[name]]
-            one = one.drop_vars(list(one.coords))
-            one.to_netcdf(tmp, mode="a", engine="netcdf4",
-                          encoding={name: _netcdf_encoding(one[name])})
-        check()
-
-
-#: chunk length along the streamed dimension of :func:`write_netcdf_pieces`
-CHUNK_SAMPLES = 1 << 17
-
-
-def write_netcdf_pieces(path: str | Path, pieces, *, n: int, dim: str,
-                        overwrite: bool = True) -> None:
-    """Write consecutive pieces along ``dim`` of one dataset of ``n`` samples into one
-    netCDF4 file, each piece as it comes (a record longer than memory streams to disk).
-
-    Values, attributes and encodings are those :func:`write_netcdf` gives the joined
-    dataset, with the global attributes of the last piece; the layout differs (chunks of
-    :data:`CHUNK_SAMPLES` along ``dim``). Every piece must have the first one's variables
-    and sizes. The file is laid out from the first piece with the netCDF4 library, which
-    xarray's writer cannot append to along a dimension. Interrupts are held while a piece
-    is written, not while the next one is computed.
-    """
-    if n < 1:
-        raise SpallkitError(f"{path}: nothing to write (0 samples)")
-    with atomic_write(path, overwrite=overwrite) as tmp:
-        nc = None
-        layout = None
-        offset = 0
-        try:
-            for ds in pieces:
-                _check_finite(ds, path)
-                ds = cf_attributes(ds)
-                shape = ({k: v.dims for k, v in ds.variables.items()},
-                         {d: z for d, z in ds.sizes.items() if d != dim})
-                size = ds.sizes.get(dim, 0)
-                if layout is not None and shape != layout or offset + size > n:
-                    raise SpallkitError(
-                        f"{path}: piece at sample {offset} does not continue the record "
-                        "(other variables or sizes, or past its end); nothing was written")
-                with held_interrupts() as check:
-                    if nc is None:
-                        layout = shape
-                        nc = _netcdf_layout(tmp, ds, n=n, dim=dim)
-                    for name, var in ds.variables.items():
-                        if dim in var.dims:
-                            where = tuple(slice(offset, offset + size) if d == dim
-                                          else slice(None) for d in var.dims)
-                            nc[name][where] = var.values
-                    nc.setncatts(ds.attrs)
-                    check()
-                offset += size
-                del ds
-            if offset != n:
-                raise SpallkitError(f"{path}: {offset} of {n} samples were written")
-        finally:
-            if nc is not None:
-                nc.close()
-
-
-def _netcdf_layout(tmp: Path, ds: xr.Dataset, *, n: int, dim: str):
-    """An open netCDF4 file with the dimensions and variables of ``ds`` (``dim`` of size
-    ``n``), their encodings (:func:`_netcdf_encoding`, ``_FillValue`` NaN for floats as
-    xarray writes) and attributes, and the variables without ``dim`` written."""
-    import netCDF4
-
-    nc = netCDF4.Dataset(tmp, "w", format="NETCDF4")
-    for d, size in ds.sizes.items():
-        nc.createDimension(d, n if d == dim else size)
-    for name, var in ds.variables.items():
-        enc = _netcdf_encoding(var) if name in ds.data_vars else {}
-        chunk = tuple(min(n, CHUNK_SAMPLES) if d == dim else ds.sizes[d] for d in var.dims)
-        if var.dims:
-            enc["chunksizes"] = chunk
-        fill = np.nan if var.dtype.kind == "f" else None
-        v = nc.createVariable(name, var.dtype, var.dims, fill_value=fill, **enc)
-        if var.dims:
-            # HDF5 caches chunks per variable (16 MiB each by default, and the memory grew
-            # by that much for every variable as a long record was written): one chunk,
-            # the one being filled, is enough
-            v.set_var_chunk_cache(size=int(np.prod(chunk)) * var.dtype.itemsize + 4096,
-                                  nelems=7, preemption=1.0)
-        v.setncatts(var.attrs)
-        if dim not in var.dims:
-            v[...] = var.values
-    return nc
-
-
-# --- CF conventions ------------------------------------------------------------------------
-
-_RING = {"inner": "inner ring", "outer": "outer ring", "resonator": "resonator"}
-_DIRECTION = {"x": "horizontal", "y": "vertical"}
-_UNIT_SUFFIX = re.compile(r"_(m_per_s2|m_per_s|N_per_m|Ns_per_m|m|s|N|rad|deg|hz|Hz|um|mm|"
-                          r"kg|1)(?=_|$)")
-_KNOWN = {
-    "ax": "housing acceleration, horizontal (sensor)",
-    "ay": "housing acceleration, vertical (sensor)",
-    "time_s": "time",
-    "ball": "ball index j",
-    "cage_angle_rad": "cage angle",
-    "Q_N": "contact load of ball j (dynamic)",
-    "Q_static_N": "contact load of ball j (quasi-static)",
-    "F_x_N": "horizontal contact force of ball j (dynamic)",
-    "F_y_N": "vertical contact force of ball j (dynamic)",
-    "F_x_static_N": "horizontal contact force of ball j (quasi-static)",
-    "F_y_static_N": "vertical contact force of ball j (quasi-static)",
-    "status": "point status",
-    "message": "why a point failed",
-}
-_STATE = re.compile(r"^(v|a)?([xy])_(inner|outer|resonator)_")
-
-
-def long_name_of(name: str) -> str:
-    """A readable ``long_name`` for a spallkit variable name.
-
-    >>> long_name_of("vy_outer_m_per_s"), long_name_of("k_yy_N_per_m_mean")
-    ('outer ring vertical velocity', 'k yy mean')
-    """
-    if name in _KNOWN:
-        return _KNOWN[name]
-    m = _STATE.match(name)
-    if m:
-        what = {None: "displacement", "v": "velocity", "a": "acceleration"}[m[1]]
-        return f"{_RING[m[3]]} {_DIRECTION[m[2]]} {what}"
-    words = _UNIT_SUFFIX.sub("", name).replace(".", " ").replace("_", " ").strip()
-    return words or name
-
-
-def cf_attributes(ds: xr.Dataset) -> xr.Dataset:
-    """A copy of ``ds`` with CF attributes: ``long_name`` on every variable that lacks one,
-    ``standard_name``/``axis`` on time and ``Conventions`` (CF-1.10)."""
-    ds = ds.copy()
-    for name in [*ds.data_vars, *ds.coords]:
-        attrs = ds[name].attrs
-        if not attrs.get("long_name"):
-            attrs["long_name"] = long_name_of(str(name))
-        if ds[name].dtype.kind in "iu" and "units" not in attrs:
-            attrs["units"] = "1"  # an index or a count (CF: dimensionless)
-        if name == "time_s":
-            attrs.setdefault("standard_name", "time")
-            attrs.setdefault("axis", "T")
-            attrs.setdefault("units", "s")
-    ds.attrs.setdefault("Conventions", "CF-1.10")
-    return ds
