@@ -75,8 +75,10 @@ class DiagnoseSettings:
     #: (no angular resampling).
     constant_speed_fraction: float = 2e-3
     #: tuned: a measured speed is trusted when the order spectrum of the record at that
-    #: speed has its 1x line and another harmonic this many dB above their neighbourhoods.
-    speed_check_db: float = 10.0
+    #: speed has its 1x line and another harmonic this many dB above their neighbourhoods
+    #: (shaft lines on the tuning stream stand 20 dB or more; on records without
+    #: unbalance, a fault's intermodulation lines posed as a wrong speed's at 11-12 dB).
+    speed_check_db: float = 15.0
     #: tuned: a tracked (varying) speed is preferred to a steady one only when it makes
     #: the shaft's lines stand this much higher.
     speed_choice_db: float = 1.0
