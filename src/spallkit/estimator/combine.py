@@ -148,6 +148,8 @@ def combine_estimates(results: Sequence[EstimateResult], *, spacing_rad: float,
     grid = np.arange(0.0, top + 6 * max(results[i].extent_std_rad for i in used),
                      GRID_STEP_RAD)
     common = settings.extent_floor_std_rad
+    if races == ["inner"]:  # the inner race's own model error is common to its records too
+        common = math.hypot(common, settings.inner_model_std_rad)
     logs = np.array([_log_likelihood(results[i], grid, common) for i in used])
     # the Birge ratio of the records' answers about their weighted mean
     best = np.array([results[i].extent_rad for i in used])

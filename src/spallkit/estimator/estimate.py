@@ -336,7 +336,9 @@ def _stage_two(model: ForwardModel, s1: Stage1Result, depth_m: float | None,
                     poor_fit=best.score > st.poor_fit,
                     depth_coupled=depth_m is None and (
                         model.floor_depth(best.extent_rad) > st.min_depth_m),
-                    overlap=overlap, caveat=few_passes, settings=st)
+                    overlap=overlap, caveat=few_passes,
+                    model_std_rad=st.inner_model_std_rad if model.race == "inner" else 0.0,
+                    settings=st)
     views = ()
     if keep_views:  # the chosen candidate and the runner-up, synthesized again to be shown
         top = sorted(scored, key=lambda c: -c.probability)[:2]

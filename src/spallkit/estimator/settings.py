@@ -264,6 +264,12 @@ class EstimatorSettings:
     #: tuned: added where balls over the defect can reach its floor and the depth is
     #: searched: depth and extent then shape the events together (1.2 deg).
     floor_contact_std_rad: float = 1.2 * _DEG
+    #: tuned: the inner race's own within-branch error, added to its intervals in
+    #: quadrature: its synthesis averages four revolutions of a defect that turns through
+    #: the load zone, and its events are timed in the loaded passes alone (set on the
+    #: inner-race tuning stream, benchmarks/bench_inner.py --tune, so that its intervals
+    #: cover as stated: 1.0 deg).
+    inner_model_std_rad: float = 1.0 * _DEG
     #: tuned: the same where the events merge and the timing is not used (1 deg).
     close_extent_std_rad: float = 1.0 * _DEG
     #: physics: relative uncertainty of the load-deflection factor in a case that was not

@@ -87,6 +87,7 @@ def judge(extents_rad: np.ndarray, probabilities: np.ndarray, *, spacing_rad: fl
           timing_std_rad: float | None, calibration_std_rad: float, events_merged: bool,
           arc_m_per_rad: float, best_extent_rad: float, poor_fit: bool = False,
           depth_coupled: bool = False, overlap: bool = False, caveat: bool = False,
+          model_std_rad: float = 0.0,
           settings: EstimatorSettings = DEFAULT_SETTINGS) -> Verdict:
     """Interval, branch probabilities and size class of an estimate.
 
@@ -96,7 +97,9 @@ def judge(extents_rad: np.ndarray, probabilities: np.ndarray, *, spacing_rad: fl
     can reach the defect floor and the depth was searched, which widens the spread.
     ``overlap``: entry and exit overlap (a size near a multiple of the spacing), so the
     timing does not separate the branches there; ``caveat``: another reason not to trust
-    the posterior (too few passes). Neither gives a "sized" answer.
+    the posterior (too few passes). Neither gives a "sized" answer. ``model_std_rad``: a
+    further spread of the model's own, in quadrature (the inner race's,
+    ``inner_model_std_rad``).
     """
     st, s = settings, spacing_rad
     own = st.close_extent_std_rad if timing_std_rad is None else math.hypot(
@@ -104,7 +107,7 @@ def judge(extents_rad: np.ndarray, probabilities: np.ndarray, *, spacing_rad: fl
         st.extent_floor_std_rad)
     if depth_coupled:
         own = math.hypot(own, st.floor_contact_std_rad)
-    std = math.hypot(own, calibration_std_rad)
+    std = math.hypot(math.hypot(own, calibration_std_rad), model_std_rad)
     e = np.asarray(extents_rad, float)
     p = np.asarray(probabilities, float)
     lo, hi = mixture_interval(e, np.full(e.size, std), p, st.interval_level)
