@@ -127,3 +127,19 @@ def test_the_inner_race_forward_model(paper):
     # a defect the load can be carried over, and one it cannot
     assert inner.infeasible(e, h) == ""
     assert inner.infeasible(math.radians(350.0), 1e-3) != ""
+
+
+def test_the_result_plots_itself_without_the_record(paper, inner_60):
+    from spallkit.estimator.plot import estimate_plot
+
+    res = estimate_defect(inner_60, paper.with_defect(None))
+    own = res.plot()
+    given = estimate_plot(res, inner_60)
+    # the events panel: the record's start and the events, the same from the excerpt
+    a, b = own.axes[2].lines[0].get_xydata(), given.axes[2].lines[0].get_xydata()
+    assert a.shape == b.shape and np.array_equal(a, b)
+    assert own._suptitle.get_text().startswith("inner-race defect:")
+    assert "(shaft - cage speed)" in " ".join(t.get_text() for t in own.axes[2].texts)
+    with pytest.raises(ValueError, match="nothing to plot"):
+        estimate_defect(Signal(FS, ay=np.random.default_rng(1).normal(size=32768)),
+                        paper.with_defect(None)).plot()

@@ -98,12 +98,11 @@ def estimate(
     results = [estimate_defect(sig, case, center_rad=center, depth_m=depth,
                                keep_views=plot_file is not None and i == 0)
                for i, sig in enumerate(signals)]
-    result, signal = results[0], signals[0]
+    result = results[0]
     if plot_file is not None and result.extent_deg is not None:
-        from ..estimator.plot import estimate_plot
         from ..io.outputs import atomic_write
 
-        fig = estimate_plot(result, signal)
+        fig = result.plot()
         with atomic_write(plot_file) as tmp:
             fig.savefig(tmp, format=plot_file.suffix.lstrip(".").lower(), dpi=110)
     if same_defect:

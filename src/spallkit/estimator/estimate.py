@@ -103,6 +103,20 @@ class EstimateResult:
     #: for the record-versus-model view: ``(candidate, synthesized Features)`` of the
     #: chosen candidate and the runner-up (``estimate_defect(..., keep_views=True)``)
     views: tuple = field(default=(), repr=False)
+    #: ``(sample_rate_hz, samples)``: the start of the record (ay, else ax) through the
+    #: first shown ball passes after the analysis start, for :meth:`plot`
+    excerpt: tuple | None = field(default=None, repr=False)
+
+    def plot(self, fig=None, *, passes: int = 3):
+        """The answer, the spectra against the candidates' mode bands, the record's first
+        ``passes`` ball passes with the events, and (with ``keep_views``) the record against
+        the model (:func:`spallkit.estimator.plot.estimate_plot`); a new Figure unless
+        ``fig`` (a Figure, or a 3x1 array of Axes) is given. Needs a sized answer."""
+        from .plot import estimate_plot
+
+        if self.timing is None:
+            raise ValueError(f"nothing to plot: {self.message}")
+        return estimate_plot(self, None, axes=fig, passes=passes)
 
     @property
     def extent_deg(self) -> float | None:
@@ -243,13 +257,13 @@ def estimate_defect(
         return EstimateResult(success=True, message=s1.fault.message, fault=s1.fault_info,
                               **which)
     try:
-        return _stage_two(model, s1, depth_m, max_order, keep_views)
+        return _stage_two(model, s1, signal, depth_m, max_order, keep_views)
     except NoEquilibriumError as exc:  # a physics dead end must not crash an analysis
         return EstimateResult(success=False, fault=s1.fault_info, race=race, message=(
             f"an {race}-race fault is present, but sizing stopped: {exc}"), **which)
 
 
-def _stage_two(model: ForwardModel, s1: Stage1Result, depth_m: float | None,
+def _stage_two(model: ForwardModel, s1: Stage1Result, signal: Signal, depth_m: float | None,
                max_order: int | None, keep_views: bool = False) -> EstimateResult:
     """Candidates, analysis by synthesis and the posterior (see the module docstring)."""
     st = model.settings
@@ -346,6 +360,11 @@ def _stage_two(model: ForwardModel, s1: Stage1Result, depth_m: float | None,
         views = tuple((c, r[0].warped(c.predicted.get("frequency_scale", 1.0),
                                       model.case.transfer_path))
                       for c, r in zip(top, runs, strict=True) if r is not None)
+    # the record's start through the passes a figure shows, at the record's own rate
+    raw = next(x for x in (signal.ay, signal.ax) if x is not None)
+    fs0 = signal.sample_rate_hz
+    n_shown = int((s1.skip_s + st.shown_passes * tm.pass_period_s) * fs0) + 2
+    excerpt = (fs0, np.array(raw[:n_shown], dtype=float))
     assembly = model.assembly_description()
     if self_calibrate:
         assembly += ("; self-calibrated on this record: the assembly's frequencies scaled "
@@ -366,4 +385,4 @@ def _stage_two(model: ForwardModel, s1: Stage1Result, depth_m: float | None,
         bound_rad=verdict.bound_rad, answer=verdict.words, assembly=assembly,
         calibrated=cal is not None and cal.calibrated,
         mm_per_rad=model.arc_length_m(1.0) * 1e3, extent_std_rad=verdict.std_rad,
-        views=views)
+        views=views, excerpt=excerpt)

@@ -31,7 +31,7 @@ def headline(result) -> str:
     return "\n".join(lines)
 
 
-def estimate_plot(result, signal, *, axes=None, passes: int = 3) -> Figure:
+def estimate_plot(result, signal=None, *, axes=None, passes: int = 3) -> Figure:
     """What :func:`spallkit.estimator.estimate.estimate_defect` saw and decided.
 
     The headline gives the answer (size, 90 % interval, confidence) and the depth with its
@@ -41,7 +41,8 @@ def estimate_plot(result, signal, *, axes=None, passes: int = 3) -> Figure:
     colour of its own. (c) the record over a few ball passes with the two detected event
     families: the entry (a ball destresses into the defect) and the exit (it restresses),
     the detected interval between them, and ``Delta t``, the edge-to-edge interval
-    ``mod(extent, s) / w_c`` that the size implies.
+    ``mod(extent, s) / w_c`` (outer race; ``/ (w_s - w_c)`` inner) that the size implies.
+    ``signal`` defaults to the record's start that the result keeps (``result.excerpt``).
     """
     views = getattr(result, "views", ())
     if views and axes is None:  # the record-versus-model view below the answer
@@ -149,8 +150,11 @@ def model_view(result, *, axes=None, first: int = 0) -> Figure:
 
 
 def _events_panel(ax, result, signal, passes: int) -> None:
-    x = signal.ay if signal.ay is not None else signal.ax
-    fs = signal.sample_rate_hz
+    if signal is None:
+        fs, x = result.excerpt
+    else:
+        x = signal.ay if signal.ay is not None else signal.ax
+        fs = signal.sample_rate_hz
     tm = result.timing
     t0 = result.analysis_start_s
     span = passes * tm.pass_period_s
@@ -186,7 +190,9 @@ def _events_panel(ax, result, signal, passes: int) -> None:
         f": Delta t = {result.delta_t_s * 1e3:.2f} ms edge to edge")
     panel_title(ax, PANEL[2], "record and detected events" + dt)
     if result.delta_t_s is not None:
-        ax.text(0.01, 0.03, "Delta t = mod(extent, ball spacing) / cage speed: the detected "
+        speed = ("cage speed" if (getattr(result, "race", None) or "outer") == "outer"
+                 else "(shaft - cage speed)")
+        ax.text(0.01, 0.03, f"Delta t = mod(extent, ball spacing) / {speed}: the detected "
                 "interval corrected for\nwhere balls de- and restress (a little inside the "
                 "defect's edges)", transform=ax.transAxes, fontsize="x-small", va="bottom",
                 color="0.25", backgroundcolor="w")

@@ -236,6 +236,8 @@ class EstimatorSettings:
     #: signal: candidates shown with their predicted mode bands: the best few, and any
     #: more probable than this.
     shown_candidates: int = 3
+    #: output: ball passes of the record a result keeps for its figure (``.plot()``).
+    shown_passes: int = 3
     shown_probability: float = 1e-3
 
     #: physics: a real bearing's roughness adds the machine's stationary response to every
