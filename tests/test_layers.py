@@ -34,8 +34,6 @@ LONG = {
     "testing/bearing_signals.py": "one generator of textbook records and its streams",
     "casefile.py": "the case-file schema, one pydantic table per TOML table",
     "fleet/manifest.py": "the fleet manifest: its formats, globs and checks",
-    "estimator/forward.py": "the estimator's one door to the physics: the forward model and "
-                            "the synthesis of candidates for each race",
 }
 
 

@@ -326,18 +326,23 @@ class Synthesizer:
         self.settings = st
         self.fs, self.band = sample_rate_hz, band
         self.present = [x is not None for x in channels]
-        self.f_bpo = model.frequencies.bpfo_hz
-        self.f_cage = model.frequencies.cage_hz
         self.window_s = window_s
         #: the measured features: ring-down spectra are then read at its event phases
         #: (aligned mode, see :func:`~spallkit.estimator.compare.measure`)
         self.reference = reference
+        self.runs = 0
+        self._setup()
+
+    def _setup(self) -> None:
+        """The race's own set-up: one steady ball pass, tiled."""
+        st, sample_rate_hz = self.settings, self.fs
+        self.f_bpo = self.model.frequencies.bpfo_hz
+        self.f_cage = self.model.frequencies.cage_hz
         self.samples_per_pass = max(8, int(round(sample_rate_hz / self.f_bpo)))
         # the tiled records are read at fs: their pass rate is then fs / M, not f_bpo
         self.f_pass_read = sample_rate_hz / self.samples_per_pass
         self.settle_passes = int(math.ceil(st.settle_s * self.f_bpo))
         self.n_tile = 1 << int(round(math.log2(st.tile_s * sample_rate_hz)))
-        self.runs = 0
 
     def records(self, extents_rad, depths_m) -> list:
         """The record's channels over each candidate's steady pass (``M`` samples), or None
@@ -387,23 +392,27 @@ class Synthesizer:
             if chans is None:
                 out.append(None)
                 continue
-            # a ball reaches the entry edge when w_c t = phi_f - extent / 2 (mod s), here in
-            # the read time scale
-            edge = (self.model.center_rad - 0.5 * e) % spacing
-            t_edge = edge / (2 * math.pi * self.f_cage) * self.f_bpo / self.f_pass_read
-            syn = measure(chans, self.fs, self.band, self.f_pass_read,
-                          window_s=self.window_s, align_to=self.reference,
-                          edges=(t_edge, e / spacing, reach), tile=self.n_tile,
-                          settings=self.settings)
-            entry_first = _entry_is_a(syn.timing, t_edge, 1.0 / self.f_pass_read)
+            syn, t_edge, period = self._measure(e, chans, (e / spacing, reach))
+            entry_first = _entry_is_a(syn.timing, t_edge, period)
             if not entry_first and self.reference is None:
                 syn = syn.mirrored()
             gap = syn.timing.gap_fraction if entry_first else 1 - syn.timing.gap_fraction
             out.append((syn, gap))
         return out
 
+    def _measure(self, extent_rad: float, chans, geometry):
+        """``(features, entry time, pass period)`` of a candidate's steady pass, tiled."""
+        # a ball reaches the entry edge when w_c t = phi_f - extent / 2 (mod s), here in
+        # the read time scale
+        edge = (self.model.center_rad - 0.5 * extent_rad) % self.model.spacing_rad
+        t_edge = edge / (2 * math.pi * self.f_cage) * self.f_bpo / self.f_pass_read
+        syn = measure(chans, self.fs, self.band, self.f_pass_read, window_s=self.window_s,
+                      align_to=self.reference, edges=(t_edge, *geometry), tile=self.n_tile,
+                      settings=self.settings)
+        return syn, t_edge, 1.0 / self.f_pass_read
 
-class InnerSynthesizer:
+
+class InnerSynthesizer(Synthesizer):
     """Simulates candidate inner-race defects like the record: same sample rate, channels
     and band, no slip.
 
@@ -419,29 +428,20 @@ class InnerSynthesizer:
     (:func:`~spallkit.estimator.stage1.time_events`).
     """
 
-    def __init__(self, model: ForwardModel, *, sample_rate_hz: float, band, channels,
-                 window_s: float, reference: Features | None = None) -> None:
-        st = model.settings
-        self.model = model
-        self.base = replace(model.case, operating=replace(model.case.operating,
-                                                          slip_percent=0.0))
-        self.settings = st
-        self.fs, self.band = sample_rate_hz, band
-        self.present = [x is not None for x in channels]
+    def _setup(self) -> None:
+        """The race's own set-up: whole shaft revolutions, not tiled."""
+        st, model = self.settings, self.model
         self.f_pass = model.fault_frequency_hz
         self.f_shaft = model.frequencies.shaft_hz
-        self.window_s = window_s
-        self.reference = reference
         self.width = model.tracking_width()
         # a length the FFTs of the envelope and the tracking take quickly (5-smooth)
         self.record_s = scipy.fft.next_fast_len(
-            int(math.ceil(st.inner_revolutions / self.f_shaft * sample_rate_hz)), real=True
-        ) / sample_rate_hz
+            int(math.ceil(st.inner_revolutions / self.f_shaft * self.fs)), real=True
+        ) / self.fs
         # the defect's centre at t = 0 that puts it opposite the load when the kept record
         # starts, after settle_s
         self.center0_rad = (model.case.operating.load_angle_rad + math.pi
                             - 2 * math.pi * self.f_shaft * st.settle_s)
-        self.runs = 0
 
     def records(self, extents_rad, depths_m) -> list:
         """The record's channels over each candidate's ``inner_revolutions`` (None where
@@ -486,25 +486,11 @@ class InnerSynthesizer:
         t_edge = ((-self.center0_rad - 0.5 * extent_rad) % s) / w_rel
         return (t_edge - self.settings.settle_s) % (1.0 / self.f_pass)
 
-    def run(self, extents_rad, depths_m) -> list:
-        """``[(features, entry-exit gap fraction) or None]`` for each candidate, as
-        :meth:`Synthesizer.run`."""
-        records = self.records(extents_rad, depths_m)
-        out = []
-        spacing = self.model.spacing_rad
-        reach = self.settings.event_reach_rad / spacing
-        for e, chans in zip(extents_rad, records, strict=True):
-            if chans is None:
-                out.append(None)
-                continue
-            t_edge = self._entry_time_s(e)
-            syn = measure(chans, self.fs, self.band, self.f_pass, window_s=self.window_s,
-                          align_to=self.reference, edges=(t_edge, e / spacing, reach),
-                          tracking_width=self.width, loaded_only=True, steady=True,
-                          settings=self.settings)
-            entry_first = _entry_is_a(syn.timing, t_edge, 1.0 / self.f_pass)
-            if not entry_first and self.reference is None:
-                syn = syn.mirrored()
-            gap = syn.timing.gap_fraction if entry_first else 1 - syn.timing.gap_fraction
-            out.append((syn, gap))
-        return out
+    def _measure(self, extent_rad: float, chans, geometry):
+        """``(features, entry time, pass period)`` of a candidate's record."""
+        t_edge = self._entry_time_s(extent_rad)
+        syn = measure(chans, self.fs, self.band, self.f_pass, window_s=self.window_s,
+                      align_to=self.reference, edges=(t_edge, *geometry),
+                      tracking_width=self.width, loaded_only=True, steady=True,
+                      settings=self.settings)
+        return syn, t_edge, 1.0 / self.f_pass
