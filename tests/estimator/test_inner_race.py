@@ -143,3 +143,18 @@ def test_the_result_plots_itself_without_the_record(paper, inner_60):
     with pytest.raises(ValueError, match="nothing to plot"):
         estimate_defect(Signal(FS, ay=np.random.default_rng(1).normal(size=32768)),
                         paper.with_defect(None)).plot()
+
+
+def test_calibration_serves_the_inner_race_unchanged(paper, inner_60):
+    """`calibrate` fits the machine, not the defect: a case calibrated on a healthy
+    baseline sizes an inner-race record as the nominal one does (same branch)."""
+    from spallkit.calibration.fit import calibrate
+
+    from ..calibration.test_calibration import gaussian_record
+
+    machine = paper.with_defect(None)
+    cal = calibrate([gaussian_record(machine)], machine)
+    assert cal.case.calibration is not None and cal.case.calibration.calibrated
+    res = estimate_defect(inner_60, cal.case)
+    assert res.race == "inner" and res.calibrated and res.order == 1
+    assert res.extent_deg == pytest.approx(60.0, abs=3.0)
