@@ -342,9 +342,9 @@ def test_cli_older_store_is_one_error_line(fleet, serial, tmp_path):
 
 def test_an_inner_race_spall_is_named_by_its_race_and_never_healthy(tmp_path):
     """A machine with a growing inner-race spall (spallkit's own simulation, the defect
-    turning with the shaft): every record carries the race "inner", whether or not this
-    estimator sizes it; the machine is not "healthy", and no fleet message calls its
-    fault an outer-race one."""
+    turning with the shaft): every record carries the race "inner" and is sized on the
+    inner raceway; the machine's trend is its inner race's, it is not "healthy", and no
+    fleet message calls its fault an outer-race one."""
     write_fleet(tmp_path / "f", [MachineSpec("gear-1", linear(30.0, 1.0), race="inner")],
                 days=DAYS, duration_s=0.5)
     df = run_fleet(tmp_path / "f" / "fleet.csv", out_dir=tmp_path / "out",
@@ -354,6 +354,6 @@ def test_an_inner_race_spall_is_named_by_its_race_and_never_healthy(tmp_path):
     machines = pd.read_parquet(tmp_path / "out" / "machines.parquet")
     (row,) = machines.to_dict("records")
     assert row["status"] != "healthy" and "outer" not in row["message"]
-    assert row["race"] in ("inner", "")  # "" while the fault is not sized
+    assert row["race"] == "inner" and df["extent_mm"].notna().sum() >= len(df) // 2
     page = (tmp_path / "out" / "report.html").read_text(encoding="utf-8")
     assert "outer-race" not in page.split("<h2>")[0]  # the overview
