@@ -58,7 +58,7 @@ from .search import (
     search_depth,
 )
 from .settings import DEFAULT_SETTINGS, EstimatorSettings
-from .stage1 import EventTiming, Stage1Result
+from .stage1 import EventTiming, FaultEvidence, Stage1Result
 from .verdict import BELOW_RESOLUTION, judge, posterior
 
 
@@ -69,7 +69,7 @@ class EstimateResult:
 
     success: bool
     message: str
-    fault: dict
+    fault: FaultEvidence  # (a plain mapping where a result is made by hand)
     extent_rad: float | None = None
     extent_m: float | None = None  # arc length on the defective raceway
     #: the race whose defect was sized ("outer" or "inner"), None where none was
@@ -157,7 +157,8 @@ class EstimateResult:
             "depth_um": self.depth_um,
             "delta_t_s": self.delta_t_s, "delta_t_std_s": self.delta_t_std_s,
             "delta_t_events_s": self.delta_t_events_s,
-            "confidence": self.confidence, "ambiguous": self.ambiguous, "fault": self.fault,
+            "confidence": self.confidence, "ambiguous": self.ambiguous,
+            "fault": dict(self.fault),
             "candidates": [c.to_dict() for c in self.candidates],
         }
 
@@ -235,10 +236,10 @@ def estimate_defect(
                                     settings=settings)
     if race is None:  # a fault that is not sized here, or one the case file contradicts
         unsized = diagnosis.fault in ("ball", "cage")
-        info = {"detected": unsized, "type": diagnosis.fault, "race": None,
-                "frequency_hz": diagnosis.fault_frequency_hz, "expected_hz": None,
-                "shaft_speed_hz": speed_hz, "speed_source": source,
-                "diagnosis": diagnosis.message}
+        info = FaultEvidence(detected=unsized, type=diagnosis.fault, race=None,
+                             frequency_hz=diagnosis.fault_frequency_hz, expected_hz=None,
+                             shaft_speed_hz=speed_hz, speed_source=source,
+                             diagnosis=diagnosis.message)
         return EstimateResult(success=unsized, message=why, fault=info, answer=why,
                               size_class="not sized" if unsized else None,
                               assembly=first.assembly_description(),
@@ -247,8 +248,8 @@ def estimate_defect(
     if race != first.race or speed_hz != case.operating.shaft_speed_hz:
         at = replace(case, operating=replace(case.operating, shaft_speed_hz=speed_hz))
         model = ForwardModel(at, race=race, center_rad=center_rad, settings=settings)
-    s1 = run_stage1(signal, model, diagnosis=diagnosis, settings=settings)
-    s1.fault_info["speed_source"] = source
+    s1 = run_stage1(signal, model, diagnosis=diagnosis, speed_source=source,
+                    settings=settings)
     cal = model.case.calibration
     which = {"assembly": model.assembly_description(),
              "calibrated": cal is not None and cal.calibrated,

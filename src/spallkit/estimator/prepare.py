@@ -26,7 +26,15 @@ from ..signal import combined_envelope
 from .forward import ForwardModel
 from .recording import check_signal
 from .settings import DEFAULT_SETTINGS, EstimatorSettings
-from .stage1 import FaultCheck, Stage1Result, fault_check, settled_start, time_events, track_passes
+from .stage1 import (
+    FaultCheck,
+    FaultEvidence,
+    Stage1Result,
+    fault_check,
+    settled_start,
+    time_events,
+    track_passes,
+)
 
 #: the diagnosis' fault names of the races that are sized
 RACES = {"outer race": "outer", "inner race": "inner"}
@@ -93,6 +101,7 @@ def sizing_speed(diagnosis, nominal_hz: float, *,
 
 
 def run_stage1(signal: Signal, model: ForwardModel, *, diagnosis=None,
+               speed_source: str | None = None,
                settings: EstimatorSettings = DEFAULT_SETTINGS) -> Stage1Result:
     """Prepare a record and apply envelope analysis to it for the model's race (see the
     module docstring).
@@ -105,6 +114,9 @@ def run_stage1(signal: Signal, model: ForwardModel, *, diagnosis=None,
         The machine and the race sized (:class:`spallkit.estimator.forward.ForwardModel`).
     diagnosis : DiagnosisResult, optional
         The record's diagnosis (:func:`diagnose_record`); made here unless given.
+    speed_source : str, optional
+        Where the model's speed came from (:func:`sizing_speed`); default the
+        diagnosis' speed's source.
 
     Returns
     -------
@@ -122,6 +134,8 @@ def run_stage1(signal: Signal, model: ForwardModel, *, diagnosis=None,
     check_record(signal, model, settings=st)
     if diagnosis is None:
         diagnosis = diagnose_record(signal, model.case)
+    if speed_source is None:
+        speed_source = "case" if diagnosis is None else diagnosis.shaft_speed.source
     outer = model.race == "outer"
     f_fault = model.fault_frequency_hz
     f_other = freqs.bpfi_hz if outer else freqs.bpfo_hz
@@ -154,27 +168,22 @@ def run_stage1(signal: Signal, model: ForwardModel, *, diagnosis=None,
             kind = "outer race" if outer else "inner race"
         else:
             fc = replace(fc, message=diagnosis.message)
-    speed = (None if diagnosis is None else diagnosis.shaft_speed)
-    info = {"detected": fc.detected, "frequency_hz": fc.frequency_hz,
-            "expected_hz": f_fault, "prominence_db": fc.prominence_db,
-            "other_race_prominence_db": fc.other_prominence_db,
-            "type": kind, "race": model.race if fc.detected else None,
-            "shaft_speed_hz": freqs.shaft_hz,
-            "speed_source": "case" if speed is None else speed.source,
-            "diagnosis": None if diagnosis is None else diagnosis.message}
     healthy = model.healthy_band_rms(fs, band, tuple(x is not None for x in channels))
     level = max(float(np.std(f)) for f in filtered if f is not None)
-    info["band_rms_m_per_s2"] = level
-    info["healthy_band_rms_m_per_s2"] = healthy
     if fc.detected and level < st.healthy_margin * healthy:
         margin_db = 20 * math.log10(st.healthy_margin)
         fc = FaultCheck(False, fc.frequency_hz, fc.prominence_db, fc.other_prominence_db, (
             f"no {name} fault: the mode-band level {level:.3g} m/s^2 is not "
             f"{margin_db:.0f} dB above what the defect-free model predicts "
             f"({healthy:.3g} m/s^2)"))
-        info["detected"] = False
-        info["race"] = None
-        info["type"] = "none"  # the line series is the defect-free bearing's own
+        kind = "none"  # the line series is the defect-free bearing's own
+    info = FaultEvidence(
+        detected=fc.detected, type=kind, race=model.race if fc.detected else None,
+        frequency_hz=fc.frequency_hz, expected_hz=f_fault, shaft_speed_hz=freqs.shaft_hz,
+        speed_source=speed_source, prominence_db=fc.prominence_db,
+        other_race_prominence_db=fc.other_prominence_db,
+        diagnosis=None if diagnosis is None else diagnosis.message,
+        band_rms_m_per_s2=level, healthy_band_rms_m_per_s2=healthy)
     result = Stage1Result(sample_rate_hz=fs, band_hz=band, skip_s=skip / fs,
                           channels=channels, filtered=filtered, envelope=env, fault=fc,
                           fault_info=info)

@@ -19,7 +19,8 @@ band, healthy level), and the forward model applies them to synthetic records.
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass
+from collections.abc import Mapping
+from dataclasses import dataclass, fields
 
 import numpy as np
 import scipy.signal as ss
@@ -52,6 +53,42 @@ class FaultCheck:
     prominence_db: float  # line power over the median envelope-spectrum level
     other_prominence_db: float  # the same at the other race's ball-pass frequency
     message: str
+
+
+@dataclass(frozen=True)
+class FaultEvidence(Mapping):
+    """What the estimator found of the fault before sizing it, in SI units.
+
+    Typed inside the package; ``to_dict()`` (and, for reading at an output boundary, the
+    mapping interface: ``evidence["detected"]``) gives the JSON's ``fault`` object.
+    """
+
+    detected: bool  # a fault is present (a race fault of the sized race, or a ball/cage)
+    type: str | None  # the diagnosis' fault: "outer race", "inner race", "ball", "cage", "none"
+    race: str | None  # the race whose fault is sized, None where none is
+    frequency_hz: float | None  # the measured fault frequency
+    expected_hz: float | None  # the race's ball-pass frequency at the speed sized at
+    shaft_speed_hz: float  # the speed sized at
+    speed_source: str  # "tacho", "signal" or "case"
+    diagnosis: str | None  # the diagnosis in words
+    prominence_db: float | None = None  # the fault line over the envelope floor
+    other_race_prominence_db: float | None = None  # the other race's line
+    band_rms_m_per_s2: float | None = None  # the record's mode-band level
+    healthy_band_rms_m_per_s2: float | None = None  # the defect-free model's
+
+    def to_dict(self) -> dict:
+        return {f.name: getattr(self, f.name) for f in fields(self)}
+
+    def __getitem__(self, key: str):
+        if key not in self.__dataclass_fields__:
+            raise KeyError(key)
+        return getattr(self, key)
+
+    def __iter__(self):
+        return iter(self.__dataclass_fields__)
+
+    def __len__(self) -> int:
+        return len(self.__dataclass_fields__)
 
 
 @dataclass(frozen=True)
@@ -89,7 +126,7 @@ class Stage1Result:
     filtered: list
     envelope: np.ndarray
     fault: FaultCheck
-    fault_info: dict  # the fault evidence for the result's to_dict()
+    fault_info: FaultEvidence  # the fault evidence the result carries
     cycles: np.ndarray | None = None
     timing: EventTiming | None = None
 
