@@ -105,8 +105,19 @@ def test_the_measured_speed_replaces_the_nominal_only_where_it_differs():
 
     assert sizing_speed(d("signal", 20.4), 20.0) == (20.4, "signal")
     assert sizing_speed(d("tacho", 20.01), 20.0) == (20.0, "tacho")  # within 0.2 %
-    assert sizing_speed(d("case", 25.0), 20.0) == (20.0, "case")
     assert sizing_speed(None, 20.0) == (20.0, "case")
+
+    # no speed measured: the fault's own line, a fixed order of the shaft speed, gives it
+    def line(fault, hz):
+        return SimpleNamespace(shaft_speed=SimpleNamespace(source="case", mean_hz=20.0),
+                               fault=fault, fault_frequency_hz=hz,
+                               orders=SimpleNamespace(fundamental=lambda fam: {
+                                   "BPFO": 3.6, "BPFI": 5.4}[fam]))
+
+    assert sizing_speed(line("inner race", 5.4 * 20.4), 20.0) == (
+        pytest.approx(20.4), "fault line")
+    assert sizing_speed(line("inner race", 5.4 * 20.1), 20.0) == (20.0, "case")  # slip
+    assert sizing_speed(line("ball", 100.0), 20.0) == (20.0, "case")
 
 
 def test_the_inner_race_forward_model(paper):

@@ -91,9 +91,23 @@ def sizing_speed(diagnosis, nominal_hz: float, *,
                  settings: EstimatorSettings = DEFAULT_SETTINGS) -> tuple[float, str]:
     """``(shaft speed in Hz, its source)``: the diagnosis' measured mean speed (from the
     tachometer or the shaft lines, :func:`spallkit.signal.track_speed`) where it differs
-    from the nominal by more than ``speed_update_fraction``; the nominal otherwise."""
-    if diagnosis is None or diagnosis.shaft_speed.source == "case":
+    from the nominal by more than ``speed_update_fraction``; the nominal otherwise.
+
+    Where no speed was measured (a machine without shaft lines), a race fault's own line
+    gives it: its frequency is a fixed order of the shaft speed (Section 2.2), so a line
+    further than ``fault_line_speed_fraction`` from where the nominal speed puts it
+    (further than slip moves it) says the shaft runs that much faster or slower (source
+    ``"fault line"``)."""
+    if diagnosis is None:
         return float(nominal_hz), "case"
+    if diagnosis.shaft_speed.source == "case":
+        family = {"outer race": "BPFO", "inner race": "BPFI"}.get(diagnosis.fault)
+        if family is None or diagnosis.fault_frequency_hz is None:
+            return float(nominal_hz), "case"
+        from_line = diagnosis.fault_frequency_hz / diagnosis.orders.fundamental(family)
+        if abs(from_line / nominal_hz - 1.0) <= settings.fault_line_speed_fraction:
+            return float(nominal_hz), "case"
+        return float(from_line), "fault line"
     measured = diagnosis.shaft_speed.mean_hz
     if abs(measured / nominal_hz - 1.0) <= settings.speed_update_fraction:
         return float(nominal_hz), diagnosis.shaft_speed.source

@@ -103,6 +103,10 @@ class EstimatorSettings:
     #: signal: a measured shaft speed replaces the case file's where they differ by more
     #: than this fraction (a smaller difference moves no fault line out of its bin).
     speed_update_fraction: float = 0.002
+    #: physics: without a measured speed, a race fault's line further than this from its
+    #: nominal frequency gives the speed (slip moves the line by about 1 %: Randall &
+    #: Antoni 2011, Sec. 2.2).
+    fault_line_speed_fraction: float = 0.012
     #: signal: an inner-race fault's passes are timed only where its events reach this
     #: fraction of the strong passes' level (the ``loaded_pass_quantile`` of the per-pass
     #: event maxima): outside the load zone the balls barely touch the defect.
