@@ -60,7 +60,7 @@ if __name__ == "__main__":  # a benchmark run is timed on one core; an import (t
 
 import numpy as np  # noqa: E402
 
-from spallkit.casefile import paper_case  # noqa: E402
+from spallkit.casefile import load_case, paper_case  # noqa: E402
 from spallkit.errors import SpallkitError  # noqa: E402
 from spallkit.estimator.estimate import estimate_defect  # noqa: E402
 from spallkit.io import Signal  # noqa: E402
@@ -313,12 +313,14 @@ def main() -> None:
     ap.add_argument("--set", nargs="*", default=[], metavar="FIELD=VALUE",
                     help="estimator settings to change (a tuning experiment)")
     ap.add_argument("--json", metavar="PATH", help="save the per-record rows and the summary")
+    ap.add_argument("--case", help="bearing, assembly and damping from this case file "
+                    "(default: the paper's)")
     args = ap.parse_args()
     if not -0.2 < args.speed_error < 0.2:
         raise SystemExit(f"--speed-error {args.speed_error}: give a fraction such as 0.02")
     settings = estimator_settings(args.set)
     seed = TUNING_SEED if args.tune else EVALUATION_SEED
-    base = paper_case()
+    base = paper_case() if args.case is None else load_case(args.case)
     b = base.bearing
     spacing_deg = math.degrees(b.ball_spacing_rad)
     race = "outer" if args.outer_check else "inner"
