@@ -105,6 +105,10 @@ def run_tasks(client, fn: Callable, tasks: Iterable[tuple[str, Any]], *,
                 continue
             future.release()  # free worker memory: the caller keeps the result
             on_result(futures[future], result)
+    except KeyboardInterrupt:
+        # quiet before the cancellation below: its closing comms are logged otherwise
+        _quiet()
+        raise
     finally:
         client.cancel([f for f in futures if not f.done()])
 
