@@ -337,7 +337,8 @@ def _speed(signal, x, fs, nominal_hz, pulses_per_rev, orders, st) -> SpeedProfil
     if sharp < st.speed_check_db:
         return nominal
     if abs(best.mean_hz / nominal_hz - 1.0) > st.case_speed_tolerance and (
-            sharp < _sharpness(low, rate, nominal) + st.far_speed_db):
+            sharp < max(st.far_speed_check_db,
+                        _sharpness(low, rate, nominal) + st.far_speed_db)):
         return nominal
     return best
 

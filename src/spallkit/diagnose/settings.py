@@ -75,10 +75,8 @@ class DiagnoseSettings:
     #: (no angular resampling).
     constant_speed_fraction: float = 2e-3
     #: tuned: a measured speed is trusted when the order spectrum of the record at that
-    #: speed has its 1x line and another harmonic this many dB above their neighbourhoods
-    #: (shaft lines on the tuning stream stand 20 dB or more; on records without
-    #: unbalance, a fault's intermodulation lines posed as a wrong speed's at 11-12 dB).
-    speed_check_db: float = 15.0
+    #: speed has its 1x line and another harmonic this many dB above their neighbourhoods.
+    speed_check_db: float = 10.0
     #: tuned: a tracked (varying) speed is preferred to a steady one only when it makes
     #: the shaft's lines stand this much higher.
     speed_choice_db: float = 1.0
@@ -87,6 +85,10 @@ class DiagnoseSettings:
     #: sidebands and intermodulation lines of a fault (BPFI - BPFO = N_b (f_s - 2 f_c),
     #: strong on machines without unbalance) can pose as the harmonics of a wrong speed.
     far_speed_db: float = 10.0
+    #: tuned: ... and stand this high in all (on records without unbalance, a fault's
+    #: intermodulation lines posed as the harmonics of a speed 5-9 % off at 11-12 dB; the
+    #: tuning stream's shaft lines stand 20 dB or more).
+    far_speed_check_db: float = 15.0
     #: signal: fewest revolutions for measuring the speed in the signal (its lines are a
     #: bin wide: 1 / revolutions of the speed); shorter records use the nominal.
     min_speed_revolutions: float = 15.0
