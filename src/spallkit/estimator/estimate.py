@@ -1,9 +1,11 @@
 """The extended-defect size estimator (goes beyond the paper: Sections 1, 4.5 and 5).
 
-Stage 1 (previous techniques, refs. 1 and 2; :mod:`spallkit.estimator.stage1`) confirms an
-outer-race fault and measures the entry-exit timing as a fraction ``g`` of a ball pass, which fixes
-the size modulo the ball spacing ``s``. Timing alone also leaves the mirror ambiguity (which of
-the two events is the entry), so the candidates are ``g s + k s`` and ``(1 - g) s + k s``.
+Stage 1 (previous techniques, refs. 1 and 2; :mod:`spallkit.estimator.stage1`) confirms the
+fault of the race the diagnosis names (outer, or inner: the defect turns with the shaft,
+Section 2.3) and measures the entry-exit timing as a fraction ``g`` of a ball pass, which
+fixes the size modulo the ball spacing ``s``. Timing alone also leaves the mirror ambiguity
+(which of the two events is the entry), so the candidates are ``g s + k s`` and
+``(1 - g) s + k s``.
 
 Stage 2 (the third feature, Sections 3.4 and 4.5) resolves both ambiguities by analysis by
 synthesis: every candidate the bearing can carry is simulated with the batch simulator at

@@ -65,9 +65,10 @@ class EstimatorSettings:
     max_skip_fraction: float = 1.0 / 3.0
 
     # --- Stage 1: fault detection -------------------------------------------------------
-    #: signal: envelope line prominence (dB over the median) an outer-race fault needs.
+    #: signal: envelope line prominence (dB over the median) a race fault needs.
     fault_threshold_db: float = 10.0
-    #: signal: relative search width of the first two f_bpo lines (covers slip of a few %).
+    #: signal: relative search width of the first two lines of the race's ball-pass
+    #: frequency (covers slip of a few %).
     fault_line_width: float = 0.04
     #: signal: relative search width of the other harmonics, given the fault frequency.
     harmonic_line_width: float = 0.01

@@ -2,13 +2,15 @@
 
 From a record to what classical envelope analysis can say: decimate to the mode band,
 skip any start-up transient, band-pass to the rigid-body mode band and take the squared
-envelope, confirm an outer-race fault in the envelope spectrum (the harmonic series of
-``f_bpo``, against chance and against ``f_bpi``), check the band level against the
-defect-free model, and time the two event families (entry and exit of a ball into the
-defect) pass by pass: order tracking of the ball passes from the envelope's ``f_bpo``
-component (robust to slip), the synchronous average of the envelope over ball passes, and
-each event's onset (the first crossing of half its height: a ringing event's highest beat
-can be any of its first few, its onset is where it starts).
+envelope, confirm a race fault in the envelope spectrum (the harmonic series of its
+ball-pass frequency, ``f_bpo`` or ``f_bpi``, against chance and against the other race's),
+check the band level against the defect-free model, and time the two event families
+(entry and exit of a ball into the defect) pass by pass: order tracking of the ball passes
+from the envelope's component at the fault frequency (robust to slip; for the inner race
+inside the shaft sidebands of its load-zone modulation), the synchronous average of the
+envelope over ball passes, and each event's onset (the first crossing of half its height:
+a ringing event's highest beat can be any of its first few, its onset is where it
+starts), for the inner race in the passes through the load zone alone.
 
 The timing fixes the size modulo the ball spacing; :mod:`spallkit.estimator.search`
 resolves the rest. These tools know no machine: :mod:`spallkit.estimator.prepare` applies
