@@ -123,8 +123,14 @@ def _worker_pids(client) -> list[int]:
 
 def _quiet() -> None:
     """Silence distributed's shutdown chatter (warnings about cancelled tasks and workers
-    stopped) after an interrupt: the command line prints its own one line."""
-    for name in ("distributed", "tornado", "asyncio"):
+    stopped) after an interrupt: the command line prints its own one line.
+
+    distributed's logging configuration gives some child loggers levels of their own
+    (``tornado.application: error``), which a parent's level does not override: every
+    logger under these names is silenced."""
+    roots = ("distributed", "tornado", "asyncio")
+    names = [n for n in list(logging.root.manager.loggerDict) if n.split(".")[0] in roots]
+    for name in (*roots, *names):
         logging.getLogger(name).setLevel(logging.CRITICAL + 1)
 
 
