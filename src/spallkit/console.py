@@ -333,7 +333,7 @@ def print_estimate(result) -> None:
                   "measured", "note",
                   title="candidates (peaks: x/y mode-band PSD maxima, predicted)")
     for c in result.candidates:
-        p, m = c.predicted, c.measured
+        p, m = c.predicted.to_dict(), c.measured.to_dict()
         pk = "/".join(f"{p[k]:.0f}" for k in ("peak_ax_hz", "peak_ay_hz") if k in p)
         mk = "/".join(f"{m[k]:.0f}" for k in ("peak_ax_hz", "peak_ay_hz") if k in m)
         table.add_row(f"{c.extent_deg:.2f}", str(c.order), c.family, f"{c.depth_um:.0f}",

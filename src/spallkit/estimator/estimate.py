@@ -334,8 +334,8 @@ def _stage_two(model: ForwardModel, s1: Stage1Result, signal: Signal, depth_m: f
     if notes:
         conf = min(conf, st.caveat_confidence)
     shown = {id(c) for c in sorted(scored, key=lambda c: c.score)[:st.shown_candidates]}
-    scored = [replace(c, predicted={**c.predicted, **model.mode_bands(c.extent_rad,
-                                                                      c.depth_m)})
+    scored = [replace(c, predicted=replace(c.predicted, **model.mode_bands(c.extent_rad,
+                                                                          c.depth_m)))
               if c.probability > st.shown_probability or id(c) in shown else c
               for c in scored]
     # Delta t of refs. 1, 2 and Section 4.4, mod(extent, s) / w_c: the measured event
@@ -360,7 +360,7 @@ def _stage_two(model: ForwardModel, s1: Stage1Result, signal: Signal, depth_m: f
     if keep_views:  # the chosen candidate and the runner-up, synthesized again to be shown
         top = sorted(scored, key=lambda c: -c.probability)[:2]
         runs = syn.run([c.extent_rad for c in top], [c.depth_m for c in top])
-        views = tuple((c, r[0].warped(c.predicted.get("frequency_scale", 1.0),
+        views = tuple((c, r[0].warped(c.predicted.scale,
                                       model.case.transfer_path))
                       for c, r in zip(top, runs, strict=True) if r is not None)
     # the record's start through the passes a figure shows, at the record's own rate
@@ -371,7 +371,7 @@ def _stage_two(model: ForwardModel, s1: Stage1Result, signal: Signal, depth_m: f
     assembly = model.assembly_description()
     if self_calibrate:
         assembly += ("; self-calibrated on this record: the assembly's frequencies scaled "
-                     f"by {best.predicted.get('frequency_scale', 1.0):.3f}, fitted with the "
+                     f"by {best.predicted.scale:.3f}, fitted with the "
                      "defect")
     msg = f"{model.race}-race defect: {verdict.words}; confidence {conf:.2f}; {assembly}"
     if notes:

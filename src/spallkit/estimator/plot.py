@@ -66,7 +66,7 @@ def estimate_plot(result, signal=None, *, axes=None, passes: int = 3) -> Figure:
         ax.semilogy(f / 1e3, p, color="k", lw=1.2, label="measured PSD")
         colours = iter(RULED_OUT)
         for c in result.candidates:
-            band = c.predicted.get(f"band_{mode}_hz")
+            band = getattr(c.predicted, f"band_{mode}_hz")
             if band is None:
                 continue
             best = c is chosen

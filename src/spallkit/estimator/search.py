@@ -19,7 +19,7 @@ Angles in radians of cage travel, depths in metres.
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass, field, replace
+from dataclasses import dataclass, field, fields, replace
 
 import numpy as np
 
@@ -27,6 +27,40 @@ from ..signal import parabolic_vertex
 from .compare import Features, compare, compare_scaled, tsa_distance
 from .forward import ForwardModel, Synthesizer
 from .settings import EstimatorSettings
+
+
+@dataclass(frozen=True)
+class Prediction:
+    """What a candidate's synthesis predicts of the record, and the parts of its score;
+    unset quantities are None (``to_dict()`` leaves them out). A candidate's ``measured``
+    holds the record's own values of the same quantities (its band peaks)."""
+
+    #: mode-band PSD maximum of each channel, Hz
+    peak_ax_hz: float | None = None
+    peak_ay_hz: float | None = None
+    #: log-spectral distances of the score's parts (:func:`~spallkit.estimator.compare.compare`)
+    psd_x: float | None = None
+    psd_y: float | None = None
+    events_x: float | None = None
+    events_y: float | None = None
+    #: the assembly's frequency scale that self-calibration fitted with the candidate
+    frequency_scale: float | None = None
+    #: timing residual, deg of extent (Stage 1's gap against the synthetic one)
+    timing_deg: float | None = None
+    #: distance of the synchronous averages (the scan of merged events)
+    tsa_distance: float | None = None
+    #: range (Hz) of the bearing modes x2, y2 over a ball pass (Fig. 3b, d)
+    band_x2_hz: list | None = None
+    band_y2_hz: list | None = None
+
+    @property
+    def scale(self) -> float:
+        """The frequency scale, 1 where none was fitted."""
+        return 1.0 if self.frequency_scale is None else self.frequency_scale
+
+    def to_dict(self) -> dict:
+        return {f.name: getattr(self, f.name) for f in fields(self)
+                if getattr(self, f.name) is not None}
 
 
 @dataclass(frozen=True)
@@ -45,8 +79,8 @@ class Candidate:
     feasible: bool = True
     note: str = ""
     depth_m: float = float("nan")
-    predicted: dict = field(default_factory=dict)
-    measured: dict = field(default_factory=dict)
+    predicted: Prediction = field(default_factory=Prediction)
+    measured: Prediction = field(default_factory=Prediction)
     #: the proposal this hypothesis grew from (branch and family before refinement)
     group: tuple = field(default=(), compare=False, repr=False)
 
@@ -65,7 +99,7 @@ class Candidate:
                 "depth_um": self.depth_um,
                 "score": None if math.isnan(self.score) else self.score,
                 "probability": self.probability, "feasible": self.feasible, "note": self.note,
-                "predicted": self.predicted, "measured": self.measured}
+                "predicted": self.predicted.to_dict(), "measured": self.measured.to_dict()}
 
 
 @dataclass
@@ -114,7 +148,7 @@ class SearchContext:
         if not cands:
             return []
         results = self.syn.run([c.extent_rad for c in cands], [c.depth_m for c in cands])
-        measured = self.meas.band_peaks()
+        measured = Prediction(**self.meas.band_peaks())
         out = []
         for c, r in zip(cands, results, strict=True):
             if r is None:
@@ -132,7 +166,8 @@ class SearchContext:
                 miss = (target.gap_target - gap) * self.s
                 parts["timing_deg"] = math.degrees(miss)
                 score += self.settings.timing_weight_per_rad2 * miss ** 2
-            pred = features.band_peaks() | {k: round(v, 5) for k, v in parts.items()}
+            pred = Prediction(**features.band_peaks(),
+                              **{k: round(v, 5) for k, v in parts.items()})
             out.append(replace(c, score=score, predicted=pred, measured=measured))
         return out
 
@@ -280,7 +315,7 @@ def scan_close(ctx: SearchContext, tsa: np.ndarray, g: float) -> list[Candidate]
         note = model.infeasible(e_best, d)
         coarse.append(Candidate(extent_rad=e_best, order=int(e_best // s), family=family,
                                 depth_m=d, feasible=not note, note=note, group=key,
-                                predicted={"tsa_distance": round(pts[i][1], 5)}))
+                                predicted=Prediction(tsa_distance=round(pts[i][1], 5))))
     return coarse
 
 
@@ -294,7 +329,8 @@ def fine_scan(ctx: SearchContext, cands: list[Candidate]) -> list[Candidate]:
     st, s = ctx.settings, ctx.s
     step = st.fine_step_rad
     cands = sorted([c for c in cands if c.feasible],
-                   key=lambda c: c.predicted.get("tsa_distance", 1.0))[:st.fine_keep]
+                   key=lambda c: (1.0 if c.predicted.tsa_distance is None
+                                  else c.predicted.tsa_distance))[:st.fine_keep]
     mods = np.arange(st.min_extent_rad, st.close_window_rad + 1e-3 * step, step)
     trials, owner = [], []
     for n, c in enumerate(cands):
