@@ -451,12 +451,13 @@ def size_faults(records: Sequence[Signal], case: Case) -> tuple[list, list[str]]
     the assembly are then fitted in turn (defect with the assembly's frequency scale free,
     then the assembly with the defect fixed)."""
     from ..estimator.estimate import estimate_defect
+    from ..estimator.verdict import NOT_SIZED
     from ..model.defect import SquareDefect
 
     defects, notes = [], []
     for rec in records:
         res = estimate_defect(rec, case)
-        if res.extent_rad is None or res.size_class == "not sized":
+        if res.extent_rad is None or res.size_class == NOT_SIZED:
             defects.append(None)
             notes.append("healthy" if not res.fault.get("detected") else res.answer)
             continue

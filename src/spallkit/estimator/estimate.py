@@ -61,7 +61,7 @@ from .search import (
 )
 from .settings import DEFAULT_SETTINGS, EstimatorSettings
 from .stage1 import EventTiming, FaultEvidence, Stage1Result
-from .verdict import BELOW_RESOLUTION, judge, posterior
+from .verdict import BELOW_RESOLUTION, NOT_SIZED, judge, posterior
 
 
 @dataclass(frozen=True)
@@ -243,7 +243,7 @@ def estimate_defect(
                              shaft_speed_hz=speed_hz, speed_source=source,
                              diagnosis=diagnosis.message)
         return EstimateResult(success=unsized, message=why, fault=info, answer=why,
-                              size_class="not sized" if unsized else None,
+                              size_class=NOT_SIZED if unsized else None,
                               assembly=first.assembly_description(),
                               mm_per_rad=first.arc_length_m(1.0) * 1e3)
     model = first
