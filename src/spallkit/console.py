@@ -259,6 +259,18 @@ _LINE_BREAKS = str.maketrans({c: repr(c)[1:-1] for c in
                               "\n\r\v\f\x1c\x1d\x1e\x85\u2028\u2029"})
 
 
+def _caused_by_interrupt(exc: BaseException) -> bool:
+    """Whether a KeyboardInterrupt lies behind ``exc``: Ctrl-C inside compiled code (a
+    numba kernel) surfaces as "SystemError: ... returned a result with an exception set",
+    whose cause is the interrupt."""
+    seen = 0
+    while exc is not None and seen < 8:
+        if isinstance(exc, KeyboardInterrupt):
+            return True
+        exc, seen = exc.__cause__ or exc.__context__, seen + 1
+    return False
+
+
 def _run(app, held: list[int]) -> None:
     try:
         if held:  # e.g. Ctrl-C while the modules loaded: a KeyboardInterrupt here
@@ -285,6 +297,8 @@ def _run(app, held: list[int]) -> None:
                   f"error: {one_line(message)}" if message else None)
         if type(exc).__name__ == "Exit":
             sys.exit(getattr(exc, "exit_code", 0))
+        if _caused_by_interrupt(exc):
+            _interrupted()
         if isinstance(exc, OSError) and exc.errno in (errno.ENOSPC, errno.EDQUOT):
             where = f" ({exc.filename})" if exc.filename else ""
             _stop(2, f"error: disk full{where}: {exc.strerror}; free some space or write "

@@ -158,3 +158,23 @@ def test_a_closed_pipe_ends_quietly(case, tmp_path, extra):
     err = p.stderr.read().decode()
     p.wait(timeout=60)
     assert p.returncode == 0 and err == "", (p.returncode, err)
+
+
+def test_ctrl_c_inside_compiled_code_is_an_interrupt(capsys):
+    """Ctrl-C while a numba kernel runs surfaces as a SystemError ("... returned a result
+    with an exception set") whose cause is the KeyboardInterrupt: it exits 130 with the
+    one interrupt line, not as an internal error."""
+    from spallkit import console
+
+    def kernel_interrupted(**_):
+        try:
+            raise KeyboardInterrupt
+        except KeyboardInterrupt as exc:
+            raise SystemError("CPUDispatcher(<function kernel>) returned a result with an "
+                              "exception set") from exc
+
+    with pytest.raises(SystemExit) as stop:
+        console._run(kernel_interrupted, [])
+    assert stop.value.code == 130
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1 and "internal error" not in err[0]
