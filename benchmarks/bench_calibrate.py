@@ -136,14 +136,10 @@ def main() -> None:
                 else:
                     est, lo, hi, cls, score = estimate_record(rec, case, settings)
                 cpu = time.process_time() - t1
-                ok = est is not None and int(est // s) == int(extent // s)
-                inside = lo is not None and lo <= extent <= hi
-                err = abs(est - extent) if est is not None else float("inf")
-                rows[mode].append((ok, err, inside, degenerate, cpu, score))
-                line.append(f"{mode[:5]} {'-' if est is None else f'{est:6.2f}'}"
-                            f"{'' if ok else '!'} [{'' if lo is None else f'{lo:.1f}'},"
-                            f"{'' if hi is None else f'{hi:.1f}'}] {cls} S={score:.2f} "
-                            f"{cpu:.1f}s")
+                row, text = score_record(mode, (est, lo, hi, cls, score), extent, s,
+                                         degenerate, cpu)
+                rows[mode].append(row)
+                line.append(text)
             print(" | ".join(line), flush=True)
     print(f"\ncalibration benchmark ({'tuning' if args.tune else 'evaluation'} stream, "
           f"{len(cal_times)} machines, {args.records} records each)")
@@ -161,6 +157,20 @@ def estimate_record(rec, case, settings):
         math.degrees(r.extent_interval_rad[0]), math.degrees(r.extent_interval_rad[1]))
     scored = [c.score for c in r.candidates if c.feasible]
     return r.extent_deg, lo, hi, r.size_class, min(scored) if scored else float("nan")
+
+
+def score_record(mode: str, answer: tuple, extent: float, s: float, degenerate: bool,
+                 cpu: float) -> tuple[tuple, str]:
+    """``((ok, error, inside, degenerate, cpu, score), text)`` of one record's answer
+    (:func:`estimate_record`) against its true extent, degrees; ``s`` the spacing."""
+    est, lo, hi, cls, score = answer
+    ok = est is not None and int(est // s) == int(extent // s)
+    inside = lo is not None and lo <= extent <= hi
+    err = abs(est - extent) if est is not None else float("inf")
+    text = (f"{mode[:5]} {'-' if est is None else f'{est:6.2f}'}{'' if ok else '!'} "
+            f"[{'' if lo is None else f'{lo:.1f}'},{'' if hi is None else f'{hi:.1f}'}] "
+            f"{cls} S={score:.2f} {cpu:.1f}s")
+    return (ok, err, inside, degenerate, cpu, score), text
 
 
 def print_summary(rows: dict, cal_times: list[float]) -> None:

@@ -42,6 +42,7 @@ from benchmarks.bench_calibrate import (  # noqa: E402
     draw_machine,
     estimate_record,
     print_summary,
+    score_record,
 )
 from spallkit import EstimatorSettings, Signal, paper_case  # noqa: E402
 from spallkit.calibration.fit import calibrate  # noqa: E402
@@ -129,14 +130,10 @@ def main() -> None:
                     case = strip(case)
                 est, lo, hi, cls, score = estimate_record(rec, case, settings)
                 cpu = time.process_time() - t1
-                ok = est is not None and int(est // s) == int(extent // s)
-                inside = lo is not None and lo <= extent <= hi
-                err = abs(est - extent) if est is not None else float("inf")
-                rows[mode].append((ok, err, inside, degenerate, cpu, score))
-                line.append(f"{mode[:5]} {'-' if est is None else f'{est:6.2f}'}"
-                            f"{'' if ok else '!'} [{'' if lo is None else f'{lo:.1f}'},"
-                            f"{'' if hi is None else f'{hi:.1f}'}] {cls} S={score:.2f} "
-                            f"{cpu:.1f}s")
+                row, text = score_record(mode, (est, lo, hi, cls, score), extent, s,
+                                         degenerate, cpu)
+                rows[mode].append(row)
+                line.append(text)
             print(" | ".join(line), flush=True)
     print(f"\ntransfer-path benchmark ({'tuning' if args.tune else 'evaluation'} stream, "
           f"{len(cal_times)} machines, {args.records} records each"
