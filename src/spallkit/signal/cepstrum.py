@@ -8,6 +8,8 @@ from __future__ import annotations
 import numpy as np
 import scipy.fft
 
+from ._checks import finite_samples
+
 
 def cepstral_prewhiten(x) -> np.ndarray:
     """``real(IFFT(X / |X|))``: the signal with every spectral magnitude set to one.
@@ -40,8 +42,7 @@ def cepstral_prewhiten(x) -> np.ndarray:
     if x.ndim not in (1, 2) or x.shape[-1] < 2:
         raise ValueError(f"cepstral_prewhiten takes a signal of at least 2 samples (or "
                          f"channels as rows), got shape {x.shape}")
-    if not np.all(np.isfinite(x)):
-        raise ValueError("the signal holds NaN or infinite samples: drop or fill them first")
+    finite_samples(x)
     spec = scipy.fft.rfft(x, axis=-1)
     mag = np.abs(spec)
     # a magnitude at rounding level of the largest is a zero of the spectrum: dividing by

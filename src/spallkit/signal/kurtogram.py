@@ -16,6 +16,7 @@ import numpy as np
 import scipy.fft
 import scipy.signal
 
+from ._checks import one_signal
 from .spectra import window_of
 
 #: Default deepest level: a band of ``fs / 2**9`` (100 Hz at 51.2 kHz) is narrower than the
@@ -67,11 +68,7 @@ def spectral_kurtosis(x, sample_rate_hz: float, *, nperseg: int):
     >>> bool(abs(np.mean(sk[1:-1])) < 0.05)
     True
     """
-    x = np.asarray(x, dtype=float)
-    if x.ndim != 1:
-        raise ValueError(f"spectral_kurtosis takes a 1-D signal, got shape {x.shape}")
-    if not np.all(np.isfinite(x)):
-        raise ValueError("the signal holds NaN or infinite samples: drop or fill them first")
+    x = one_signal(x, "spectral_kurtosis")
     if not sample_rate_hz > 0:
         raise ValueError(f"sample_rate_hz must be positive, got {sample_rate_hz}")
     nperseg = int(nperseg)
@@ -273,11 +270,7 @@ def fast_kurtogram(x, sample_rate_hz: float, *, max_level: int | None = None,
     >>> bool(kg.band_hz[0] <= 3000 <= kg.band_hz[1])
     True
     """
-    x = np.asarray(x, dtype=float)
-    if x.ndim != 1:
-        raise ValueError(f"fast_kurtogram takes a 1-D signal, got shape {x.shape}")
-    if not np.all(np.isfinite(x)):
-        raise ValueError("the signal holds NaN or infinite samples: drop or fill them first")
+    x = one_signal(x, "fast_kurtogram")
     if not sample_rate_hz > 0:
         raise ValueError(f"sample_rate_hz must be positive, got {sample_rate_hz}")
     limit = int(np.floor(np.log2(max(x.size, 1)))) - 7

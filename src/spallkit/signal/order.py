@@ -19,6 +19,7 @@ import scipy.ndimage
 import scipy.signal
 
 from ..sampling import NYQUIST_FRACTION
+from ._checks import finite_samples
 from .speed import SpeedProfile
 
 #: An interval below this fraction of its neighbours' median holds a spurious pulse; above
@@ -270,8 +271,7 @@ def angular_resample(x, sample_rate_hz: float, revolutions, *, samples_per_rev: 
     if int(samples_per_rev) != samples_per_rev or samples_per_rev < 4:
         raise ValueError(f"samples_per_rev must be an integer of at least 4, got "
                          f"{samples_per_rev}")
-    if not np.all(np.isfinite(x)):
-        raise ValueError("the signal holds NaN or infinite samples: drop or fill them first")
+    finite_samples(x)
     if x.size < 4 or not (np.all(np.isfinite(revs)) and np.all(np.diff(revs) > 0)):
         raise ValueError("revolutions must be finite and strictly increasing (the shaft "
                          "turning one way), over at least 4 samples")

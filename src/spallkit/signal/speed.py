@@ -8,6 +8,8 @@ from dataclasses import dataclass
 import numpy as np
 import scipy.signal
 
+from ._checks import one_signal
+
 SOURCES = ("tacho", "signal", "case")
 
 
@@ -160,12 +162,8 @@ def track_speed(x, sample_rate_hz: float, *, nominal_hz: float, orders=(1.0,),
     >>> bool(np.max(np.abs(p.speed_hz / (20.0 + p.time_s) - 1)) < 0.005)
     True
     """
-    x = np.asarray(x, dtype=float)
+    x = one_signal(x, "track_speed")
     orders = np.atleast_1d(np.asarray(orders, dtype=float))
-    if x.ndim != 1:
-        raise ValueError(f"track_speed takes a 1-D signal, got shape {x.shape}")
-    if not np.all(np.isfinite(x)):
-        raise ValueError("the signal holds NaN or infinite samples: drop or fill them first")
     if not (sample_rate_hz > 0 and nominal_hz > 0):
         raise ValueError(f"sample_rate_hz and nominal_hz must be positive, got "
                          f"{sample_rate_hz} and {nominal_hz}")
