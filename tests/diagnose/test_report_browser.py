@@ -6,7 +6,6 @@ from __future__ import annotations
 import re
 from pathlib import Path
 
-import numpy as np
 import pytest
 
 from spallkit.casefile import load_geometry
@@ -14,7 +13,7 @@ from spallkit.diagnose import diagnose
 from spallkit.diagnose.report import write_report
 from spallkit.io import read_signal
 
-from ..paper.test_report_browser import _CHECK, ARTIFACTS, CHROMIUM, _chromium
+from ..paper.test_report_browser import _CHECK, CHROMIUM, _chromium, screenshot
 
 pytestmark = pytest.mark.skipif(
     not CHROMIUM.exists(),
@@ -44,16 +43,7 @@ def test_the_page_loads_whole(report, tmp_path):
 
 @pytest.mark.parametrize("width", [1280, 800])
 def test_screenshot_is_not_blank(report, width):
-    from matplotlib.image import imread
-
-    ARTIFACTS.mkdir(exist_ok=True)
-    shot = ARTIFACTS / f"diagnose-report-{width}.png"
-    shot.unlink(missing_ok=True)
-    r = _chromium(f"--window-size={width},2400", f"--screenshot={shot}", report.as_uri())
-    assert shot.is_file(), f"no screenshot (exit {r.returncode}): {r.stderr[-2000:]}"
-    rgb = imread(shot)[..., :3]
+    rgb = screenshot(report.as_uri(), f"diagnose-report-{width}.png", f"{width},2400")
     assert rgb.shape[1] >= width
-    ink = np.any(rgb < 0.9, axis=-1)
-    assert ink.mean() > 0.02, f"only {ink.mean():.2%} of the page is not white"
     saturated = (rgb.max(axis=-1) - rgb.min(axis=-1)) > 0.3  # the plots' colours
     assert saturated[600:].mean() > 1e-3

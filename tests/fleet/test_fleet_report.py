@@ -14,7 +14,7 @@ import pytest
 from spallkit.fleet.report import write_report
 from spallkit.fleet.trend import machine_trends
 
-from ..paper.test_report_browser import ARTIFACTS, CHROMIUM, _chromium
+from ..paper.test_report_browser import CHROMIUM, _chromium, screenshot
 
 pytestmark = pytest.mark.skipif(
     not CHROMIUM.exists(),
@@ -96,16 +96,7 @@ def test_rows_sorted_by_urgency_each_with_its_plot(report, tmp_path):
 
 
 def test_screenshot_is_not_blank(report):
-    from matplotlib.image import imread
-
-    ARTIFACTS.mkdir(exist_ok=True)
-    shot = ARTIFACTS / "fleet-report.png"
-    shot.unlink(missing_ok=True)
-    r = _chromium("--window-size=1400,900", f"--screenshot={shot}", report.as_uri())
-    assert shot.is_file(), f"no screenshot (exit {r.returncode}): {r.stderr[-2000:]}"
-    rgb = imread(shot)[..., :3]
-    ink = np.any(rgb < 0.9, axis=-1)
-    assert ink.mean() > 0.02, f"only {ink.mean():.2%} of the page is not white"
+    rgb = screenshot(report.as_uri(), "fleet-report.png", "1400,900")
     saturated = (rgb.max(axis=-1) - rgb.min(axis=-1)) > 0.3  # status badges, trend lines
     assert saturated.mean() > 2e-3
 

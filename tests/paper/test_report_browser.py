@@ -44,6 +44,22 @@ def _chromium(*args: str) -> subprocess.CompletedProcess:
         shutil.rmtree(profile, ignore_errors=True)
 
 
+def screenshot(url: str, name: str, window: str) -> np.ndarray:
+    """The page at ``url`` in a ``window`` ("W,H") as RGB (kept as test-artifacts/NAME),
+    checked to exist and to be more than 2 % ink."""
+    from matplotlib.image import imread
+
+    ARTIFACTS.mkdir(exist_ok=True)
+    shot = ARTIFACTS / name
+    shot.unlink(missing_ok=True)
+    r = _chromium(f"--window-size={window}", f"--screenshot={shot}", url)
+    assert shot.is_file(), f"no screenshot (exit {r.returncode}): {r.stderr[-2000:]}"
+    rgb = imread(shot)[..., :3]
+    ink = np.any(rgb < 0.9, axis=-1)
+    assert ink.mean() > 0.02, f"only {ink.mean():.2%} of the page is not white"
+    return rgb
+
+
 @pytest.fixture(scope="module")
 def report(tmp_path_factory) -> Path:
     return quick_run(tmp_path_factory)[0] / "report.html"
@@ -61,18 +77,9 @@ def test_every_image_loads(report, tmp_path):
 
 
 def test_screenshot_is_not_blank(report):
-    from matplotlib.image import imread
-
-    ARTIFACTS.mkdir(exist_ok=True)
-    shot = ARTIFACTS / "report.png"
-    shot.unlink(missing_ok=True)
-    r = _chromium("--window-size=1200,4000", f"--screenshot={shot}", report.as_uri())
-    assert shot.is_file(), f"no screenshot (exit {r.returncode}): {r.stderr[-2000:]}"
-    rgb = imread(shot)[..., :3]
+    rgb = screenshot(report.as_uri(), "report.png", "1200,4000")
     assert rgb.shape[0] >= 4000 and rgb.shape[1] >= 1200
     assert np.ptp(rgb) > 0.5, "the screenshot is uniform"
-    ink = np.any(rgb < 0.9, axis=-1)
-    assert ink.mean() > 0.02, f"only {ink.mean():.2%} of the page is not white"
     # the figures are there: rows far down the page carry colour (plot lines), not just text
     saturated = (rgb.max(axis=-1) - rgb.min(axis=-1)) > 0.3
     assert saturated[1500:].mean() > 1e-3
