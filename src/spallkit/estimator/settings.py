@@ -259,6 +259,34 @@ class EstimatorSettings:
     #: log-spaced steps of 12 %, refined by a parabola, gave the answers of 25).
     frequency_scale_range: float = 2.0
     frequency_scale_steps: int = 13
+    #: physics: without a transfer path, fit the housing's with the defect
+    #: (:mod:`spallkit.estimator.housing`) where no candidate reproduces the record
+    #: (best score above ``housing_trigger_score``); off: the outer ring's spectra as they
+    #: are.
+    housing_from_record: bool = True
+    housing_trigger_score: float = 0.5
+    #: signal: the path is fitted with each of this many best candidates of the first
+    #: search, and the best fit kept.
+    housing_candidates: int = 4
+    #: physics: a housing's modes: 1 to 4, lightly damped (a structure: zeta 0.003 to
+    #: 0.05; the bearing's own modes are damped more), gains 0.05 to 20 of the direct term.
+    housing_max_modes: int = 4
+    housing_min_damping: float = 0.003
+    housing_max_damping: float = 0.05
+    housing_min_gain_factor: float = 0.05
+    housing_max_gain_factor: float = 20.0
+    #: physics: modes may lie this factor outside the analysis band (their skirts reach in).
+    housing_band_margin: float = 1.5
+    #: signal: each new mode starts at the best of a log grid over the band, at this
+    #: damping and these gains, then all are refined together (at most this many steps).
+    housing_start_points: int = 48
+    housing_start_damping: float = 0.02
+    housing_start_gains: tuple = (0.5, 2.0)
+    housing_start_scales: int = 5
+    housing_max_iterations: int = 40
+    #: tuned: a mode is kept where it lowers the candidate's score by this share of what
+    #: is left of it.
+    housing_min_gain: float = 0.1
 
     # --- Intervals and size classes -----------------------------------------------------
     #: signal: coverage of the reported extent interval.
