@@ -33,13 +33,13 @@ import math
 import time
 from dataclasses import replace
 
-from benchmarks._common import add_white_noise, pin_one_core
+from benchmarks._common import add_white_noise, estimator_settings, pin_one_core
 
 pin_one_core()
 
 import numpy as np  # noqa: E402
 
-from spallkit import EstimatorSettings, Signal, estimate_defect, paper_case  # noqa: E402
+from spallkit import Signal, estimate_defect, paper_case  # noqa: E402
 from spallkit.calibration.fit import calibrate  # noqa: E402
 from spallkit.errors import SpallkitError  # noqa: E402
 from spallkit.model.defect import SquareDefect  # noqa: E402
@@ -95,7 +95,10 @@ def main() -> None:
     ap.add_argument("--records", type=int, default=3)
     ap.add_argument("--tune", action="store_true", help="use the tuning stream")
     ap.add_argument("--only", type=int, nargs="*", help="run these machine indices")
+    ap.add_argument("--set", nargs="*", default=[], metavar="FIELD=VALUE",
+                    help="estimator settings to change, e.g. housing_from_record=false")
     args = ap.parse_args()
+    base = estimator_settings(args.set)
     stream = 1 if args.tune else 20261213
     nominal = paper_case()
     s = 360.0 / nominal.bearing.n_balls
@@ -128,7 +131,7 @@ def main() -> None:
             for mode in modes:
                 case = {"calibrated": calibrated, "self-calibrated": stated,
                         "nominal, trusted": stated}[mode]
-                settings = EstimatorSettings(self_calibrate=mode != "nominal, trusted")
+                settings = replace(base, self_calibrate=mode != "nominal, trusted")
                 t1 = time.process_time()
                 score = float("nan")
                 if case is None:

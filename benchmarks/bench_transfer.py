@@ -30,7 +30,7 @@ import math
 import time
 from dataclasses import replace
 
-from benchmarks._common import add_white_noise, pin_one_core
+from benchmarks._common import add_white_noise, estimator_settings, pin_one_core
 
 pin_one_core()  # before numpy is imported
 
@@ -44,7 +44,7 @@ from benchmarks.bench_calibrate import (  # noqa: E402
     print_summary,
     score_record,
 )
-from spallkit import EstimatorSettings, Signal, paper_case  # noqa: E402
+from spallkit import Signal, paper_case  # noqa: E402
 from spallkit.calibration.fit import calibrate  # noqa: E402
 from spallkit.errors import SpallkitError  # noqa: E402
 from spallkit.model.defect import SquareDefect  # noqa: E402
@@ -83,9 +83,12 @@ def main() -> None:
     ap.add_argument("--records", type=int, default=3)
     ap.add_argument("--tune", action="store_true", help="use the tuning stream")
     ap.add_argument("--only", type=int, nargs="*", help="run these machine indices")
+    ap.add_argument("--set", nargs="*", default=[], metavar="FIELD=VALUE",
+                    help="estimator settings to change, e.g. housing_from_record=false")
     ap.add_argument("--no-transfer-path", action="store_true",
                     help="calibrate and estimate without a transfer path")
     args = ap.parse_args()
+    base = estimator_settings(args.set)
     stream = 2 if args.tune else 20261220
     nominal = paper_case()
     s = 360.0 / nominal.bearing.n_balls
@@ -124,7 +127,7 @@ def main() -> None:
             for mode in modes:
                 # a refused calibration leaves the nominal case: what a user would do next
                 case = (calibrated or stated) if mode == "calibrated" else stated
-                settings = EstimatorSettings()
+                settings = base
                 t1 = time.process_time()  # the path's identification included
                 if args.no_transfer_path:
                     case = strip(case)

@@ -47,7 +47,7 @@ from ..io import Signal
 from ..model.params import Case
 from .compare import measure_record
 from .forward import ForwardModel
-from .housing import housing_from_record
+from .housing import profile_housing
 from .prepare import check_record, diagnose_record, race_to_size, run_stage1, sizing_speed
 from .search import (
     Candidate,
@@ -261,46 +261,10 @@ def estimate_defect(
         return EstimateResult(success=True, message=s1.fault.message, fault=s1.fault_info,
                               **which)
     try:
-        result = _stage_two(model, s1, signal, depth_m, max_order, keep_views)
-        return _behind_a_housing(result, model, s1, signal, depth_m, max_order, keep_views)
+        return _stage_two(model, s1, signal, depth_m, max_order, keep_views)
     except NoEquilibriumError as exc:  # a physics dead end must not crash an analysis
         return EstimateResult(success=False, fault=s1.fault_info, race=race, message=(
             f"an {race}-race fault is present, but sizing stopped: {exc}"), **which)
-
-
-def _best_score(result: EstimateResult) -> float:
-    scores = [c.score for c in result.candidates if c.feasible and math.isfinite(c.score)]
-    return min(scores) if scores else math.inf
-
-
-def _behind_a_housing(result: EstimateResult, model: ForwardModel, s1: Stage1Result,
-                      signal: Signal, depth_m, max_order, keep_views) -> EstimateResult:
-    """Where a self-calibrated search without a transfer path reproduces the record
-    poorly, fit the housing with its best candidates (:mod:`spallkit.estimator.housing`)
-    and search again through it; the second answer is kept where it explains the record
-    better, and says so."""
-    st = model.settings
-    cal = model.case.calibration
-    first = _best_score(result)
-    if not (st.self_calibrate and st.housing_from_record and result.success
-            and model.case.transfer_path is None and (cal is None or not cal.calibrated)
-            and result.candidates and first > st.housing_trigger_score):
-        return result
-    fit = housing_from_record(model, s1, result.candidates)
-    if fit is None or fit.path is None:
-        return result
-    housed = ForwardModel(replace(model.case, transfer_path=fit.path), race=model.race,
-                          center_rad=model.center_rad, settings=st)
-    second = _stage_two(housed, s1, signal, depth_m, max_order, keep_views)
-    if not second.success or _best_score(second) >= first:
-        return result
-    p = fit.path
-    said = (f"a housing fitted with the defect, {p.n_modes} mode(s) at "
-            + ", ".join(f"{f:.0f} Hz (zeta {z:.3f})"
-                        for f, z in zip(p.frequency_hz, p.damping_ratio, strict=True))
-            + f" (score {first:.2f} without it, {_best_score(second):.2f} with it)")
-    return replace(second, message=f"{second.message}; {said}",
-                   assembly=f"{second.assembly}; {said}")
 
 
 def _stage_two(model: ForwardModel, s1: Stage1Result, signal: Signal, depth_m: float | None,
@@ -340,6 +304,13 @@ def _stage_two(model: ForwardModel, s1: Stage1Result, signal: Signal, depth_m: f
         dropped += out
         scored = best_of_groups(ctx.score_all(live))
     scored = polish(ctx, scored, free_depth=depth_m is None)
+    paths = None
+    if (self_calibrate and st.housing_from_record and model.case.transfer_path is None
+            and scored and min(c.score for c in scored) > st.housing_trigger_score):
+        # no candidate reproduces the record: an unknown housing may colour it
+        profiled = profile_housing(ctx, scored)
+        if profiled is not None:
+            scored, paths = profiled
     if not scored:
         return EstimateResult(success=False, fault=s1.fault_info, timing=tm, race=model.race,
                               message=(
@@ -349,6 +320,7 @@ def _stage_two(model: ForwardModel, s1: Stage1Result, signal: Signal, depth_m: f
     prob = posterior(np.array([c.score for c in scored]), settings=st)
     scored = [replace(c, probability=float(p)) for c, p in zip(scored, prob, strict=True)]
     best = scored[int(np.argmax(prob))]
+    housing = None if paths is None else paths[int(np.argmax(prob))]
     conf = float(prob.max())
     notes = []
 
@@ -410,6 +382,11 @@ def _stage_two(model: ForwardModel, s1: Stage1Result, signal: Signal, depth_m: f
         assembly += ("; self-calibrated on this record: the assembly's frequencies scaled "
                      f"by {best.predicted.scale:.3f}, fitted with the "
                      "defect")
+    if housing is not None:
+        assembly += (f"; a housing fitted with the defect, {housing.n_modes} mode(s) at "
+                     + ", ".join(f"{f:.0f} Hz (zeta {z:.3f})" for f, z in
+                                 zip(housing.frequency_hz, housing.damping_ratio,
+                                     strict=True)))
     msg = f"{model.race}-race defect: {verdict.words}; confidence {conf:.2f}; {assembly}"
     if notes:
         msg += "; " + "; ".join(notes)

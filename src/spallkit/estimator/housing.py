@@ -30,12 +30,13 @@ from dataclasses import dataclass, replace
 
 import numpy as np
 from scipy.optimize import minimize
+from scipy.special import wofz
 
 from ..model.transfer import TransferPath
-from .compare import Features, compare, compare_many, measure_record
+from .compare import Features, compare, compare_many
 from .forward import ForwardModel
+from .search import Candidate, SearchContext
 from .settings import EstimatorSettings
-from .stage1 import Stage1Result
 
 
 @dataclass(frozen=True)
@@ -54,23 +55,36 @@ def blurred_power(path: TransferPath, frequency_hz: np.ndarray, duration_s: floa
                   ) -> np.ndarray:
     """``|T|^2`` as a spectrum of Hann-windowed segments of ``duration_s`` sees it.
 
-    Such a spectrum is the true one convolved with the window's power kernel, whose
-    half-width at half power is 0.72 / ``duration_s`` (the Hann window's 3 dB bandwidth of
-    1.44 bins; F. J. Harris, Proc. IEEE 66 (1978) 51, Table 1). A lightly damped mode's
-    peak is as wide as its half-power half-width ``zeta f``, so the blur widens it to
-    ``sqrt((zeta f)^2 + (0.72 / D)^2)`` at the same area (``g^2 / zeta`` kept): exact for
-    the area, close for the shape where the rest of the spectrum is smooth on the scale of
-    the window, as the bearing's heavily damped modes are."""
-    f = np.asarray(path.frequency_hz)
-    z = np.asarray(path.damping_ratio)
-    z_eff = np.minimum(np.hypot(z, _HANN_HALF_WIDTH / (duration_s * f)), _MAX_DAMPING)
-    g_eff = np.asarray(path.gain) * np.sqrt(z_eff / z)
-    return TransferPath(tuple(f), tuple(z_eff), tuple(g_eff), path.direct_gain).power(
-        frequency_hz)
+    Such a spectrum is the true one convolved with the window's power kernel, whose main
+    lobe is close to a Gaussian of half-width at half power 0.72 / ``duration_s`` (the
+    Hann window's 3 dB bandwidth of 1.44 bins; F. J. Harris, Proc. IEEE 66 (1978) 51,
+    Table 1). Near a lightly damped mode, ``H ~ -(f_k / 2) / (x - i gamma)`` with
+    ``x = f - f_k`` and ``gamma = zeta f_k``, so ``|d + g H|^2`` is the direct term, a
+    dispersive line ``x / (x^2 + gamma^2)`` (the cross term) and a Lorentzian (the
+    peak). A Gaussian blurs the last two into the imaginary and real parts of the
+    Faddeeva function (the Voigt profile and its dispersive twin;
+    ``scipy.special.wofz``), so each mode's two near-resonance terms are replaced by
+    their blurred forms; far from the mode the two agree, and the cross terms between
+    modes are left as they are."""
+    f = np.asarray(frequency_hz, dtype=float)
+    p = path.power(f)
+    if not math.isfinite(duration_s):
+        return p
+    sigma = _HANN_HALF_WIDTH / duration_s / math.sqrt(2 * math.log(2))
+    d = path.direct_gain
+    for fk, zk, gk in zip(path.frequency_hz, path.damping_ratio, path.gain, strict=True):
+        gamma = zk * fk
+        x = f - fk
+        w = wofz((x + 1j * gamma) / (sigma * math.sqrt(2))) * (
+            math.pi / (sigma * math.sqrt(2 * math.pi)))
+        lorentz = 1 / (x * x + gamma * gamma)
+        p = p + (-d * gk * fk) * (w.imag - x * lorentz) + (gk * fk / 2) ** 2 * (
+            w.real / gamma - lorentz)
+    return np.maximum(p, _FLOOR * d * d)
 
 
 _HANN_HALF_WIDTH = 0.72  # bins: the Hann window's 3 dB half-bandwidth
-_MAX_DAMPING = 0.9  # beyond, a blurred "mode" is no peak at all
+_FLOOR = 1e-6  # of the direct term's power: a blurred spectrum stays positive
 
 
 def seen_through(features: Features, path: TransferPath) -> Features:
@@ -112,7 +126,8 @@ def _path(x: np.ndarray) -> TransferPath:
 
 
 def fit_housing(meas: Features, features: Features, backgrounds, scale: float,
-                band_hz: tuple[float, float], *, settings: EstimatorSettings) -> HousingFit:
+                band_hz: tuple[float, float], *, settings: EstimatorSettings,
+                start: TransferPath | None = None) -> HousingFit:
     """Fit up to ``settings.housing_max_modes`` housing modes to the record, with one
     candidate, and the assembly's frequency scale with them.
 
@@ -132,6 +147,9 @@ def fit_housing(meas: Features, features: Features, backgrounds, scale: float,
     settings : EstimatorSettings
         ``housing_*``: the number of modes, the bounds, the start grids and the gain a
         mode must bring; ``frequency_scale_range``: the scale's bounds.
+    start : TransferPath, optional
+        Refine these modes (with the scale) instead of selecting modes anew: another
+        candidate's housing, the start of this one's.
 
     Returns
     -------
@@ -139,12 +157,21 @@ def fit_housing(meas: Features, features: Features, backgrounds, scale: float,
 
     Notes
     -----
+    The fit is on the mode-band PSDs alone. They are Welch spectra of the whole record,
+    on which a linear filter acts as ``|T|^2`` exactly (up to the window's blur); the
+    ring-down spectra are windows of a few ms after each event, shorter than a lightly
+    damped housing mode rings, so a product with ``|T|^2`` would misplace its modes
+    (:func:`profile_housing` scores them through the exact filter).
+
     The scale and a housing mode can trade off (both move the spectra's peaks), so each
     new mode is started from a grid of frequencies, gains and scales over the whole
     range, and all are then refined together; the background is held at the start's
     scale during a refinement (its level is free and its shape smooth).
     """
     st = settings
+    # the fit is on the mode-band PSDs alone (see the notes)
+    meas = replace(meas, entry_spec=[None, None], exit_spec=[None, None])
+    features = replace(features, entry_spec=[None, None], exit_spec=[None, None])
     # a mode just outside the band still shapes it with its skirt
     lo, hi = band_hz[0] / st.housing_band_margin, band_hz[1] * st.housing_band_margin
     r = st.frequency_scale_range
@@ -171,29 +198,46 @@ def fit_housing(meas: Features, features: Features, backgrounds, scale: float,
     x = np.array([math.log(scale)])
     bg_now = background(scale)
     without = current = score(x, bg_now)
+    if start is not None:
+        x0 = np.concatenate([x, np.log(np.column_stack([
+            np.clip(start.frequency_hz, lo, hi), start.damping_ratio, start.gain])).ravel()])
+        bounds = [(-math.log(r), math.log(r))] + mode_bounds * start.n_modes
+        res = minimize(score, x0, args=(bg_now,), method="L-BFGS-B", bounds=bounds,
+                       options={"maxiter": st.housing_max_iterations})
+        if res.fun < current:
+            return HousingFit(_path(res.x[1:]), float(math.exp(res.x[0])), float(res.fun),
+                              without)
+        return HousingFit(None, scale, current, without)
     freqs = np.geomspace(lo, hi, st.housing_start_points)
     # the first mode may move the scale far (a housing peak taken for a bearing mode):
     # it starts from the whole range; later ones from where the fit is
     scales = sorted({scale, *np.geomspace(1 / r, r, st.housing_start_scales).tolist()})
     for _ in range(st.housing_max_modes):
-        best = (math.inf, None, None)
+        starts = []  # the best start of the grid at each scale: (score, x0, background)
         for a in (scales if x.size == 1 else [float(math.exp(x[0]))]):
             bg = background(a)
             warped = features.warped(a)
-            starts = [np.concatenate([[math.log(a)], x[1:], [
+            grid = [np.concatenate([[math.log(a)], x[1:], [
                 math.log(f), math.log(st.housing_start_damping), math.log(g)]])
                 for f in freqs for g in st.housing_start_gains]
-            paths = [_path(x0[1:]) for x0 in starts]
+            paths = [_path(x0[1:]) for x0 in grid]
             # one batched fit for the whole grid (compare_many's kernel)
             trials = compare_many(meas, [seen_through(warped, p) for p in paths],
                                   [background_through(meas, bg, p) for p in paths])
-            k = int(np.argmin([v for v, _ in trials]))
-            if trials[k][0] < best[0]:
-                best = (trials[k][0], starts[k], bg)
-        _, x0, bg = best
-        bounds = [(-math.log(r), math.log(r))] + mode_bounds * ((x0.size - 1) // 3)
-        res = minimize(score, x0, args=(bg,), method="L-BFGS-B", bounds=bounds,
-                       options={"maxiter": st.housing_max_iterations})
+            values = [v for v, _ in trials]
+            k = int(np.argmin(values))
+            starts.append((values[k], grid[k], bg))
+        # a housing peak can pass for a bearing mode at another scale: the best few
+        # scales are refined, not only the best start
+        starts = sorted(starts, key=lambda t: t[0])[:st.housing_refined_starts]
+        best = None
+        for _, x0, bg in starts:
+            bounds = [(-math.log(r), math.log(r))] + mode_bounds * ((x0.size - 1) // 3)
+            res = minimize(score, x0, args=(bg,), method="L-BFGS-B", bounds=bounds,
+                           options={"maxiter": st.housing_max_iterations})
+            if best is None or res.fun < best[0].fun:
+                best = (res, bg)
+        res, bg = best
         if not current - res.fun > st.housing_min_gain * current:
             break
         x, current, bg_now = res.x, float(res.fun), bg
@@ -201,31 +245,71 @@ def fit_housing(meas: Features, features: Features, backgrounds, scale: float,
                       current, without)
 
 
-def housing_from_record(model: ForwardModel, stage1: Stage1Result, candidates
-                        ) -> HousingFit | None:
-    """The housing fitted with each of the ``settings.housing_candidates`` best-scoring
-    feasible ``candidates`` (of a first search without a path); the fit that explains the
-    record best, or None where no candidate could be synthesised."""
-    st = model.settings
-    ranked = sorted((c for c in candidates if c.feasible and math.isfinite(c.score)),
-                    key=lambda c: c.score)[:st.housing_candidates]
-    if not ranked:
-        return None
-    meas = measure_record(stage1, settings=st)
-    syn = model.synthesizer(sample_rate_hz=stage1.sample_rate_hz, band=stage1.band_hz,
-                            channels=stage1.channels, window_s=meas.window_s,
-                            reference=meas)
+def profile_housing(ctx: SearchContext, scored: list[Candidate]
+                    ) -> tuple[list[Candidate], list[TransferPath | None]] | None:
+    """Each scored candidate's score with the housing fitted to it (a profile likelihood:
+    the path is the candidate's nuisance, as its frequency scale is).
+
+    The modes are selected with the best candidate (:func:`fit_housing`, on the mode-band
+    spectra), then refined with each of the others from there, so that every candidate
+    is judged with the housing that suits it best and none with another's. Each
+    candidate is then synthesised again through its own path (exact filtering,
+    :meth:`ForwardModel.sensor`) and scored on all its features at its fitted scale.
+    Returns the candidates (best first) with their scores, scales and score parts
+    updated (``housing_score``: the mode-band part of the fit), and the path fitted to
+    each (None where the candidate is better explained without one, and kept as it
+    was); None where no housing explains the record better than
+    ``housing_min_total_gain`` of the best score without one."""
+    st = ctx.settings
+    model, meas = ctx.model, ctx.meas
+    syn = ctx.syn
+    ranked = sorted(scored, key=lambda c: c.score)
+    runs = syn.run([c.extent_rad for c in ranked], [c.depth_m for c in ranked])
+
     def backgrounds(a: float):
         return model.background(meas, a)
 
-    best = None
-    runs = syn.run([c.extent_rad for c in ranked], [c.depth_m for c in ranked])
+    bgs = backgrounds if st.roughness_background else None
+    first = None
+    out, paths = [], []
     for c, r in zip(ranked, runs, strict=True):
-        if r is None:
+        if r is None:  # its synthesis failed again: the candidate stays as it was
+            out.append(c)
+            paths.append(None)
             continue
-        fit = fit_housing(meas, r[0], backgrounds if st.roughness_background else None,
-                          c.predicted.scale, stage1.band_hz,
-                          settings=st)
-        if best is None or fit.score < best.score:
-            best = fit
-    return best
+        fit = fit_housing(meas, r[0], bgs, c.predicted.scale, syn.band, settings=st,
+                          start=None if first is None else first.path)
+        if first is None:
+            first = fit
+            if fit.path is None:
+                return None
+        path = fit.path if fit.path is not None else first.path
+        housed = ForwardModel(replace(model.case, transfer_path=path), race=model.race,
+                              center_rad=model.center_rad, settings=st)
+        again = housed.synthesizer(sample_rate_hz=syn.fs, band=syn.band,
+                                   channels=[None if not p else 0 for p in syn.present],
+                                   window_s=syn.window_s, reference=syn.reference)
+        run = again.run([c.extent_rad], [c.depth_m])[0]
+        if run is None:
+            out.append(c)
+            paths.append(None)
+            continue
+        miss = c.predicted.timing_deg  # the timing term of the score stays
+        timing = 0.0 if miss is None else st.timing_weight_per_rad2 * math.radians(miss) ** 2
+        value, parts = compare(meas, run[0].warped(fit.scale, path),
+                               housed.background(meas, fit.scale)
+                               if st.roughness_background else None)
+        if value + timing >= c.score:  # no path is a path too: the candidate as it was
+            out.append(c)
+            paths.append(None)
+            continue
+        parts.update(housing_score=round(fit.score, 5), frequency_scale=fit.scale)
+        out.append(replace(c, score=value + timing,
+                           predicted=replace(c.predicted, **parts)))
+        paths.append(path)
+    # a housing is claimed only where it explains the record clearly better
+    before = min(c.score for c in scored)
+    after = min((c.score for c in out), default=math.inf)
+    if not after < (1.0 - st.housing_min_total_gain) * before:
+        return None
+    return out, paths

@@ -283,10 +283,13 @@ class EstimatorSettings:
     housing_start_damping: float = 0.02
     housing_start_gains: tuple = (0.5, 2.0)
     housing_start_scales: int = 5
+    housing_refined_starts: int = 3
     housing_max_iterations: int = 40
     #: tuned: a mode is kept where it lowers the candidate's score by this share of what
     #: is left of it.
     housing_min_gain: float = 0.1
+    #: tuned: the housing is used where it lowers the best score by this share.
+    housing_min_total_gain: float = 0.3
 
     # --- Intervals and size classes -----------------------------------------------------
     #: signal: coverage of the reported extent interval.

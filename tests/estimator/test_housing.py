@@ -1,0 +1,145 @@
+"""The housing fitted with the defect on the defective record alone (estimator.housing)."""
+
+import math
+from dataclasses import replace
+
+import numpy as np
+import pytest
+
+from spallkit.estimator.compare import Features, compare
+from spallkit.estimator.estimate import estimate_defect
+from spallkit.estimator.housing import blurred_power, fit_housing, seen_through
+from spallkit.estimator.settings import DEFAULT_SETTINGS
+from spallkit.io import Signal
+from spallkit.model.dynamics import simulate
+from spallkit.model.transfer import TransferPath
+
+from ..conftest import square
+
+FS = 32768.0
+
+
+def _hann_blur(path, f, duration_s):
+    """|T|^2 convolved with the power kernel of a Hann window of ``duration_s``, by
+    brute force on a fine grid: the reference for :func:`blurred_power`."""
+    df = 0.5
+    grid = np.arange(f[0] - 3000.0, f[-1] + 3000.0, df)
+    n = int(round(duration_s * 2**16))  # the window at 65.5 kHz, zero-padded to 1 Hz / 2
+    w = np.hanning(n)
+    nfft = int(round(2**16 / df))
+    k = np.abs(np.fft.fft(w, nfft)) ** 2
+    k = np.fft.fftshift(k)
+    nu = (np.arange(nfft) - nfft // 2) * df
+    keep = np.abs(nu) < 3000.0
+    k, nu = k[keep], nu[keep]
+    k /= k.sum()
+    full = np.convolve(path.power(grid), k, mode="same")
+    return np.interp(f, grid, full)
+
+
+@pytest.mark.parametrize("duration_s", [1 / 128.0, 2e-3])
+def test_blurred_power_is_the_windowed_spectrum_of_a_mode(duration_s):
+    """blurred_power against |T|^2 convolved with the Hann window's power kernel, for a
+    mode narrower than the window's resolution (half-width 20 Hz against 92 and 360 Hz):
+    the peak's area within 1 % (it is kept exactly) and its height within 10 % (the
+    kernel's main lobe taken for a Gaussian of its 3 dB width), and over the band the
+    median error 5 % (the kernel's side lobes, which the Gaussian lacks, raise the far
+    tails)."""
+    path = TransferPath((2000.0,), (0.01,), (1.0,))
+    f = np.arange(1000.0, 3000.0, 1.0)
+    ref = _hann_blur(path, f, duration_s)
+    ours = blurred_power(path, f, duration_s)
+    assert abs(np.sum(ours - 1) / np.sum(ref - 1) - 1) < 0.01
+    assert abs(ours.max() / ref.max() - 1) < 0.10
+    assert np.median(np.abs(np.log(ours / ref))) < 0.05
+    # a long window sees the mode as it is
+    assert np.allclose(blurred_power(path, f, 10.0), path.power(f), rtol=1e-2)
+    assert np.array_equal(blurred_power(path, f, math.inf), path.power(f))
+
+
+def _features(scale_to=1.0):
+    """Smooth spectra of two channels (a broad bearing-like peak each), on the grids of
+    the estimator's features: 128 Hz bins in the band, 2 ms ring-down windows."""
+    fb = np.arange(800.0, 7000.0, 128.0)
+    fe = np.arange(800.0, 7000.0, 125.0)
+
+    def peak(f, f0, z):
+        r = f / f0
+        return 1.0 / ((1 - r * r) ** 2 + (2 * z * r) ** 2)
+
+    band = [(fb, peak(fb, 3000.0, 0.12)), (fb, peak(fb, 3200.0, 0.12))]
+    entry = [peak(fe, 2900.0, 0.12), peak(fe, 3100.0, 0.12)]
+    exit_ = [peak(fe, 3050.0, 0.12), peak(fe, 3300.0, 0.12)]
+    feats = Features(timing=None, band_psd=band, entry_spec=entry, exit_spec=exit_,
+                     window_s=2e-3, event_freq_hz=fe)
+    return feats.warped(scale_to)
+
+
+def test_fit_recovers_a_housing_and_the_assembly_scale():
+    """A record made of a candidate's spectra at another assembly scale, seen through a
+    two-mode housing: the fit finds both modes (frequency within 1 %, damping within
+    25 %: they are narrower than the bins), the scale within 1 %, and explains the
+    record (score below 1 % of the start's)."""
+    true = TransferPath((1500.0, 4200.0), (0.02, 0.03), (1.5, 0.8))
+    meas = seen_through(_features(1.1), true)
+    fit = fit_housing(meas, _features(), None, 1.0, (1000.0, 6500.0),
+                      settings=DEFAULT_SETTINGS)
+    assert fit.path is not None and fit.path.n_modes >= 2
+    assert fit.score < 0.01 * fit.score_without
+    assert abs(fit.scale / 1.1 - 1) < 0.01
+    for f0, z0 in zip(true.frequency_hz, true.damping_ratio, strict=True):
+        k = int(np.argmin(np.abs(np.array(fit.path.frequency_hz) - f0)))
+        assert abs(fit.path.frequency_hz[k] / f0 - 1) < 0.01
+        assert abs(fit.path.damping_ratio[k] / z0 - 1) < 0.25
+
+
+def test_no_housing_no_mode():
+    """Without a housing the candidate explains the record: no mode is kept."""
+    fit = fit_housing(_features(), _features(), None, 1.0, (1000.0, 6500.0),
+                      settings=DEFAULT_SETTINGS)
+    assert fit.path is None and fit.score == fit.score_without == pytest.approx(0.0,
+                                                                                 abs=1e-9)
+
+
+def test_start_refines_another_candidates_housing():
+    true = TransferPath((1500.0,), (0.02,), (1.5,))
+    meas = seen_through(_features(), true)
+    near = TransferPath((1560.0,), (0.03,), (1.0,))
+    fit = fit_housing(meas, _features(), None, 1.0, (1000.0, 6500.0),
+                      settings=DEFAULT_SETTINGS, start=near)
+    assert fit.path.n_modes == 1 and abs(fit.path.frequency_hz[0] / 1500.0 - 1) < 0.01
+    assert fit.score < compare(meas, seen_through(_features(), near))[0]
+
+
+def _housed_record(paper, extent_deg, housing, *, seed=3, snr_db=20.0):
+    op = replace(paper.operating, slip_percent=1.0, seed=seed)
+    a = simulate(replace(paper, operating=op).with_defect(square(extent_deg)),
+                 duration_s=1.0).sensor_acceleration.copy()
+    a = housing.apply(a, FS, axis=0)
+    rng = np.random.default_rng(seed)
+    for ch in range(2):
+        a[:, ch] += rng.normal(0.0, a[:, ch].std() / math.sqrt(10 ** (snr_db / 10)), len(a))
+    return Signal(FS, a[:, 0], a[:, 1])
+
+
+def test_a_record_behind_a_housing_without_a_baseline(paper):
+    """The paper's machine behind a housing mode inside the mode band, no baseline: the
+    search without a path reproduces the record poorly, so the housing is fitted with
+    the defect; the answer says so, finds the housing mode within 3 %, and its interval
+    holds the true extent. Without the fit (housing_from_record off) the score is far
+    worse."""
+    housing = TransferPath((1800.0,), (0.02,), (1.0,))
+    rec = _housed_record(paper, 20.0, housing)
+    case = paper.with_defect(None)
+    res = estimate_defect(rec, case)
+    assert "a housing fitted with the defect" in res.message
+    said = res.assembly.split("a housing fitted with the defect, ")[1]
+    f_said = [float(t.split(" Hz")[0]) for t in said.split("mode(s) at ")[1].split(", ")
+              if " Hz" in t]
+    assert min(abs(f / 1800.0 - 1) for f in f_said) < 0.03
+    lo, hi = np.degrees(res.extent_interval_rad)
+    assert lo <= 20.0 <= hi
+    best = min(c.score for c in res.candidates if c.feasible)
+    off = estimate_defect(rec, case, settings=replace(DEFAULT_SETTINGS,
+                                                      housing_from_record=False))
+    assert best < 0.5 * min(c.score for c in off.candidates if c.feasible)
