@@ -39,7 +39,7 @@ import time
 from pathlib import Path
 
 from benchmarks import mfpt
-from benchmarks._common import called_race
+from benchmarks._common import called_race, estimator_settings
 from spallkit import Signal, estimate_defect, load_case
 from spallkit.calibration.fit import calibrate
 from spallkit.errors import SpallkitError
@@ -124,7 +124,7 @@ def inner_answer(r, res, case, cpu: float, load_note: str) -> str:
     return f"{head} {size}; {ivs} ({cpu:.1f} s)\n  {res.answer or res.message}"
 
 
-def main_inner(nominal, *, held_out: bool, zero_load_lbs: float) -> int:
+def main_inner(nominal, *, held_out: bool, zero_load_lbs: float, settings) -> int:
     """``--inner``: calibrate on baseline_1, estimate the inner-race record(s)."""
     names = mfpt.record_names("inner") if held_out else [INNER_DEV]
     recs = mfpt.records(names=[INNER_BASELINE, *names])
@@ -140,7 +140,8 @@ def main_inner(nominal, *, held_out: bool, zero_load_lbs: float) -> int:
             load, note = zero_load_lbs, f", taken as {zero_load_lbs:g} lbf"
         case = at_load(cal or nominal, load, r.shaft_speed_hz)
         t0 = time.process_time()
-        res = estimate_defect(Signal(r.sample_rate_hz, None, r.signal), case)
+        res = estimate_defect(Signal(r.sample_rate_hz, None, r.signal), case,
+                              settings=settings)
         cpu = time.process_time() - t0
         answers.append(res)
         print(inner_answer(r, res, case, cpu, note))
@@ -161,7 +162,10 @@ def main() -> int:
                     "check (never for development)")
     ap.add_argument("--zero-load-lbs", type=float, default=25.0, metavar="LBF",
                     help="the load given for a record at 0 lbf (default 25)")
+    ap.add_argument("--set", nargs="*", default=[], metavar="FIELD=VALUE",
+                    help="estimator settings to change, e.g. housing_from_record=false")
     args = ap.parse_args()
+    settings = estimator_settings(args.set)
     if args.held_out and not args.inner:
         ap.error("--held-out goes with --inner")
     if not args.zero_load_lbs > 0:
@@ -170,7 +174,7 @@ def main() -> int:
     try:
         if args.inner:
             return main_inner(nominal, held_out=args.held_out,
-                              zero_load_lbs=args.zero_load_lbs)
+                              zero_load_lbs=args.zero_load_lbs, settings=settings)
         outer = mfpt.record_names("outer")
         if args.vload:
             names = [n for n in outer if "vload" in n]
@@ -187,7 +191,8 @@ def main() -> int:
     for r in faults:
         case = at_load(cal or nominal, r.load_lbs, r.shaft_speed_hz)
         t0 = time.process_time()
-        res = estimate_defect(Signal(r.sample_rate_hz, None, r.signal), case)
+        res = estimate_defect(Signal(r.sample_rate_hz, None, r.signal), case,
+                              settings=settings)
         cpu = time.process_time() - t0
         answers.append(res)
         print(f"{r.name} ({r.load_lbs:g} lbf, {r.sample_rate_hz:g} Hz): [{res.size_class}] "

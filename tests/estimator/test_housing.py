@@ -125,14 +125,16 @@ def _housed_record(paper, extent_deg, housing, *, seed=3, snr_db=20.0):
 def test_a_record_behind_a_housing_without_a_baseline(paper):
     """The paper's machine behind a housing mode inside the mode band, no baseline: the
     search without a path reproduces the record poorly, so the housing is fitted with
-    the defect; the answer says so, finds the housing mode within 3 %, and its interval
-    holds the true extent. Without the fit (housing_from_record off) the score is far
-    worse."""
+    the defect; the answer says so (in words, in ``housing`` and in the JSON), finds the
+    housing mode within 3 %, and its interval holds the true extent. Without the fit
+    (housing_from_record off) the best score is more than twice as bad."""
     housing = TransferPath((1800.0,), (0.02,), (1.0,))
     rec = _housed_record(paper, 20.0, housing)
     case = paper.with_defect(None)
-    res = estimate_defect(rec, case)
+    res = estimate_defect(rec, case, keep_views=True)
     assert "a housing fitted with the defect" in res.message
+    assert res.housing is not None and res.to_dict()["housing"]["frequency_hz"]
+    assert res.views  # the record-versus-model view, through the fitted housing
     said = res.assembly.split("a housing fitted with the defect, ")[1]
     f_said = [float(t.split(" Hz")[0]) for t in said.split("mode(s) at ")[1].split(", ")
               if " Hz" in t]

@@ -45,9 +45,10 @@ import numpy as np
 from ..errors import NoEquilibriumError
 from ..io import Signal
 from ..model.params import Case
+from ..model.transfer import TransferPath
 from .compare import measure_record
 from .forward import ForwardModel
-from .housing import profile_housing
+from .housing import housing_for
 from .prepare import check_record, diagnose_record, race_to_size, run_stage1, sizing_speed
 from .search import (
     Candidate,
@@ -99,6 +100,9 @@ class EstimateResult:
     answer: str = ""  # the answer in words (text line and figure headline)
     assembly: str = ""  # which assembly was used, and whether it was calibrated
     calibrated: bool = False
+    #: the housing's transfer path fitted with the chosen candidate, where the case had
+    #: none and the record needed one (:mod:`spallkit.estimator.housing`), else None
+    housing: TransferPath | None = None
     mm_per_rad: float = float("nan")  # arc length of a radian on the sized raceway, mm
     #: spread of the extent around each candidate in the interval's mixture, rad (for
     #: combining records: :mod:`spallkit.estimator.combine`)
@@ -156,6 +160,7 @@ class EstimateResult:
             "branch_probabilities": {str(k): v for k, v in
                                      self.branch_probabilities.items()},
             "assembly": self.assembly, "calibrated": self.calibrated,
+            "housing": None if self.housing is None else self.housing.to_dict(),
             "order": self.order, "family": self.family,
             "depth_um": self.depth_um,
             "delta_t_s": self.delta_t_s, "delta_t_std_s": self.delta_t_std_s,
@@ -304,13 +309,20 @@ def _stage_two(model: ForwardModel, s1: Stage1Result, signal: Signal, depth_m: f
         dropped += out
         scored = best_of_groups(ctx.score_all(live))
     scored = polish(ctx, scored, free_depth=depth_m is None)
-    paths = None
     if (self_calibrate and st.housing_from_record and model.case.transfer_path is None
             and scored and min(c.score for c in scored) > st.housing_trigger_score):
         # no candidate reproduces the record: an unknown housing may colour it
-        profiled = profile_housing(ctx, scored)
-        if profiled is not None:
-            scored, paths = profiled
+        path = housing_for(ctx, scored)
+        if path is not None:
+            housed = ForwardModel(replace(model.case, transfer_path=path), race=model.race,
+                                  center_rad=model.center_rad, settings=st)
+            again = _stage_two(housed, s1, signal, depth_m, max_order, keep_views)
+            if again.success and again.extent_rad is not None:
+                said = (f"a housing fitted with the defect, {path.n_modes} mode(s) at "
+                        + ", ".join(f"{f:.0f} Hz (zeta {z:.3f})" for f, z in
+                                    zip(path.frequency_hz, path.damping_ratio, strict=True)))
+                return replace(again, housing=path, message=f"{again.message}; {said}",
+                               assembly=f"{again.assembly}; {said}")
     if not scored:
         return EstimateResult(success=False, fault=s1.fault_info, timing=tm, race=model.race,
                               message=(
@@ -320,7 +332,6 @@ def _stage_two(model: ForwardModel, s1: Stage1Result, signal: Signal, depth_m: f
     prob = posterior(np.array([c.score for c in scored]), settings=st)
     scored = [replace(c, probability=float(p)) for c, p in zip(scored, prob, strict=True)]
     best = scored[int(np.argmax(prob))]
-    housing = None if paths is None else paths[int(np.argmax(prob))]
     conf = float(prob.max())
     notes = []
 
@@ -382,11 +393,6 @@ def _stage_two(model: ForwardModel, s1: Stage1Result, signal: Signal, depth_m: f
         assembly += ("; self-calibrated on this record: the assembly's frequencies scaled "
                      f"by {best.predicted.scale:.3f}, fitted with the "
                      "defect")
-    if housing is not None:
-        assembly += (f"; a housing fitted with the defect, {housing.n_modes} mode(s) at "
-                     + ", ".join(f"{f:.0f} Hz (zeta {z:.3f})" for f, z in
-                                 zip(housing.frequency_hz, housing.damping_ratio,
-                                     strict=True)))
     msg = f"{model.race}-race defect: {verdict.words}; confidence {conf:.2f}; {assembly}"
     if notes:
         msg += "; " + "; ".join(notes)

@@ -1,26 +1,30 @@
-"""The housing's transfer path fitted with a candidate defect, on the defective record alone.
+"""The housing's transfer path fitted with the defect, on the defective record alone.
 
 Without a healthy baseline (:mod:`spallkit.calibration.transfer` fits the path on one),
-the record's spectra are all there is. They are the outer ring's spectra seen through the
-housing, ``S_meas(f) = |T(f)|^2 S_ring(f)`` (:class:`~spallkit.model.transfer.TransferPath`),
-and ``S_ring`` is what a candidate's synthesis predicts. So the path is fitted as a
-nuisance of the candidate, jointly with it (analysis by synthesis, like the assembly's
-frequency scale of the self-calibration): the synthesised mode-band and ring-down
-spectra of each channel, and the roughness background, are multiplied by ``|T|^2`` and
-scored against the record's (:func:`~spallkit.estimator.compare.compare`). One ``T``
-serves every feature and both channels: a housing colours them all alike, where a
-candidate's mode frequencies move the entry's spectra against the exit's and ``x``
-against ``y``, which a common filter cannot mimic.
+the record is all there is. Its spectra are the outer ring's seen through the housing,
+``S_meas(f) = |T(f)|^2 S_ring(f)`` (:class:`~spallkit.model.transfer.TransferPath`), and
+``S_ring`` is what a candidate's synthesis predicts. So, where a self-calibrated search
+without a path reproduces the record poorly, the path is fitted jointly with its best
+candidates and the assembly's frequency scale (analysis by synthesis, as the scale is
+fitted with each candidate), and the search is run again through the best path
+(:func:`housing_for`; the caller, :func:`~spallkit.estimator.estimate.estimate_defect`,
+says so in the answer).
 
-The fit is a forward selection of lightly damped modes (R. Pintelon and J. Schoukens,
-*System Identification: A Frequency Domain Approach*, 2nd ed., Wiley-IEEE, 2012, ch. 7, on
-the frequency-domain fit of a structure's poles; model order by the drop of the
-residual, as in :mod:`spallkit.calibration.transfer`): each new mode starts at the
-frequency of the band that lowers the score most, all modes are then refined together
-(bounded quasi-Newton, ``scipy.optimize.minimize``), and a mode is kept only if it lowers
-the score by ``housing_min_gain`` of what is left of it. Damping ratios are bounded by
+The fit (:func:`fit_housing`) works on the mode-band Welch spectra of both channels,
+where a linear filter acts as ``|T|^2`` (blurred by the analysis window:
+:func:`blurred_power`), with the roughness background seen through the same path. One
+``T`` serves both channels: a housing colours them alike, where a candidate's mode
+frequencies move ``x`` against ``y``. It is a forward selection of lightly damped modes
+(R. Pintelon and J. Schoukens, *System Identification: A Frequency Domain Approach*, 2nd
+ed., Wiley-IEEE, 2012, ch. 7, on the frequency-domain fit of a structure's poles; the
+model order by the drop of the residual, as in :mod:`spallkit.calibration.transfer`):
+each new mode starts at the best point of a grid of frequencies, gains and assembly
+scales, the best few starts are refined with all modes together (bounded quasi-Newton,
+``scipy.optimize.minimize``), and a mode is kept only where it lowers the score by
+``housing_min_gain`` of what is left of it. Damping ratios are bounded by
 ``housing_max_damping``: a structure's modes, not the heavily damped bearing modes that a
-free filter could otherwise re-shape.
+free filter could otherwise re-shape. Each candidate's fit is then checked on all its
+features (mode bands and ring-downs) through the exact filter.
 """
 
 from __future__ import annotations
@@ -116,13 +120,25 @@ def background_through(meas: Features, background: dict | None, path: TransferPa
             for ch, (band, events) in background.items()}
 
 
+def _at_bound(x: np.ndarray, settings: EstimatorSettings) -> bool:
+    """Whether a mode's damping ended at a bound of ``x = [log scale, (log f, log zeta,
+    log g) per mode]``: a mode that would be damped more than a structure's re-shapes
+    the bearing's own band, one damped less is a line; neither is a housing mode."""
+    z = np.asarray(x[1:]).reshape(-1, 3)[:, 1]
+    return bool(np.any(z >= math.log(settings.housing_max_damping) - _AT_BOUND)
+                or np.any(z <= math.log(settings.housing_min_damping) + _AT_BOUND))
+
+
+_AT_BOUND = 0.01  # in log damping: 1 %
+
+
 def _path(x: np.ndarray) -> TransferPath:
     m = np.exp(np.asarray(x).reshape(-1, 3))
     m = m[np.argsort(m[:, 0])]
     return TransferPath(tuple(map(float, m[:, 0])), tuple(map(float, m[:, 1])),
                         tuple(map(float, m[:, 2])),
-                        method="fitted with the defect to the record's mode-band and "
-                        "ring-down spectra (spallkit.estimator.housing)")
+                        method="fitted with the defect to the record's mode-band spectra "
+                        "(spallkit.estimator.housing)")
 
 
 def fit_housing(meas: Features, features: Features, backgrounds, scale: float,
@@ -204,7 +220,7 @@ def fit_housing(meas: Features, features: Features, backgrounds, scale: float,
         bounds = [(-math.log(r), math.log(r))] + mode_bounds * start.n_modes
         res = minimize(score, x0, args=(bg_now,), method="L-BFGS-B", bounds=bounds,
                        options={"maxiter": st.housing_max_iterations})
-        if res.fun < current:
+        if res.fun < current and not _at_bound(res.x, st):
             return HousingFit(_path(res.x[1:]), float(math.exp(res.x[0])), float(res.fun),
                               without)
         return HousingFit(None, scale, current, without)
@@ -238,32 +254,38 @@ def fit_housing(meas: Features, features: Features, backgrounds, scale: float,
             if best is None or res.fun < best[0].fun:
                 best = (res, bg)
         res, bg = best
-        if not current - res.fun > st.housing_min_gain * current:
+        if not current - res.fun > st.housing_min_gain * current or _at_bound(res.x, st):
             break
         x, current, bg_now = res.x, float(res.fun), bg
     return HousingFit(_path(x[1:]) if x.size > 1 else None, float(math.exp(x[0])),
                       current, without)
 
 
-def profile_housing(ctx: SearchContext, scored: list[Candidate]
-                    ) -> tuple[list[Candidate], list[TransferPath | None]] | None:
-    """Each scored candidate's score with the housing fitted to it (a profile likelihood:
-    the path is the candidate's nuisance, as its frequency scale is).
+def housed_synthesizer(model: ForwardModel, syn, path: TransferPath | None):
+    """A synthesizer like ``syn`` (same rate, band, channels, windows and reference),
+    of the machine of ``model`` seen through ``path``."""
+    housed = ForwardModel(replace(model.case, transfer_path=path), race=model.race,
+                          center_rad=model.center_rad, settings=model.settings)
+    return housed.synthesizer(sample_rate_hz=syn.fs, band=syn.band,
+                              channels=[0 if p else None for p in syn.present],
+                              window_s=syn.window_s, reference=syn.reference)
+
+
+def housing_for(ctx: SearchContext, scored: list[Candidate]) -> TransferPath | None:
+    """The housing that, fitted with one of the best candidates of a search without a
+    path, explains the record best; None where none explains it clearly better.
 
     The modes are selected with the best candidate (:func:`fit_housing`, on the mode-band
-    spectra), then refined with each of the others from there, so that every candidate
-    is judged with the housing that suits it best and none with another's. Each
-    candidate is then synthesised again through its own path (exact filtering,
-    :meth:`ForwardModel.sensor`) and scored on all its features at its fitted scale.
-    Returns the candidates (best first) with their scores, scales and score parts
-    updated (``housing_score``: the mode-band part of the fit), and the path fitted to
-    each (None where the candidate is better explained without one, and kept as it
-    was); None where no housing explains the record better than
-    ``housing_min_total_gain`` of the best score without one."""
+    spectra), then refined with each of the next ``housing_candidates - 1`` from there
+    (a housing peak may have pulled the first search to the wrong candidate). Each
+    candidate is then synthesised again through its path (exact filtering,
+    :meth:`ForwardModel.sensor`) and scored on all its features at its fitted scale; the
+    lowest score wins, and is kept only where it is ``housing_min_total_gain`` below the
+    best score without a path. The caller searches again through the path: the extents
+    and depths that fit the record behind it are not those that fitted it without."""
     st = ctx.settings
-    model, meas = ctx.model, ctx.meas
-    syn = ctx.syn
-    ranked = sorted(scored, key=lambda c: c.score)
+    model, meas, syn = ctx.model, ctx.meas, ctx.syn
+    ranked = sorted(scored, key=lambda c: c.score)[:st.housing_candidates]
     runs = syn.run([c.extent_rad for c in ranked], [c.depth_m for c in ranked])
 
     def backgrounds(a: float):
@@ -271,45 +293,26 @@ def profile_housing(ctx: SearchContext, scored: list[Candidate]
 
     bgs = backgrounds if st.roughness_background else None
     first = None
-    out, paths = [], []
+    best = (ranked[0].score * (1.0 - st.housing_min_total_gain), None)
     for c, r in zip(ranked, runs, strict=True):
-        if r is None:  # its synthesis failed again: the candidate stays as it was
-            out.append(c)
-            paths.append(None)
+        if r is None:  # its synthesis failed: nothing to fit with
             continue
         fit = fit_housing(meas, r[0], bgs, c.predicted.scale, syn.band, settings=st,
                           start=None if first is None else first.path)
         if first is None:
-            first = fit
             if fit.path is None:
                 return None
+            first = fit
         path = fit.path if fit.path is not None else first.path
-        housed = ForwardModel(replace(model.case, transfer_path=path), race=model.race,
-                              center_rad=model.center_rad, settings=st)
-        again = housed.synthesizer(sample_rate_hz=syn.fs, band=syn.band,
-                                   channels=[None if not p else 0 for p in syn.present],
-                                   window_s=syn.window_s, reference=syn.reference)
+        again = housed_synthesizer(model, syn, path)
         run = again.run([c.extent_rad], [c.depth_m])[0]
         if run is None:
-            out.append(c)
-            paths.append(None)
             continue
         miss = c.predicted.timing_deg  # the timing term of the score stays
         timing = 0.0 if miss is None else st.timing_weight_per_rad2 * math.radians(miss) ** 2
-        value, parts = compare(meas, run[0].warped(fit.scale, path),
-                               housed.background(meas, fit.scale)
-                               if st.roughness_background else None)
-        if value + timing >= c.score:  # no path is a path too: the candidate as it was
-            out.append(c)
-            paths.append(None)
-            continue
-        parts.update(housing_score=round(fit.score, 5), frequency_scale=fit.scale)
-        out.append(replace(c, score=value + timing,
-                           predicted=replace(c.predicted, **parts)))
-        paths.append(path)
-    # a housing is claimed only where it explains the record clearly better
-    before = min(c.score for c in scored)
-    after = min((c.score for c in out), default=math.inf)
-    if not after < (1.0 - st.housing_min_total_gain) * before:
-        return None
-    return out, paths
+        value = compare(meas, run[0].warped(fit.scale, path),
+                        again.model.background(meas, fit.scale)
+                        if st.roughness_background else None)[0] + timing
+        if value < best[0]:
+            best = (value, path)
+    return best[1]

@@ -45,9 +45,6 @@ class Prediction:
     events_y: float | None = None
     #: the assembly's frequency scale that self-calibration fitted with the candidate
     frequency_scale: float | None = None
-    #: the spectral score with a housing fitted to this candidate (no transfer path known:
-    #: :func:`~spallkit.estimator.housing.profile_housing`)
-    housing_score: float | None = None
     #: timing residual, deg of extent (Stage 1's gap against the synthetic one)
     timing_deg: float | None = None
     #: distance of the synchronous averages (the scan of merged events)

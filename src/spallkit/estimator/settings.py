@@ -266,7 +266,7 @@ class EstimatorSettings:
     housing_from_record: bool = True
     housing_trigger_score: float = 0.5
     #: signal: the path is fitted with each of this many best candidates of the first
-    #: search, and the best fit kept.
+    #: search, and the best fit searched through again.
     housing_candidates: int = 4
     #: physics: a housing's modes: 1 to 4, lightly damped (a structure: zeta 0.003 to
     #: 0.05; the bearing's own modes are damped more), gains 0.05 to 20 of the direct term.
