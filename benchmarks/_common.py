@@ -78,3 +78,20 @@ def called_race(res) -> str | None:
         return race
     kind = (res.fault or {}).get("type")
     return {"outer race": "outer", "inner race": "inner"}.get(kind, kind)
+
+
+def draw_housing(rng):
+    """A housing the case lacks: 1 to 4 modes, 0.5-10 kHz (log-uniform), damping ratio
+    0.01-0.04, gains 0.3-3 (log-uniform), direct term 1 (``bench_transfer`` and
+    ``bench_inner --housing``)."""
+    import math
+
+    import numpy as np
+
+    from spallkit.model.transfer import TransferPath
+
+    n = int(rng.integers(1, 5))
+    f = np.sort(np.exp(rng.uniform(math.log(500.0), math.log(10000.0), n)))
+    z = rng.uniform(0.01, 0.04, n)
+    g = np.exp(rng.uniform(math.log(0.3), math.log(3.0), n))
+    return TransferPath(tuple(map(float, f)), tuple(map(float, z)), tuple(map(float, g)))

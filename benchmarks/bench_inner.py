@@ -51,6 +51,7 @@ from benchmarks._common import (
     RECORD_RTOL,
     add_white_noise,
     called_race,
+    draw_housing,
     estimator_settings,
     pin_one_core,
 )
@@ -73,6 +74,8 @@ from spallkit.model.params import SimulationSettings  # noqa: E402
 TUNING_SEED = 2101
 #: the stream the figures are reported on; never used for tuning
 EVALUATION_SEED = 20261218
+#: ``--housing``: the housings' generator is ``[seed, record, HOUSING_STREAM]``
+HOUSING_STREAM = 20
 
 EXTENT_DEG = (10.0, 100.0)
 DEPTH_UM = (30.0, 100.0)
@@ -99,7 +102,7 @@ def draw_channels(rng) -> str:
 
 
 def inner_record(rng, base, rate: float = 32768.0, duration_s: float = 1.0,
-                 speed_error: float = 0.0, *, race: str = "inner"):
+                 speed_error: float = 0.0, *, race: str = "inner", housing=None):
     """One record of the inner-race stream, simulated with spallkit's model.
 
     Parameters
@@ -120,6 +123,9 @@ def inner_record(rng, base, rate: float = 32768.0, duration_s: float = 1.0,
     race : {"inner", "outer"}
         ``"outer"`` puts the same defect on the outer race, in the load zone (270 deg),
         with every other draw unchanged (``--outer-check``).
+    housing : TransferPath, optional
+        A housing between the rings and the sensor (``--housing``), applied to both
+        channels before the noise; the case does not know it.
 
     Returns
     -------
@@ -163,6 +169,8 @@ def inner_record(rng, base, rate: float = 32768.0, duration_s: float = 1.0,
                                                       initial_cage_angle_rad=cage_rad),
                         ).with_defect(defect)
     a = simulate(simulated).sensor_acceleration.copy()
+    if housing is not None:
+        a = housing.apply(a, rate, axis=0)
     add_white_noise(rng, a, snr_db)
     signal = Signal(rate, None if channels == "ay" else a[:, 0],
                     None if channels == "ax" else a[:, 1])
@@ -310,6 +318,9 @@ def main() -> None:
     ap.add_argument("--rate", type=float, default=32768.0, help="sample rate, Hz")
     ap.add_argument("--outer-check", action="store_true",
                     help="the same records with an outer-race defect: race accuracy only")
+    ap.add_argument("--housing", action="store_true",
+                    help="view every record through a housing the case lacks (1 to 4 modes, "
+                    "0.5-10 kHz, as in bench_transfer), drawn from a generator of its own")
     ap.add_argument("--set", nargs="*", default=[], metavar="FIELD=VALUE",
                     help="estimator settings to change (a tuning experiment)")
     ap.add_argument("--json", metavar="PATH", help="save the per-record rows and the summary")
@@ -333,8 +344,11 @@ def main() -> None:
     rows = []
     for i in (args.only or range(args.cases)):
         rng = np.random.default_rng([seed, i])  # one generator per record: reproducible
+        # the housing's own generator: the records' other draws stay those without it
+        housing = draw_housing(np.random.default_rng([seed, i, HOUSING_STREAM])) if (
+            args.housing) else None
         signal, case, truth = inner_record(rng, base, args.rate, args.duration,
-                                           args.speed_error, race=race)
+                                           args.speed_error, race=race, housing=housing)
         t0 = time.process_time()
         try:
             res = estimate_defect(signal, case, settings=settings)
@@ -359,6 +373,7 @@ def main() -> None:
     summary = summarise(rows, outer_check=args.outer_check)
     header = (f"inner-race benchmark ({'tuning' if args.tune else 'evaluation'} stream, "
               f"{len(rows)} records, {race}-race defects, speed error {args.speed_error:+g}"
+              f"{', behind a housing' if args.housing else ''}"
               f"{', settings changed: ' + ' '.join(args.set) if args.set else ''})")
     report(rows, summary, header=header, outer_check=args.outer_check)
     if args.json:

@@ -30,7 +30,7 @@ import math
 import time
 from dataclasses import replace
 
-from benchmarks._common import add_white_noise, estimator_settings, pin_one_core
+from benchmarks._common import add_white_noise, draw_housing, estimator_settings, pin_one_core
 
 pin_one_core()  # before numpy is imported
 
@@ -50,16 +50,6 @@ from spallkit.errors import SpallkitError  # noqa: E402
 from spallkit.model.defect import SquareDefect  # noqa: E402
 from spallkit.model.dynamics import simulate  # noqa: E402
 from spallkit.model.params import SimulationSettings  # noqa: E402
-from spallkit.model.transfer import TransferPath  # noqa: E402
-
-
-def draw_housing(rng) -> TransferPath:
-    """1 to 4 housing modes, 0.5-10 kHz, zeta 0.01-0.04, gains 0.3-3, direct term 1."""
-    n = int(rng.integers(1, 5))
-    f = np.sort(np.exp(rng.uniform(math.log(500.0), math.log(10000.0), n)))
-    z = rng.uniform(0.01, 0.04, n)
-    g = np.exp(rng.uniform(math.log(0.3), math.log(3.0), n))
-    return TransferPath(tuple(map(float, f)), tuple(map(float, z)), tuple(map(float, g)))
 
 
 def record(truth, housing, rng, *, seconds, snr_db, defect=None, seed=0):

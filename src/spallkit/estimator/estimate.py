@@ -273,8 +273,11 @@ def estimate_defect(
 
 
 def _stage_two(model: ForwardModel, s1: Stage1Result, signal: Signal, depth_m: float | None,
-               max_order: int | None, keep_views: bool = False) -> EstimateResult:
-    """Candidates, analysis by synthesis and the posterior (see the module docstring)."""
+               max_order: int | None, keep_views: bool = False, *,
+               fitted_housing: bool = False) -> EstimateResult:
+    """Candidates, analysis by synthesis and the posterior (see the module docstring).
+    ``fitted_housing``: the model's transfer path was fitted on this record (its own
+    error widens the interval)."""
     st = model.settings
     s = model.spacing_rad
     meas = measure_record(s1, settings=st)
@@ -316,7 +319,8 @@ def _stage_two(model: ForwardModel, s1: Stage1Result, signal: Signal, depth_m: f
         if path is not None:
             housed = ForwardModel(replace(model.case, transfer_path=path), race=model.race,
                                   center_rad=model.center_rad, settings=st)
-            again = _stage_two(housed, s1, signal, depth_m, max_order, keep_views)
+            again = _stage_two(housed, s1, signal, depth_m, max_order, keep_views,
+                               fitted_housing=True)
             if again.success and again.extent_rad is not None:
                 said = (f"a housing fitted with the defect, {path.n_modes} mode(s) at "
                         + ", ".join(f"{f:.0f} Hz (zeta {z:.3f})" for f, z in
@@ -374,7 +378,9 @@ def _stage_two(model: ForwardModel, s1: Stage1Result, signal: Signal, depth_m: f
                     depth_coupled=depth_m is None and (
                         model.floor_depth(best.extent_rad) > st.min_depth_m),
                     overlap=overlap, caveat=few_passes,
-                    model_std_rad=st.inner_model_std_rad if model.race == "inner" else 0.0,
+                    model_std_rad=math.hypot(
+                        st.inner_model_std_rad if model.race == "inner" else 0.0,
+                        st.housing_model_std_rad if fitted_housing else 0.0),
                     settings=st)
     views = ()
     if keep_views:  # the chosen candidate and the runner-up, synthesized again to be shown

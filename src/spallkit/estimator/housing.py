@@ -96,12 +96,8 @@ def seen_through(features: Features, path: TransferPath) -> Features:
     times ``|T(f)|^2``, blurred by its own analysis window (:func:`blurred_power`: the
     mode-band PSD's segments are as long as its bin spacing's inverse, the ring-down
     spectra's as ``window_s``); the timing stays."""
-    def band(b):
-        f, p = b
-        return f, p * blurred_power(path, f, 1.0 / float(f[1] - f[0]) if f.size > 1
-                                    else math.inf)
-
-    psd = [None if b is None else band(b) for b in features.band_psd]
+    psd = [None if b is None else (b[0], b[1] * blurred_power(path, b[0], _segment_s(b[0])))
+           for b in features.band_psd]
     fe = features.event_freq_hz
     ring = None if fe is None else blurred_power(path, fe, features.window_s)
     entry = [None if s is None else s * ring for s in features.entry_spec]
@@ -111,13 +107,24 @@ def seen_through(features: Features, path: TransferPath) -> Features:
 
 def background_through(meas: Features, background: dict | None, path: TransferPath
                        ) -> dict | None:
-    """The roughness background (on the measured grids) seen through ``path``."""
+    """The roughness background (on the measured grids) seen through ``path``, blurred
+    by each grid's analysis window as :func:`seen_through` blurs a candidate's spectra."""
     if background is None:
         return None
     fe = meas.event_freq_hz
-    return {ch: (band * path.power(meas.band_psd[ch][0]),
-                 events if fe is None else events * path.power(fe))
-            for ch, (band, events) in background.items()}
+    out = {}
+    for ch, (band, events) in background.items():
+        fb = meas.band_psd[ch][0]
+        out[ch] = (band * blurred_power(path, fb, _segment_s(fb)),
+                   events if fe is None else events * blurred_power(path, fe,
+                                                                    meas.window_s))
+    return out
+
+
+def _segment_s(frequency_hz: np.ndarray) -> float:
+    """The Welch segment length of a spectrum on this grid: the inverse of its spacing."""
+    return 1.0 / float(frequency_hz[1] - frequency_hz[0]) if frequency_hz.size > 1 else (
+        math.inf)
 
 
 def _at_bound(x: np.ndarray, settings: EstimatorSettings) -> bool:

@@ -308,6 +308,12 @@ class EstimatorSettings:
     #: inner-race tuning stream, benchmarks/bench_inner.py --tune, so that its intervals
     #: cover as stated: 1.0 deg).
     inner_model_std_rad: float = 1.0 * _DEG
+    #: tuned: the error of an answer found behind a housing fitted on the record itself
+    #: (:mod:`spallkit.estimator.housing`), added in quadrature: the path is a nuisance
+    #: fitted with the defect, and its own error moves the extent (set on the housing
+    #: benchmark's tuning stream, benchmarks/bench_transfer.py --tune, so that its
+    #: intervals cover as stated).
+    housing_model_std_rad: float = 1.5 * _DEG
     #: tuned: the same where the events merge and the timing is not used (1 deg).
     close_extent_std_rad: float = 1.0 * _DEG
     #: physics: relative uncertainty of the load-deflection factor in a case that was not
