@@ -10,11 +10,13 @@ gains log-uniform 0.3 to 3) plus a direct term of 1
 Each defect record is estimated two ways, scored outside the degenerate zone:
 
 * **calibrated**: ``calibrate`` on the healthy baseline, then ``estimate`` with it;
-* **self-calibrated**: ``estimate`` with the nominal case and no baseline (no transfer
-  path: spallkit identifies it from healthy baselines only).
+* **self-calibrated**: ``estimate`` with the nominal case and no baseline (the housing
+  fitted with the defect on the record itself, where the record asks for it:
+  :mod:`spallkit.estimator.housing`).
 
-With ``--no-transfer-path``, calibration and estimation ignore any transfer path (what
-spallkit did before the transfer path existed).
+With ``--no-transfer-path``, calibration and estimation ignore any transfer path, the one
+a baseline gives and the one fitted on a record (what spallkit did before either
+existed).
 
 Two streams, apart from the machines benchmark's: ``--tune`` (seed 2) for every decision,
 the default evaluation stream (seed 20261220) to report.
@@ -79,6 +81,8 @@ def main() -> None:
                     help="calibrate and estimate without a transfer path")
     args = ap.parse_args()
     base = estimator_settings(args.set)
+    if args.no_transfer_path:  # no path at all: none from a baseline, none from a record
+        base = replace(base, housing_from_record=False)
     stream = 2 if args.tune else 20261220
     nominal = paper_case()
     s = 360.0 / nominal.bearing.n_balls

@@ -312,8 +312,9 @@ def _stage_two(model: ForwardModel, s1: Stage1Result, signal: Signal, depth_m: f
         dropped += out
         scored = best_of_groups(ctx.score_all(live))
     scored = polish(ctx, scored, free_depth=depth_m is None)
-    if (self_calibrate and st.housing_from_record and model.case.transfer_path is None
-            and scored and min(c.score for c in scored) > st.housing_trigger_score):
+    if (self_calibrate and st.housing_from_record and model.race in st.housing_races
+            and model.case.transfer_path is None and scored
+            and min(c.score for c in scored) > st.housing_trigger_score):
         # no candidate reproduces the record: an unknown housing may colour it
         path = housing_for(ctx, scored)
         if path is not None:

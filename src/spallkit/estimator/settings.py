@@ -265,6 +265,11 @@ class EstimatorSettings:
     #: are.
     housing_from_record: bool = True
     housing_trigger_score: float = 0.5
+    #: tuned: the races it is used for. On the inner-race tuning stream behind a housing
+    #: (benchmarks/bench_inner.py --tune --housing, 40 records) it gave 3 more right
+    #: branches but one wrong "sized" answer and a lower coverage, so the inner race is
+    #: sized without it.
+    housing_races: tuple = ("outer",)
     #: signal: the path is fitted with each of this many best candidates of the first
     #: search, and the best fit searched through again.
     housing_candidates: int = 4
