@@ -145,3 +145,31 @@ def test_a_record_behind_a_housing_without_a_baseline(paper):
     off = estimate_defect(rec, case, settings=replace(DEFAULT_SETTINGS,
                                                       housing_from_record=False))
     assert best < 0.5 * min(c.score for c in off.candidates if c.feasible)
+
+
+def test_cli_fits_the_housing_unless_told_not_to(paper, tmp_path):
+    """``spallkit estimate`` on a record behind a housing, no baseline: the JSON's
+    ``housing`` holds the fitted path; with ``--no-housing-fit`` it is null and the
+    answer is the one without the fit."""
+    import json
+
+    from typer.testing import CliRunner
+
+    from spallkit.cli import app
+
+    rec = _housed_record(paper, 20.0, TransferPath((1800.0,), (0.02,), (1.0,)))
+    t = np.arange(rec.ax.size) / FS
+    path = tmp_path / "rec.csv"
+    np.savetxt(path, np.column_stack([t, rec.ax, rec.ay]), delimiter=",",
+               header="t,ax,ay", comments="")
+    from pathlib import Path
+
+    case = Path(__file__).resolve().parents[2] / "examples" / "unknown_defect.toml"
+    runner = CliRunner()
+    fitted = runner.invoke(app, ["estimate", str(path), "--case", str(case), "--json"])
+    assert fitted.exit_code == 0, fitted.output
+    assert json.loads(fitted.stdout)["housing"]["frequency_hz"]
+    plain = runner.invoke(app, ["estimate", str(path), "--case", str(case), "--json",
+                                "--no-housing-fit"])
+    assert plain.exit_code == 0, plain.output
+    assert json.loads(plain.stdout)["housing"] is None

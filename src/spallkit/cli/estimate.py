@@ -5,6 +5,7 @@ from __future__ import annotations
 
 import json
 import math
+from dataclasses import replace
 from pathlib import Path
 from typing import Annotated
 
@@ -61,6 +62,9 @@ def estimate(
     same_defect: Annotated[bool, typer.Option(
         "--same-defect", help="The records show one defect: combine their likelihoods "
         "into one answer (tempered for the model's common error).")] = False,
+    no_housing_fit: Annotated[bool, typer.Option(
+        "--no-housing-fit", help="Without a baseline or a calibrated transfer path, do not "
+        "fit a housing on the record itself.")] = False,
 ) -> None:
     """Size an outer- or inner-race defect from a record.
 
@@ -95,8 +99,12 @@ def estimate(
 
     center = None if center_deg is None else math.radians(center_deg)
     depth = None if depth_um is None else depth_um * 1e-6
+    from ..estimator.settings import DEFAULT_SETTINGS
+
+    settings = replace(DEFAULT_SETTINGS, housing_from_record=not no_housing_fit)
     results = [estimate_defect(sig, case, center_rad=center, depth_m=depth,
-                               keep_views=plot_file is not None and i == 0)
+                               keep_views=plot_file is not None and i == 0,
+                               settings=settings)
                for i, sig in enumerate(signals)]
     result = results[0]
     if plot_file is not None and result.extent_deg is not None:
