@@ -260,10 +260,12 @@ class EstimatorSettings:
     frequency_scale_range: float = 2.0
     frequency_scale_steps: int = 13
     #: physics: without a transfer path, fit the housing's with the defect
-    #: (:mod:`spallkit.estimator.housing`) where no candidate reproduces the record
-    #: (best score above ``housing_trigger_score``); off: the outer ring's spectra as they
-    #: are.
+    #: (:mod:`spallkit.estimator.housing`) where no candidate reproduces the record; off:
+    #: the outer ring's spectra as they are.
     housing_from_record: bool = True
+    #: signal: "reproduces poorly": a best score above 0.5, half the poor-fit note's 1.0
+    #: (the self-calibrated scores of the machines benchmark, without a housing, lie
+    #: mostly below it); chosen, not tuned.
     housing_trigger_score: float = 0.5
     #: tuned: the races it is used for. On the inner-race tuning stream behind a housing
     #: (benchmarks/bench_inner.py --tune --housing, 40 records) it gave 3 more right
@@ -290,10 +292,12 @@ class EstimatorSettings:
     housing_start_scales: int = 5
     housing_refined_starts: int = 3
     housing_max_iterations: int = 40
-    #: tuned: a mode is kept where it lowers the candidate's score by this share of what
-    #: is left of it.
+    #: signal: a mode is kept where it lowers the candidate's score by this share of what
+    #: is left of it (10 %: chosen, not tuned).
     housing_min_gain: float = 0.1
-    #: tuned: the housing is used where it lowers the best score by this share.
+    #: tuned: the housing is used where it lowers the best score by this share (30 %; on
+    #: the machines benchmark's tuning stream, without a housing, it then changes no
+    #: answer).
     housing_min_total_gain: float = 0.3
 
     # --- Intervals and size classes -----------------------------------------------------
