@@ -164,6 +164,19 @@ def test_combined_records_that_disagree_are_tempered():
     assert lo < 20.0 and hi > 23.0
 
 
+def test_combined_size_near_a_multiple_of_the_spacing_is_not_sized():
+    """Records that agree on 78.5 deg, 1.5 deg from two 40 deg spacings, where entry and
+    exit overlap: however sure the product is of its branch, the combination says it
+    cannot size it and why, as one record would; 20 deg records stay sized."""
+    near = combine_estimates([_one(78.5, 1.0), _one(78.5, 1.0), _one(78.5, 1.0)],
+                             spacing_rad=math.radians(40))
+    assert near.branch_probabilities[1] > 0.9
+    assert near.size_class == "branch uncertain"
+    assert "overlap near a multiple of the ball spacing" in near.answer
+    far = combine_estimates([_one(20.0, 1.0)] * 3, spacing_rad=math.radians(40))
+    assert far.size_class == "sized"
+
+
 def test_several_baselines_after_one_flag():
     argv = ["estimate", "r.csv", "--baseline", "a.csv", "b.csv", "--case", "m.toml"]
     assert spread_option_values(argv) == ["estimate", "r.csv", "--baseline", "a.csv",

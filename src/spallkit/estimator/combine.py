@@ -181,10 +181,14 @@ def combine_estimates(results: Sequence[EstimateResult], *, spacing_rad: float,
         return x * mm
 
     merged = any(results[i].size_class not in (SIZED, BRANCH_UNCERTAIN) for i in used)
+    # as for one record: a size near a multiple of the spacing, where entry and exit
+    # overlap, does not single out its branch, however many records agree on it
+    near = min(e_best % spacing_rad, spacing_rad - e_best % spacing_rad) < (
+        settings.degenerate_rad)
     how = (f"{len(used)} records combined"
            + (f", their certainty divided by {kappa:.2f} (they scatter more than each "
               "states)" if kappa > 1 else "") + why)
-    if branches.get(k_best, 0.0) >= settings.sized_probability and not merged:
+    if branches.get(k_best, 0.0) >= settings.sized_probability and not (merged or near):
         size_class = SIZED
         words = (f"{deg(e_best):.1f} deg ({mm_(e_best):.2f} mm), 90 % interval "
                  f"{deg(lo):.1f} to {deg(hi):.1f} deg ({mm_(lo):.2f} to {mm_(hi):.2f} mm); "
@@ -193,6 +197,7 @@ def combine_estimates(results: Sequence[EstimateResult], *, spacing_rad: float,
         size_class = BRANCH_UNCERTAIN
         alternatives = ", ".join(f"k = {b}: {q:.2f}" for b, q in branches.items() if q > 0.02)
         reason = ("entry and exit merge in some records" if merged
+                  else "entry and exit overlap near a multiple of the ball spacing" if near
                   else "the records together do not single out one branch")
         words = (f"cannot size it: {reason} (branches {alternatives}); 90 % interval "
                  f"{deg(lo):.1f} to {deg(hi):.1f} deg ({mm_(lo):.2f} to {mm_(hi):.2f} mm), "
