@@ -88,14 +88,6 @@ def record_spectra(records: Sequence[Signal], band_hz: tuple[float, float], *,
     return out
 
 
-def _path(x_modes: np.ndarray) -> TransferPath:
-    m = np.exp(x_modes.reshape(-1, 3))
-    order = np.argsort(m[:, 0])
-    m = m[order]
-    return TransferPath(tuple(map(float, m[:, 0])), tuple(map(float, m[:, 1])),
-                        tuple(map(float, m[:, 2])))
-
-
 def fit_transfer_path(records: Sequence[Signal], case: Case, plan: FitPlan,
                       defects: Sequence, band_hz: tuple[float, float],
                       names: Sequence[str], *, retry: bool = True,
@@ -160,7 +152,7 @@ def fit_transfer_path(records: Sequence[Signal], case: Case, plan: FitPlan,
         return cache[key]
 
     def models(x):
-        path = _path(x[n_s:]) if x.size > n_s else None
+        path = TransferPath.from_log_modes(x[n_s:]) if x.size > n_s else None
         out = []
         for (_, _, f, p, _), s in zip(spectra, assembly_psd(x[:n_s]), strict=True):
             if path is not None:
@@ -291,7 +283,7 @@ def fit_transfer_path(records: Sequence[Signal], case: Case, plan: FitPlan,
         return TransferFit(None, x[:n_s], std[:n_s], j_data[:, :n_s], chi2, n_data,
                            chi2_without, note or "no housing mode stands out of the model's "
                            "spectrum", shown)
-    path = _path(x[n_s:])
+    path = TransferPath.from_log_modes(x[n_s:])
     m_std = std[n_s:].reshape(-1, 3)[np.argsort(np.exp(x[n_s:].reshape(-1, 3)[:, 0]))]
     path = TransferPath(
         path.frequency_hz, path.damping_ratio, path.gain, 1.0,

@@ -318,9 +318,7 @@ def _stage_two(model: ForwardModel, s1: Stage1Result, signal: Signal, depth_m: f
         # no candidate reproduces the record: an unknown housing may colour it
         path = housing_for(ctx, scored)
         if path is not None:
-            housed = ForwardModel(replace(model.case, transfer_path=path), race=model.race,
-                                  center_rad=model.center_rad, settings=st)
-            again = _stage_two(housed, s1, signal, depth_m, max_order, keep_views,
+            again = _stage_two(model.through(path), s1, signal, depth_m, max_order, keep_views,
                                fitted_housing=True)
             if again.success and again.extent_rad is not None:
                 said = (f"a housing fitted with the defect, {path.n_modes} mode(s) at "

@@ -79,6 +79,12 @@ class ForwardModel:
         self._background_cache: dict = {}
         self._response: RoughnessResponse | None = None
 
+    def through(self, path) -> ForwardModel:
+        """The same machine, race, centre and settings, seen through the transfer path
+        ``path`` (a :class:`~spallkit.model.transfer.TransferPath`, or None)."""
+        return ForwardModel(replace(self.case, transfer_path=path), race=self.race,
+                            center_rad=self.center_rad, settings=self.settings)
+
     # --- frequencies and bands ----------------------------------------------------------
     def bearing_mode_range(self) -> tuple[float, float]:
         """Lowest and highest frequency (Hz) of the defect-free bearing modes ``x2, y2``

@@ -140,12 +140,8 @@ _AT_BOUND = 0.01  # in log damping: 1 %
 
 
 def _path(x: np.ndarray) -> TransferPath:
-    m = np.exp(np.asarray(x).reshape(-1, 3))
-    m = m[np.argsort(m[:, 0])]
-    return TransferPath(tuple(map(float, m[:, 0])), tuple(map(float, m[:, 1])),
-                        tuple(map(float, m[:, 2])),
-                        method="fitted with the defect to the record's mode-band spectra "
-                        "(spallkit.estimator.housing)")
+    return TransferPath.from_log_modes(x, method="fitted with the defect to the record's "
+                                       "mode-band spectra (spallkit.estimator.housing)")
 
 
 def fit_housing(meas: Features, features: Features, backgrounds, scale: float,
@@ -271,9 +267,7 @@ def fit_housing(meas: Features, features: Features, backgrounds, scale: float,
 def housed_synthesizer(model: ForwardModel, syn, path: TransferPath | None):
     """A synthesizer like ``syn`` (same rate, band, channels, windows and reference),
     of the machine of ``model`` seen through ``path``."""
-    housed = ForwardModel(replace(model.case, transfer_path=path), race=model.race,
-                          center_rad=model.center_rad, settings=model.settings)
-    return housed.synthesizer(sample_rate_hz=syn.fs, band=syn.band,
+    return model.through(path).synthesizer(sample_rate_hz=syn.fs, band=syn.band,
                               channels=[0 if p else None for p in syn.present],
                               window_s=syn.window_s, reference=syn.reference)
 

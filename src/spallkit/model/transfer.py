@@ -68,6 +68,15 @@ class TransferPath:
         if not (math.isfinite(self.direct_gain) and all(map(math.isfinite, self.gain))):
             raise CaseFileError("[transfer_path] gain and direct_gain must be finite")
 
+    @classmethod
+    def from_log_modes(cls, x, **fields) -> TransferPath:
+        """The path of modes given as ``[log f_hz, log zeta, log gain]`` rows (a fit's
+        parameter vector, ``(3 n,)``), sorted by frequency; ``fields`` are the others."""
+        m = np.exp(np.asarray(x, dtype=float).reshape(-1, 3))
+        m = m[np.argsort(m[:, 0])]
+        return cls(tuple(map(float, m[:, 0])), tuple(map(float, m[:, 1])),
+                   tuple(map(float, m[:, 2])), **fields)
+
     @property
     def n_modes(self) -> int:
         return len(self.frequency_hz)
