@@ -68,8 +68,7 @@ class ForwardModel:
         self.settings = settings
         self.center_rad = (case.operating.load_angle_rad if center_rad is None
                            else float(center_rad))
-        self.frequencies = characteristic_frequencies(case.bearing,
-                                                      case.operating.shaft_speed_hz)
+        self.frequencies = characteristic_frequencies(case.bearing, case.operating.shaft_speed_hz)
         #: the ball-pass frequency of the race (Section 2.2): the passes are timed at it
         self.fault_frequency_hz = (self.frequencies.bpfo_hz if race == "outer"
                                    else self.frequencies.bpfi_hz)
@@ -80,8 +79,7 @@ class ForwardModel:
         self._response: RoughnessResponse | None = None
 
     def through(self, path) -> ForwardModel:
-        """The same machine, race, centre and settings, seen through the transfer path
-        ``path`` (a :class:`~spallkit.model.transfer.TransferPath`, or None)."""
+        """This model seen through the transfer path ``path`` (None: the ring itself)."""
         return ForwardModel(replace(self.case, transfer_path=path), race=self.race,
                             center_rad=self.center_rad, settings=self.settings)
 
