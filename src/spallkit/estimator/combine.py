@@ -32,7 +32,7 @@ from scipy.special import logsumexp
 
 from .estimate import EstimateResult
 from .settings import DEFAULT_SETTINGS, EstimatorSettings
-from .verdict import BRANCH_UNCERTAIN, NOT_SIZED, SIZED
+from .verdict import BRANCH_UNCERTAIN, NOT_SIZED, SIZED, near_a_multiple
 
 #: Resolution of the common extent grid, rad (0.02 deg).
 GRID_STEP_RAD = math.radians(0.02)
@@ -183,8 +183,7 @@ def combine_estimates(results: Sequence[EstimateResult], *, spacing_rad: float,
     merged = any(results[i].size_class not in (SIZED, BRANCH_UNCERTAIN) for i in used)
     # as for one record: a size near a multiple of the spacing, where entry and exit
     # overlap, does not single out its branch, however many records agree on it
-    near = min(e_best % spacing_rad, spacing_rad - e_best % spacing_rad) < (
-        settings.degenerate_rad)
+    near = near_a_multiple(e_best, spacing_rad, settings=settings)
     how = (f"{len(used)} records combined"
            + (f", their certainty divided by {kappa:.2f} (they scatter more than each "
               "states)" if kappa > 1 else "") + why)

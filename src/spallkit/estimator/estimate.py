@@ -63,7 +63,7 @@ from .search import (
 )
 from .settings import DEFAULT_SETTINGS, EstimatorSettings
 from .stage1 import EventTiming, FaultEvidence, Stage1Result
-from .verdict import BELOW_RESOLUTION, NOT_SIZED, judge, posterior
+from .verdict import BELOW_RESOLUTION, NOT_SIZED, judge, near_a_multiple, posterior
 
 
 @dataclass(frozen=True)
@@ -339,8 +339,7 @@ def _stage_two(model: ForwardModel, s1: Stage1Result, signal: Signal, depth_m: f
     notes = []
 
     def degenerate(c: Candidate) -> bool:
-        m = c.extent_rad % s
-        return min(m, s - m) < st.degenerate_rad
+        return near_a_multiple(c.extent_rad, s, settings=st)
 
     overlap = (degenerate(best) or any(degenerate(c) and c.probability
                                        > st.degenerate_probability for c in scored)

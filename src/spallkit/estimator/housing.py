@@ -180,7 +180,7 @@ def fit_housing(meas: Features, features: Features, backgrounds, scale: float,
     on which a linear filter acts as ``|T|^2`` exactly (up to the window's blur); the
     ring-down spectra are windows of a few ms after each event, shorter than a lightly
     damped housing mode rings, so a product with ``|T|^2`` would misplace its modes
-    (:func:`profile_housing` scores them through the exact filter).
+    (:func:`housing_for` scores them through the exact filter).
 
     The scale and a housing mode can trade off (both move the spectra's peaks), so each
     new mode is started from a grid of frequencies, gains and scales over the whole
@@ -189,8 +189,9 @@ def fit_housing(meas: Features, features: Features, backgrounds, scale: float,
     """
     st = settings
     # the fit is on the mode-band PSDs alone (see the notes)
-    meas = replace(meas, entry_spec=[None, None], exit_spec=[None, None])
-    features = replace(features, entry_spec=[None, None], exit_spec=[None, None])
+    band_only = {"entry_spec": [None, None], "exit_spec": [None, None],
+                 "event_freq_hz": None}  # nor the ring-down grid's blur, at each step
+    meas, features = replace(meas, **band_only), replace(features, **band_only)
     # a mode just outside the band still shapes it with its skirt
     lo, hi = band_hz[0] / st.housing_band_margin, band_hz[1] * st.housing_band_margin
     r = st.frequency_scale_range
@@ -267,9 +268,9 @@ def fit_housing(meas: Features, features: Features, backgrounds, scale: float,
 def housed_synthesizer(model: ForwardModel, syn, path: TransferPath | None):
     """A synthesizer like ``syn`` (same rate, band, channels, windows and reference),
     of the machine of ``model`` seen through ``path``."""
-    return model.through(path).synthesizer(sample_rate_hz=syn.fs, band=syn.band,
-                              channels=[0 if p else None for p in syn.present],
-                              window_s=syn.window_s, reference=syn.reference)
+    return model.through(path).synthesizer(
+        sample_rate_hz=syn.fs, band=syn.band, channels=[0 if p else None for p in syn.present],
+        window_s=syn.window_s, reference=syn.reference)
 
 
 def housing_for(ctx: SearchContext, scored: list[Candidate]) -> TransferPath | None:

@@ -83,6 +83,14 @@ class Verdict:
     std_rad: float = float("nan")
 
 
+def near_a_multiple(extent_rad: float, spacing_rad: float, *,
+                    settings: EstimatorSettings = DEFAULT_SETTINGS) -> bool:
+    """Whether an extent lies within ``degenerate_rad`` of a multiple of the ball spacing,
+    where entry and exit overlap and the timing cannot tell the branches apart."""
+    m = extent_rad % spacing_rad
+    return min(m, spacing_rad - m) < settings.degenerate_rad
+
+
 def judge(extents_rad: np.ndarray, probabilities: np.ndarray, *, spacing_rad: float,
           timing_std_rad: float | None, calibration_std_rad: float, events_merged: bool,
           arc_m_per_rad: float, best_extent_rad: float, poor_fit: bool = False,
