@@ -65,6 +65,10 @@ def estimate(
     no_housing_fit: Annotated[bool, typer.Option(
         "--no-housing-fit", help="Without a baseline or a calibrated transfer path, do not "
         "fit a housing on the record itself.")] = False,
+    trust_calibration: Annotated[bool, typer.Option(
+        "--trust-calibration", help="Keep a calibrated assembly even where it does not "
+        "reproduce the record (by default its frequencies are then fitted again).")]
+    = False,
 ) -> None:
     """Size an outer- or inner-race defect from a record.
 
@@ -101,7 +105,8 @@ def estimate(
     depth = None if depth_um is None else depth_um * 1e-6
     from ..estimator.settings import DEFAULT_SETTINGS
 
-    settings = replace(DEFAULT_SETTINGS, housing_from_record=not no_housing_fit)
+    settings = replace(DEFAULT_SETTINGS, housing_from_record=not no_housing_fit,
+                       recalibrate_poor_fit=not trust_calibration)
     results = [estimate_defect(sig, case, center_rad=center, depth_m=depth,
                                keep_views=plot_file is not None and i == 0,
                                settings=settings)

@@ -274,10 +274,13 @@ def estimate_defect(
 
 def _stage_two(model: ForwardModel, s1: Stage1Result, signal: Signal, depth_m: float | None,
                max_order: int | None, keep_views: bool = False, *,
-               fitted_housing: bool = False) -> EstimateResult:
+               fitted_housing: bool = False,
+               rescaled_from: tuple[str, float] | None = None) -> EstimateResult:
     """Candidates, analysis by synthesis and the posterior (see the module docstring).
     ``fitted_housing``: the model's transfer path was fitted on this record (its own
-    error widens the interval)."""
+    error widens the interval). ``rescaled_from``: the calibrated assembly's description
+    and best score, where it did not reproduce the record and the model is its
+    assembly treated as not calibrated (:func:`_rescaled`)."""
     st = model.settings
     s = model.spacing_rad
     meas = measure_record(s1, settings=st)
@@ -312,6 +315,12 @@ def _stage_two(model: ForwardModel, s1: Stage1Result, signal: Signal, depth_m: f
         dropped += out
         scored = best_of_groups(ctx.score_all(live))
     scored = polish(ctx, scored, free_depth=depth_m is None)
+    if (st.recalibrate_poor_fit and not self_calibrate and cal is not None and scored
+            and min(c.score for c in scored) > st.housing_trigger_score):
+        rescaled = _rescaled(model, s1, signal, depth_m, max_order, keep_views,
+                             min(c.score for c in scored))
+        if rescaled is not None:
+            return rescaled
     if (self_calibrate and st.housing_from_record and model.race in st.housing_races
             and model.case.transfer_path is None and scored
             and min(c.score for c in scored) > st.housing_trigger_score):
@@ -319,7 +328,7 @@ def _stage_two(model: ForwardModel, s1: Stage1Result, signal: Signal, depth_m: f
         path = housing_for(ctx, scored)
         if path is not None:
             again = _stage_two(model.through(path), s1, signal, depth_m, max_order, keep_views,
-                               fitted_housing=True)
+                               fitted_housing=True, rescaled_from=rescaled_from)
             if again.success and again.extent_rad is not None:
                 said = (f"a housing fitted with the defect, {path.n_modes} mode(s) at "
                         + ", ".join(f"{f:.0f} Hz (zeta {z:.3f})" for f, z in
@@ -350,6 +359,10 @@ def _stage_two(model: ForwardModel, s1: Stage1Result, signal: Signal, depth_m: f
     if best.score > st.poor_fit:
         notes.append(f"no candidate reproduces the record well (score {best.score:.2f}): "
                      "the model may not describe this machine")
+    if rescaled_from is not None:  # a calibration the record contradicts is a caveat
+        notes.append(f"the calibrated assembly did not reproduce this record (best score "
+                     f"{rescaled_from[1]:.2f}): its frequencies were fitted again with the "
+                     "defect, and the interval is that of a case not calibrated")
     few_passes = tm.n_passes < st.trusted_passes
     if few_passes:
         notes.append(f"only {tm.n_passes} ball passes: record longer signals")
@@ -392,7 +405,7 @@ def _stage_two(model: ForwardModel, s1: Stage1Result, signal: Signal, depth_m: f
     fs0 = signal.sample_rate_hz
     n_shown = int((s1.skip_s + st.shown_passes * tm.pass_period_s) * fs0) + 2
     excerpt = (fs0, np.array(raw[:n_shown], dtype=float))
-    assembly = model.assembly_description()
+    assembly = model.assembly_description() if rescaled_from is None else rescaled_from[0]
     if self_calibrate:
         assembly += ("; self-calibrated on this record: the assembly's frequencies scaled "
                      f"by {best.predicted.scale:.3f}, fitted with the "
@@ -413,3 +426,24 @@ def _stage_two(model: ForwardModel, s1: Stage1Result, signal: Signal, depth_m: f
         calibrated=cal is not None and cal.calibrated,
         mm_per_rad=model.arc_length_m(1.0) * 1e3, extent_std_rad=verdict.std_rad,
         views=views, excerpt=excerpt)
+
+
+
+def _rescaled(model: ForwardModel, s1: Stage1Result, signal: Signal, depth_m: float | None,
+              max_order: int | None, keep_views: bool, best_score: float
+              ) -> EstimateResult | None:
+    """The record searched again with the calibrated assembly's frequencies scaled, as a
+    case that was not calibrated (``recalibrate_poor_fit``), where that lowers the best
+    score by ``housing_min_total_gain``; None otherwise. Its interval carries the
+    uncertainty of an uncalibrated case: the calibration did not describe this record."""
+    st = model.settings
+    free = ForwardModel(replace(model.case, calibration=replace(model.case.calibration,
+                                                                calibrated=False)),
+                        race=model.race, center_rad=model.center_rad, settings=st)
+    again = _stage_two(free, s1, signal, depth_m, max_order, keep_views,
+                       rescaled_from=(model.assembly_description(), best_score))
+    scores = [c.score for c in again.candidates if c.feasible]
+    if (not again.success or again.extent_rad is None or not scores
+            or min(scores) > best_score * (1.0 - st.housing_min_total_gain)):
+        return None
+    return again

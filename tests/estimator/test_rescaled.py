@@ -1,0 +1,93 @@
+"""A calibrated case the defect record contradicts is searched again with its
+frequencies free (estimator.estimate, ``recalibrate_poor_fit``)."""
+
+from dataclasses import replace
+
+import numpy as np
+
+from spallkit.estimator.estimate import estimate_defect
+from spallkit.estimator.settings import DEFAULT_SETTINGS
+from spallkit.model.params import Calibration
+from spallkit.model.transfer import TransferPath
+
+from .test_housing import _housed_record
+
+
+def _best(res):
+    return min(c.score for c in res.candidates if c.feasible)
+
+
+def test_a_calibration_the_record_contradicts_is_not_trusted(paper):
+    """The paper's machine, estimated with a case "calibrated" with both masses a factor
+    of two too light (every mode sqrt(2) too high, the state a baseline recorded before
+    a repair would leave): no candidate of the calibrated assembly reproduces the record,
+    so its frequencies are fitted again with the defect. The answer says so, is not
+    called calibrated, carries the caveat's confidence cap, and its interval holds the
+    true 20 deg; with the calibration trusted (recalibrate_poor_fit off) the best score
+    is more than twice as bad."""
+    rec = _housed_record(paper, 20.0, TransferPath((), (), ()))
+    asm = replace(paper.assembly, inner_mass_kg=paper.assembly.inner_mass_kg / 2,
+                  outer_mass_kg=paper.assembly.outer_mass_kg / 2)
+    wrong = replace(paper.with_defect(None), assembly=asm, calibration=Calibration(
+        log_std=(("load_deflection_factor", 0.05),), records=("baseline.csv",)))
+    res = estimate_defect(rec, wrong)
+    assert "the calibrated assembly did not reproduce this record" in res.message
+    assert "assembly calibrated on baseline.csv" in res.assembly
+    assert not res.calibrated and res.ambiguous
+    assert res.confidence <= DEFAULT_SETTINGS.caveat_confidence
+    lo, hi = np.degrees(res.extent_interval_rad)
+    assert lo <= 20.0 <= hi
+    trusted = estimate_defect(rec, wrong, settings=replace(DEFAULT_SETTINGS,
+                                                           recalibrate_poor_fit=False))
+    assert trusted.calibrated and "did not reproduce" not in trusted.message
+    assert _best(res) < 0.5 * _best(trusted)
+
+
+def test_a_calibration_the_record_confirms_is_kept(paper):
+    """The right assembly, calibrated: the record is reproduced, nothing is searched
+    again, and the answer is the one with the fallback off."""
+    rec = _housed_record(paper, 20.0, TransferPath((), (), ()))
+    right = replace(paper.with_defect(None), calibration=Calibration(
+        log_std=(("load_deflection_factor", 0.05),), records=("baseline.csv",)))
+    res = estimate_defect(rec, right)
+    off = estimate_defect(rec, right, settings=replace(DEFAULT_SETTINGS,
+                                                       recalibrate_poor_fit=False))
+    assert res.calibrated and "did not reproduce" not in res.message
+    assert res.extent_rad == off.extent_rad and res.extent_interval_rad == off.extent_interval_rad
+
+
+def test_cli_refits_a_contradicted_calibration_unless_trusted(paper, tmp_path):
+    """``spallkit estimate`` with a calibrated case file whose masses are a factor of two
+    too light: the JSON says the answer is not calibrated and the words say why; with
+    ``--trust-calibration`` the calibrated assembly is kept."""
+    import json
+    from pathlib import Path
+
+    from typer.testing import CliRunner
+
+    from spallkit.cli import app
+
+    rec = _housed_record(paper, 20.0, TransferPath((), (), ()))
+    t = np.arange(rec.ax.size) / rec.sample_rate_hz
+    path = tmp_path / "rec.csv"
+    np.savetxt(path, np.column_stack([t, rec.ax, rec.ay]), delimiter=",",
+               header="t,ax,ay", comments="")
+    text = (Path(__file__).resolve().parents[2] / "examples" / "unknown_defect.toml"
+            ).read_text(encoding="utf-8")
+    text = text.replace("inner_mass_kg = 0.3", "inner_mass_kg = 0.15").replace(
+        "outer_mass_kg = 0.3", "outer_mass_kg = 0.15")
+    text += ('\n[calibration]\ncalibrated = true\nrecords = ["baseline.csv"]\n'
+             'fitted = ["load_deflection_factor"]\n'
+             '[calibration.uncertainty]\nload_deflection_factor = 4e8\n')
+    case = tmp_path / "calibrated.toml"
+    case.write_text(text, encoding="utf-8")
+    runner = CliRunner()
+    free = runner.invoke(app, ["estimate", str(path), "--case", str(case), "--json"])
+    assert free.exit_code == 0, free.output
+    out = json.loads(free.stdout)
+    assert out["calibrated"] is False and "did not reproduce" in out["message"]
+    kept = runner.invoke(app, ["estimate", str(path), "--case", str(case), "--json",
+                               "--trust-calibration"])
+    assert kept.exit_code == 0, kept.output
+    out = json.loads(kept.stdout)
+    assert out["calibrated"] is True and "did not reproduce" not in out["message"]
