@@ -80,3 +80,26 @@ def test_detectable_level_matches_the_threshold():
         found.append(_test(normalise(order, p, resolution=STEP, window_orders=1.0),
                            "BPFO").p_value < 1e-2)
     assert found == [False, True]
+
+
+@pytest.mark.parametrize("n_lines", [2, 3, 8, 25, 120])
+def test_tail_walk_kernel_matches_its_numpy_twin(n_lines):
+    """The compiled walk of the trimmed sum's tail table gives the numbers of the plain
+    numpy loop (the same BLAS product each step: equal to rounding, 1e-13 asked), and the
+    table's head is the exact tail: P(S > 0) = 1 and, for two lines, S the smaller of two
+    unit exponentials, P(S > s) = exp(-2 s)."""
+    import scipy.linalg
+
+    from spallkit.diagnose import evidence as ev
+
+    g, rates = ev._generator(n_lines)
+    slow = float(rates.min())
+    step = np.ascontiguousarray(scipy.linalg.expm((g + slow * np.eye(g.shape[0])) * 0.02))
+    fast = ev._tail_walk(step, 2001, slow, 0.02)
+    plain = ev._tail_walk_numpy(step, 2001, slow, 0.02)
+    assert np.allclose(fast, plain, rtol=1e-13, atol=1e-13)
+    table = ev._log_tail_table(n_lines)
+    assert table[0] == pytest.approx(0.0, abs=1e-15)
+    if n_lines == 2:
+        s = np.arange(table.size) * 0.02
+        assert np.allclose(table, -2.0 * s, rtol=1e-12, atol=1e-12)
