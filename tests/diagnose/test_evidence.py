@@ -1,5 +1,7 @@
 """The comb detector's false-alarm rate and power on spectra with known statistics."""
 
+import math
+
 import numpy as np
 import pytest
 
@@ -86,20 +88,38 @@ def test_detectable_level_matches_the_threshold():
 def test_tail_walk_kernel_matches_its_numpy_twin(n_lines):
     """The compiled walk of the trimmed sum's tail table gives the numbers of the plain
     numpy loop (the same BLAS product each step: equal to rounding, 1e-13 asked), and the
-    table's head is the exact tail: P(S > 0) = 1 and, for two lines, S the smaller of two
-    unit exponentials, P(S > s) = exp(-2 s)."""
+    table is the tail itself: against ``exp(G s)`` computed afresh at a few ``s`` (the
+    phase-type tail, to 1e-9 in the log), P(S > 0) = 1, and for two lines, S the smaller
+    of two unit exponentials, P(S > s) = exp(-2 s)."""
     import scipy.linalg
 
     from spallkit.diagnose import evidence as ev
+    from spallkit.diagnose._tail_kernel import tail_walk
 
     g, rates = ev._generator(n_lines)
     slow = float(rates.min())
     step = np.ascontiguousarray(scipy.linalg.expm((g + slow * np.eye(g.shape[0])) * 0.02))
-    fast = ev._tail_walk(step, 2001, slow, 0.02)
+    fast = tail_walk(step, 2001, slow, 0.02)
     plain = ev._tail_walk_numpy(step, 2001, slow, 0.02)
     assert np.allclose(fast, plain, rtol=1e-13, atol=1e-13)
     table = ev._log_tail_table(n_lines)
     assert table[0] == pytest.approx(0.0, abs=1e-15)
+    for s in (1.0, 5.0, 20.0):
+        direct = math.log(scipy.linalg.expm(g * s).sum(axis=1)[0])
+        assert table[int(round(s / 0.02))] == pytest.approx(direct, abs=1e-9)
     if n_lines == 2:
         s = np.arange(table.size) * 0.02
         assert np.allclose(table, -2.0 * s, rtol=1e-12, atol=1e-12)
+
+
+def test_the_diagnosis_alone_imports_no_numba():
+    """A tail table built in a process without numba uses the numpy walk and does not
+    import numba (the diagnosis's start-up stays free of it)."""
+    import subprocess
+    import sys
+
+    code = ("import sys; from spallkit.diagnose import evidence as e; "
+            "e._log_tail_table(7); print('numba' in sys.modules)")
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True,
+                         check=True)
+    assert out.stdout.strip() == "False"

@@ -35,12 +35,26 @@ def test_a_calibration_the_record_contradicts_is_not_trusted(paper):
     assert "assembly calibrated on baseline.csv" in res.assembly
     assert not res.calibrated and res.ambiguous
     assert res.confidence <= DEFAULT_SETTINGS.caveat_confidence
+    assert res.size_class != "sized" and "does not describe this record" in res.answer
     lo, hi = np.degrees(res.extent_interval_rad)
     assert lo <= 20.0 <= hi
     trusted = estimate_defect(rec, wrong, settings=replace(DEFAULT_SETTINGS,
                                                            recalibrate_poor_fit=False))
     assert trusted.calibrated and "did not reproduce" not in trusted.message
     assert _best(res) < 0.5 * _best(trusted)
+
+
+def test_without_self_calibration_the_calibration_stands(paper):
+    """With self-calibration off nothing can be rescaled: the contradicted calibration
+    gives its own answer (searched once: no loop), as with the fallback off."""
+    rec = _housed_record(paper, 20.0, TransferPath((), (), ()))
+    asm = replace(paper.assembly, inner_mass_kg=paper.assembly.inner_mass_kg / 2,
+                  outer_mass_kg=paper.assembly.outer_mass_kg / 2)
+    wrong = replace(paper.with_defect(None), assembly=asm, calibration=Calibration(
+        log_std=(("load_deflection_factor", 0.05),), records=("baseline.csv",)))
+    fixed = estimate_defect(rec, wrong, settings=replace(DEFAULT_SETTINGS,
+                                                         self_calibrate=False))
+    assert fixed.calibrated and "did not reproduce" not in fixed.message
 
 
 def test_a_calibration_the_record_confirms_is_kept(paper):

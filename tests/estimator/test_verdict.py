@@ -98,5 +98,6 @@ def test_overlapping_events_are_never_a_plain_size():
     assert v.size_class == NEAR_MULTIPLE and v.bound_rad[0] < 80 * DEG < v.bound_rad[1]
     short = judge(np.array([60 * DEG]), np.array([1.0]), spacing_rad=S,
                   timing_std_rad=0.1 * DEG, calibration_std_rad=0.0, events_merged=False,
-                  arc_m_per_rad=ARC, best_extent_rad=60 * DEG, caveat=True)
+                  arc_m_per_rad=ARC, best_extent_rad=60 * DEG,
+                  caveat="the record is too short to trust the branch")
     assert short.size_class == BRANCH_UNCERTAIN and "too short" in short.words

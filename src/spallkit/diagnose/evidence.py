@@ -25,13 +25,13 @@ where the speed is measured, lines that fall on them are left out.
 from __future__ import annotations
 
 import math
+import sys
 from dataclasses import dataclass
 from functools import lru_cache
 
 import numpy as np
 import scipy.linalg
 import scipy.ndimage
-from numba import njit
 
 from ..signal.averaging import parabolic_vertex
 from .bands import PART, FaultOrders, family_lines, line_label
@@ -245,30 +245,19 @@ def _log_tail_table(n_lines: int) -> np.ndarray:
     slow = float(rates.min())
     step = scipy.linalg.expm((g + slow * np.eye(g.shape[0])) * _TAIL_STEP)
     n = int(round(_TAIL_TOP / _TAIL_STEP)) + 1
-    out = _tail_walk(np.ascontiguousarray(step), n, slow, _TAIL_STEP)
+    walk = _tail_walk_numpy
+    if "numba" in sys.modules:  # loaded already (estimate, fleet): the compiled twin;
+        # the diagnosis alone does not import numba for it (0.4 s of start-up)
+        from ._tail_kernel import tail_walk as walk
+    out = walk(np.ascontiguousarray(step), n, slow, _TAIL_STEP)
     out.setflags(write=False)
     return out
 
 
-@njit(cache=True)
-def _tail_walk(step, n_steps, slow, h):
-    """The walk of :func:`_log_tail_table`, compiled: a table is 10,001 small
-    matrix-vector products, which in Python took ~50 ms each, paid by every command's
-    first diagnosis (``np.dot`` is the same BLAS product as the twin's ``@``)."""
-    v = np.ones(step.shape[0])
-    out = np.empty(n_steps)
-    log_scale = 0.0
-    for k in range(n_steps):
-        out[k] = math.log(max(v[0], 1e-300)) + log_scale - slow * k * h
-        v = np.dot(step, v)
-        if v[0] < 1e-100:  # keep the vector in range; its scale goes to the log
-            log_scale += math.log(v[0])
-            v = v / v[0]
-    return out
-
-
 def _tail_walk_numpy(step, n_steps, slow, h):
-    """Plain-numpy twin of :func:`_tail_walk` (tested equal)."""
+    """The walk of :func:`_log_tail_table`: ``n_steps`` small matrix-vector products
+    (~50 ms a table in Python; its compiled twin,
+    :func:`spallkit.diagnose._tail_kernel.tail_walk`, gives the same numbers)."""
     v = np.ones(step.shape[0])
     out = np.empty(n_steps)
     log_scale = 0.0

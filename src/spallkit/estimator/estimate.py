@@ -315,20 +315,22 @@ def _stage_two(model: ForwardModel, s1: Stage1Result, signal: Signal, depth_m: f
         dropped += out
         scored = best_of_groups(ctx.score_all(live))
     scored = polish(ctx, scored, free_depth=depth_m is None)
-    if (st.recalibrate_poor_fit and not self_calibrate and cal is not None and scored
+    if (st.recalibrate_poor_fit and st.self_calibrate and not self_calibrate and scored
+            and rescaled_from is None and model.race in st.recalibrate_races
             and min(c.score for c in scored) > st.housing_trigger_score):
+        # a calibrated case (self-calibration on, yet not used) the record contradicts
         rescaled = _rescaled(model, s1, signal, depth_m, max_order, keep_views,
                              min(c.score for c in scored))
         if rescaled is not None:
             return rescaled
     if (self_calibrate and st.housing_from_record and model.race in st.housing_races
-            and model.case.transfer_path is None and scored
+            and model.case.transfer_path is None and scored and rescaled_from is None
             and min(c.score for c in scored) > st.housing_trigger_score):
         # no candidate reproduces the record: an unknown housing may colour it
         path = housing_for(ctx, scored)
         if path is not None:
             again = _stage_two(model.through(path), s1, signal, depth_m, max_order, keep_views,
-                               fitted_housing=True, rescaled_from=rescaled_from)
+                               fitted_housing=True)
             if again.success and again.extent_rad is not None:
                 said = (f"a housing fitted with the defect, {path.n_modes} mode(s) at "
                         + ", ".join(f"{f:.0f} Hz (zeta {z:.3f})" for f, z in
@@ -362,7 +364,8 @@ def _stage_two(model: ForwardModel, s1: Stage1Result, signal: Signal, depth_m: f
     if rescaled_from is not None:  # a calibration the record contradicts is a caveat
         notes.append(f"the calibrated assembly did not reproduce this record (best score "
                      f"{rescaled_from[1]:.2f}): its frequencies were fitted again with the "
-                     "defect, and the interval is that of a case not calibrated")
+                     "defect; the interval is that of a case not calibrated, and no size is "
+                     "given")
     few_passes = tm.n_passes < st.trusted_passes
     if few_passes:
         notes.append(f"only {tm.n_passes} ball passes: record longer signals")
@@ -388,7 +391,10 @@ def _stage_two(model: ForwardModel, s1: Stage1Result, signal: Signal, depth_m: f
                     poor_fit=best.score > st.poor_fit,
                     depth_coupled=depth_m is None and (
                         model.floor_depth(best.extent_rad) > st.min_depth_m),
-                    overlap=overlap, caveat=few_passes,
+                    overlap=overlap, caveat=(
+                        "the record is too short to trust the branch" if few_passes
+                        else "the calibrated assembly does not describe this record"
+                        if rescaled_from is not None else ""),
                     model_std_rad=math.hypot(
                         st.inner_model_std_rad if model.race == "inner" else 0.0,
                         st.housing_model_std_rad if fitted_housing else 0.0),
@@ -428,7 +434,6 @@ def _stage_two(model: ForwardModel, s1: Stage1Result, signal: Signal, depth_m: f
         views=views, excerpt=excerpt)
 
 
-
 def _rescaled(model: ForwardModel, s1: Stage1Result, signal: Signal, depth_m: float | None,
               max_order: int | None, keep_views: bool, best_score: float
               ) -> EstimateResult | None:
@@ -440,8 +445,11 @@ def _rescaled(model: ForwardModel, s1: Stage1Result, signal: Signal, depth_m: fl
     free = ForwardModel(replace(model.case, calibration=replace(model.case.calibration,
                                                                 calibrated=False)),
                         race=model.race, center_rad=model.center_rad, settings=st)
-    again = _stage_two(free, s1, signal, depth_m, max_order, keep_views,
-                       rescaled_from=(model.assembly_description(), best_score))
+    try:
+        again = _stage_two(free, s1, signal, depth_m, max_order, keep_views,
+                           rescaled_from=(model.assembly_description(), best_score))
+    except NoEquilibriumError:  # no better answer: the calibrated one stands
+        return None
     scores = [c.score for c in again.candidates if c.feasible]
     if (not again.success or again.extent_rad is None or not scores
             or min(scores) > best_score * (1.0 - st.housing_min_total_gain)):

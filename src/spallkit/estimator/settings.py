@@ -267,13 +267,6 @@ class EstimatorSettings:
     #: (the self-calibrated scores of the machines benchmark, without a housing, lie
     #: mostly below it); chosen, not tuned.
     housing_trigger_score: float = 0.5
-    #: physics: a calibrated case whose best candidate reproduces the record poorly (a
-    #: score above ``housing_trigger_score``) is searched again with its frequencies
-    #: scaled, as a case that was not calibrated: a healthy baseline fixes the assembly's
-    #: mode frequencies, not how they move with the load, so a calibration can be right
-    #: on the baseline and wrong on the defect. The rescaled answer is kept where it
-    #: lowers the best score by ``housing_min_total_gain``; off: the calibration is trusted.
-    recalibrate_poor_fit: bool = True
     #: tuned: the races it is used for. On the inner-race tuning stream behind a housing
     #: (benchmarks/bench_inner.py --tune --housing, 40 records) it gave 3 more right
     #: branches but one wrong "sized" answer and a lower coverage, so the inner race is
@@ -306,6 +299,19 @@ class EstimatorSettings:
     #: the machines benchmark's tuning stream, without a housing, it then changes no
     #: answer).
     housing_min_total_gain: float = 0.3
+
+    # --- A calibration the record contradicts --------------------------------------------
+    #: physics: a calibrated case whose best candidate reproduces the record poorly (a
+    #: score above ``housing_trigger_score``) is searched again with its frequencies
+    #: scaled, as a case that was not calibrated (no housing is fitted then): a healthy
+    #: baseline fixes the assembly's mode frequencies, not how they move with the load,
+    #: so a calibration can fit its baseline and be wrong on the defect. The rescaled
+    #: answer is kept where it lowers the best score by ``housing_min_total_gain``, and
+    #: is then never "sized"; off: the calibration is trusted. Needs ``self_calibrate``.
+    recalibrate_poor_fit: bool = True
+    #: tuned: the races it is used for: measured on the outer race (the housing
+    #: benchmark, benchmarks/bench_transfer.py --tune) only.
+    recalibrate_races: tuple = ("outer",)
 
     # --- Intervals and size classes -----------------------------------------------------
     #: signal: coverage of the reported extent interval.

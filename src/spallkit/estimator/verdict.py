@@ -94,7 +94,7 @@ def near_a_multiple(extent_rad: float, spacing_rad: float, *,
 def judge(extents_rad: np.ndarray, probabilities: np.ndarray, *, spacing_rad: float,
           timing_std_rad: float | None, calibration_std_rad: float, events_merged: bool,
           arc_m_per_rad: float, best_extent_rad: float, poor_fit: bool = False,
-          depth_coupled: bool = False, overlap: bool = False, caveat: bool = False,
+          depth_coupled: bool = False, overlap: bool = False, caveat: str = "",
           model_std_rad: float = 0.0,
           settings: EstimatorSettings = DEFAULT_SETTINGS) -> Verdict:
     """Interval, branch probabilities and size class of an estimate.
@@ -105,7 +105,8 @@ def judge(extents_rad: np.ndarray, probabilities: np.ndarray, *, spacing_rad: fl
     can reach the defect floor and the depth was searched, which widens the spread.
     ``overlap``: entry and exit overlap (a size near a multiple of the spacing), so the
     timing does not separate the branches there; ``caveat``: another reason not to trust
-    the posterior (too few passes). Neither gives a "sized" answer. ``model_std_rad``: a
+    the posterior, in words ("" for none: e.g. too few passes, or a calibration the
+    record contradicts). Neither gives a "sized" answer. ``model_std_rad``: a
     further spread of the model's own, in quadrature (the inner race's,
     ``inner_model_std_rad``).
     """
@@ -156,7 +157,7 @@ def judge(extents_rad: np.ndarray, probabilities: np.ndarray, *, spacing_rad: fl
         size_class, bound = BRANCH_UNCERTAIN, (lo, hi)
         why = ("entry and exit events cannot be separated in this record" if events_merged
                else "entry and exit overlap near a multiple of the ball spacing" if overlap
-               else "the record is too short to trust the branch" if caveat
+               else caveat if caveat
                else "the mode frequencies do not single out one branch")
         words = (f"cannot size it: {why}, so the size is known only to a multiple of the "
                  f"ball spacing ({deg(s):.0f} deg; branches {alternatives}); 90 % interval "
