@@ -31,7 +31,7 @@ def test_a_calibration_the_record_contradicts_is_not_trusted(paper):
     wrong = replace(paper.with_defect(None), assembly=asm, calibration=Calibration(
         log_std=(("load_deflection_factor", 0.05),), records=("baseline.csv",)))
     res = estimate_defect(rec, wrong)
-    assert "the calibrated assembly did not reproduce this record" in res.message
+    assert "the calibrated case did not reproduce this record" in res.message
     assert "assembly calibrated on baseline.csv" in res.assembly
     assert not res.calibrated and res.ambiguous
     assert res.confidence <= DEFAULT_SETTINGS.caveat_confidence
@@ -105,3 +105,19 @@ def test_cli_refits_a_contradicted_calibration_unless_trusted(paper, tmp_path):
     assert kept.exit_code == 0, kept.output
     out = json.loads(kept.stdout)
     assert out["calibrated"] is True and "did not reproduce" not in out["message"]
+
+
+def test_a_calibrated_case_without_the_housing_the_record_shows(paper):
+    """A right calibration without a transfer path, and a record behind a housing mode in
+    the mode band: the calibrated case does not reproduce the record, so the search runs
+    again with the frequencies free and the housing fitted on the record; the answer names
+    both, keeps the housing, and gives no size."""
+    rec = _housed_record(paper, 20.0, TransferPath((1800.0,), (0.02,), (1.0,)))
+    right = replace(paper.with_defect(None), calibration=Calibration(
+        log_std=(("load_deflection_factor", 0.05),), records=("baseline.csv",)))
+    res = estimate_defect(rec, right)
+    assert "the calibrated case did not reproduce this record" in res.message
+    assert "a housing fitted with the defect" in res.message and res.housing is not None
+    assert res.size_class != "sized" and not res.calibrated
+    lo, hi = np.degrees(res.extent_interval_rad)
+    assert lo <= 20.0 <= hi

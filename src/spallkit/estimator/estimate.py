@@ -324,13 +324,13 @@ def _stage_two(model: ForwardModel, s1: Stage1Result, signal: Signal, depth_m: f
         if rescaled is not None:
             return rescaled
     if (self_calibrate and st.housing_from_record and model.race in st.housing_races
-            and model.case.transfer_path is None and scored and rescaled_from is None
+            and model.case.transfer_path is None and scored
             and min(c.score for c in scored) > st.housing_trigger_score):
         # no candidate reproduces the record: an unknown housing may colour it
         path = housing_for(ctx, scored)
         if path is not None:
             again = _stage_two(model.through(path), s1, signal, depth_m, max_order, keep_views,
-                               fitted_housing=True)
+                               fitted_housing=True, rescaled_from=rescaled_from)
             if again.success and again.extent_rad is not None:
                 said = (f"a housing fitted with the defect, {path.n_modes} mode(s) at "
                         + ", ".join(f"{f:.0f} Hz (zeta {z:.3f})" for f, z in
@@ -362,10 +362,11 @@ def _stage_two(model: ForwardModel, s1: Stage1Result, signal: Signal, depth_m: f
         notes.append(f"no candidate reproduces the record well (score {best.score:.2f}): "
                      "the model may not describe this machine")
     if rescaled_from is not None:  # a calibration the record contradicts is a caveat
-        notes.append(f"the calibrated assembly did not reproduce this record (best score "
-                     f"{rescaled_from[1]:.2f}): its frequencies were fitted again with the "
-                     "defect; the interval is that of a case not calibrated, and no size is "
-                     "given")
+        notes.append(f"the calibrated case did not reproduce this record (best score "
+                     f"{rescaled_from[1]:.2f}): its assembly's frequencies were fitted again "
+                     "with the defect (and, where the case has no transfer path, a housing "
+                     "with them); the interval is that of a case not calibrated, and no "
+                     "size is given")
     few_passes = tm.n_passes < st.trusted_passes
     if few_passes:
         notes.append(f"only {tm.n_passes} ball passes: record longer signals")
@@ -393,7 +394,7 @@ def _stage_two(model: ForwardModel, s1: Stage1Result, signal: Signal, depth_m: f
                         model.floor_depth(best.extent_rad) > st.min_depth_m),
                     overlap=overlap, caveat=(
                         "the record is too short to trust the branch" if few_passes
-                        else "the calibrated assembly does not describe this record"
+                        else "the calibrated case does not describe this record"
                         if rescaled_from is not None else ""),
                     model_std_rad=math.hypot(
                         st.inner_model_std_rad if model.race == "inner" else 0.0,

@@ -303,9 +303,11 @@ class EstimatorSettings:
     # --- A calibration the record contradicts --------------------------------------------
     #: physics: a calibrated case whose best candidate reproduces the record poorly (a
     #: score above ``housing_trigger_score``) is searched again with its frequencies
-    #: scaled, as a case that was not calibrated (no housing is fitted then): a healthy
-    #: baseline fixes the assembly's mode frequencies, not how they move with the load,
-    #: so a calibration can fit its baseline and be wrong on the defect. The rescaled
+    #: scaled, as a case that was not calibrated (and, without a transfer path, with a
+    #: housing fitted on the record where that search asks for one): a healthy baseline
+    #: fixes the assembly's mode frequencies, not how they move with the load, nor a
+    #: housing it does not show, so a calibration can fit its baseline and be wrong on
+    #: the defect. The rescaled
     #: answer is kept where it lowers the best score by ``housing_min_total_gain``, and
     #: is then never "sized"; off: the calibration is trusted. Needs ``self_calibrate``.
     recalibrate_poor_fit: bool = True
