@@ -63,8 +63,9 @@ def estimate(
         "--same-defect", help="The records show one defect: combine their likelihoods "
         "into one answer (tempered for the model's common error).")] = False,
     no_housing_fit: Annotated[bool, typer.Option(
-        "--no-housing-fit", help="Without a baseline or a calibrated transfer path, do not "
-        "fit a housing on the record itself.")] = False,
+        "--no-housing-fit", help="Do not fit a housing on the record itself (tried where "
+        "the case has no transfer path and the search reproduces the record poorly).")]
+    = False,
     trust_calibration: Annotated[bool, typer.Option(
         "--trust-calibration", help="Keep a calibrated assembly even where it does not "
         "reproduce the record (by default its frequencies are then fitted again).")]

@@ -264,7 +264,7 @@ def _tail_walk_numpy(step, n_steps, slow, h):
     for k in range(n_steps):
         out[k] = math.log(max(v[0], 1e-300)) + log_scale - slow * k * h
         v = step @ v
-        if v[0] < 1e-100:
+        if v[0] < 1e-100:  # keep the vector in range; its scale goes to the log
             log_scale += math.log(v[0])
             v = v / v[0]
     return out

@@ -307,9 +307,9 @@ class EstimatorSettings:
     #: housing fitted on the record where that search asks for one): a healthy baseline
     #: fixes the assembly's mode frequencies, not how they move with the load, nor a
     #: housing it does not show, so a calibration can fit its baseline and be wrong on
-    #: the defect. The rescaled
-    #: answer is kept where it lowers the best score by ``housing_min_total_gain``, and
-    #: is then never "sized"; off: the calibration is trusted. Needs ``self_calibrate``.
+    #: the defect. The rescaled answer is kept where it lowers the best score by
+    #: ``housing_min_total_gain``, and is then never "sized"; off: the calibration is
+    #: trusted. Needs ``self_calibrate``.
     recalibrate_poor_fit: bool = True
     #: tuned: the races it is used for: measured on the outer race (the housing
     #: benchmark, benchmarks/bench_transfer.py --tune) only.
