@@ -17,6 +17,19 @@ def _best(res):
     return min(c.score for c in res.candidates if c.feasible)
 
 
+def _plain_record(paper):
+    """The paper's 20 deg defect seen on the ring itself (no housing)."""
+    return _housed_record(paper, 20.0, TransferPath((), (), ()))
+
+
+def _calibrated(paper, mass_factor=1.0):
+    """The paper's case marked calibrated, with both masses times ``mass_factor``."""
+    asm = replace(paper.assembly, inner_mass_kg=paper.assembly.inner_mass_kg * mass_factor,
+                  outer_mass_kg=paper.assembly.outer_mass_kg * mass_factor)
+    return replace(paper.with_defect(None), assembly=asm, calibration=Calibration(
+        log_std=(("load_deflection_factor", 0.05),), records=("baseline.csv",)))
+
+
 def test_a_calibration_the_record_contradicts_is_not_trusted(paper):
     """The paper's machine, estimated with a case "calibrated" with both masses a factor
     of two too light (every mode sqrt(2) too high, the state a baseline recorded before
@@ -25,11 +38,8 @@ def test_a_calibration_the_record_contradicts_is_not_trusted(paper):
     called calibrated, carries the caveat's confidence cap, and its interval holds the
     true 20 deg; with the calibration trusted (recalibrate_poor_fit off) the best score
     is more than twice as bad."""
-    rec = _housed_record(paper, 20.0, TransferPath((), (), ()))
-    asm = replace(paper.assembly, inner_mass_kg=paper.assembly.inner_mass_kg / 2,
-                  outer_mass_kg=paper.assembly.outer_mass_kg / 2)
-    wrong = replace(paper.with_defect(None), assembly=asm, calibration=Calibration(
-        log_std=(("load_deflection_factor", 0.05),), records=("baseline.csv",)))
+    rec = _plain_record(paper)
+    wrong = _calibrated(paper, 0.5)
     res = estimate_defect(rec, wrong)
     assert "the calibrated case did not reproduce this record" in res.message
     assert "assembly calibrated on baseline.csv" in res.assembly
@@ -47,11 +57,8 @@ def test_a_calibration_the_record_contradicts_is_not_trusted(paper):
 def test_without_self_calibration_the_calibration_stands(paper):
     """With self-calibration off nothing can be rescaled: the contradicted calibration
     gives its own answer (searched once: no loop), as with the fallback off."""
-    rec = _housed_record(paper, 20.0, TransferPath((), (), ()))
-    asm = replace(paper.assembly, inner_mass_kg=paper.assembly.inner_mass_kg / 2,
-                  outer_mass_kg=paper.assembly.outer_mass_kg / 2)
-    wrong = replace(paper.with_defect(None), assembly=asm, calibration=Calibration(
-        log_std=(("load_deflection_factor", 0.05),), records=("baseline.csv",)))
+    rec = _plain_record(paper)
+    wrong = _calibrated(paper, 0.5)
     fixed = estimate_defect(rec, wrong, settings=replace(DEFAULT_SETTINGS,
                                                          self_calibrate=False))
     assert fixed.calibrated and "did not reproduce" not in fixed.message
@@ -60,9 +67,8 @@ def test_without_self_calibration_the_calibration_stands(paper):
 def test_a_calibration_the_record_confirms_is_kept(paper):
     """The right assembly, calibrated: the record is reproduced, nothing is searched
     again, and the answer is the one with the fallback off."""
-    rec = _housed_record(paper, 20.0, TransferPath((), (), ()))
-    right = replace(paper.with_defect(None), calibration=Calibration(
-        log_std=(("load_deflection_factor", 0.05),), records=("baseline.csv",)))
+    rec = _plain_record(paper)
+    right = _calibrated(paper)
     res = estimate_defect(rec, right)
     off = estimate_defect(rec, right, settings=replace(DEFAULT_SETTINGS,
                                                        recalibrate_poor_fit=False))
@@ -81,7 +87,7 @@ def test_cli_refits_a_contradicted_calibration_unless_trusted(paper, tmp_path):
 
     from spallkit.cli import app
 
-    rec = _housed_record(paper, 20.0, TransferPath((), (), ()))
+    rec = _plain_record(paper)
     t = np.arange(rec.ax.size) / rec.sample_rate_hz
     path = tmp_path / "rec.csv"
     np.savetxt(path, np.column_stack([t, rec.ax, rec.ay]), delimiter=",",
@@ -113,8 +119,7 @@ def test_a_calibrated_case_without_the_housing_the_record_shows(paper):
     again with the frequencies free and the housing fitted on the record; the answer names
     both, keeps the housing, and gives no size."""
     rec = _housed_record(paper, 20.0, TransferPath((1800.0,), (0.02,), (1.0,)))
-    right = replace(paper.with_defect(None), calibration=Calibration(
-        log_std=(("load_deflection_factor", 0.05),), records=("baseline.csv",)))
+    right = _calibrated(paper)
     res = estimate_defect(rec, right)
     assert "the calibrated case did not reproduce this record" in res.message
     assert "a housing fitted with the defect" in res.message and res.housing is not None

@@ -315,17 +315,17 @@ def _stage_two(model: ForwardModel, s1: Stage1Result, signal: Signal, depth_m: f
         dropped += out
         scored = best_of_groups(ctx.score_all(live))
     scored = polish(ctx, scored, free_depth=depth_m is None)
-    if (st.recalibrate_poor_fit and st.self_calibrate and not self_calibrate and scored
-            and rescaled_from is None and model.race in st.recalibrate_races
-            and min(c.score for c in scored) > st.housing_trigger_score):
+    # no candidate reproduces the record well: the case may lack what colours it
+    poorly = bool(scored) and min(c.score for c in scored) > st.housing_trigger_score
+    if (poorly and st.recalibrate_poor_fit and st.self_calibrate and not self_calibrate
+            and rescaled_from is None and model.race in st.recalibrate_races):
         # a calibrated case (self-calibration on, yet not used) the record contradicts
         rescaled = _rescaled(model, s1, signal, depth_m, max_order, keep_views,
                              min(c.score for c in scored))
         if rescaled is not None:
             return rescaled
-    if (self_calibrate and st.housing_from_record and model.race in st.housing_races
-            and model.case.transfer_path is None and scored
-            and min(c.score for c in scored) > st.housing_trigger_score):
+    if (poorly and self_calibrate and st.housing_from_record
+            and model.race in st.housing_races and model.case.transfer_path is None):
         # no candidate reproduces the record: an unknown housing may colour it
         path = housing_for(ctx, scored)
         if path is not None:
