@@ -35,13 +35,14 @@ from dataclasses import dataclass
 
 import numpy as np
 from scipy.ndimage import uniform_filter1d
-from scipy.optimize import least_squares, nnls
+from scipy.optimize import least_squares
 
 from ..estimator.recording import Signal
 from ..model.params import Case
 from ..model.response import RoughnessResponse
 from ..model.transfer import TransferPath
 from ..signal import welch_spectrum
+from ._levels_kernel import through_path
 from .parameters import FitPlan, apply_factors
 from .settings import DEFAULT_SETTINGS, CalibrationSettings
 
@@ -151,17 +152,16 @@ def fit_transfer_path(records: Sequence[Signal], case: Case, plan: FitPlan,
                           for r, ch, f, _, _ in spectra]
         return cache[key]
 
+    omegas = [2 * np.pi * f for _, _, f, _, _ in spectra]
+    inverse = [1.0 / p for _, _, _, p, _ in spectra]  # the weights of the levels' fit
+
     def models(x):
-        path = TransferPath.from_log_modes(x[n_s:]) if x.size > n_s else None
-        out = []
-        for (_, _, f, p, _), s in zip(spectra, assembly_psd(x[:n_s]), strict=True):
-            if path is not None:
-                s = s * path.power(f)
-            w = 1.0 / p
-            design = np.column_stack([s * w, w])
-            coef, _ = nnls(design, np.ones_like(p))
-            out.append(np.maximum(design @ coef / w, 1e-300))
-        return out
+        """The model spectrum of every (record, channel): the assembly's through the path
+        of ``x``'s housing modes, with its levels fitted (:func:`through_path`)."""
+        modes = np.exp(x[n_s:].reshape(-1, 3))
+        modes = np.ascontiguousarray(modes[np.argsort(modes[:, 0])])
+        return [through_path(w, s, q, modes) for w, s, q
+                in zip(omegas, assembly_psd(x[:n_s]), inverse, strict=True)]
 
     def data_residual(x):
         return np.concatenate([(lp - np.log(m)) * w for lp, m, w
@@ -336,3 +336,29 @@ def _next_peak(spectra, logs, models, excluded, settings: CalibrationSettings):
     g0 = float(np.clip(2 * z0 * math.sqrt(max(math.expm1(excess[i]), 1e-6)),
                        *st.transfer_gain_bounds))
     return float(f_grid[i]), z0, g0
+
+
+def _through_path_numpy(omega: np.ndarray, s: np.ndarray, inv_p: np.ndarray,
+                        modes: np.ndarray) -> np.ndarray:
+    """The numpy twin of :func:`spallkit.calibration._levels_kernel.through_path` (the
+    same algorithm, for its tests): ``max(a |T|^2 s + b, 1e-300)`` with the levels
+    ``(a, b) >= 0`` fitted to the spectrum ``p = 1 / inv_p``."""
+    w2 = omega * omega
+    hr, hi = np.ones_like(omega), np.zeros_like(omega)
+    for f, z, g in modes:
+        wk = 2 * math.pi * f
+        re, im = wk * wk - w2, 2 * z * wk * omega
+        c = g * wk * wk / (re * re + im * im)
+        hr, hi = hr + c * re, hi - c * im
+    u = (hr * hr + hi * hi) * s
+    a, b = u * inv_p, inv_p
+    suu, suv, svv, su, sv = a @ a, a @ b, b @ b, a.sum(), b.sum()
+    det = suu * svv - suv * suv
+    lev = ((svv * su - suv * sv) / det, (suu * sv - suv * su) / det) \
+        if det > 1e-12 * suu * svv else (-1.0, -1.0)
+    if min(lev) < 0:
+        a1 = max(su / suu, 0.0) if suu > 0 else 0.0
+        b1 = max(sv / svv, 0.0) if svv > 0 else 0.0
+        lev = (a1, 0.0) if a1 * a1 * suu - 2 * a1 * su <= b1 * b1 * svv - 2 * b1 * sv \
+            else (0.0, b1)
+    return np.maximum(lev[0] * u + lev[1], 1e-300)
