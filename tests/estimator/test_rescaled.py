@@ -126,3 +126,27 @@ def test_a_calibrated_case_without_the_housing_the_record_shows(paper):
     assert res.size_class != "sized" and not res.calibrated
     lo, hi = np.degrees(res.extent_interval_rad)
     assert lo <= 20.0 <= hi
+
+
+def test_a_search_not_better_enough_is_weighed_beside_the_calibration(paper):
+    """The factor-two calibration again, but the search with its frequencies free must
+    now lower the score to nothing to replace the calibrated answer
+    (``housing_min_total_gain = 1``), so it is weighed beside it instead: one posterior
+    over both searches' candidates. The two disagree on the branch (60.6 deg calibrated,
+    score 7.0; ~20 deg free, score 0.4), so the answer says so, is never "sized", takes
+    the better-scored candidate, is not called calibrated, and its interval holds the
+    true 20 deg."""
+    rec = _plain_record(paper)
+    wrong = _calibrated(paper, 0.5)
+    st = replace(DEFAULT_SETTINGS, housing_min_total_gain=1.0)
+    res = estimate_defect(rec, wrong, settings=st)
+    assert "the calibrated case reproduces this record poorly" in res.message
+    assert "the answer weighs both" in res.message
+    assert res.size_class != "sized" and not res.calibrated
+    assert res.confidence <= DEFAULT_SETTINGS.caveat_confidence
+    lo, hi = np.degrees(res.extent_interval_rad)
+    assert lo <= 20.0 <= hi and abs(np.degrees(res.extent_rad) - 20.0) < 2.0
+    # both searches' candidates are listed, their probabilities one distribution
+    scored = [c for c in res.candidates if c.feasible and np.isfinite(c.score)]
+    assert abs(sum(c.probability for c in scored) - 1.0) < 1e-9
+    assert max(c.score for c in scored) > 5.0 > min(c.score for c in scored)

@@ -283,6 +283,7 @@ def _stage_two(model: ForwardModel, s1: Stage1Result, signal: Signal, depth_m: f
     assembly treated as not calibrated (:func:`_rescaled`)."""
     st = model.settings
     s = model.spacing_rad
+    other = None  # a search of the same record with the assembly's frequencies free
     meas = measure_record(s1, settings=st)
     tm = meas.timing
     weak = tm.separation < st.weak_separation
@@ -322,8 +323,11 @@ def _stage_two(model: ForwardModel, s1: Stage1Result, signal: Signal, depth_m: f
         # a calibrated case (self-calibration on, yet not used) the record contradicts
         rescaled = _rescaled(model, s1, signal, depth_m, max_order, keep_views,
                              min(c.score for c in scored))
-        if rescaled is not None:
+        if rescaled is not None and min(c.score for c in _scored(rescaled)) <= min(
+                c.score for c in scored) * (1.0 - st.housing_min_total_gain):
             return rescaled
+        if rescaled is not None:  # not better enough to replace it: weighed beside it
+            other = rescaled
     if (poorly and self_calibrate and st.housing_from_record
             and model.race in st.housing_races and model.case.transfer_path is None):
         # no candidate reproduces the record: an unknown housing may colour it
@@ -348,6 +352,21 @@ def _stage_two(model: ForwardModel, s1: Stage1Result, signal: Signal, depth_m: f
     best = scored[int(np.argmax(prob))]
     conf = float(prob.max())
     notes = []
+    alt = _scored(other) if other is not None else []
+    if alt and int(other.extent_rad // s) == int(best.extent_rad // s):
+        alt = []  # the same branch: the calibrated answer stands as it is
+    if alt:  # a calibration the record does not confirm, and another branch without it:
+        # one posterior over both models' candidates (the same likelihood of their scores)
+        both = posterior(np.array([c.score for c in scored + alt]), settings=st)
+        scored = [replace(c, probability=float(q)) for c, q in zip(scored, both, strict=False)]
+        alt = [replace(c, probability=float(q)) for c, q in
+               zip(alt, both[len(scored):], strict=True)]
+        notes.append(f"the calibrated case reproduces this record poorly (best score "
+                     f"{best.score:.2f}); with its assembly's frequencies free the record "
+                     f"points to {math.degrees(other.extent_rad):.1f} deg (score "
+                     f"{min(c.score for c in alt):.2f}), and the answer weighs both")
+        best = (scored + alt)[int(np.argmax(both))]
+        conf = float(both.max())
 
     def degenerate(c: Candidate) -> bool:
         return near_a_multiple(c.extent_rad, s, settings=st)
@@ -382,10 +401,10 @@ def _stage_two(model: ForwardModel, s1: Stage1Result, signal: Signal, depth_m: f
     dt = (best.extent_rad % s) / s * tm.pass_period_s
     dt_events = families[best.family] * tm.pass_period_s
     dt_std = tm.gap_std_error * tm.pass_period_s
-    others = sorted(scored, key=lambda c: -c.probability) + dropped
+    others = sorted(scored + alt, key=lambda c: -c.probability) + dropped
     extent_m = model.arc_length_m(best.extent_rad)
-    verdict = judge(np.array([c.extent_rad for c in scored]),
-                    np.array([c.probability for c in scored]), spacing_rad=s,
+    verdict = judge(np.array([c.extent_rad for c in scored + alt]),
+                    np.array([c.probability for c in scored + alt]), spacing_rad=s,
                     timing_std_rad=None if close else tm.gap_std_error * s,
                     calibration_std_rad=model.offset_std_rad(), events_merged=close,
                     arc_m_per_rad=model.arc_length_m(1.0), best_extent_rad=best.extent_rad,
@@ -395,10 +414,15 @@ def _stage_two(model: ForwardModel, s1: Stage1Result, signal: Signal, depth_m: f
                     overlap=overlap, caveat=(
                         "the record is too short to trust the branch" if few_passes
                         else "the calibrated case does not describe this record"
-                        if rescaled_from is not None else ""),
+                        if rescaled_from is not None
+                        else "the calibrated case and the record disagree on the branch"
+                        if alt else ""),
                     model_std_rad=math.hypot(
                         st.inner_model_std_rad if model.race == "inner" else 0.0,
                         st.housing_model_std_rad if fitted_housing else 0.0),
+                    other_std_rad=np.array([math.nan] * len(scored)
+                                           + [other.extent_std_rad] * len(alt))
+                    if alt else None,
                     settings=st)
     views = ()
     if keep_views:  # the chosen candidate and the runner-up, synthesized again to be shown
@@ -430,7 +454,7 @@ def _stage_two(model: ForwardModel, s1: Stage1Result, signal: Signal, depth_m: f
         analysis_start_s=s1.skip_s, extent_interval_rad=verdict.interval_rad,
         branch_probabilities=verdict.branch_probabilities, size_class=verdict.size_class,
         bound_rad=verdict.bound_rad, answer=verdict.words, assembly=assembly,
-        calibrated=cal is not None and cal.calibrated,
+        calibrated=cal is not None and cal.calibrated and not any(c is best for c in alt),
         mm_per_rad=model.arc_length_m(1.0) * 1e3, extent_std_rad=verdict.std_rad,
         views=views, excerpt=excerpt)
 
@@ -439,9 +463,10 @@ def _rescaled(model: ForwardModel, s1: Stage1Result, signal: Signal, depth_m: fl
               max_order: int | None, keep_views: bool, best_score: float
               ) -> EstimateResult | None:
     """The record searched again with the calibrated assembly's frequencies scaled, as a
-    case that was not calibrated (``recalibrate_poor_fit``), where that lowers the best
-    score by ``housing_min_total_gain``; None otherwise. Its interval carries the
-    uncertainty of an uncalibrated case: the calibration did not describe this record."""
+    case that was not calibrated (``recalibrate_poor_fit``); None where it finds no size.
+    Its interval carries the uncertainty of an uncalibrated case. The caller takes it
+    where it lowers the best score by ``housing_min_total_gain`` (the calibration did not
+    describe this record), and else weighs it beside the calibrated search."""
     st = model.settings
     free = ForwardModel(replace(model.case, calibration=replace(model.case.calibration,
                                                                 calibrated=False)),
@@ -451,8 +476,11 @@ def _rescaled(model: ForwardModel, s1: Stage1Result, signal: Signal, depth_m: fl
                            rescaled_from=(model.assembly_description(), best_score))
     except NoEquilibriumError:  # no better answer: the calibrated one stands
         return None
-    scores = [c.score for c in again.candidates if c.feasible]
-    if (not again.success or again.extent_rad is None or not scores
-            or min(scores) > best_score * (1.0 - st.housing_min_total_gain)):
+    if not again.success or again.extent_rad is None or not _scored(again):
         return None
     return again
+
+
+def _scored(result: EstimateResult) -> list[Candidate]:
+    """The candidates of an answer that were scored against the record."""
+    return [c for c in result.candidates if c.feasible and math.isfinite(c.score)]

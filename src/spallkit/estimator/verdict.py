@@ -95,7 +95,7 @@ def judge(extents_rad: np.ndarray, probabilities: np.ndarray, *, spacing_rad: fl
           timing_std_rad: float | None, calibration_std_rad: float, events_merged: bool,
           arc_m_per_rad: float, best_extent_rad: float, poor_fit: bool = False,
           depth_coupled: bool = False, overlap: bool = False, caveat: str = "",
-          model_std_rad: float = 0.0,
+          model_std_rad: float = 0.0, other_std_rad: np.ndarray | None = None,
           settings: EstimatorSettings = DEFAULT_SETTINGS) -> Verdict:
     """Interval, branch probabilities and size class of an estimate.
 
@@ -108,7 +108,10 @@ def judge(extents_rad: np.ndarray, probabilities: np.ndarray, *, spacing_rad: fl
     the posterior, in words ("" for none: e.g. too few passes, or a calibration the
     record contradicts). Neither gives a "sized" answer. ``model_std_rad``: a
     further spread of the model's own, in quadrature (the inner race's,
-    ``inner_model_std_rad``).
+    ``inner_model_std_rad``). ``other_std_rad``: per candidate, the spread of candidates
+    that another model scored (finite; NaN for this model's own), for a posterior over
+    the candidates of two models (a calibration the record does not confirm, and the
+    same assembly with its frequencies free).
     """
     st, s = settings, spacing_rad
     own = st.close_extent_std_rad if timing_std_rad is None else math.hypot(
@@ -119,7 +122,11 @@ def judge(extents_rad: np.ndarray, probabilities: np.ndarray, *, spacing_rad: fl
     std = math.hypot(math.hypot(own, calibration_std_rad), model_std_rad)
     e = np.asarray(extents_rad, float)
     p = np.asarray(probabilities, float)
-    lo, hi = mixture_interval(e, np.full(e.size, std), p, st.interval_level)
+    stds = np.full(e.size, std)
+    if other_std_rad is not None:
+        other = np.asarray(other_std_rad, float)
+        stds = np.where(np.isfinite(other), other, stds)
+    lo, hi = mixture_interval(e, stds, p, st.interval_level)
     lo = max(lo, 0.0)
     branches: dict[int, float] = {}
     for ei, pi in zip(e, p, strict=True):
