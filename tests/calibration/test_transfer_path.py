@@ -253,3 +253,26 @@ def test_records_of_two_races_are_not_combined():
                              spacing_rad=math.radians(40))
     assert both.extent_rad is None and both.size_class == "not sized"
     assert "different races" in both.answer and "record 2: inner" in both.answer
+
+
+def test_the_housing_trials_stop_at_the_settings_budget(monkeypatch):
+    """Each housing-only trial of a new mode is given
+    ``transfer_max_trial_nfev_per_parameter`` evaluations per parameter, and no more."""
+    import spallkit.calibration.transfer as transfer
+    from spallkit.calibration.settings import CalibrationSettings
+
+    seen = []
+    real = transfer.least_squares
+
+    def spy(fun, x0, **kw):
+        out = real(fun, x0, **kw)
+        if kw["args"][0] is not None:  # the assembly held: a housing-only trial
+            seen.append((kw["max_nfev"], x0.size, out.nfev))
+        return out
+
+    monkeypatch.setattr(transfer, "least_squares", spy)
+    case = paper_case().with_defect(None)
+    rec = _baseline(case, TransferPath((1200.0,), (0.02,), (1.5,)), seconds=1.0)
+    calibrate([rec], case, names=["b"],
+              settings=CalibrationSettings(transfer_max_trial_nfev_per_parameter=3))
+    assert seen and all(cap == 3 * n and nfev <= cap for cap, n, nfev in seen)

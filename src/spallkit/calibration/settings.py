@@ -185,6 +185,10 @@ class CalibrationSettings:
     transfer_max_assembly_nfev: int = 100
     #: ... and of each joint fit of the assembly and the housing.
     transfer_max_joint_nfev: int = 40
+    #: ... and of each housing-only trial of a new mode, per fitted parameter (scipy's
+    #: default is 100; a trial that crawls along the valley of two overlapping modes
+    #: gains little after this, and the joint fit that follows goes on from it).
+    transfer_max_trial_nfev_per_parameter: int = 40
     #: numerics: cage angles of the frozen spectra (the response module's 12 at half the
     #: cost: the fit evaluates the assembly a few hundred times).
     transfer_cage_steps: int = 6

@@ -223,7 +223,8 @@ def fit_transfer_path(records: Sequence[Signal], case: Case, plan: FitPlan,
             # the housing's modes with the assembly held (cheap), then decide
             trial = solve(np.concatenate([prev_modes, [math.log(f0), math.log(z0),
                                                        math.log(g0)]]),
-                          lower, upper, fixed=x[:n_s])
+                          lower, upper, fixed=x[:n_s],
+                          max_nfev=st.transfer_max_trial_nfev_per_parameter * lower.size)
             x_new = np.concatenate([x[:n_s], trial.x])
             chi2_new = float(np.sum(data_residual(x_new) ** 2))
             red = max(1.0, chi2_new / max(1, n_data - x_new.size))

@@ -426,7 +426,7 @@ def _stage_two(model: ForwardModel, s1: Stage1Result, signal: Signal, depth_m: f
                     settings=st)
     views = ()
     if keep_views:  # the chosen candidate and the runner-up, synthesized again to be shown
-        top = sorted(scored, key=lambda c: -c.probability)[:2]
+        top = sorted(scored + alt, key=lambda c: -c.probability)[:2]
         runs = syn.run([c.extent_rad for c in top], [c.depth_m for c in top])
         views = tuple((c, r[0].warped(c.predicted.scale,
                                       model.case.transfer_path))
