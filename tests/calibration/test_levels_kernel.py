@@ -55,3 +55,25 @@ def test_floor_only_case_puts_the_model_level_at_zero():
     # a constant: the floor b alone, the least-squares level of 1 / p against 1
     b = np.sum(1.0 / p) / np.sum(1.0 / p ** 2)
     np.testing.assert_allclose(out, b, rtol=1e-12)
+
+
+def _levels_fit(omega, s, p):
+    return through_path(omega, s, 1.0 / p, np.zeros((0, 3)))
+
+
+def test_boundary_cases_are_the_exact_nonnegative_optimum():
+    """Deterministic faces of the quadrant: a spectrum growing faster than the model (the
+    floor's level at 0, as scipy's NNLS also says), a model of zeros (the floor alone) and
+    a flat model (both columns collinear: one constant)."""
+    f = np.linspace(500.0, 8000.0, 400)
+    omega = 2 * np.pi * f
+    s = np.exp(np.linspace(0.0, 6.0, f.size))
+    p = s ** 1.2  # the unconstrained floor would be negative
+    w = 1.0 / p
+    coef, _ = nnls(np.column_stack([s * w, w]), np.ones_like(p))
+    assert coef[1] == 0.0 and coef[0] > 0
+    a = np.sum(s / p) / np.sum((s / p) ** 2)
+    np.testing.assert_allclose(_levels_fit(omega, s, p), a * s, rtol=1e-12)
+    b = np.sum(1.0 / p) / np.sum(1.0 / p ** 2)  # the floor's least-squares level
+    np.testing.assert_allclose(_levels_fit(omega, np.zeros_like(s), p), b, rtol=1e-12)
+    np.testing.assert_allclose(_levels_fit(omega, np.full_like(s, 3.0), p), b, rtol=1e-9)

@@ -141,7 +141,7 @@ def test_a_search_not_better_enough_is_weighed_beside_the_calibration(paper):
     st = replace(DEFAULT_SETTINGS, housing_min_total_gain=1.0)
     res = estimate_defect(rec, wrong, settings=st)
     assert "the calibrated case reproduces this record poorly" in res.message
-    assert "the answer weighs both" in res.message
+    assert "the answer weighs both" in res.message and "the frequencies scaled by" in res.message
     assert res.size_class != "sized" and not res.calibrated
     assert res.confidence <= DEFAULT_SETTINGS.caveat_confidence
     lo, hi = np.degrees(res.extent_interval_rad)
@@ -150,3 +150,7 @@ def test_a_search_not_better_enough_is_weighed_beside_the_calibration(paper):
     scored = [c for c in res.candidates if c.feasible and np.isfinite(c.score)]
     assert abs(sum(c.probability for c in scored) - 1.0) < 1e-9
     assert max(c.score for c in scored) > 5.0 > min(c.score for c in scored)
+    # the one spread a combination of records reads is the wider of the two searches'
+    free = estimate_defect(rec, replace(wrong, calibration=replace(wrong.calibration,
+                                                                   calibrated=False)))
+    assert res.extent_std_rad >= free.extent_std_rad - 1e-12

@@ -352,19 +352,24 @@ def _stage_two(model: ForwardModel, s1: Stage1Result, signal: Signal, depth_m: f
     best = scored[int(np.argmax(prob))]
     conf = float(prob.max())
     notes = []
-    alt = _scored(other) if other is not None else []
+    # where the other search fitted a housing on the record, its candidates were seen
+    # through a path this model lacks: they are not weighed here (it replaces the
+    # calibrated answer where it is better enough, above)
+    alt = _scored(other) if other is not None and other.housing is None else []
     if alt and int(other.extent_rad // s) == int(best.extent_rad // s):
         alt = []  # the same branch: the calibrated answer stands as it is
     if alt:  # a calibration the record does not confirm, and another branch without it:
         # one posterior over both models' candidates (the same likelihood of their scores)
         both = posterior(np.array([c.score for c in scored + alt]), settings=st)
-        scored = [replace(c, probability=float(q)) for c, q in zip(scored, both, strict=False)]
+        scored = [replace(c, probability=float(q))
+                  for c, q in zip(scored, both[:len(scored)], strict=True)]
         alt = [replace(c, probability=float(q)) for c, q in
                zip(alt, both[len(scored):], strict=True)]
         notes.append(f"the calibrated case reproduces this record poorly (best score "
                      f"{best.score:.2f}); with its assembly's frequencies free the record "
                      f"points to {math.degrees(other.extent_rad):.1f} deg (score "
-                     f"{min(c.score for c in alt):.2f}), and the answer weighs both")
+                     f"{min(c.score for c in alt):.2f}, the frequencies scaled by "
+                     f"{_scored(other)[0].predicted.scale:.3f}), and the answer weighs both")
         best = (scored + alt)[int(np.argmax(both))]
         conf = float(both.max())
 
@@ -372,7 +377,7 @@ def _stage_two(model: ForwardModel, s1: Stage1Result, signal: Signal, depth_m: f
         return near_a_multiple(c.extent_rad, s, settings=st)
 
     overlap = (degenerate(best) or any(degenerate(c) and c.probability
-                                       > st.degenerate_probability for c in scored)
+                                       > st.degenerate_probability for c in scored + alt)
                or tm.separation < st.overlap_separation)
     if overlap:
         notes.append("entry and exit events overlap (size near a multiple of the ball "
@@ -455,7 +460,9 @@ def _stage_two(model: ForwardModel, s1: Stage1Result, signal: Signal, depth_m: f
         branch_probabilities=verdict.branch_probabilities, size_class=verdict.size_class,
         bound_rad=verdict.bound_rad, answer=verdict.words, assembly=assembly,
         calibrated=cal is not None and cal.calibrated and not any(c is best for c in alt),
-        mm_per_rad=model.arc_length_m(1.0) * 1e3, extent_std_rad=verdict.std_rad,
+        mm_per_rad=model.arc_length_m(1.0) * 1e3,
+        # one spread for all candidates (what a combination of records reads): the wider
+        extent_std_rad=max(verdict.std_rad, other.extent_std_rad) if alt else verdict.std_rad,
         views=views, excerpt=excerpt)
 
 
