@@ -276,3 +276,20 @@ def test_the_housing_trials_stop_at_the_settings_budget(monkeypatch):
     calibrate([rec], case, names=["b"],
               settings=CalibrationSettings(transfer_max_trial_nfev_per_parameter=3))
     assert seen and all(cap == 3 * n and nfev <= cap for cap, n, nfev in seen)
+
+
+def test_a_doubt_about_the_model_is_not_combined_away():
+    """Three records that agree, one of which says its calibrated case does not describe
+    it: the doubt is the machine's, common to the records, so the combination names it
+    and is not "sized" (without it, the same three are)."""
+    from dataclasses import replace as _replace
+
+    agree = [_one(20.0), _one(20.2), _one(19.9)]
+    assert combine_estimates(agree, spacing_rad=math.radians(40)).size_class == "sized"
+    doubted = _replace(agree[1], size_class="branch uncertain",
+                       model_caveat="the calibrated case does not describe this record")
+    both = combine_estimates([agree[0], doubted, agree[2]], spacing_rad=math.radians(40))
+    assert both.size_class == "branch uncertain"
+    assert "for some records the calibrated case does not describe this record" in both.answer
+    lo, hi = both.extent_interval_rad
+    assert math.radians(18.5) < lo < math.radians(20.0) < hi < math.radians(21.5)

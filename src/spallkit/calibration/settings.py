@@ -186,8 +186,10 @@ class CalibrationSettings:
     #: ... and of each joint fit of the assembly and the housing.
     transfer_max_joint_nfev: int = 40
     #: ... and of each housing-only trial of a new mode, per fitted parameter (scipy's
-    #: default is 100; a trial that crawls along the valley of two overlapping modes
-    #: gains little after this, and the joint fit that follows goes on from it).
+    #: default is 100). The trial need only place the new mode well enough for the tests
+    #: that keep or drop it; the joint fit that follows goes on from it. Trials that ran
+    #: to scipy's limit (1200-1500 evaluations crawling along the valley of two
+    #: overlapping modes) made the slowest calibration take 30 s instead of 12.
     transfer_max_trial_nfev_per_parameter: int = 40
     #: numerics: cage angles of the frozen spectra (the response module's 12 at half the
     #: cost: the fit evaluates the assembly a few hundred times).

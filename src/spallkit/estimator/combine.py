@@ -18,7 +18,9 @@ is taken out of each record's spread and added once to the product, so that no n
 records makes the interval narrower than the model allows.
 
 Records that answer "not sized" (no candidate reproduces them) carry no size and are left
-out, as are records without a detected fault; the answer says so.
+out, as are records without a detected fault; the answer says so. A record whose model is
+in doubt (``model_caveat``: a calibration the record contradicts) is combined, but the
+doubt is common to the machine's records, so the combination is never "sized" then.
 """
 
 from __future__ import annotations
@@ -181,13 +183,18 @@ def combine_estimates(results: Sequence[EstimateResult], *, spacing_rad: float,
         return x * mm
 
     merged = any(results[i].size_class not in (SIZED, BRANCH_UNCERTAIN) for i in used)
+    # a doubt about the model itself (a calibration a record contradicts) is common to the
+    # records: however many agree, it stays, so the combination is not sized either
+    doubt = next((results[i].model_caveat for i in used
+                  if getattr(results[i], "model_caveat", "")), "")
     # as for one record: a size near a multiple of the spacing, where entry and exit
     # overlap, does not single out its branch, however many records agree on it
     near = near_a_multiple(e_best, spacing_rad, settings=settings)
     how = (f"{len(used)} records combined"
            + (f", their certainty divided by {kappa:.2f} (they scatter more than each "
               "states)" if kappa > 1 else "") + why)
-    if branches.get(k_best, 0.0) >= settings.sized_probability and not (merged or near):
+    if branches.get(k_best, 0.0) >= settings.sized_probability and not (merged or near
+                                                                          or doubt):
         size_class = SIZED
         words = (f"{deg(e_best):.1f} deg ({mm_(e_best):.2f} mm), 90 % interval "
                  f"{deg(lo):.1f} to {deg(hi):.1f} deg ({mm_(lo):.2f} to {mm_(hi):.2f} mm); "
@@ -197,6 +204,7 @@ def combine_estimates(results: Sequence[EstimateResult], *, spacing_rad: float,
         alternatives = ", ".join(f"k = {b}: {q:.2f}" for b, q in branches.items() if q > 0.02)
         reason = ("entry and exit merge in some records" if merged
                   else "entry and exit overlap near a multiple of the ball spacing" if near
+                  else f"for some records {doubt}" if doubt
                   else "the records together do not single out one branch")
         words = (f"cannot size it: {reason} (branches {alternatives}); 90 % interval "
                  f"{deg(lo):.1f} to {deg(hi):.1f} deg ({mm_(lo):.2f} to {mm_(hi):.2f} mm), "

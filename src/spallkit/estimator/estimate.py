@@ -86,6 +86,10 @@ class EstimateResult:
     delta_t_events_s: float | None = None  # raw interval between the detected events
     confidence: float | None = None
     ambiguous: bool = False
+    #: why the model itself is in doubt for this record, in words ("" for none): a
+    #: calibration the record contradicts, or two searches that disagree on the branch.
+    #: It is common to the machine's records, so no combination of them removes it.
+    model_caveat: str = ""
     candidates: tuple[Candidate, ...] = ()
     timing: EventTiming | None = None
     #: measured mode-band PSD per channel ``(frequency_hz, psd)`` or None, for plots
@@ -166,6 +170,7 @@ class EstimateResult:
             "delta_t_s": self.delta_t_s, "delta_t_std_s": self.delta_t_std_s,
             "delta_t_events_s": self.delta_t_events_s,
             "confidence": self.confidence, "ambiguous": self.ambiguous,
+            "model_caveat": self.model_caveat,
             "fault": dict(self.fault),
             "candidates": [c.to_dict() for c in self.candidates],
         }
@@ -408,6 +413,8 @@ def _stage_two(model: ForwardModel, s1: Stage1Result, signal: Signal, depth_m: f
     dt_std = tm.gap_std_error * tm.pass_period_s
     others = sorted(scored + alt, key=lambda c: -c.probability) + dropped
     extent_m = model.arc_length_m(best.extent_rad)
+    doubt = ("the calibrated case does not describe this record" if rescaled_from is not None
+             else "the calibrated case and the record disagree on the branch" if alt else "")
     verdict = judge(np.array([c.extent_rad for c in scored + alt]),
                     np.array([c.probability for c in scored + alt]), spacing_rad=s,
                     timing_std_rad=None if close else tm.gap_std_error * s,
@@ -418,10 +425,7 @@ def _stage_two(model: ForwardModel, s1: Stage1Result, signal: Signal, depth_m: f
                         model.floor_depth(best.extent_rad) > st.min_depth_m),
                     overlap=overlap, caveat=(
                         "the record is too short to trust the branch" if few_passes
-                        else "the calibrated case does not describe this record"
-                        if rescaled_from is not None
-                        else "the calibrated case and the record disagree on the branch"
-                        if alt else ""),
+                        else doubt),
                     model_std_rad=math.hypot(
                         st.inner_model_std_rad if model.race == "inner" else 0.0,
                         st.housing_model_std_rad if fitted_housing else 0.0),
@@ -455,6 +459,7 @@ def _stage_two(model: ForwardModel, s1: Stage1Result, signal: Signal, depth_m: f
         extent_m=float(extent_m), order=best.order, family=best.family,
         depth_m=best.depth_m, delta_t_s=float(dt), delta_t_std_s=float(dt_std),
         delta_t_events_s=float(dt_events), confidence=conf, ambiguous=bool(notes),
+        model_caveat=doubt,
         candidates=tuple(others), timing=tm, spectra=tuple(meas.band_psd),
         analysis_start_s=s1.skip_s, extent_interval_rad=verdict.interval_rad,
         branch_probabilities=verdict.branch_probabilities, size_class=verdict.size_class,
