@@ -34,6 +34,7 @@ LONG = {
     "testing/bearing_signals.py": "one generator of textbook records and its streams",
     "casefile.py": "the case-file schema, one pydantic table per TOML table",
     "fleet/manifest.py": "the fleet manifest: its formats, globs and checks",
+    "estimator/forward.py": "the estimator's one door to the physics, its synthesizers too",
 }
 
 

@@ -279,13 +279,13 @@ def estimate_defect(
 
 def _stage_two(model: ForwardModel, s1: Stage1Result, signal: Signal, depth_m: float | None,
                max_order: int | None, keep_views: bool = False, *,
-               fitted_housing: bool = False,
-               rescaled_from: tuple[str, float] | None = None) -> EstimateResult:
+               fitted_housing: bool = False, rescaled_from: tuple[str, float] | None = None,
+               memo: dict | None = None) -> EstimateResult:
     """Candidates, analysis by synthesis and the posterior (see the module docstring).
     ``fitted_housing``: the model's transfer path was fitted on this record (its own
     error widens the interval). ``rescaled_from``: the calibrated assembly's description
-    and best score, where it did not reproduce the record and the model is its
-    assembly treated as not calibrated (:func:`_rescaled`)."""
+    and best score, where it did not reproduce the record and the model is its assembly
+    treated as not calibrated (:func:`_rescaled`). ``memo``: syntheses of this physics."""
     st = model.settings
     s = model.spacing_rad
     other = None  # a search of the same record with the assembly's frequencies free
@@ -302,7 +302,8 @@ def _stage_two(model: ForwardModel, s1: Stage1Result, signal: Signal, depth_m: f
     # entry, so both are always kept
     families = {"direct": g, "mirror": 1.0 - g}
     syn = model.synthesizer(sample_rate_hz=s1.sample_rate_hz, band=s1.band_hz,
-                            channels=s1.channels, window_s=meas.window_s, reference=meas)
+                            channels=s1.channels, window_s=meas.window_s, reference=meas,
+                            memo=memo)
     cal = model.case.calibration
     self_calibrate = st.self_calibrate and (cal is None or not cal.calibrated)
     scales = np.geomspace(1 / st.frequency_scale_range, st.frequency_scale_range,
@@ -327,7 +328,7 @@ def _stage_two(model: ForwardModel, s1: Stage1Result, signal: Signal, depth_m: f
             and rescaled_from is None and model.race in st.recalibrate_races):
         # a calibrated case (self-calibration on, yet not used) the record contradicts
         rescaled = _rescaled(model, s1, signal, depth_m, max_order, keep_views,
-                             min(c.score for c in scored))
+                             min(c.score for c in scored), syn.memo)
         if rescaled is not None and min(c.score for c in _scored(rescaled)) <= min(
                 c.score for c in scored) * (1.0 - st.housing_min_total_gain):
             return rescaled
@@ -472,11 +473,12 @@ def _stage_two(model: ForwardModel, s1: Stage1Result, signal: Signal, depth_m: f
 
 
 def _rescaled(model: ForwardModel, s1: Stage1Result, signal: Signal, depth_m: float | None,
-              max_order: int | None, keep_views: bool, best_score: float
+              max_order: int | None, keep_views: bool, best_score: float, memo: dict
               ) -> EstimateResult | None:
     """The record searched again with the calibrated assembly's frequencies scaled, as a
     case that was not calibrated (``recalibrate_poor_fit``); None where it finds no size.
-    Its interval carries the uncertainty of an uncalibrated case. The caller takes it
+    Its interval carries the uncertainty of an uncalibrated case; ``memo`` holds the
+    calibrated search's syntheses, which the free one reuses. The caller takes it
     where it lowers the best score by ``housing_min_total_gain`` (the calibration did not
     describe this record), and else weighs it beside the calibrated search."""
     st = model.settings
@@ -485,7 +487,7 @@ def _rescaled(model: ForwardModel, s1: Stage1Result, signal: Signal, depth_m: fl
                         race=model.race, center_rad=model.center_rad, settings=st)
     try:
         again = _stage_two(free, s1, signal, depth_m, max_order, keep_views,
-                           rescaled_from=(model.assembly_description(), best_score))
+                           rescaled_from=(model.assembly_description(), best_score), memo=memo)
     except NoEquilibriumError:  # no better answer: the calibrated one stands
         return None
     if not again.success or again.extent_rad is None or not _scored(again):

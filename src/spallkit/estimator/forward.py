@@ -287,12 +287,12 @@ class ForwardModel:
         return extent_rad * self.race_radius_m
 
     def synthesizer(self, *, sample_rate_hz: float, band, channels, window_s: float,
-                    reference: Features | None = None):
+                    reference: Features | None = None, memo: dict | None = None):
         """A :class:`Synthesizer` (outer race) or :class:`InnerSynthesizer` of records
-        like the given one."""
+        like the given one (``memo``: another's, of the same physics and record)."""
         kind = Synthesizer if self.race == "outer" else InnerSynthesizer
         return kind(self, sample_rate_hz=sample_rate_hz, band=band, channels=channels,
-                    window_s=window_s, reference=reference)
+                    window_s=window_s, reference=reference, memo=memo)
 
 
 def _entry_is_a(tm: EventTiming, phase_entry_s: float, pass_period_s: float) -> bool:
@@ -322,7 +322,8 @@ class Synthesizer:
     """
 
     def __init__(self, model: ForwardModel, *, sample_rate_hz: float, band, channels,
-                 window_s: float, reference: Features | None = None) -> None:
+                 window_s: float, reference: Features | None = None,
+                 memo: dict | None = None) -> None:
         st = model.settings
         self.model = model
         self.base = replace(model.case, operating=replace(model.case.operating,
@@ -334,6 +335,9 @@ class Synthesizer:
         #: the measured features: ring-down spectra are then read at its event phases
         #: (aligned mode, see :func:`~spallkit.estimator.compare.measure`)
         self.reference = reference
+        #: :meth:`run`'s results by (extent, depth): a search asks for some candidates
+        #: again, and a second search of the same physics may share them
+        self.memo = {} if memo is None else memo
         self.runs = 0
         self._setup()
 
@@ -387,7 +391,18 @@ class Synthesizer:
 
     def run(self, extents_rad, depths_m) -> list:
         """``[(features, entry-exit gap fraction) or None]`` for each candidate: features
-        with the entry first, or in aligned mode in the reference's order."""
+        with the entry first, or in aligned mode in the reference's order. Candidates
+        synthesized before (``memo``) are not simulated again: a synthesis depends on the
+        candidate alone, so the answers are the same."""
+        keys = [(float(e), float(d)) for e, d in zip(extents_rad, depths_m, strict=True)]
+        new = list(dict.fromkeys(k for k in keys if k not in self.memo))
+        if new:
+            for k, r in zip(new, self._run([e for e, _ in new], [d for _, d in new]),
+                            strict=True):
+                self.memo[k] = r
+        return [self.memo[k] for k in keys]
+
+    def _run(self, extents_rad, depths_m) -> list:
         records = self.records(extents_rad, depths_m)
         out = []
         spacing = self.model.spacing_rad
