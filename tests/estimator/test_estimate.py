@@ -186,3 +186,26 @@ def test_a_start_up_transient_is_skipped(records, unknown):
     res = estimate_defect(Signal(FS, a[:, 0], a[:, 1]), unknown)
     assert res.analysis_start_s > 0.1  # burst power below the record's after ~0.12 s
     assert res.order == 1 and res.extent_deg == pytest.approx(60.0, abs=1.0)
+
+
+def test_a_synthesis_is_remembered_and_shared_by_searches_of_the_same_physics(unknown):
+    """A candidate asked for again is not simulated again, and a second synthesizer of
+    the same machine given the first's memo (the search of a contradicted calibration
+    with its frequencies free) simulates nothing it already has; the results are the same
+    objects, so the answers cannot differ."""
+    from spallkit.estimator.forward import ForwardModel
+
+    model = ForwardModel(unknown)
+    band = model.analysis_band(FS)
+    chans = [np.zeros(8192), np.zeros(8192)]
+    syn = model.synthesizer(sample_rate_hz=FS, band=band, channels=chans, window_s=2e-3)
+    e, d = [math.radians(30.0), math.radians(70.0), math.radians(30.0)], [50e-6] * 3
+    first = syn.run(e, d)
+    assert syn.runs == 2 and first[0] is first[2]
+    other = model.synthesizer(sample_rate_hz=FS, band=band, channels=chans, window_s=2e-3,
+                              memo=syn.memo)
+    again = other.run(e[:2] + [math.radians(50.0)], d)
+    assert other.runs == 1 and again[0] is first[0] and again[1] is first[1]
+    fresh = model.synthesizer(sample_rate_hz=FS, band=band, channels=chans, window_s=2e-3)
+    (alone,) = fresh.run([math.radians(70.0)], [50e-6])
+    assert alone[1] == first[1][1]  # the same candidate, simulated anew: the same gap
