@@ -185,8 +185,7 @@ def combine_estimates(results: Sequence[EstimateResult], *, spacing_rad: float,
     merged = any(results[i].size_class not in (SIZED, BRANCH_UNCERTAIN) for i in used)
     # a doubt about the model itself (a calibration a record contradicts) is common to the
     # records: however many agree, it stays, so the combination is not sized either
-    doubt = next((results[i].model_caveat for i in used
-                  if getattr(results[i], "model_caveat", "")), "")
+    doubt = next((results[i].model_caveat for i in used if results[i].model_caveat), "")
     # as for one record: a size near a multiple of the spacing, where entry and exit
     # overlap, does not single out its branch, however many records agree on it
     near = near_a_multiple(e_best, spacing_rad, settings=settings)
