@@ -323,17 +323,16 @@ def _stage_two(model: ForwardModel, s1: Stage1Result, signal: Signal, depth_m: f
         scored = best_of_groups(ctx.score_all(live))
     scored = polish(ctx, scored, free_depth=depth_m is None)
     # no candidate reproduces the record well: the case may lack what colours it
-    poorly = bool(scored) and min(c.score for c in scored) > st.housing_trigger_score
+    lowest = min((c.score for c in scored), default=math.inf)
+    poorly = bool(scored) and lowest > st.housing_trigger_score
     if (poorly and st.recalibrate_poor_fit and st.self_calibrate and not self_calibrate
             and rescaled_from is None and model.race in st.recalibrate_races):
         # a calibrated case (self-calibration on, yet not used) the record contradicts
-        rescaled = _rescaled(model, s1, signal, depth_m, max_order, keep_views,
-                             min(c.score for c in scored), syn.memo)
-        if rescaled is not None and min(c.score for c in _scored(rescaled)) <= min(
-                c.score for c in scored) * (1.0 - st.housing_min_total_gain):
-            return rescaled
-        if rescaled is not None:  # not better enough to replace it: weighed beside it
-            other = rescaled
+        other = _rescaled(model, s1, signal, depth_m, max_order, keep_views, lowest,
+                          syn.memo)
+        if other is not None and min(c.score for c in _scored(other)) <= lowest * (
+                1.0 - st.housing_min_total_gain):
+            return other  # else, not better enough to replace it: weighed beside it
     if (poorly and self_calibrate and st.housing_from_record
             and model.race in st.housing_races and model.case.transfer_path is None):
         # no candidate reproduces the record: an unknown housing may colour it
@@ -375,7 +374,7 @@ def _stage_two(model: ForwardModel, s1: Stage1Result, signal: Signal, depth_m: f
                      f"{best.score:.2f}); with its assembly's frequencies free the record "
                      f"points to {math.degrees(other.extent_rad):.1f} deg (score "
                      f"{min(c.score for c in alt):.2f}, the frequencies scaled by "
-                     f"{_scored(other)[0].predicted.scale:.3f}), and the answer weighs both")
+                     f"{alt[0].predicted.scale:.3f}), and the answer weighs both")
         best = (scored + alt)[int(np.argmax(both))]
         conf = float(both.max())
 
