@@ -75,6 +75,52 @@ def _features(scale_to=1.0):
     return feats.warped(scale_to)
 
 
+def test_a_warp_moves_the_assembly_and_leaves_the_housing_in_place():
+    """Features seen through a sharp housing mode (half-width 20 Hz in 128 Hz bins and
+    2 ms windows) and warped to another assembly scale are those of the warped ring seen
+    through the same housing: the ring's part alone is moved (its own spectra, kept in
+    ``ring``). Reading the housed spectra at ``f / scale`` and restoring the path with
+    the sharp ``|T(f)|^2 / |T(f / scale)|^2`` instead cuts a notch and raises a spike of
+    more than a factor of ten at the mode (shown here as the reason for the design)."""
+    path = TransferPath((2000.0,), (0.01,), (2.0,))
+    ring = _features()
+    housed = replace(seen_through(ring, path), ring=ring)
+    assert housed.warped(1.0).band_psd[0][1] == pytest.approx(housed.band_psd[0][1],
+                                                              rel=1e-12)
+    for scale in (0.8, 1.25):
+        got, want = housed.warped(scale), seen_through(ring.warped(scale), path)
+        assert got.ring is None
+        for g, w in zip([b[1] for b in got.band_psd] + got.entry_spec + got.exit_spec,
+                        [b[1] for b in want.band_psd] + want.entry_spec + want.exit_spec,
+                        strict=True):
+            assert g == pytest.approx(w, rel=1e-9)
+        fb, pb = housed.band_psd[0]
+        sharp = np.interp(fb / scale, fb, pb) * path.power(fb) / path.power(fb / scale)
+        assert np.max(np.abs(np.log(sharp / want.band_psd[0][1]))) > math.log(10.0)
+
+
+def test_a_synthesis_through_a_path_keeps_the_rings_spectra(paper):
+    """The synthesizer of a case with a transfer path gives each candidate the outer
+    ring's spectra at the same events (what a warp moves); without a path, none."""
+    from spallkit.estimator.forward import ForwardModel
+
+    model = ForwardModel(paper.with_defect(None))
+    band = model.analysis_band(FS)
+    path = TransferPath((3000.0,), (0.02,), (1.5,))
+    for m, has_ring in ((model, False), (model.through(path), True)):
+        syn = m.synthesizer(sample_rate_hz=FS, band=band,
+                            channels=[None, np.zeros(8192)], window_s=2e-3)
+        feats, _ = syn.run([math.radians(20.0)], [1e-4])[0]
+        assert (feats.ring is not None) is has_ring
+        if has_ring:
+            assert feats.ring.timing is feats.timing
+            ratio = feats.band_psd[1][1] / feats.ring.band_psd[1][1]
+            f = feats.band_psd[1][0]
+            # the Welch bins see |T|^2 blurred: near the mode, within the blur's reach
+            near = np.abs(f - 3000.0) < 200.0
+            assert np.median(np.abs(np.log(ratio[~near] / path.power(f[~near])))) < 0.1
+
+
 def test_fit_recovers_a_housing_and_the_assembly_scale():
     """A record made of a candidate's spectra at another assembly scale, seen through a
     two-mode housing: the fit finds both modes (frequency within 1 %, damping within

@@ -206,12 +206,14 @@ def test_the_scaled_comparison_equals_comparing_each_warped_candidate():
                         window_s=1e-3, event_freq_hz=fe)
 
     meas, syn = features(0.0), features(300.0)
+    # a candidate seen through a transfer path: its ring's own spectra warp it
+    housed = replace(syn, ring=features(250.0))
     scales = np.geomspace(0.5, 2.0, 13)
     bgs = [{0: (0.1 + rng.random(32), 0.1 + rng.random(20)),
             1: (0.1 + rng.random(32), 0.1 + rng.random(20))} for _ in scales]
-    for backgrounds in (bgs, [None] * scales.size):
-        got = compare_scaled(meas, syn, scales, backgrounds)
-        want = compare_many(meas, [syn.warped(float(a)) for a in scales], backgrounds)
+    for backgrounds, cand in ((bgs, syn), ([None] * scales.size, syn), (bgs, housed)):
+        got = compare_scaled(meas, cand, scales, backgrounds)
+        want = compare_many(meas, [cand.warped(float(a)) for a in scales], backgrounds)
         for (s_got, p_got), (s_want, p_want) in zip(got, want, strict=True):
             assert p_got.keys() == p_want.keys() == {"psd_x", "psd_y", "events_x"}
             assert s_got == pytest.approx(s_want, rel=1e-12, abs=1e-15)

@@ -23,7 +23,14 @@ import numpy as np
 from ..signal import circular_peak, combined_envelope, welch_spectrum
 from ._nnls import log_distances_kernel
 from .settings import DEFAULT_SETTINGS, EstimatorSettings
-from .stage1 import EventTiming, Stage1Result, tiled_envelope, time_events, track_passes
+from .stage1 import (
+    EventTiming,
+    Stage1Result,
+    tile_to,
+    tiled_envelope,
+    time_events,
+    track_passes,
+)
 
 
 @dataclass(frozen=True)
@@ -40,13 +47,17 @@ class Features:
     gap_target: float | None = None
     #: frequencies (Hz) of the ring-down spectra's bins
     event_freq_hz: np.ndarray | None = None
+    #: a synthetic record seen through a transfer path: the same spectra of the outer ring
+    #: before the path (at the same event times), which a frequency warp reads
+    ring: Features | None = None
 
     def mirrored(self) -> Features:
         """The same features with the other detected event taken as the entry."""
         return replace(self, entry_spec=self.exit_spec, exit_spec=self.entry_spec,
-                       gap_target=None if self.gap_target is None else 1 - self.gap_target)
+                       gap_target=None if self.gap_target is None else 1 - self.gap_target,
+                       ring=None if self.ring is None else self.ring.mirrored())
 
-    def warped(self, scale: float, path=None) -> Features:
+    def warped(self, scale: float) -> Features:
         """The spectral features of an assembly whose every frequency is ``scale`` times
         this one's: the spectra read at ``f / scale`` (the damping ratios, and so the
         shapes on a log-frequency axis, stay; the timing is kinematic and stays too).
@@ -55,18 +66,35 @@ class Features:
         linearised modes (Eq. 22); it is the main effect of an assembly known only to a
         factor, which is why self-calibration fits it jointly with the defect.
 
-        ``path`` (a :class:`~spallkit.model.transfer.TransferPath` the features were
-        seen through) stays where it is: only the assembly's frequencies scale, so each
-        warped spectrum is corrected by ``|T(f)|^2 / |T(f / scale)|^2``."""
-        def read(f, p):
-            out = np.interp(f / scale, f, p)
-            return out if path is None else out * path_ratio(path, f, scale)
+        Features seen through a transfer path (``ring`` set) keep the path where it is:
+        only the outer ring's part scales, so each spectrum is multiplied by the ring's own
+        ``S_ring(f / scale) / S_ring(f)`` (:func:`warp_factor`). Both spectra come from one
+        analysis window, whose blur (128 Hz bins, ms ring-down windows) is far wider than a
+        lightly damped housing mode: dividing by the path's sharp ``|T(f / scale)|^2``
+        instead would cut a notch and raise a spike at every housing mode."""
+        ring = self.ring
 
-        psd = [None if b is None else (b[0], read(b[0], b[1])) for b in self.band_psd]
+        def read(f, p, q):
+            if q is None:
+                return np.interp(f / scale, f, p)
+            return p * warp_factor(f, q, scale)
+
+        psd = [None if b is None else (b[0], read(b[0], b[1], None if ring is None
+                                                  else ring.band_psd[ch][1]))
+               for ch, b in enumerate(self.band_psd)]
         f = self.event_freq_hz
-        entry = [None if s is None or f is None else read(f, s) for s in self.entry_spec]
-        exit_ = [None if s is None or f is None else read(f, s) for s in self.exit_spec]
-        return replace(self, band_psd=psd, entry_spec=entry, exit_spec=exit_)
+
+        def events(own, rings):
+            return [None if s is None or f is None else read(f, s, None if ring is None
+                                                             else rings[ch])
+                    for ch, s in enumerate(own)]
+
+        return replace(self, band_psd=psd,
+                       entry_spec=events(self.entry_spec, None if ring is None
+                                         else ring.entry_spec),
+                       exit_spec=events(self.exit_spec, None if ring is None
+                                        else ring.exit_spec),
+                       ring=None)
 
     def band_peaks(self) -> dict:
         """Frequency of the mode-band PSD maximum of each present channel, Hz."""
@@ -74,16 +102,16 @@ class Features:
                 for i, n in ((0, "ax"), (1, "ay")) if self.band_psd[i] is not None}
 
 
-def path_ratio(path, frequency_hz: np.ndarray, scale) -> np.ndarray:
-    """``|T(f)|^2 / |T(f / scale)|^2``: what keeps a transfer path in place when a
-    spectrum seen through it is read at ``f / scale`` (``scale`` scalar, or ``(B,)`` for
-    rows ``(B, n)``)."""
+def warp_factor(frequency_hz: np.ndarray, ring: np.ndarray, scale) -> np.ndarray:
+    """``S_ring(f / scale) / S_ring(f)``: what warps the assembly's part of a spectrum seen
+    through a transfer path (``scale`` scalar, or ``(B,)`` for rows ``(B, n)``); 1 where
+    the ring's spectrum is zero (nothing of it to move)."""
     f = np.asarray(frequency_hz, dtype=float)
+    q = np.asarray(ring, dtype=float)
     a = np.asarray(scale, dtype=float)
-    if a.ndim == 0:
-        return path.power(f) / np.maximum(path.power(f / a), 1e-300)
-    below = path.power((f[None, :] / a[:, None]).ravel()).reshape(a.size, f.size)
-    return path.power(f)[None, :] / np.maximum(below, 1e-300)
+    shifted = (np.interp(f / a, f, q) if a.ndim == 0 else np.interp(
+        (f[None, :] / a[:, None]).ravel(), f, q).reshape(a.size, f.size))
+    return np.divide(shifted, q, out=np.ones_like(shifted), where=q > 0)
 
 
 @lru_cache(maxsize=16)
@@ -119,7 +147,7 @@ def event_spectra(filtered, times_s: np.ndarray, sample_rate_hz: float, window_s
 
 def _features(channels, filtered, env, cycles, tm: EventTiming, fs, band, window_s,
               align_to: Features | None, settings: EstimatorSettings,
-              loaded_only: bool = False) -> Features:
+              loaded_only: bool = False, ring=None) -> Features:
     gap = tm.gap_fraction
     if window_s is None:
         window_s = min(settings.ring_window_max_s,
@@ -136,25 +164,30 @@ def _features(channels, filtered, env, cycles, tm: EventTiming, fs, band, window
             passes = passes[:n][timed[:n]]
         times_a, times_b = (np.interp(passes + (ph - shift) % 1.0, cycles, t)
                             for ph in (align_to.timing.phase_a, align_to.timing.phase_b))
-    freq, spec_a = event_spectra(filtered, times_a, fs, window_s, n_fft)
-    _, spec_b = event_spectra(filtered, times_b, fs, window_s, n_fft)
-    inband = (freq >= band[0]) & (freq <= band[1])
-    spec_a = [None if s is None else s[inband] for s in spec_a]
-    spec_b = [None if s is None else s[inband] for s in spec_b]
-    psd = []
-    for x in channels:
-        if x is None:
-            psd.append(None)
-            continue
-        sp = welch_spectrum(np.asarray(x) - np.mean(x), sample_rate_hz=fs,
-                            resolution_hz=max(settings.psd_resolution_hz,
-                                              8.0 * fs / max(len(x), 1)),
-                            detrend=False)  # the band starts far above the segment rate
-        keep = (sp.frequency_hz >= band[0]) & (sp.frequency_hz <= band[1])
-        psd.append((sp.frequency_hz[keep], sp.psd[keep]))
-    # event A taken as the entry; Features.mirrored() gives the other assignment
-    return Features(tm, psd, spec_a, spec_b, window_s, gap_target=gap,
-                    event_freq_hz=freq[inband])
+
+    def spectra(channels, filtered) -> Features:
+        freq, spec_a = event_spectra(filtered, times_a, fs, window_s, n_fft)
+        _, spec_b = event_spectra(filtered, times_b, fs, window_s, n_fft)
+        inband = (freq >= band[0]) & (freq <= band[1])
+        psd = []
+        for x in channels:
+            if x is None:
+                psd.append(None)
+                continue
+            sp = welch_spectrum(np.asarray(x) - np.mean(x), sample_rate_hz=fs,
+                                resolution_hz=max(settings.psd_resolution_hz,
+                                                  8.0 * fs / max(len(x), 1)),
+                                detrend=False)  # the band starts far above the segment rate
+            keep = (sp.frequency_hz >= band[0]) & (sp.frequency_hz <= band[1])
+            psd.append((sp.frequency_hz[keep], sp.psd[keep]))
+        # event A taken as the entry; Features.mirrored() gives the other assignment
+        return Features(tm, psd, [None if s is None else s[inband] for s in spec_a],
+                        [None if s is None else s[inband] for s in spec_b], window_s,
+                        gap_target=gap, event_freq_hz=freq[inband])
+
+    out = spectra(channels, filtered)
+    # the ring before its path, read at the same events (what a frequency warp moves)
+    return out if ring is None else replace(out, ring=spectra(*ring))
 
 
 def measure_record(stage1: Stage1Result, *,
@@ -171,7 +204,7 @@ def measure(channels, fs, band, timing_ref_hz, *, window_s=None,
             edges: tuple[float, float, float] | None = None,
             tile: int | None = None,
             tracking_width: float | None = None, loaded_only: bool = False,
-            steady: bool = False,
+            steady: bool = False, ring=None,
             settings: EstimatorSettings = DEFAULT_SETTINGS) -> Features:
     """Features of a record given as channels; ``window_s`` (ring-down window) defaults
     from its timing.
@@ -197,7 +230,10 @@ def measure(channels, fs, band, timing_ref_hz, *, window_s=None,
     :func:`~spallkit.estimator.stage1.time_events` (an inner-race record); the ring-downs
     are then read in the timed passes alone. ``steady``: the record's passes come exactly
     at ``timing_ref_hz`` (a synthetic record without slip), so they are counted, not
-    tracked (tracking a short record's passes drifts at its ends)."""
+    tracked (tracking a short record's passes drifts at its ends).
+
+    ``ring``: the same record's channels before a transfer path (a synthetic record seen
+    through one); their spectra, at the same events, go to the features' ``ring``."""
     if tile is None:
         filtered, env = combined_envelope(channels, fs, band)
         cycles = (np.arange(env.size) * (timing_ref_hz / fs) if steady else
@@ -206,6 +242,10 @@ def measure(channels, fs, band, timing_ref_hz, *, window_s=None,
     else:
         channels, filtered, env, cycles = tiled_envelope(channels, fs, band, tile,
                                                          settings=settings)
+    if ring is not None:  # the ring's channels band-passed (and tiled) as these were
+        ring_filtered, _ = combined_envelope(ring, fs, band, periodic=tile is not None)
+        ring = ((ring, ring_filtered) if tile is None else
+                ([tile_to(x, tile) for x in ring], [tile_to(x, tile) for x in ring_filtered]))
     edges_phase = None
     if edges is not None:
         t_entry, extent_passes, reach = edges
@@ -215,7 +255,7 @@ def measure(channels, fs, band, timing_ref_hz, *, window_s=None,
     tm = time_events(env, fs, timing_ref_hz, cycles=cycles, edges_phase=edges_phase,
                      loaded_only=loaded_only, settings=settings)
     return _features(channels, filtered, env, cycles, tm, fs, band, window_s, align_to,
-                     settings, loaded_only)
+                     settings, loaded_only, ring)
 
 
 def log_distance(measured: np.ndarray, model: np.ndarray,
@@ -303,7 +343,7 @@ def compare_many(meas: Features, syns: list[Features], backgrounds: list[dict | 
 
 
 def compare_scaled(meas: Features, syn: Features, scales: np.ndarray,
-                   backgrounds: list[dict | None], path=None) -> list[tuple[float, dict]]:
+                   backgrounds: list[dict | None]) -> list[tuple[float, dict]]:
     """``compare_many(meas, [syn.warped(a) for a in scales], backgrounds)``, the same
     numbers, with each spectrum warped to all the scales in one interpolation (the
     self-calibration grid of every candidate)."""
@@ -311,11 +351,13 @@ def compare_scaled(meas: Features, syn: Features, scales: np.ndarray,
     if len(backgrounds) != scales.size:
         raise ValueError(f"compare_scaled: {len(backgrounds)} backgrounds for "
                          f"{scales.size} scales; give one (or None) per scale")
+    ring = syn.ring
 
-    def warp(f, p):  # row i: p read at f / scales[i], as Features.warped reads it
-        out = np.interp((f[None, :] / scales[:, None]).ravel(), f, p).reshape(
+    def warp(f, p, q):  # row i: p warped to scales[i], as Features.warped warps it
+        if q is not None:  # seen through a path: the ring's part alone
+            return p[None, :] * warp_factor(f, q, scales)
+        return np.interp((f[None, :] / scales[:, None]).ravel(), f, p).reshape(
             scales.size, f.size)
-        return out if path is None else out * path_ratio(path, f, scales)
 
     parts: list[dict] = [{} for _ in scales]
     for ch, name in ((0, "x"), (1, "y")):
@@ -324,14 +366,17 @@ def compare_scaled(meas: Features, syn: Features, scales: np.ndarray,
         fm, pm = meas.band_psd[ch]
         f_syn = syn.band_psd[ch][0]
         _score_part(parts, f"psd_{name}", pm, list(range(scales.size)),
-                    [np.interp(fm, f_syn, row) for row in warp(f_syn, syn.band_psd[ch][1])],
+                    [np.interp(fm, f_syn, row) for row in warp(
+                        f_syn, syn.band_psd[ch][1], None if ring is None
+                        else ring.band_psd[ch][1])],
                     [None if b is None else b[ch][0] for b in backgrounds])
         if meas.entry_spec[ch] is None:
             continue
         both_m = np.concatenate([meas.entry_spec[ch], meas.exit_spec[ch]])
         f = syn.event_freq_hz
-        both_s = np.concatenate([warp(f, syn.entry_spec[ch]), warp(f, syn.exit_spec[ch])],
-                                axis=1)
+        both_s = np.concatenate([
+            warp(f, syn.entry_spec[ch], None if ring is None else ring.entry_spec[ch]),
+            warp(f, syn.exit_spec[ch], None if ring is None else ring.exit_spec[ch])], axis=1)
         if both_s.shape[1] == both_m.size:
             _score_part(parts, f"events_{name}", both_m, list(range(scales.size)), both_s,
                         [None if b is None else np.tile(b[ch][1], 2) for b in backgrounds])

@@ -437,8 +437,7 @@ def _stage_two(model: ForwardModel, s1: Stage1Result, signal: Signal, depth_m: f
     if keep_views:  # the chosen candidate and the runner-up, synthesized again to be shown
         top = sorted(scored + alt, key=lambda c: -c.probability)[:2]
         runs = syn.run([c.extent_rad for c in top], [c.depth_m for c in top])
-        views = tuple((c, r[0].warped(c.predicted.scale,
-                                      model.case.transfer_path))
+        views = tuple((c, r[0].warped(c.predicted.scale))
                       for c, r in zip(top, runs, strict=True) if r is not None)
     # the record's start through the passes a figure shows, at the record's own rate
     raw = next(x for x in (signal.ay, signal.ax) if x is not None)

@@ -356,6 +356,12 @@ class Synthesizer:
         """The record's channels over each candidate's steady pass (``M`` samples), or None
         where the simulation failed; the features are those of the pass tiled into
         ``n_tile`` samples. Sample 0 is at a whole number of passes after t = 0."""
+        return [None if r is None else r[0] for r in self._records(extents_rad, depths_m)]
+
+    def _records(self, extents_rad, depths_m) -> list:
+        """:meth:`records`, each as ``(sensor channels, outer-ring channels or None)``:
+        the second where the case has a transfer path (what a frequency warp moves,
+        :meth:`Features.warped <spallkit.estimator.compare.Features.warped>`)."""
         cases = [self.base.with_defect(self.model.defect(e, d))
                  for e, d in zip(extents_rad, depths_m, strict=True)]
         self.runs += len(cases)
@@ -372,9 +378,17 @@ class Synthesizer:
                 continue
             # the steady pass is periodic: the transfer path filters it exactly by a
             # circular convolution, read at the rate the tiled record is analysed at
-            one = self.model.sensor(r.sensor_acceleration[:m], self.fs, periodic=True)
-            out.append([one[:, i].copy() if self.present[i] else None for i in range(2)])
+            out.append(self._channels(r.sensor_acceleration[:m], periodic=True))
         return out
+
+    def _channels(self, ring: np.ndarray, *, periodic: bool = False) -> tuple:
+        """``(sensor channels, outer-ring channels or None)`` of a simulated ``(n, 2)``
+        outer-ring acceleration: the present channels, through the case's path."""
+        def pick(a):
+            return [a[:, i].copy() if self.present[i] else None for i in range(2)]
+
+        seen = self.model.sensor(ring, self.fs, periodic=periodic)
+        return pick(seen), (None if seen is ring else pick(ring))
 
     def tsa(self, extents_rad, depths_m) -> list:
         """Synchronous envelope averages of the candidates (``None`` on failure)."""
@@ -403,15 +417,15 @@ class Synthesizer:
         return [self.memo[k] for k in keys]
 
     def _run(self, extents_rad, depths_m) -> list:
-        records = self.records(extents_rad, depths_m)
+        records = self._records(extents_rad, depths_m)
         out = []
         spacing = self.model.spacing_rad
         reach = self.settings.event_reach_rad / spacing
-        for e, chans in zip(extents_rad, records, strict=True):
-            if chans is None:
+        for e, rec in zip(extents_rad, records, strict=True):
+            if rec is None:
                 out.append(None)
                 continue
-            syn, t_edge, period = self._measure(e, chans, (e / spacing, reach))
+            syn, t_edge, period = self._measure(e, rec, (e / spacing, reach))
             entry_first = _entry_is_a(syn.timing, t_edge, period)
             if not entry_first and self.reference is None:
                 syn = syn.mirrored()
@@ -419,15 +433,16 @@ class Synthesizer:
             out.append((syn, gap))
         return out
 
-    def _measure(self, extent_rad: float, chans, geometry):
-        """``(features, entry time, pass period)`` of a candidate's steady pass, tiled."""
+    def _measure(self, extent_rad: float, rec, geometry):
+        """``(features, entry time, pass period)`` of a candidate's steady pass, tiled
+        (``rec``: a pair of :meth:`_records`)."""
         # a ball reaches the entry edge when w_c t = phi_f - extent / 2 (mod s), here in
         # the read time scale
         edge = (self.model.center_rad - 0.5 * extent_rad) % self.model.spacing_rad
         t_edge = edge / (2 * math.pi * self.f_cage) * self.f_bpo / self.f_pass_read
-        syn = measure(chans, self.fs, self.band, self.f_pass_read, window_s=self.window_s,
+        syn = measure(rec[0], self.fs, self.band, self.f_pass_read, window_s=self.window_s,
                       align_to=self.reference, edges=(t_edge, *geometry), tile=self.n_tile,
-                      settings=self.settings)
+                      ring=rec[1], settings=self.settings)
         return syn, t_edge, 1.0 / self.f_pass_read
 
 
@@ -462,9 +477,9 @@ class InnerSynthesizer(Synthesizer):
         self.center0_rad = (model.case.operating.load_angle_rad + math.pi
                             - 2 * math.pi * self.f_shaft * st.settle_s)
 
-    def records(self, extents_rad, depths_m) -> list:
+    def _records(self, extents_rad, depths_m) -> list:
         """The record's channels over each candidate's ``inner_revolutions`` (None where
-        the simulation failed)."""
+        the simulation failed), with the outer ring's as in :meth:`Synthesizer._records`."""
         cases = [self.base.with_defect(SquareDefect(e, d, self.center0_rad, race="inner"))
                  for e, d in zip(extents_rad, depths_m, strict=True)]
         self.runs += len(cases)
@@ -476,8 +491,7 @@ class InnerSynthesizer(Synthesizer):
             if not r.success:
                 out.append(None)
                 continue
-            acc = self.model.sensor(r.sensor_acceleration, self.fs)
-            out.append([acc[:, i].copy() if self.present[i] else None for i in range(2)])
+            out.append(self._channels(r.sensor_acceleration))
         return out
 
     def tsa(self, extents_rad, depths_m) -> list:
@@ -505,11 +519,11 @@ class InnerSynthesizer(Synthesizer):
         t_edge = ((-self.center0_rad - 0.5 * extent_rad) % s) / w_rel
         return (t_edge - self.settings.settle_s) % (1.0 / self.f_pass)
 
-    def _measure(self, extent_rad: float, chans, geometry):
+    def _measure(self, extent_rad: float, rec, geometry):
         """``(features, entry time, pass period)`` of a candidate's record."""
         t_edge = self._entry_time_s(extent_rad)
-        syn = measure(chans, self.fs, self.band, self.f_pass, window_s=self.window_s,
+        syn = measure(rec[0], self.fs, self.band, self.f_pass, window_s=self.window_s,
                       align_to=self.reference, edges=(t_edge, *geometry),
                       tracking_width=self.width, loaded_only=True, steady=True,
-                      settings=self.settings)
+                      ring=rec[1], settings=self.settings)
         return syn, t_edge, 1.0 / self.f_pass

@@ -312,7 +312,7 @@ def housing_for(ctx: SearchContext, scored: list[Candidate]) -> TransferPath | N
             continue
         miss = c.predicted.timing_deg  # the timing term of the score stays
         timing = 0.0 if miss is None else st.timing_weight_per_rad2 * math.radians(miss) ** 2
-        value = compare(meas, run[0].warped(fit.scale, path),
+        value = compare(meas, run[0].warped(fit.scale),
                         again.model.background(meas, fit.scale)
                         if st.roughness_background else None)[0] + timing
         if value < best[0]:

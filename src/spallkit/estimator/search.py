@@ -178,15 +178,14 @@ class SearchContext:
         grid = self.frequency_scales
         if self._grid_backgrounds is None:
             self._grid_backgrounds = [self.background(float(a)) for a in grid]
-        path = self.model.case.transfer_path
-        trials = compare_scaled(against, features, grid, self._grid_backgrounds, path)
+        trials = compare_scaled(against, features, grid, self._grid_backgrounds)
         scores = np.array([s for s, _ in trials])
         i = int(np.argmin(scores))
         if 0 < i < grid.size - 1:
             xv, curvature = parabolic_vertex(np.log(grid[i - 1:i + 2]), scores[i - 1:i + 2])
             if curvature > 0:
                 a = float(np.exp(xv))
-                s, parts = compare(against, features.warped(a, path), self.background(a))
+                s, parts = compare(against, features.warped(a), self.background(a))
                 if s < scores[i]:
                     return a, s, parts
         return float(grid[i]), float(scores[i]), trials[i][1]
@@ -466,3 +465,4 @@ def polish(ctx: SearchContext, cands: list[Candidate], *, free_depth: bool) -> l
             if i not in improved:
                 step[i] *= 0.5
     return [state.get(i, c) for i, c in enumerate(cands)]
+

@@ -265,13 +265,13 @@ def tiled_envelope(period, sample_rate_hz: float, band_hz, n: int, *,
     filtered, env = combined_envelope(period, sample_rate_hz, band_hz, periodic=True)
     cycles = track_passes(env, sample_rate_hz, sample_rate_hz / m, settings=settings,
                           periodic=True)
-    reps = n // m + 1
+    return ([tile_to(x, n) for x in period], [tile_to(x, n) for x in filtered],
+            tile_to(env, n), tile_cycles(cycles, n))
 
-    def tile(x):
-        return None if x is None else np.tile(x, reps)[:n]
 
-    return ([tile(x) for x in period], [tile(x) for x in filtered], tile(env),
-            tile_cycles(cycles, n))
+def tile_to(x: np.ndarray | None, n: int) -> np.ndarray | None:
+    """The first ``n`` samples of an endless repetition of ``x`` (None stays None)."""
+    return None if x is None else np.tile(x, n // len(x) + 1)[:n]
 
 
 def _peak_in(tsa: np.ndarray, lo: float, hi: float) -> int:
