@@ -68,25 +68,19 @@ class Features:
 
         Features seen through a transfer path (``ring`` set) keep the path where it is:
         only the outer ring's part scales, so each spectrum is multiplied by the ring's own
-        ``S_ring(f / scale) / S_ring(f)`` (:func:`warp_factor`). Both spectra come from one
+        ``S_ring(f / scale) / S_ring(f)`` (:func:`warp_spectrum`). Both spectra come from one
         analysis window, whose blur (128 Hz bins, ms ring-down windows) is far wider than a
         lightly damped housing mode: dividing by the path's sharp ``|T(f / scale)|^2``
         instead would cut a notch and raise a spike at every housing mode."""
         ring = self.ring
-
-        def read(f, p, q):
-            if q is None:
-                return np.interp(f / scale, f, p)
-            return p * warp_factor(f, q, scale)
-
-        psd = [None if b is None else (b[0], read(b[0], b[1], None if ring is None
-                                                  else ring.band_psd[ch][1]))
+        psd = [None if b is None else (b[0], warp_spectrum(
+            b[0], b[1], None if ring is None else ring.band_psd[ch][1], scale))
                for ch, b in enumerate(self.band_psd)]
         f = self.event_freq_hz
 
         def events(own, rings):
-            return [None if s is None or f is None else read(f, s, None if ring is None
-                                                             else rings[ch])
+            return [None if s is None or f is None else warp_spectrum(
+                f, s, None if ring is None else rings[ch], scale)
                     for ch, s in enumerate(own)]
 
         return replace(self, band_psd=psd,
@@ -102,16 +96,22 @@ class Features:
                 for i, n in ((0, "ax"), (1, "ay")) if self.band_psd[i] is not None}
 
 
-def warp_factor(frequency_hz: np.ndarray, ring: np.ndarray, scale) -> np.ndarray:
-    """``S_ring(f / scale) / S_ring(f)``: what warps the assembly's part of a spectrum seen
-    through a transfer path (``scale`` scalar, or ``(B,)`` for rows ``(B, n)``); 1 where
-    the ring's spectrum is zero (nothing of it to move)."""
+def warp_spectrum(frequency_hz: np.ndarray, power: np.ndarray, ring: np.ndarray | None,
+                  scale) -> np.ndarray:
+    """``power`` of an assembly warped to ``scale`` times its frequencies (``scale``
+    scalar, or ``(B,)`` for rows ``(B, n)``): read at ``f / scale``, or, seen through a
+    transfer path (``ring``: the outer ring's own spectrum), times
+    ``S_ring(f / scale) / S_ring(f)``, 1 where the ring's spectrum is zero (nothing of
+    it to move)."""
     f = np.asarray(frequency_hz, dtype=float)
-    q = np.asarray(ring, dtype=float)
     a = np.asarray(scale, dtype=float)
+    q = np.asarray(power if ring is None else ring, dtype=float)
     shifted = (np.interp(f / a, f, q) if a.ndim == 0 else np.interp(
         (f[None, :] / a[:, None]).ravel(), f, q).reshape(a.size, f.size))
-    return np.divide(shifted, q, out=np.ones_like(shifted), where=q > 0)
+    if ring is None:
+        return shifted
+    factor = np.divide(shifted, q, out=np.ones_like(shifted), where=q > 0)
+    return (power if a.ndim == 0 else power[None, :]) * factor
 
 
 @lru_cache(maxsize=16)
@@ -351,14 +351,7 @@ def compare_scaled(meas: Features, syn: Features, scales: np.ndarray,
     if len(backgrounds) != scales.size:
         raise ValueError(f"compare_scaled: {len(backgrounds)} backgrounds for "
                          f"{scales.size} scales; give one (or None) per scale")
-    ring = syn.ring
-
-    def warp(f, p, q):  # row i: p warped to scales[i], as Features.warped warps it
-        if q is not None:  # seen through a path: the ring's part alone
-            return p[None, :] * warp_factor(f, q, scales)
-        return np.interp((f[None, :] / scales[:, None]).ravel(), f, p).reshape(
-            scales.size, f.size)
-
+    ring = syn.ring  # row i of each warp: as Features.warped warps to scales[i]
     parts: list[dict] = [{} for _ in scales]
     for ch, name in ((0, "x"), (1, "y")):
         if meas.band_psd[ch] is None:
@@ -366,17 +359,19 @@ def compare_scaled(meas: Features, syn: Features, scales: np.ndarray,
         fm, pm = meas.band_psd[ch]
         f_syn = syn.band_psd[ch][0]
         _score_part(parts, f"psd_{name}", pm, list(range(scales.size)),
-                    [np.interp(fm, f_syn, row) for row in warp(
+                    [np.interp(fm, f_syn, row) for row in warp_spectrum(
                         f_syn, syn.band_psd[ch][1], None if ring is None
-                        else ring.band_psd[ch][1])],
+                        else ring.band_psd[ch][1], scales)],
                     [None if b is None else b[ch][0] for b in backgrounds])
         if meas.entry_spec[ch] is None:
             continue
         both_m = np.concatenate([meas.entry_spec[ch], meas.exit_spec[ch]])
         f = syn.event_freq_hz
         both_s = np.concatenate([
-            warp(f, syn.entry_spec[ch], None if ring is None else ring.entry_spec[ch]),
-            warp(f, syn.exit_spec[ch], None if ring is None else ring.exit_spec[ch])], axis=1)
+            warp_spectrum(f, syn.entry_spec[ch], None if ring is None
+                          else ring.entry_spec[ch], scales),
+            warp_spectrum(f, syn.exit_spec[ch], None if ring is None
+                          else ring.exit_spec[ch], scales)], axis=1)
         if both_s.shape[1] == both_m.size:
             _score_part(parts, f"events_{name}", both_m, list(range(scales.size)), both_s,
                         [None if b is None else np.tile(b[ch][1], 2) for b in backgrounds])
