@@ -150,6 +150,12 @@ def test_a_search_not_better_enough_is_weighed_beside_the_calibration(paper):
     scored = [c for c in res.candidates if c.feasible and np.isfinite(c.score)]
     assert abs(sum(c.probability for c in scored) - 1.0) < 1e-9
     assert max(c.score for c in scored) > 5.0 > min(c.score for c in scored)
+    # each says which search scored it: the well-fitting ones are the free search's
+    from spallkit.estimator.search import FREE_SEARCH
+
+    assert {c.note for c in scored} == {"", FREE_SEARCH}
+    assert all(c.note == FREE_SEARCH for c in scored if c.score < 5.0)
+    assert res.to_dict()["candidates"][0]["note"] == FREE_SEARCH  # the best, listed first
     # the one spread a combination of records reads is the wider of the two searches'
     free = estimate_defect(rec, replace(wrong, calibration=replace(wrong.calibration,
                                                                    calibrated=False)))

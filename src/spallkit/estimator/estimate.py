@@ -51,6 +51,7 @@ from .forward import ForwardModel
 from .housing import housing_for
 from .prepare import check_record, diagnose_record, race_to_size, run_stage1, sizing_speed
 from .search import (
+    FREE_SEARCH,
     Candidate,
     SearchContext,
     best_of_groups,
@@ -368,7 +369,7 @@ def _stage_two(model: ForwardModel, s1: Stage1Result, signal: Signal, depth_m: f
         both = posterior(np.array([c.score for c in scored + alt]), settings=st)
         scored = [replace(c, probability=float(q))
                   for c, q in zip(scored, both[:len(scored)], strict=True)]
-        alt = [replace(c, probability=float(q)) for c, q in
+        alt = [replace(c, probability=float(q), note=FREE_SEARCH) for c, q in
                zip(alt, both[len(scored):], strict=True)]
         notes.append(f"the calibrated case reproduces this record poorly (best score "
                      f"{best.score:.2f}); with its assembly's frequencies free the record "

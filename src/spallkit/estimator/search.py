@@ -63,6 +63,11 @@ class Prediction:
                 if getattr(self, f.name) is not None}
 
 
+#: the note of a weighed candidate that the search with the frequencies free scored (the
+#: others were scored with the calibrated case), in the table and the JSON
+FREE_SEARCH = "scored with the calibrated assembly's frequencies free"
+
+
 @dataclass(frozen=True)
 class Candidate:
     """One hypothesis: a square defect of ``extent_rad`` and ``depth_m``.
