@@ -219,3 +219,41 @@ def test_cli_fits_the_housing_unless_told_not_to(paper, tmp_path):
                                 "--no-housing-fit"])
     assert plain.exit_code == 0, plain.output
     assert json.loads(plain.stdout)["housing"] is None
+
+
+def test_a_rebuilt_machine_has_every_mode_scaled(paper):
+    """ForwardModel.rebuilt(a): both ring masses divided by a^2 at the same stiffnesses
+    move every linearised mode by a (Eq. 22): the bearing mode range by a, to 1e-4 (the
+    damped frequencies differ from the undamped ones by ~zeta^2 / 2, and zeta scales by
+    1 / a where the support damping stays; 3e-6 here)."""
+    from spallkit.estimator.forward import ForwardModel
+
+    model = ForwardModel(paper.with_defect(None))
+    for a in (0.7, 1.3):
+        lo, hi = model.rebuilt(a).bearing_mode_range()
+        assert (lo, hi) == pytest.approx((a * model.bearing_mode_range()[0],
+                                          a * model.bearing_mode_range()[1]), rel=1e-4)
+
+
+def test_self_calibration_through_a_path_builds_the_machine_at_its_scale(paper):
+    """A case whose assembly is a pure frequency scale from the machine's (both masses
+    times 1.69: every mode / 1.3), with the housing's path known, self-calibrated: the
+    best candidate is scored with the machine built at its scale (within a grid step of
+    1.3), lies within 1 deg of the true 20 deg, sized, with an interval that holds it;
+    the warp alone (rebuild_through_path off) fits the record worse (today it answers
+    another branch, 102 deg, "not sized")."""
+    housing = TransferPath((1800.0,), (0.02,), (1.0,))
+    rec = _housed_record(paper, 20.0, housing)
+    asm = paper.assembly
+    heavy = replace(paper.with_defect(None), transfer_path=housing, assembly=replace(
+        asm, inner_mass_kg=asm.inner_mass_kg * 1.69, outer_mass_kg=asm.outer_mass_kg * 1.69))
+    res = estimate_defect(rec, heavy, keep_views=True)
+    best = max((c for c in res.candidates if c.feasible), key=lambda c: c.probability)
+    assert best.predicted.scale_rebuilt and abs(math.log(best.predicted.scale / 1.3)) < 0.12
+    assert abs(res.extent_deg - 20.0) < 1.0 and res.size_class == "sized"
+    lo, hi = np.degrees(res.extent_interval_rad)
+    assert lo <= 20.0 <= hi
+    assert res.views and res.views[0][0] is best  # the view shows the rebuilt machine's
+    warp = estimate_defect(rec, heavy, settings=replace(DEFAULT_SETTINGS,
+                                                        rebuild_through_path=False))
+    assert best.score < min(c.score for c in warp.candidates if c.feasible)
