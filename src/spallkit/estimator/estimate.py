@@ -48,7 +48,7 @@ from ..model.params import Case
 from ..model.transfer import TransferPath
 from .compare import measure_record
 from .forward import ForwardModel
-from .housing import housing_for, rebuild_scales
+from .housing import housing_for
 from .prepare import check_record, diagnose_record, race_to_size, run_stage1, sizing_speed
 from .search import (
     FREE_SEARCH,
@@ -323,8 +323,6 @@ def _stage_two(model: ForwardModel, s1: Stage1Result, signal: Signal, depth_m: f
         dropped += out
         scored = best_of_groups(ctx.score_all(live))
     scored = polish(ctx, scored, free_depth=depth_m is None)
-    if st.rebuild_through_path:  # self-calibration through a path: no warp (see there)
-        scored = rebuild_scales(ctx, scored, free_depth=depth_m is None)
     # no candidate reproduces the record well: the case may lack what colours it
     lowest = min((c.score for c in scored), default=math.inf)
     poorly = bool(scored) and lowest > st.housing_trigger_score
@@ -439,7 +437,9 @@ def _stage_two(model: ForwardModel, s1: Stage1Result, signal: Signal, depth_m: f
     views = ()
     if keep_views:  # the chosen candidate and the runner-up, synthesized again to be shown
         top = sorted(scored + alt, key=lambda c: -c.probability)[:2]
-        views = tuple((c, f) for c in top if (f := ctx.features_of(c)) is not None)
+        runs = syn.run([c.extent_rad for c in top], [c.depth_m for c in top])
+        views = tuple((c, r[0].warped(c.predicted.scale))
+                      for c, r in zip(top, runs, strict=True) if r is not None)
     # the record's start through the passes a figure shows, at the record's own rate
     raw = next(x for x in (signal.ay, signal.ax) if x is not None)
     fs0 = signal.sample_rate_hz

@@ -78,15 +78,6 @@ class ForwardModel:
         self._background_cache: dict = {}
         self._response: RoughnessResponse | None = None
 
-    def rebuilt(self, scale: float) -> ForwardModel:
-        """The same model with every linearised mode ``scale`` times higher: both ring
-        masses divided by ``scale^2`` at the same stiffnesses (Eq. 22)."""
-        a = self.case.assembly
-        asm = replace(a, inner_mass_kg=a.inner_mass_kg / scale ** 2,
-                      outer_mass_kg=a.outer_mass_kg / scale ** 2)
-        return ForwardModel(replace(self.case, assembly=asm), race=self.race,
-                            center_rad=self.center_rad, settings=self.settings)
-
     def through(self, path) -> ForwardModel:
         """This model seen through the transfer path ``path`` (None: the ring itself)."""
         return ForwardModel(replace(self.case, transfer_path=path), race=self.race,

@@ -39,7 +39,7 @@ from scipy.special import wofz
 from ..model.transfer import TransferPath
 from .compare import Features, compare, compare_many
 from .forward import ForwardModel
-from .search import Candidate, SearchContext, polish
+from .search import Candidate, SearchContext
 from .settings import EstimatorSettings
 
 
@@ -318,38 +318,3 @@ def housing_for(ctx: SearchContext, scored: list[Candidate]) -> TransferPath | N
         if value < best[0]:
             best = (value, path)
     return best[1]
-
-
-def rebuild_scales(ctx: SearchContext, cands: list[Candidate], *, free_depth: bool
-                   ) -> list[Candidate]:
-    """Self-calibration through a transfer path: each candidate scored with the machine
-    built at each scale of ``frequency_scales`` (both ring masses divided by its square,
-    Eq. 22; :meth:`SearchContext.rebuilt`) instead of warped to it, then polished at the
-    best one (:func:`polish`); kept where that scores lower than the warp did.
-
-    A warp reads a synthesis at ``f / scale``; through a housing it is inexact: the
-    ring-down windows (ms) are shorter than a lightly damped housing mode rings, so their
-    spectra do not move with the assembly's modes, and the joint fit of the scale then
-    leans to the scale the synthesis was made at (on a tuning record whose assembly is
-    a pure scale of 1.3 from the case's, the mode-band parts are lowest at 1.3 and the
-    ring-down parts at 1). A machine built at the scale rings as the record does; the
-    extent and depth found under the warp are refined there. Each candidate costs one
-    synthesis per scale and a polish. Without self-calibration (no scales) or a path,
-    the candidates as they are."""
-    if ctx.frequency_scales is None or ctx.model.case.transfer_path is None:
-        return cands
-    out = list(cands)
-    for i, c in enumerate(cands):
-        trials = []
-        for a in ctx.frequency_scales:
-            (r,) = ctx.rebuilt(float(a)).score_each([c])
-            if r is not None:
-                trials.append((r.score, float(a), r))
-        if not trials:
-            continue
-        _, a, r = min(trials, key=lambda t: t[0])
-        r = polish(ctx.rebuilt(a), [r], free_depth=free_depth)[0]
-        if r.score < c.score:
-            out[i] = replace(r, predicted=replace(r.predicted, frequency_scale=a,
-                                                  scale_rebuilt=True))
-    return out

@@ -45,8 +45,6 @@ class Prediction:
     events_y: float | None = None
     #: the assembly's frequency scale that self-calibration fitted with the candidate
     frequency_scale: float | None = None
-    #: True: the machine was built at that scale (``housing.rebuild_scales``), not warped
-    scale_rebuilt: bool | None = None
     #: timing residual, deg of extent (Stage 1's gap against the synthetic one)
     timing_deg: float | None = None
     #: distance of the synchronous averages (the scan of merged events)
@@ -123,30 +121,6 @@ class SearchContext:
     frequency_scales: np.ndarray | None = None
     #: the roughness backgrounds at ``frequency_scales`` (the same for every candidate)
     _grid_backgrounds: list | None = field(default=None, init=False, repr=False)
-    #: :meth:`rebuilt` contexts by scale
-    _rebuilt: dict = field(default_factory=dict, init=False, repr=False)
-
-    def features_of(self, c: Candidate) -> Features | None:
-        """A candidate's synthesized features as its score saw them, at its fitted scale:
-        of the machine built there, or warped (None where its simulation fails)."""
-        ctx = self.rebuilt(c.predicted.scale) if c.predicted.scale_rebuilt else self
-        r = ctx.syn.run([c.extent_rad], [c.depth_m])[0]
-        return None if r is None else r[0] if ctx is not self else r[0].warped(
-            c.predicted.scale)
-
-    def rebuilt(self, scale: float) -> SearchContext:
-        """This search with the machine built at ``scale`` (both ring masses divided by
-        ``scale^2``, :meth:`ForwardModel.rebuilt`) and its scale fixed: a synthesizer like
-        this one's (rate, band, channels, windows, reference) of that machine."""
-        if scale not in self._rebuilt:
-            model = self.model.rebuilt(scale)
-            syn = model.synthesizer(sample_rate_hz=self.syn.fs, band=self.syn.band,
-                                    channels=[0 if p else None for p in self.syn.present],
-                                    window_s=self.syn.window_s, reference=self.syn.reference)
-            self._rebuilt[scale] = SearchContext(
-                model=model, syn=syn, meas=self.meas, meas_mirror=self.meas_mirror,
-                fixed_depth_m=self.fixed_depth_m, max_order=self.max_order)
-        return self._rebuilt[scale]
 
     @property
     def settings(self) -> EstimatorSettings:
@@ -496,5 +470,4 @@ def polish(ctx: SearchContext, cands: list[Candidate], *, free_depth: bool) -> l
             if i not in improved:
                 step[i] *= 0.5
     return [state.get(i, c) for i, c in enumerate(cands)]
-
 

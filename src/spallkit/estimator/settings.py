@@ -259,12 +259,6 @@ class EstimatorSettings:
     #: log-spaced steps of 12 %, refined by a parabola, gave the answers of 25).
     frequency_scale_range: float = 2.0
     frequency_scale_steps: int = 13
-    #: physics: through a transfer path, score each candidate with the machine built at
-    #: each scale (masses divided by its square) and polish it at the best
-    #: (:func:`~spallkit.estimator.housing.rebuild_scales`), where a warp is inexact; off:
-    #: the warp alone. Tuning (bench_transfer --tune, 63 records): the same branches and
-    #: coverage, median error 0.64 -> 0.52 and 0.96 -> 0.87 deg, p95 12.1 -> 4.5 deg.
-    rebuild_through_path: bool = True
     #: physics: without a transfer path, fit the housing's with the defect
     #: (:mod:`spallkit.estimator.housing`) where no candidate reproduces the record; off:
     #: the outer ring's spectra as they are.
