@@ -352,7 +352,8 @@ def print_estimate(result) -> None:
         mk = "/".join(f"{m[k]:.0f}" for k in ("peak_ax_hz", "peak_ay_hz") if k in m)
         table.add_row(f"{c.extent_deg:.2f}", str(c.order), c.family, f"{c.depth_um:.0f}",
                       "-" if not c.feasible else f"{c.score:.4f}", f"{c.probability:.3f}",
-                      pk, mk, c.note or ("ruled out" if c.probability < 0.01 else ""))
+                      pk, mk, "; ".join(t for t in (c.note, "ruled out" if c.feasible
+                                                    and c.probability < 0.01 else "") if t))
     # a pipe or file gets the whole table, not one wrapped to 80 columns
     wide().print(table)
 

@@ -84,7 +84,8 @@ def test_a_warp_moves_the_assembly_and_leaves_the_housing_in_place():
     more than a factor of ten at the mode (shown here as the reason for the design)."""
     path = TransferPath((2000.0,), (0.01,), (2.0,))
     ring = _features()
-    housed = replace(seen_through(ring, path), ring=ring)
+    housed = seen_through(ring, path)
+    assert housed.ring is ring  # the ring's own spectra, kept for a warp
     assert housed.warped(1.0).band_psd[0][1] == pytest.approx(housed.band_psd[0][1],
                                                               rel=1e-12)
     for scale in (0.8, 1.25):
@@ -99,26 +100,61 @@ def test_a_warp_moves_the_assembly_and_leaves_the_housing_in_place():
         assert np.max(np.abs(np.log(sharp / want.band_psd[0][1]))) > math.log(10.0)
 
 
-def test_a_synthesis_through_a_path_keeps_the_rings_spectra(paper):
+@pytest.mark.parametrize("race", ["outer", "inner"])
+def test_a_synthesis_through_a_path_keeps_the_rings_spectra(paper, race):
     """The synthesizer of a case with a transfer path gives each candidate the outer
-    ring's spectra at the same events (what a warp moves); without a path, none."""
+    ring's spectra at the same events, band-passed (and, for the outer race's steady
+    pass, tiled) as the sensor's were; without a path, none. A path that is a pure gain
+    of 2 makes every sensor spectrum, mode band and ring-downs of both events, exactly
+    4 times the ring's; a mode shows in the mode band, and mirroring swaps the ring's
+    events with the sensor's."""
     from spallkit.estimator.forward import ForwardModel
 
-    model = ForwardModel(paper.with_defect(None))
+    model = ForwardModel(paper.with_defect(None), race=race)
     band = model.analysis_band(FS)
-    path = TransferPath((3000.0,), (0.02,), (1.5,))
-    for m, has_ring in ((model, False), (model.through(path), True)):
+    gain = TransferPath((), (), (), 2.0)
+    mode = TransferPath((3000.0,), (0.02,), (1.5,))
+    for path in (None, gain, mode):
+        m = model if path is None else model.through(path)
         syn = m.synthesizer(sample_rate_hz=FS, band=band,
-                            channels=[None, np.zeros(8192)], window_s=2e-3)
+                            channels=[np.zeros(8192), np.zeros(8192)], window_s=2e-3)
         feats, _ = syn.run([math.radians(20.0)], [1e-4])[0]
-        assert (feats.ring is not None) is has_ring
-        if has_ring:
-            assert feats.ring.timing is feats.timing
-            ratio = feats.band_psd[1][1] / feats.ring.band_psd[1][1]
+        assert (feats.ring is not None) is (path is not None)
+        if path is None:
+            continue
+        ring = feats.ring
+        assert ring.timing is feats.timing and ring.ring is None
+        if path is gain:
+            for ch in (0, 1):
+                assert feats.band_psd[ch][1] == pytest.approx(4 * ring.band_psd[ch][1],
+                                                              rel=1e-9)
+                for own, its in ((feats.entry_spec, ring.entry_spec),
+                                 (feats.exit_spec, ring.exit_spec)):
+                    assert own[ch] == pytest.approx(4 * its[ch], rel=1e-9)
+            flip = feats.mirrored()
+            assert flip.ring.entry_spec[1] is ring.exit_spec[1]
+        else:
             f = feats.band_psd[1][0]
-            # the Welch bins see |T|^2 blurred: near the mode, within the blur's reach
-            near = np.abs(f - 3000.0) < 200.0
-            assert np.median(np.abs(np.log(ratio[~near] / path.power(f[~near])))) < 0.1
+            ratio = feats.band_psd[1][1] / ring.band_psd[1][1]
+            # the Welch bins see |T|^2 blurred: away from the mode, |T|^2 itself
+            far = np.abs(f - 3000.0) > 600.0
+            assert np.median(np.abs(np.log(ratio[far] / mode.power(f[far])))) < 0.1
+
+
+def test_a_warp_keeps_a_spectrum_where_the_ring_has_none():
+    """``warp_spectrum`` multiplies by ``S_ring(f / a) / S_ring(f)``; where the ring's
+    spectrum is zero there is nothing of it to move, so the factor is 1 (finite)."""
+    from spallkit.estimator.compare import warp_spectrum
+
+    f = np.linspace(1000.0, 2000.0, 11)
+    ring = np.where(f < 1500.0, 0.0, 1.0 + f / 1000.0)
+    power = 3.0 * (1.0 + f / 1000.0)
+    for scale in (1.1, np.array([0.9, 1.1])):
+        out = warp_spectrum(f, power, ring, scale)
+        assert np.all(np.isfinite(out))
+        rows = np.atleast_2d(out)
+        assert np.array_equal(rows[:, f < 1500.0], np.broadcast_to(
+            power[f < 1500.0], rows[:, f < 1500.0].shape))
 
 
 def test_fit_recovers_a_housing_and_the_assembly_scale():

@@ -95,14 +95,16 @@ def seen_through(features: Features, path: TransferPath) -> Features:
     """The spectral features of the outer ring seen through ``path``: each power spectrum
     times ``|T(f)|^2``, blurred by its own analysis window (:func:`blurred_power`: the
     mode-band PSD's segments are as long as its bin spacing's inverse, the ring-down
-    spectra's as ``window_s``); the timing stays."""
+    spectra's as ``window_s``); the timing stays, and the outer ring's own spectra are
+    kept as the result's ``ring`` (what a later warp moves: ``Features.warped``)."""
     psd = [None if b is None else (b[0], b[1] * blurred_power(path, b[0], _segment_s(b[0])))
            for b in features.band_psd]
     fe = features.event_freq_hz
-    ring = None if fe is None else blurred_power(path, fe, features.window_s)
-    entry = [None if s is None else s * ring for s in features.entry_spec]
-    exit_ = [None if s is None else s * ring for s in features.exit_spec]
-    return replace(features, band_psd=psd, entry_spec=entry, exit_spec=exit_)
+    power = None if fe is None else blurred_power(path, fe, features.window_s)
+    entry = [None if s is None else s * power for s in features.entry_spec]
+    exit_ = [None if s is None else s * power for s in features.exit_spec]
+    return replace(features, band_psd=psd, entry_spec=entry, exit_spec=exit_,
+                   ring=features if features.ring is None else features.ring)
 
 
 def background_through(meas: Features, background: dict | None, path: TransferPath

@@ -470,4 +470,3 @@ def polish(ctx: SearchContext, cands: list[Candidate], *, free_depth: bool) -> l
             if i not in improved:
                 step[i] *= 0.5
     return [state.get(i, c) for i, c in enumerate(cands)]
-
