@@ -160,3 +160,18 @@ def test_a_search_not_better_enough_is_weighed_beside_the_calibration(paper):
     free = estimate_defect(rec, replace(wrong, calibration=replace(wrong.calibration,
                                                                    calibrated=False)))
     assert res.extent_std_rad >= free.extent_std_rad - 1e-12
+
+
+def test_a_free_search_on_the_same_branch_but_another_size_is_weighed_too(paper):
+    """Both masses of the calibrated case 1.3 times the machine's: its search stays on
+    the true branch but at 21.6 deg, with an interval (20.7-107 deg) that misses the
+    true 20 deg; the search with the frequencies free points to 20.0 deg, more than two
+    of its spreads away. Agreeing on the branch is not agreeing on the size, so the two
+    are weighed as for another branch: the answer says they disagree on the size, is not
+    sized nor called calibrated, and its interval holds 20 deg."""
+    st = replace(DEFAULT_SETTINGS, housing_min_total_gain=1.0)
+    res = estimate_defect(_plain_record(paper), _calibrated(paper, 1.3), settings=st)
+    assert res.model_caveat == "the calibrated case and the record disagree on the size"
+    assert res.size_class != "sized" and not res.calibrated
+    lo, hi = np.degrees(res.extent_interval_rad)
+    assert lo <= 20.0 <= hi and abs(res.extent_deg - 20.0) < 1.0

@@ -362,13 +362,13 @@ def _stage_two(model: ForwardModel, s1: Stage1Result, signal: Signal, depth_m: f
     # through a path this model lacks: they are not weighed here (it replaces the
     # calibrated answer where it is better enough, above)
     alt = _scored(other) if other is not None and other.housing is None else []
-    if alt and int(other.extent_rad // s) == int(best.extent_rad // s):
-        alt = []  # the same branch: the calibrated answer stands as it is
-    if alt:  # a calibration the record does not confirm, and another branch without it:
+    same = alt and int(other.extent_rad // s) == int(best.extent_rad // s)
+    if same and abs(other.extent_rad - best.extent_rad) <= 2.0 * other.extent_std_rad:
+        alt = []  # they agree (within two of the free one's spreads): it stands as it is
+    if alt:  # a calibration the record does not confirm, and another answer without it:
         # one posterior over both models' candidates (the same likelihood of their scores)
         both = posterior(np.array([c.score for c in scored + alt]), settings=st)
-        scored = [replace(c, probability=float(q))
-                  for c, q in zip(scored, both[:len(scored)], strict=True)]
+        scored = [replace(c, probability=float(q)) for c, q in zip(scored, both, strict=False)]
         alt = [replace(c, probability=float(q), note=FREE_SEARCH) for c, q in
                zip(alt, both[len(scored):], strict=True)]
         notes.append(f"the calibrated case reproduces this record poorly (best score "
@@ -415,7 +415,8 @@ def _stage_two(model: ForwardModel, s1: Stage1Result, signal: Signal, depth_m: f
     others = sorted(scored + alt, key=lambda c: -c.probability) + dropped
     extent_m = model.arc_length_m(best.extent_rad)
     doubt = ("the calibrated case does not describe this record" if rescaled_from is not None
-             else "the calibrated case and the record disagree on the branch" if alt else "")
+             else f"the calibrated case and the record disagree on the "
+             f"{'size' if same else 'branch'}" if alt else "")
     verdict = judge(np.array([c.extent_rad for c in scored + alt]),
                     np.array([c.probability for c in scored + alt]), spacing_rad=s,
                     timing_std_rad=None if close else tm.gap_std_error * s,
