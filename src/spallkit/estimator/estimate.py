@@ -358,9 +358,8 @@ def _stage_two(model: ForwardModel, s1: Stage1Result, signal: Signal, depth_m: f
     best = scored[int(np.argmax(prob))]
     conf = float(prob.max())
     notes = []
-    # where the other search fitted a housing on the record, its candidates were seen
-    # through a path this model lacks: they are not weighed here (it replaces the
-    # calibrated answer where it is better enough, above)
+    # a free search that fitted a housing on the record saw its candidates through a path
+    # this model lacks: not weighed here (above, it replaces the answer if better enough)
     alt = _scored(other) if other is not None and other.housing is None else []
     same = alt and int(other.extent_rad // s) == int(best.extent_rad // s)
     if same and abs(other.extent_rad - best.extent_rad) <= 2.0 * other.extent_std_rad:
@@ -368,7 +367,8 @@ def _stage_two(model: ForwardModel, s1: Stage1Result, signal: Signal, depth_m: f
     if alt:  # a calibration the record does not confirm, and another answer without it:
         # one posterior over both models' candidates (the same likelihood of their scores)
         both = posterior(np.array([c.score for c in scored + alt]), settings=st)
-        scored = [replace(c, probability=float(q)) for c, q in zip(scored, both, strict=False)]
+        scored = [replace(c, probability=float(q))
+                  for c, q in zip(scored, both[:len(scored)], strict=True)]
         alt = [replace(c, probability=float(q), note=FREE_SEARCH) for c, q in
                zip(alt, both[len(scored):], strict=True)]
         notes.append(f"the calibrated case reproduces this record poorly (best score "
