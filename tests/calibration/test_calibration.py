@@ -108,6 +108,8 @@ def test_fixed_parameters_stay_and_priors_are_honoured(nominal, perturbed):
     assert p["outer_mass_kg"].verdict == "fixed"
     # with the masses known, the frequencies fix the load-deflection factor
     assert p["load_deflection_factor"].verdict == "determined"
+    # a weighed mass sets the common scale: the verdict does not call it undetermined
+    assert "trade off" not in res.verdict
     # the true stiffness for the nominal masses: f2^2 ~ K^(2/3) (1/m_i + 1/m_o)
     for label in ("x2", "y2"):
         assert res.model_modes[label]["frequency_hz"] == pytest.approx(

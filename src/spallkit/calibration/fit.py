@@ -311,7 +311,7 @@ def calibrate(records: Sequence[Signal], case: Case, *, fixed: Sequence[str] = (
         chi2 = float(np.sum(r_data ** 2))
         j_data = np.zeros((n_data, 0))
     estimates = _estimates(plan, case, s_hat, post, sig, st)
-    verdict = _verdict(estimates, j_data, sig, free) + poor_fit_words(
+    verdict = _verdict(estimates, j_data, sig, plan) + poor_fit_words(
         math.sqrt(chi2 / max(1, n_data)), tp_note, settings=st)
     created = _dt.datetime.now(_dt.UTC).isoformat(timespec="seconds")
     log_std = tuple((e.key, math.log1p((e.std / e.value) ** 2) ** 0.5 if e.value else 0.0)
@@ -384,7 +384,7 @@ def _transfer_result(case, plan, fit, sig, free, names, records, idents, nominal
     """The calibration of a joint fit of the assembly and the housing."""
     s_hat, post = fit.log_factors, fit.log_factors_std
     estimates = _estimates(plan, case, s_hat, post, sig, settings)
-    verdict = _verdict(estimates, fit.jac_data, sig, free) + poor_fit_words(
+    verdict = _verdict(estimates, fit.jac_data, sig, plan) + poor_fit_words(
         math.sqrt(fit.chi2 / max(1, fit.n_data)), "", settings=settings)
     created = _dt.datetime.now(_dt.UTC).isoformat(timespec="seconds")
     log_std = tuple((e.key, math.log1p((e.std / e.value) ** 2) ** 0.5 if e.value else 0.0)
@@ -412,7 +412,7 @@ def _transfer_result(case, plan, fit, sig, free, names, records, idents, nominal
         created_utc=created, identifications=tuple(idents), windows=shown)
 
 
-def _verdict(estimates, j_data: np.ndarray, sig: np.ndarray, free) -> str:
+def _verdict(estimates, j_data: np.ndarray, sig: np.ndarray, plan) -> str:
     """The identifiability verdict in words."""
     fitted = [e for e in estimates if e.fitted]
     if not fitted:
@@ -429,11 +429,10 @@ def _verdict(estimates, j_data: np.ndarray, sig: np.ndarray, free) -> str:
         words.append("not determined by the records (they keep their prior): "
                      + ", ".join(prior))
     # the common scale of masses and stiffnesses (and damping, and K^(3/2)) leaves every
-    # frequency and damping ratio unchanged: is it informed at all?
-    scale = np.array([1.5 if p.key == "load_deflection_factor" else
-                      0.0 if p.key in ("load_N", "contact_damping_ratio") else 1.0
-                      for p in free])
-    if scale.any():
+    # frequency and damping ratio unchanged: is it informed at all (a fixed mass sets it)?
+    weights, pinned = plan.common_scale()
+    scale = np.array(weights)
+    if scale.any() and not pinned:
         u = scale / np.linalg.norm(scale)
         along = float(np.linalg.norm(j_data @ (u * sig))) if j_data.size else 0.0
         if along < 1.0:  # one prior sigma along it moves the data by less than the noise

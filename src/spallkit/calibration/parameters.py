@@ -127,6 +127,28 @@ class FitPlan:
     def free_parameters(self) -> list[Parameter]:
         return [p for p, f in zip(self.parameters, self.free, strict=True) if f]
 
+    def common_scale(self) -> tuple[list[float], bool]:
+        """The direction of the free log factors along which every mode frequency and
+        damping ratio stays as it is, and whether a fixed parameter pins it.
+
+        Every mass, stiffness and dashpot times ``lambda``, the load-deflection factor
+        times ``lambda^(3/2)`` (at a given load, a Hertzian contact's stiffness goes as
+        ``K^(2/3)``: Eqs. 8 and 17), and the contact damping ratio and the load unchanged,
+        leave every ``k / m`` and ``c / sqrt(k m)`` as they are (exactly without a radial
+        clearance, which adds a length of its own): records fix the ratios, not this
+        common scale.
+        ``(weights, pinned)``: the log factor of each free parameter moves by
+        ``weight * ln(lambda)``; ``pinned`` where a fixed parameter that scales (a
+        weighed mass, say) sets the scale.
+        """
+        def weight(p: Parameter) -> float:
+            return (1.5 if p.key == "load_deflection_factor" else
+                    0.0 if p.key in ("load_N", "contact_damping_ratio") else 1.0)
+
+        pinned = any(weight(p) and nom for p, nom, f in
+                     zip(self.parameters, self.nominal, self.free, strict=True) if not f)
+        return [weight(p) for p in self.free_parameters], pinned
+
 
 def plan_fit(case: Case, *, fixed: Sequence[str] = (),
              priors: Mapping[str, Sequence[float]] | None = None,

@@ -181,6 +181,17 @@ class CalibrationSettings:
     #: numerics: a fit left above this reduced chi-square is tried again from the prior's
     #: assembly, the housing first (the assembly alone may have taken housing peaks).
     transfer_retry_reduced_chi2: float = 10.0
+    #: physics: behind a kept housing, the assembly's directions the records do not
+    #: determine are held at the prior
+    #: (:func:`~spallkit.calibration.transfer.fit_transfer_path`) ...
+    transfer_hold_undetermined: bool = True
+    #: ... statistics: those whose information from the records (per independent
+    #: spectral line) is below this times the prior's (1: the posterior along them is
+    #: more the prior's than the records') ...
+    transfer_hold_information: float = 1.0
+    #: ... numerics: with this weight (a residual of this many times a held direction's
+    #: whitened offset: held to ~1e-3 of a prior sigma).
+    transfer_hold_weight: float = 1000.0
     #: numerics: most evaluations of the assembly-only fit ...
     transfer_max_assembly_nfev: int = 100
     #: ... and of each joint fit of the assembly and the housing.

@@ -44,6 +44,7 @@ from ..model.transfer import TransferPath
 from ..signal import welch_spectrum
 from ._levels_kernel import through_path
 from .parameters import FitPlan, apply_factors
+from .quality import correlation_time
 from .settings import DEFAULT_SETTINGS, CalibrationSettings
 
 
@@ -167,9 +168,17 @@ def fit_transfer_path(records: Sequence[Signal], case: Case, plan: FitPlan,
         return np.concatenate([(lp - np.log(m)) * w for lp, m, w
                                in zip(logs, models(x), weights, strict=True)])
 
+    # the data's weight in the posterior: 1 while the fit runs, then one over the
+    # residuals' correlation time for the covariance of a kept path (below)
+    data_weight = [1.0]
+
+    held = [np.zeros((0, n_s))]  # whitened assembly directions held at the prior
+
     def residual(x, fixed=None):
         full = x if fixed is None else np.concatenate([fixed, x])
-        return np.concatenate([data_residual(full), (full[:n_s] - mu) / sig])
+        z = (full[:n_s] - mu) / sig
+        return np.concatenate([data_residual(full) * data_weight[0], z,
+                               st.transfer_hold_weight * (held[0] @ z)])
 
     def jacobian(x, fixed=None):
         """Forward differences (steps of ``settings.log_factor_step`` in the logs)."""
@@ -257,6 +266,31 @@ def fit_transfer_path(records: Sequence[Signal], case: Case, plan: FitPlan,
             chi2 = float(np.sum(data_residual(x) ** 2))
         return x, chi2, note
 
+    def _hold_undetermined(x):
+        """The fit again with the assembly's directions that the records cannot resolve
+        held at the prior (truncated SVD: P. C. Hansen, *Rank-Deficient and Discrete
+        Ill-Posed Problems*, SIAM, 1998, ch. 3). In prior-whitened log factors, a
+        direction of singular value ``s`` of the (correlation-weighted) Jacobian is
+        informed by the records ``s^2`` times as much as by the prior; below
+        ``settings.transfer_hold_information`` it is not one of the records' well
+        determined directions (the "well-determined parameters" of D. J. C. MacKay,
+        "Bayesian interpolation", Neural Comput. 4, 1992), and the model's own misfit can
+        bend it far more than its information allows: a whole-band fit behind a housing
+        moved the load-deflection factor and the masses so by factors of 2 to 3 on the
+        tuning stream (the truth fitting its baseline as well) and biased the estimates
+        by 2 to 3 deg."""
+        jz = jacobian(x)[:n_data, :n_s] * sig
+        _, sv, vt = np.linalg.svd(jz, full_matrices=False)
+        held[0] = vt[sv ** 2 < st.transfer_hold_information]
+        if not held[0].size:
+            return x
+        z = (x[:n_s] - mu) / sig
+        z = z - held[0].T @ (held[0] @ z)
+        lower = np.concatenate([lo_s, _mode_bounds(x[n_s:], 0, st)])
+        upper = np.concatenate([hi_s, _mode_bounds(x[n_s:], 1, st)])
+        return solve(np.concatenate([mu + sig * z, x[n_s:]]), lower, upper,
+                     max_nfev=st.transfer_max_joint_nfev).x
+
     x, chi2, note = greedy(x)
     if retry and chi2 / max(1, n_data - x.size) > st.transfer_retry_reduced_chi2 and n_s:
         # the assembly alone may have taken the housing's peaks for its modes: start
@@ -264,9 +298,23 @@ def fit_transfer_path(records: Sequence[Signal], case: Case, plan: FitPlan,
         x2, chi2_2, note2 = greedy(mu.copy())
         if chi2_2 + math.log(n_data) * x2.size < chi2 + math.log(n_data) * x.size:
             x, chi2, note = x2, chi2_2, note2
+    keep = x.size > n_s and not chi2_without < st.transfer_min_chi2_gain * chi2
+    if keep:
+        # neighbouring lines' residuals are correlated (the window's leakage, and the
+        # model's error, smooth in frequency): weighed as independent, they would claim
+        # more than they hold, so the covariance counts independent lines
+        # (quality.correlation_time)
+        data_weight[0] = 1.0 / math.sqrt(correlation_time(
+            [(lp - np.log(m)) * w for lp, m, w in zip(logs, models(x), weights, strict=True)]))
+        if n_s and st.transfer_hold_undetermined:
+            x = _hold_undetermined(x)
+            chi2 = float(np.sum(data_residual(x) ** 2))
     # the posterior covariance (Gauss-Newton, Birge-inflated), for the path and the assembly
     jac = jacobian(x)
     j_data = jac[:n_data]
+    if held[0].size:  # what the records cannot resolve keeps the prior's spread
+        wz = j_data[:, :n_s] * sig
+        j_data[:, :n_s] = (wz - (wz @ held[0].T) @ held[0]) / sig
     birge = max(1.0, chi2 / max(1, n_data - x.size))
     prior = np.zeros(x.size)
     prior[:n_s] = 1.0 / sig ** 2
@@ -275,7 +323,7 @@ def fit_transfer_path(records: Sequence[Signal], case: Case, plan: FitPlan,
     final = models(x)
     shown = tuple((("ax", "ay")[ch], f, p, m) for (_, ch, f, p, _), m
                   in zip(spectra, final, strict=True))
-    if x.size > n_s and chi2_without < st.transfer_min_chi2_gain * chi2:
+    if x.size > n_s and not keep:
         note = (f"the housing modes found lower the residual by a factor of only "
                 f"{math.sqrt(chi2_without / chi2):.2f} (at least "
                 f"{math.sqrt(st.transfer_min_chi2_gain):.2f} is asked for a transfer path)")
