@@ -227,7 +227,7 @@ def calibrate(records: Sequence[Signal], case: Case, *, fixed: Sequence[str] = (
                                 [names[i] for i in healthy], settings=st)
         rms = math.sqrt(fit.chi2 / max(1, fit.n_data))
         if fit.path is not None and rms <= st.poor_fit_rms:
-            return _transfer_result(case, plan, fit, sig, free, names, records, idents,
+            return _transfer_result(case, plan, fit, sig, names, records, idents,
                                     nominal_modes, st)
         if fit.path is not None:  # a poor fit would make the estimates worse, not better
             tp_note = (f"; no transfer path: even with {fit.path.n_modes} housing mode(s) "
@@ -379,13 +379,19 @@ def _estimates(plan, case, s_hat, post, sig, settings: CalibrationSettings
     return estimates
 
 
-def _transfer_result(case, plan, fit, sig, free, names, records, idents, nominal_modes,
+def _transfer_result(case, plan, fit, sig, names, records, idents, nominal_modes,
                      settings: CalibrationSettings) -> CalibrationResult:
     """The calibration of a joint fit of the assembly and the housing."""
     s_hat, post = fit.log_factors, fit.log_factors_std
     estimates = _estimates(plan, case, s_hat, post, sig, settings)
-    verdict = _verdict(estimates, fit.jac_data, sig, plan) + poor_fit_words(
-        math.sqrt(fit.chi2 / max(1, fit.n_data)), "", settings=settings)
+    verdict = _verdict(estimates, fit.jac_data, sig, plan)
+    n_held = 0 if fit.held is None else fit.held.shape[0]
+    if n_held:
+        verdict += (f"; {n_held} combination(s) of the assembly's parameters that the "
+                    "records inform less than the prior are held at the prior (fitted "
+                    "behind a housing, the model's own misfit would bend them)")
+    verdict += poor_fit_words(math.sqrt(fit.chi2 / max(1, fit.n_data)), "",
+                              settings=settings)
     created = _dt.datetime.now(_dt.UTC).isoformat(timespec="seconds")
     log_std = tuple((e.key, math.log1p((e.std / e.value) ** 2) ** 0.5 if e.value else 0.0)
                     for e in estimates if e.fitted)

@@ -62,6 +62,9 @@ class TransferFit:
     note: str  # why the path was or was not used, in words
     #: per channel: (channel name, frequency_hz, measured, fitted model), for the plot
     spectra: tuple = ()
+    #: the assembly's directions held at the prior, rows of unit vectors in the
+    #: prior-whitened log factors ``(log_factors - mean) / sigma``: ``(n_held, n_free)``
+    held: np.ndarray | None = None
 
 
 def record_spectra(records: Sequence[Signal], band_hz: tuple[float, float], *,
@@ -343,7 +346,7 @@ def fit_transfer_path(records: Sequence[Signal], case: Case, plan: FitPlan,
                 "spectra of healthy records (spallkit.calibration.transfer)"),
         records=tuple(names[r] for r in used))
     return TransferFit(path, x[:n_s], std[:n_s], j_data[:, :n_s], chi2, n_data,
-                       chi2_without, note, shown)
+                       chi2_without, note, shown, held[0])
 
 
 def _mode_bounds(modes: np.ndarray, which: int, settings: CalibrationSettings) -> np.ndarray:
