@@ -88,6 +88,16 @@ def test_a_fit_behind_a_housing_holds_what_the_records_do_not_determine():
     assert free.held is not None and free.held.size == 0
     n_held = held.held.shape[0]
     assert 1 <= n_held < mu.size  # some directions are held, not all
+    # the held directions are those the records inform less than the prior (the unheld
+    # fit's data Jacobian, in prior-whitened factors, at the same point), not others:
+    # the best-informed direction is kept free, and the common scale of masses and
+    # stiffnesses, which no spectrum sees, is held
+    jz = free.jac_data * sig
+    assert np.all(np.sum((jz @ held.held.T) ** 2, axis=0) < 2.0)
+    top = np.linalg.svd(jz, full_matrices=False)[2][0]
+    assert np.linalg.norm(held.held @ top) < 0.1
+    scale = np.array(plan.common_scale()[0]) / sig
+    assert np.linalg.norm(held.held @ scale) > 0.9 * np.linalg.norm(scale)
     z = (held.log_factors - mu) / sig
     np.testing.assert_allclose(held.held @ z, 0.0, atol=1e-2)  # at the prior
     np.testing.assert_allclose(held.held @ held.held.T, np.eye(n_held), atol=1e-9)

@@ -138,14 +138,16 @@ class FitPlan:
         clearance, which adds a length of its own): records fix the ratios, not this
         common scale.
         ``(weights, pinned)``: the log factor of each free parameter moves by
-        ``weight * ln(lambda)``; ``pinned`` where a fixed parameter that scales (a
-        weighed mass, say) sets the scale.
+        ``weight * ln(lambda)``; ``pinned`` where a fixed mass or stiffness (a weighed
+        ring, say) sets the scale.
         """
         def weight(p: Parameter) -> float:
             return (1.5 if p.key == "load_deflection_factor" else
                     0.0 if p.key in ("load_N", "contact_damping_ratio") else 1.0)
 
-        pinned = any(weight(p) and nom for p, nom, f in
+        # a fixed dashpot would pin it only through the damping ratios, which records
+        # barely inform: only a fixed mass or stiffness counts
+        pinned = any(weight(p) and nom and "damping" not in p.key for p, nom, f in
                      zip(self.parameters, self.nominal, self.free, strict=True) if not f)
         return [weight(p) for p in self.free_parameters], pinned
 

@@ -72,7 +72,7 @@ def correlation_time(residuals: Sequence[np.ndarray]) -> float:
     for r in residuals:
         r = np.asarray(r, dtype=float)
         n = r.size
-        if n < 4:
+        if n < 16:  # fewer than two pairs of lags: no estimate
             continue
         d = r - r.mean()
         acf = correlate(d, d, mode="full", method="fft")[n - 1:]

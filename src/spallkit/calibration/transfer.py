@@ -172,7 +172,8 @@ def fit_transfer_path(records: Sequence[Signal], case: Case, plan: FitPlan,
                                in zip(logs, models(x), weights, strict=True)])
 
     # the data's weight in the posterior: 1 while the fit runs, then one over the
-    # residuals' correlation time for the covariance of a kept path (below)
+    # residuals' correlation time for the covariance of a kept path and the cut of what it
+    # holds (below)
     data_weight = [1.0]
 
     held = [np.zeros((0, n_s))]  # whitened assembly directions held at the prior
@@ -284,15 +285,21 @@ def fit_transfer_path(records: Sequence[Signal], case: Case, plan: FitPlan,
         by 2 to 3 deg."""
         jz = jacobian(x)[:n_data, :n_s] * sig
         _, sv, vt = np.linalg.svd(jz, full_matrices=False)
-        held[0] = vt[sv ** 2 < st.transfer_hold_information]
+        # the information as the covariance below counts it (Birge-inflated)
+        birge = max(1.0, float(np.sum(data_residual(x) ** 2)) / max(1, n_data - x.size))
+        held[0] = vt[sv ** 2 / birge < st.transfer_hold_information]
         if not held[0].size:
             return x
         z = (x[:n_s] - mu) / sig
         z = z - held[0].T @ (held[0] @ z)
         lower = np.concatenate([lo_s, _mode_bounds(x[n_s:], 0, st)])
         upper = np.concatenate([hi_s, _mode_bounds(x[n_s:], 1, st)])
-        return solve(np.concatenate([mu + sig * z, x[n_s:]]), lower, upper,
-                     max_nfev=st.transfer_max_joint_nfev).x
+        weight, data_weight[0] = data_weight[0], 1.0  # the MAP as the fit's own, above
+        try:
+            return solve(np.concatenate([mu + sig * z, x[n_s:]]), lower, upper,
+                         max_nfev=st.transfer_max_joint_nfev).x
+        finally:
+            data_weight[0] = weight
 
     x, chi2, note = greedy(x)
     if retry and chi2 / max(1, n_data - x.size) > st.transfer_retry_reduced_chi2 and n_s:
@@ -310,8 +317,12 @@ def fit_transfer_path(records: Sequence[Signal], case: Case, plan: FitPlan,
         data_weight[0] = 1.0 / math.sqrt(correlation_time(
             [(lp - np.log(m)) * w for lp, m, w in zip(logs, models(x), weights, strict=True)]))
         if n_s and st.transfer_hold_undetermined:
-            x = _hold_undetermined(x)
-            chi2 = float(np.sum(data_residual(x) ** 2))
+            x_held = _hold_undetermined(x)
+            chi2_held = float(np.sum(data_residual(x_held) ** 2))
+            if chi2_without < st.transfer_min_chi2_gain * chi2_held:
+                held[0] = np.zeros((0, n_s))  # held, the housing would not pay: unheld
+            else:
+                x, chi2 = x_held, chi2_held
     # the posterior covariance (Gauss-Newton, Birge-inflated), for the path and the assembly
     jac = jacobian(x)
     j_data = jac[:n_data]
