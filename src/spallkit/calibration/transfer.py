@@ -316,7 +316,9 @@ def fit_transfer_path(records: Sequence[Signal], case: Case, plan: FitPlan,
         # (quality.correlation_time)
         data_weight[0] = 1.0 / math.sqrt(correlation_time(
             [(lp - np.log(m)) * w for lp, m, w in zip(logs, models(x), weights, strict=True)]))
-        if n_s and st.transfer_hold_undetermined:
+        # (a fit poorer than settings.poor_fit_rms is refused by calibrate: no hold)
+        if (n_s and st.transfer_hold_undetermined
+                and chi2 <= st.poor_fit_rms ** 2 * max(1, n_data)):
             x_held = _hold_undetermined(x)
             chi2_held = float(np.sum(data_residual(x_held) ** 2))
             if chi2_without < st.transfer_min_chi2_gain * chi2_held:
