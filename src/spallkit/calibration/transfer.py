@@ -24,7 +24,15 @@ test with the model error of the Birge ratio) and is lightly damped (a structure
 not the heavily damped bearing modes it could mimic). The housing's modes are shared by
 both channels, which is what tells them apart from the assembly's (``x`` modes in ``ax``,
 ``y`` in ``ay``); a single channel leaves the two confounded, which the verdict says.
-Uncertainties come from the Gauss-Newton covariance, inflated by the Birge ratio.
+Uncertainties come from the Gauss-Newton covariance, inflated by the Birge ratio, with the
+records' lines counted as independent ones by their residuals' correlation time
+(:func:`~spallkit.calibration.quality.correlation_time`).
+
+A baseline seen through a housing determines only a few combinations of the assembly
+(those that move the bearing modes' frequencies and damping); fitted over the whole band,
+the model's own misfit would bend the others far from the truth. Where a path is kept,
+the assembly's directions that the records inform less than the prior are held at the
+prior, with its spread (``TransferFit.held``; ``settings.transfer_hold_*``).
 """
 
 from __future__ import annotations
