@@ -93,6 +93,8 @@ def test_calibration_identifies_housing_modes_and_writes_them():
     res = calibrate([_baseline(case, true)], case, names=["baseline"])
     path = res.case.transfer_path
     assert path is not None and "housing mode" in res.message
+    # what a baseline behind a housing cannot tell is held at the prior, in words
+    assert "that the records inform less than the prior are held at the prior" in res.verdict
     for f0, z0 in zip(true.frequency_hz, true.damping_ratio, strict=True):
         i = int(np.argmin(np.abs(np.array(path.frequency_hz) - f0)))
         assert abs(path.frequency_hz[i] / f0 - 1) < 0.01
