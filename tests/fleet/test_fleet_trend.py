@@ -32,13 +32,18 @@ def test_known_slope_with_outliers_and_weights():
     assert fit.hinges_days == ()
     assert abs(rate - 0.15) < 0.01 and lo < 0.15 < hi
     assert fit.weights[3] < 0.05 and fit.weights[np.arange(T.size) != 3].min() > 0.5
-    # an off record whose interval says it is unreliable hardly counts even unflagged
-    y2 = 4.0 + 0.15 * T
+    # an off record whose interval says it is unreliable hardly counts even unflagged: the
+    # slope is nearly the one without it, where the same record with a narrow interval
+    # pulls it ten times more (sizes with scatter: on an exact line a robust scale
+    # collapses to zero and rejects any off record, whatever its interval)
+    y2 = 4.0 + 0.15 * T + rng.normal(0, 0.2, T.size)
+    without = fit_segmented(T[:-1], y2[:-1], sigma[:-1], max_change_points=0).rate()[0]
     y2[-1] += 5.0
     wide = sigma.copy()
     wide[-1] = 50.0
-    assert abs(fit_segmented(T, y2, wide).rate()[0] - 0.15) < 1e-3
-    assert abs(fit_segmented(T, y2, sigma, max_change_points=0).rate()[0] - 0.15) > 3e-3
+    pull_wide = abs(fit_segmented(T, y2, wide, max_change_points=0).rate()[0] - without)
+    pull_narrow = abs(fit_segmented(T, y2, sigma, max_change_points=0).rate()[0] - without)
+    assert pull_wide < 5e-4 and pull_narrow > 1.5e-3 and pull_narrow > 10 * pull_wide
 
 
 def test_growth_interval_covers_the_truth_about_90_percent():
