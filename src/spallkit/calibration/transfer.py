@@ -175,9 +175,12 @@ def fit_transfer_path(records: Sequence[Signal], case: Case, plan: FitPlan,
         return [through_path(w, s, q, modes) for w, s, q
                 in zip(omegas, assembly_psd(x[:n_s]), inverse, strict=True)]
 
+    def spectrum_residuals(x):
+        return [(lp - np.log(m)) * w for lp, m, w in zip(logs, models(x), weights,
+                                                          strict=True)]
+
     def data_residual(x):
-        return np.concatenate([(lp - np.log(m)) * w for lp, m, w
-                               in zip(logs, models(x), weights, strict=True)])
+        return np.concatenate(spectrum_residuals(x))
 
     # the data's weight in the posterior: 1 while the fit runs, then one over the
     # residuals' correlation time for the covariance of a kept path and the cut of what it
@@ -278,7 +281,7 @@ def fit_transfer_path(records: Sequence[Signal], case: Case, plan: FitPlan,
             chi2 = float(np.sum(data_residual(x) ** 2))
         return x, chi2, note
 
-    def _hold_undetermined(x):
+    def hold_undetermined(x):
         """The fit again with the assembly's directions that the records cannot resolve
         held at the prior (truncated SVD: P. C. Hansen, *Rank-Deficient and Discrete
         Ill-Posed Problems*, SIAM, 1998, ch. 3). In prior-whitened log factors, a
@@ -288,7 +291,7 @@ def fit_transfer_path(records: Sequence[Signal], case: Case, plan: FitPlan,
         determined directions (the "well-determined parameters" of D. J. C. MacKay,
         "Bayesian interpolation", Neural Comput. 4, 1992), and the model's own misfit can
         bend it far more than its information allows: a whole-band fit behind a housing
-        moved the load-deflection factor and the masses so by factors of 2 to 3 on the
+        moved the load-deflection factor and the masses by factors of 2 to 4.6 on the
         tuning stream (the truth fitting its baseline as well) and biased the estimates
         by 2 to 3 deg."""
         jz = jacobian(x)[:n_data, :n_s] * sig
@@ -322,12 +325,11 @@ def fit_transfer_path(records: Sequence[Signal], case: Case, plan: FitPlan,
         # model's error, smooth in frequency): weighed as independent, they would claim
         # more than they hold, so the covariance counts independent lines
         # (quality.correlation_time)
-        data_weight[0] = 1.0 / math.sqrt(correlation_time(
-            [(lp - np.log(m)) * w for lp, m, w in zip(logs, models(x), weights, strict=True)]))
+        data_weight[0] = 1.0 / math.sqrt(correlation_time(spectrum_residuals(x)))
         # (a fit poorer than settings.poor_fit_rms is refused by calibrate: no hold)
         if (n_s and st.transfer_hold_undetermined
                 and chi2 <= st.poor_fit_rms ** 2 * max(1, n_data)):
-            x_held = _hold_undetermined(x)
+            x_held = hold_undetermined(x)
             chi2_held = float(np.sum(data_residual(x_held) ** 2))
             if chi2_without < st.transfer_min_chi2_gain * chi2_held:
                 held[0] = np.zeros((0, n_s))  # held, the housing would not pay: unheld
