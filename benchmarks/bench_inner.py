@@ -25,6 +25,12 @@ percentile of the extent error of the "sized" answers; how often the 90 % interv
 the truth; the size classes; the refusals and why; the median CPU time per estimate; and
 issue #21's targets beside them.
 
+``--housing`` views every record through a housing the case lacks (drawn as in
+``bench_transfer``); with ``--baseline`` as well, each record's machine is first calibrated
+on a 2 s healthy baseline of its own (the record's channels and housing;
+:func:`inner_baseline`), and the record estimated with the calibrated case (a refused
+calibration leaves the nominal case, as a user would go on).
+
 ``--outer-check`` draws the same records with an outer-race defect in the load zone
 (270 deg, where ``estimate`` assumes it) instead, to confirm that the race is called
 "outer" there: race accuracy only.
@@ -33,6 +39,7 @@ Run from the repository root:
     python -m benchmarks.bench_inner --tune [--cases 100] [--speed-error 0.02]
     python -m benchmarks.bench_inner --tune --only 3 7      (those records, verbosely)
     python -m benchmarks.bench_inner --tune --outer-check
+    python -m benchmarks.bench_inner --tune --housing --baseline
     python -m benchmarks.bench_inner [--json rows.json]    (the evaluation stream)
 """
 
@@ -61,6 +68,7 @@ if __name__ == "__main__":  # a benchmark run is timed on one core; an import (t
 
 import numpy as np  # noqa: E402
 
+from spallkit.calibration.fit import calibrate  # noqa: E402
 from spallkit.casefile import load_case, paper_case  # noqa: E402
 from spallkit.errors import SpallkitError  # noqa: E402
 from spallkit.estimator.estimate import estimate_defect  # noqa: E402
@@ -76,6 +84,8 @@ TUNING_SEED = 2101
 EVALUATION_SEED = 20261218
 #: ``--housing``: the housings' generator is ``[seed, record, HOUSING_STREAM]``
 HOUSING_STREAM = 20
+#: ``--baseline``: the baselines' generator is ``[seed, record, BASELINE_STREAM]``
+BASELINE_STREAM = 21
 
 EXTENT_DEG = (10.0, 100.0)
 DEPTH_UM = (30.0, 100.0)
@@ -186,6 +196,33 @@ def inner_record(rng, base, rate: float = 32768.0, duration_s: float = 1.0,
              "slip_percent": SLIP_PERCENT, "seed": seed, "sample_rate_hz": rate,
              "duration_s": duration_s, "bpfi_hz": freqs.bpfi_hz, "bpfo_hz": freqs.bpfo_hz}
     return signal, replace(base, operating=op).with_defect(None), truth
+
+
+def inner_baseline(rng, base, truth: dict, housing=None, *, seconds: float = 2.0):
+    """A healthy baseline of the machine of one record (``--baseline``): the record's
+    true speed, load, channels and housing, no defect, a small broadband roughness force
+    and white sensor noise as in ``bench_calibrate`` (``ROUGHNESS_N``, ``BASELINE_NOISE``).
+
+    ``rng`` draws the noise and the initial cage angle (a generator of the baseline's own,
+    so that the records' draws stay those without it); returns a :class:`Signal`."""
+    from benchmarks.bench_calibrate import BASELINE_NOISE, ROUGHNESS_N
+
+    rate = truth["sample_rate_hz"]
+    op = replace(base.operating, shaft_speed_hz=truth["shaft_speed_hz"], load_x_N=0.0,
+                 load_y_N=truth["load_y_N"], slip_percent=SLIP_PERCENT,
+                 roughness_force_N=ROUGHNESS_N, seed=int(rng.integers(1 << 30)))
+    healthy = replace(base, operating=op,
+                      damping=replace(base.damping, rate=RECORD_DAMPING_RATE),
+                      simulation=SimulationSettings(
+                          duration_s=seconds, sample_rate_hz=rate, rtol=RECORD_RTOL,
+                          initial_cage_angle_rad=float(rng.uniform(0.0, 2.0 * math.pi))),
+                      ).with_defect(None)
+    a = simulate(healthy).sensor_acceleration.copy()
+    if housing is not None:
+        a = housing.apply(a, rate, axis=0)
+    add_white_noise(rng, a, 20 * math.log10(1 / BASELINE_NOISE))
+    ch = truth["channels"]
+    return Signal(rate, None if ch == "ay" else a[:, 0], None if ch == "ax" else a[:, 1])
 
 
 def degenerate(extent_deg: float, spacing_deg: float) -> bool:
@@ -321,6 +358,10 @@ def main() -> None:
     ap.add_argument("--housing", action="store_true",
                     help="view every record through a housing the case lacks (1 to 4 modes, "
                     "0.5-10 kHz, as in bench_transfer), drawn from a generator of its own")
+    ap.add_argument("--baseline", action="store_true",
+                    help="calibrate on a 2 s healthy baseline of each record's machine (its "
+                    "channels and housing) and estimate with the calibrated case; a refused "
+                    "calibration leaves the nominal case, as a user would go on")
     ap.add_argument("--set", nargs="*", default=[], metavar="FIELD=VALUE",
                     help="estimator settings to change (a tuning experiment)")
     ap.add_argument("--json", metavar="PATH", help="save the per-record rows and the summary")
@@ -349,6 +390,17 @@ def main() -> None:
             args.housing) else None
         signal, case, truth = inner_record(rng, base, args.rate, args.duration,
                                            args.speed_error, race=race, housing=housing)
+        if args.baseline:
+            base_rec = inner_baseline(np.random.default_rng([seed, i, BASELINE_STREAM]),
+                                      base, truth, housing)
+            t_cal = time.process_time()
+            try:
+                cal = calibrate([base_rec], case, names=[f"record {i} baseline"])
+                case, cal_note = cal.case, cal.message
+            except SpallkitError as exc:
+                cal_note = f"refused: {exc}"
+            print(f"  {i:3d} calibration ({time.process_time() - t_cal:.1f} s): "
+                  f"{cal_note[:160]}", flush=True)
         t0 = time.process_time()
         try:
             res = estimate_defect(signal, case, settings=settings)
@@ -374,6 +426,7 @@ def main() -> None:
     header = (f"inner-race benchmark ({'tuning' if args.tune else 'evaluation'} stream, "
               f"{len(rows)} records, {race}-race defects, speed error {args.speed_error:+g}"
               f"{', behind a housing' if args.housing else ''}"
+              f"{', calibrated on a baseline' if args.baseline else ''}"
               f"{', settings changed: ' + ' '.join(args.set) if args.set else ''})")
     report(rows, summary, header=header, outer_check=args.outer_check)
     if args.json:
