@@ -169,3 +169,22 @@ def test_calibration_serves_the_inner_race_unchanged(paper, inner_60):
     res = estimate_defect(inner_60, cal.case)
     assert res.race == "inner" and res.calibrated and res.order == 1
     assert res.extent_deg == pytest.approx(60.0, abs=3.0)
+
+
+def test_an_inner_race_defect_through_a_transfer_path_is_not_sized(paper, inner_60):
+    """Seen through a housing's transfer path, an inner-race defect is answered on its
+    branch but never "sized" (the ring-down moves the timed events; the settings' switch
+    sizes it as any other), and the doubt is carried for combinations."""
+    from spallkit.estimator.settings import DEFAULT_SETTINGS
+    from spallkit.model.transfer import TransferPath
+
+    housed = replace(paper.with_defect(None),
+                     transfer_path=TransferPath((9500.0,), (0.03,), (0.05,)))
+    res = estimate_defect(inner_60, housed)
+    assert res.race == "inner" and res.order == 1 and res.size_class == "branch uncertain"
+    assert "transfer path" in res.model_caveat and "transfer path" in res.answer
+    lo, hi = np.degrees(res.extent_interval_rad)
+    assert lo < 60.0 < hi
+    same = estimate_defect(inner_60, housed, settings=replace(
+        DEFAULT_SETTINGS, inner_through_path_unsized=False))
+    assert same.size_class == "sized" and same.model_caveat == ""

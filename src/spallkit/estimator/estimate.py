@@ -416,7 +416,7 @@ def _stage_two(model: ForwardModel, s1: Stage1Result, signal: Signal, depth_m: f
     extent_m = model.arc_length_m(best.extent_rad)
     doubt = ("the calibrated case does not describe this record" if rescaled_from is not None
              else f"the calibrated case and the record disagree on the "
-             f"{'size' if same else 'branch'}" if alt else "")
+             f"{'size' if same else 'branch'}" if alt else model.timing_caveat())
     verdict = judge(np.array([c.extent_rad for c in scored + alt]),
                     np.array([c.probability for c in scored + alt]), spacing_rad=s,
                     timing_std_rad=None if close else tm.gap_std_error * s,

@@ -249,6 +249,16 @@ class ForwardModel:
             out[ch] = self._background_cache[key]
         return out
 
+    def timing_caveat(self) -> str:
+        """Why the record's timed events may not be the defect's own, in words, or "":
+        an inner-race defect seen through the case's transfer path
+        (``settings.inner_through_path_unsized``)."""
+        if (self.race == "inner" and self.case.transfer_path is not None
+                and self.settings.inner_through_path_unsized):
+            return ("an inner-race defect seen through the housing's transfer path, whose "
+                    "ring-down can move the timed entry and exit")
+        return ""
+
     def offset_std_rad(self) -> float:
         """Standard uncertainty of the de-/restressing offsets' share (``2 u``) of an
         estimated extent, from the uncertainty of the load-deflection factor and the load:

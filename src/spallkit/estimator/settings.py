@@ -332,6 +332,11 @@ class EstimatorSettings:
     #: inner-race tuning stream, benchmarks/bench_inner.py --tune, so that its intervals
     #: cover as stated: 1.0 deg).
     inner_model_std_rad: float = 1.0 * _DEG
+    #: physics: an inner-race defect seen through a transfer path is never "sized": the
+    #: housing's ring-down moves the timed entry and exit (benchmarks/bench_inner.py
+    #: --tune --housing --baseline: five of 19 "sized" answers 5.9 to 13.1 deg off, with
+    #: intervals a few degrees wide); False sizes it as any other
+    inner_through_path_unsized: bool = True
     #: tuned: the error of an answer found behind a housing fitted on the record itself
     #: (:mod:`spallkit.estimator.housing`), added in quadrature: the path is a nuisance
     #: fitted with the defect, and its own error moves the extent (set on the housing
