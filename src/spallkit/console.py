@@ -207,6 +207,8 @@ def run(app, *, held: list[int] | None = None) -> None:
     old = signal.signal(signal.SIGTERM, _terminated) if main_thread else None
     if held is not None and main_thread:
         signal.signal(signal.SIGINT, signal.default_int_handler)
+    old_hook = sys.unraisablehook
+    sys.unraisablehook = _redelivering(old_hook)
     try:
         _run(app, held or [])
     except SystemExit as exc:
@@ -217,8 +219,28 @@ def run(app, *, held: list[int] | None = None) -> None:
         _release_outputs()
         _hard_exit(0)
     finally:
+        sys.unraisablehook = old_hook
         if old is not None:  # e.g. when run in-process by tests
             signal.signal(signal.SIGTERM, old)
+
+
+def _redelivering(hook):
+    """An unraisable hook that delivers an interrupt again: a Ctrl-C (or SIGTERM) whose
+    handler happens to run inside a finalizer or a weakref callback is discarded by
+    Python ("Exception ignored in ..."), and the command would run on to its end; the
+    signal is sent again a moment later, from a timer thread (``signal.raise_signal``
+    here would run the handler inside the callback once more), to be acted on once the
+    callback has returned."""
+    def handle(unraisable) -> None:
+        if isinstance(unraisable.exc_value, KeyboardInterrupt):
+            sig = signal.SIGTERM if _state["signal"] == "terminated" else signal.SIGINT
+            again = threading.Timer(0.02, os.kill, (os.getpid(), sig))
+            again.daemon = True
+            again.start()
+            return
+        hook(unraisable)
+
+    return handle
 
 
 def _release_outputs() -> None:

@@ -57,8 +57,11 @@ def connect(scheduler: str | None, workers: int | None) -> Iterator[Connection]:
         version of it.
     """
     client, cluster = _open(scheduler, workers)
-    pids = _worker_pids(client) if cluster is not None else []
+    pids: list[int] = []
     try:
+        if cluster is not None:
+            pids = _worker_pids(client)
+            _hold_sigint(False)  # a Ctrl-C held while the local workers started acts here
         # without bokeh a local dashboard page only says "install bokeh": do not advertise it
         dashboard = _dashboard(client) if cluster is None or _has_bokeh() else None
         yield Connection(client, dashboard)
@@ -71,6 +74,8 @@ def connect(scheduler: str | None, workers: int | None) -> Iterator[Connection]:
                 os.kill(pid, signal.SIGKILL)
         raise
     finally:
+        if cluster is not None:
+            _hold_sigint(False)  # (where the workers' pids could not be read)
         with contextlib.suppress(Exception):
             client.close(timeout=5)
         if cluster is not None:
@@ -164,6 +169,15 @@ def check_workers(scheduler: str | None, workers: int | None) -> None:
                             "is a process computing on one core, so more only wait")
 
 
+def _hold_sigint(hold: bool) -> None:
+    """Block (``hold``) or unblock SIGINT in this thread, where the platform can
+    (``signal.pthread_sigmask``, POSIX); a Ctrl-C that came while it was blocked is
+    delivered on unblocking."""
+    if hasattr(signal, "pthread_sigmask"):
+        signal.pthread_sigmask(signal.SIG_BLOCK if hold else signal.SIG_UNBLOCK,
+                               {signal.SIGINT})
+
+
 def _open(scheduler: str | None, workers: int | None):
     check_workers(scheduler, workers)
     from dask.distributed import Client, LocalCluster
@@ -171,8 +185,11 @@ def _open(scheduler: str | None, workers: int | None):
     if scheduler is None:
         n = workers or _cpu_count()
         # processes, one thread each: the work is numpy/numba and a chunk runs serially.
-        # Worker processes inherit an ignored SIGINT (not a Python handler), so Ctrl-C is
-        # ignored while they start (a second or two) and never reaches them later.
+        # Worker processes inherit an ignored SIGINT (not a Python handler), so Ctrl-C
+        # never reaches them. Here it is blocked as well while they start (a second or
+        # two), not lost: a blocked signal stays pending even while ignored (POSIX leaves
+        # it open, Linux keeps it), and `connect` unblocks it inside its clean-up.
+        _hold_sigint(True)
         old = signal.signal(signal.SIGINT, signal.SIG_IGN)
         try:
             cluster = LocalCluster(n_workers=n, threads_per_worker=1, processes=True,
@@ -180,8 +197,11 @@ def _open(scheduler: str | None, workers: int | None):
             client = Client(cluster, set_as_default=False)
             with contextlib.suppress(Exception):
                 client.register_plugin(_plugin())
-        finally:
+        except BaseException:
             signal.signal(signal.SIGINT, old)
+            _hold_sigint(False)
+            raise
+        signal.signal(signal.SIGINT, old)
         return client, cluster
     address = _address(scheduler)
     try:

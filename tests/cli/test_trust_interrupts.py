@@ -13,6 +13,7 @@ import os
 import signal
 import subprocess
 import sys
+import textwrap
 import time
 from pathlib import Path
 
@@ -178,3 +179,38 @@ def test_ctrl_c_inside_compiled_code_is_an_interrupt(capsys):
     assert stop.value.code == 130
     err = capsys.readouterr().err.strip().splitlines()
     assert len(err) == 1 and "internal error" not in err[0]
+
+
+def test_an_interrupt_inside_a_finalizer_still_ends_the_command():
+    """Python discards an exception raised in a weakref callback or ``__del__`` ("Exception
+    ignored in ..."): a Ctrl-C whose handler happened to run there was lost, and the
+    command ran on to exit 0 (seen once in ``paper`` on a loaded machine). The exit policy
+    delivers it again: 130, the one line, and the command stops there."""
+    program = textwrap.dedent("""
+        import time, weakref
+        import typer
+        from spallkit import console
+
+        app = typer.Typer()
+
+        class Thing:
+            pass
+
+        def callback(ref):
+            raise KeyboardInterrupt  # as if Ctrl-C's handler had run inside the callback
+
+        @app.command()
+        def go():
+            thing = Thing()
+            keep = weakref.ref(thing, callback)
+            del thing
+            time.sleep(0.5)
+            print("ran to the end", keep)
+
+        console.run(app)
+    """)
+    r = subprocess.run([sys.executable, "-c", program], capture_output=True, text=True,
+                       env=ENV, timeout=60)
+    assert r.returncode == 130, (r.returncode, r.stderr)
+    assert "ran to the end" not in r.stdout
+    assert r.stderr.strip().splitlines()[-1].startswith("interrupted; ")
