@@ -172,18 +172,9 @@ def inner_record(rng, base, rate: float = 32768.0, duration_s: float = 1.0,
                  slip_percent=SLIP_PERCENT, seed=seed)
     placed = center_rad if race == "inner" else OUTER_CENTER_RAD
     defect = SquareDefect(math.radians(extent_deg), depth_um * 1e-6, placed, race=race)
-    simulated = replace(base, operating=replace(op, shaft_speed_hz=true_hz),
-                        damping=replace(base.damping, rate=RECORD_DAMPING_RATE),
-                        simulation=SimulationSettings(duration_s=duration_s,
-                                                      sample_rate_hz=rate, rtol=RECORD_RTOL,
-                                                      initial_cage_angle_rad=cage_rad),
-                        ).with_defect(defect)
-    a = simulate(simulated).sensor_acceleration.copy()
-    if housing is not None:
-        a = housing.apply(a, rate, axis=0)
-    add_white_noise(rng, a, snr_db)
-    signal = Signal(rate, None if channels == "ay" else a[:, 0],
-                    None if channels == "ax" else a[:, 1])
+    signal = _measured(rng, base, replace(op, shaft_speed_hz=true_hz), defect, housing,
+                       rate=rate, duration_s=duration_s, cage_rad=cage_rad, snr_db=snr_db,
+                       channels=channels)
     b = base.bearing
     radius = b.inner_race_radius_m if race == "inner" else b.outer_race_radius_m
     freqs = characteristic_frequencies(b, true_hz)
@@ -207,22 +198,31 @@ def inner_baseline(rng, base, truth: dict, housing=None, *, seconds: float = 2.0
     so that the records' draws stay those without it); returns a :class:`Signal`."""
     from benchmarks.bench_calibrate import BASELINE_NOISE, ROUGHNESS_N
 
-    rate = truth["sample_rate_hz"]
     op = replace(base.operating, shaft_speed_hz=truth["shaft_speed_hz"], load_x_N=0.0,
                  load_y_N=truth["load_y_N"], slip_percent=SLIP_PERCENT,
                  roughness_force_N=ROUGHNESS_N, seed=int(rng.integers(1 << 30)))
-    healthy = replace(base, operating=op,
-                      damping=replace(base.damping, rate=RECORD_DAMPING_RATE),
-                      simulation=SimulationSettings(
-                          duration_s=seconds, sample_rate_hz=rate, rtol=RECORD_RTOL,
-                          initial_cage_angle_rad=float(rng.uniform(0.0, 2.0 * math.pi))),
-                      ).with_defect(None)
-    a = simulate(healthy).sensor_acceleration.copy()
+    return _measured(rng, base, op, None, housing, rate=truth["sample_rate_hz"],
+                     duration_s=seconds, cage_rad=float(rng.uniform(0.0, 2.0 * math.pi)),
+                     snr_db=20 * math.log10(1 / BASELINE_NOISE), channels=truth["channels"])
+
+
+def _measured(rng, base, op, defect, housing, *, rate: float, duration_s: float,
+              cage_rad: float, snr_db: float, channels: str) -> Signal:
+    """What the sensor records of ``base`` at the operating point ``op`` with ``defect``:
+    spallkit's simulation with the other dashpot reading and a tighter tolerance, through
+    ``housing`` (None: none), with white noise at ``snr_db`` drawn from ``rng``, on the
+    ``channels`` (``"both"``, ``"ax"`` or ``"ay"``)."""
+    case = replace(base, operating=op, damping=replace(base.damping, rate=RECORD_DAMPING_RATE),
+                   simulation=SimulationSettings(duration_s=duration_s, sample_rate_hz=rate,
+                                                 rtol=RECORD_RTOL,
+                                                 initial_cage_angle_rad=cage_rad),
+                   ).with_defect(defect)
+    a = simulate(case).sensor_acceleration.copy()
     if housing is not None:
         a = housing.apply(a, rate, axis=0)
-    add_white_noise(rng, a, 20 * math.log10(1 / BASELINE_NOISE))
-    ch = truth["channels"]
-    return Signal(rate, None if ch == "ay" else a[:, 0], None if ch == "ax" else a[:, 1])
+    add_white_noise(rng, a, snr_db)
+    return Signal(rate, None if channels == "ay" else a[:, 0],
+                  None if channels == "ax" else a[:, 1])
 
 
 def degenerate(extent_deg: float, spacing_deg: float) -> bool:
