@@ -188,3 +188,22 @@ def test_an_inner_race_defect_through_a_transfer_path_is_not_sized(paper, inner_
     same = estimate_defect(inner_60, housed, settings=replace(
         DEFAULT_SETTINGS, inner_through_path_unsized=False))
     assert same.size_class == "sized" and same.model_caveat == ""
+
+
+def test_the_model_error_of_an_inner_race_extent_grows_through_a_transfer_path(paper):
+    """``ForwardModel.model_std_rad``: the inner race's own error, and through a case's
+    transfer path the timing's as well, in quadrature; none on the outer race."""
+    import math
+
+    from spallkit.estimator.forward import ForwardModel
+    from spallkit.estimator.settings import DEFAULT_SETTINGS as st
+    from spallkit.model.transfer import TransferPath
+
+    healthy = paper.with_defect(None)
+    housed = replace(healthy, transfer_path=TransferPath((9500.0,), (0.03,), (0.05,)))
+    assert ForwardModel(healthy, race="outer").model_std_rad() == 0.0
+    assert ForwardModel(housed, race="outer").model_std_rad() == 0.0
+    assert ForwardModel(healthy, race="inner").model_std_rad() == st.inner_model_std_rad
+    assert ForwardModel(housed, race="inner").model_std_rad() == pytest.approx(math.hypot(
+        st.inner_model_std_rad, st.inner_path_model_std_rad), rel=1e-12)
+    assert st.inner_path_model_std_rad > st.inner_model_std_rad

@@ -428,9 +428,8 @@ def _stage_two(model: ForwardModel, s1: Stage1Result, signal: Signal, depth_m: f
                     overlap=overlap, caveat=(
                         "the record is too short to trust the branch" if few_passes
                         else doubt),
-                    model_std_rad=math.hypot(
-                        st.inner_model_std_rad if model.race == "inner" else 0.0,
-                        st.housing_model_std_rad if fitted_housing else 0.0),
+                    model_std_rad=math.hypot(model.model_std_rad(), st.housing_model_std_rad
+                                             if fitted_housing else 0.0),
                     other_std_rad=np.array([math.nan] * len(scored)
                                            + [other.extent_std_rad] * len(alt))
                     if alt else None,

@@ -259,6 +259,16 @@ class ForwardModel:
                     "ring-down can move the timed entry and exit")
         return ""
 
+    def model_std_rad(self) -> float:
+        """The model's own error of an extent, rad: the inner race's
+        (``inner_model_std_rad``), and its timing through the case's transfer path
+        (``inner_path_model_std_rad``), in quadrature; none on the outer race."""
+        if self.race != "inner":
+            return 0.0
+        path = self.settings.inner_path_model_std_rad if (
+            self.case.transfer_path is not None) else 0.0
+        return math.hypot(self.settings.inner_model_std_rad, path)
+
     def offset_std_rad(self) -> float:
         """Standard uncertainty of the de-/restressing offsets' share (``2 u``) of an
         estimated extent, from the uncertainty of the load-deflection factor and the load:

@@ -337,6 +337,11 @@ class EstimatorSettings:
     #: --tune --housing --baseline: five of 19 "sized" answers 5.9 to 13.1 deg off, with
     #: intervals a few degrees wide); False sizes it as any other
     inner_through_path_unsized: bool = True
+    #: tuned: the error of such an inner-race extent, added to its intervals in
+    #: quadrature (the ring-down's shift of the timed events, which the synthesis through
+    #: the same path does not undo; set on that tuning stream so that its intervals cover
+    #: as stated).
+    inner_path_model_std_rad: float = 4.0 * _DEG
     #: tuned: the error of an answer found behind a housing fitted on the record itself
     #: (:mod:`spallkit.estimator.housing`), added in quadrature: the path is a nuisance
     #: fitted with the defect, and its own error moves the extent (set on the housing
