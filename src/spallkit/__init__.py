@@ -39,7 +39,7 @@ _API = {
     "BearingGeometry": "spallkit.model.bearing",
     "fault_bands": "spallkit.diagnose",
     "estimate_defect": "spallkit.estimator.estimate",
-    "EstimateResult": "spallkit.estimator.estimate",
+    "EstimateResult": "spallkit.estimator.result",
     "EstimatorSettings": "spallkit.estimator.settings",
     "run_paper": "spallkit.paper",
     "run_sweep": "spallkit.sweep",

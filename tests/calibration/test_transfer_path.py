@@ -16,8 +16,9 @@ from spallkit.calibrated_case import calibrated_case_text
 from spallkit.calibration.fit import calibrate, poor_fit_words
 from spallkit.casefile import paper_case_text, parse_case
 from spallkit.cli import spread_option_values
+from spallkit.errors import CalibrationError
 from spallkit.estimator.combine import combine_estimates
-from spallkit.estimator.estimate import EstimateResult
+from spallkit.estimator.result import EstimateResult
 from spallkit.estimator.search import Candidate
 from spallkit.model.dynamics import simulate
 from spallkit.model.params import SimulationSettings
@@ -295,3 +296,24 @@ def test_a_doubt_about_the_model_is_not_combined_away():
     assert "for some records the calibrated case does not describe this record" in both.answer
     lo, hi = both.extent_interval_rad
     assert math.radians(18.5) < lo < math.radians(20.0) < hi < math.radians(21.5)
+
+
+def test_a_mode_the_joint_fit_damps_like_no_housing_is_left_out():
+    """A housing mode is written to the case file only while the joint fit keeps it
+    damped like a structure: past ``transfer_max_fitted_damping_ratio`` it is left out,
+    the rest fitted again, and the calibration says so. Here the limit is set between the
+    housing's two dampings (0.04 and 0.01, each fitted to 25 %), then below both."""
+    from spallkit.calibration.settings import DEFAULT_SETTINGS
+
+    case = paper_case().with_defect(None)
+    rec = _baseline(case, TransferPath((1200.0, 6000.0), (0.04, 0.01), (1.5, 1.0)))
+    both = calibrate([rec], case, names=["b"])
+    assert both.case.transfer_path.n_modes == 2 and "left out" not in both.verdict
+    # without its 1200 Hz mode the path no longer fits the baseline: refused, and why
+    with pytest.raises(CalibrationError, match="left out of the path: a mode at 1[12]"):
+        calibrate([rec], case, names=["b"], settings=replace(
+            DEFAULT_SETTINGS, transfer_max_fitted_damping_ratio=0.025))
+    # without a path the modes behind this housing are not seen: refused, and why
+    with pytest.raises(CalibrationError, match="damped every mode found like no housing"):
+        calibrate([rec], case, names=["b"], settings=replace(
+            DEFAULT_SETTINGS, transfer_max_fitted_damping_ratio=0.005))

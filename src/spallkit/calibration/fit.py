@@ -233,7 +233,7 @@ def calibrate(records: Sequence[Signal], case: Case, *, fixed: Sequence[str] = (
             tp_note = (f"; no transfer path: even with {fit.path.n_modes} housing mode(s) "
                        f"the model's spectrum stays {rms:.1f} times the spectral noise from "
                        "the records' (the records cannot support a calibration of the "
-                       "assembly behind a housing)")
+                       f"assembly behind a housing){_left_out_words(fit)}")
         else:
             tp_note = f"; no transfer path: {fit.note}"
 
@@ -379,6 +379,15 @@ def _estimates(plan, case, s_hat, post, sig, settings: CalibrationSettings
     return estimates
 
 
+def _left_out_words(fit) -> str:
+    """The housing modes a joint fit left out (``TransferFit.left_out``), in words."""
+    if not fit.left_out:
+        return ""
+    return ("; left out of the path: " + ", ".join(
+        f"a mode at {f:.0f} Hz that the joint fit damped to zeta {z:.3f}"
+        for f, z in fit.left_out) + " (like no housing: a misfit of the model)")
+
+
 def _transfer_result(case, plan, fit, sig, names, records, idents, nominal_modes,
                      settings: CalibrationSettings) -> CalibrationResult:
     """The calibration of a joint fit of the assembly and the housing."""
@@ -390,6 +399,7 @@ def _transfer_result(case, plan, fit, sig, names, records, idents, nominal_modes
         verdict += (f"; {n_held} combination(s) of the assembly's parameters that the "
                     "records inform less than the prior are held at the prior (fitted "
                     "behind a housing, the model's own misfit would bend them)")
+    verdict += _left_out_words(fit)
     verdict += poor_fit_words(math.sqrt(fit.chi2 / max(1, fit.n_data)), "",
                               settings=settings)
     created = _dt.datetime.now(_dt.UTC).isoformat(timespec="seconds")

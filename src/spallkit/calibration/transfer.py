@@ -73,6 +73,9 @@ class TransferFit:
     #: the assembly's directions held at the prior, rows of unit vectors in the
     #: prior-whitened log factors ``(log_factors - mean) / sigma``: ``(n_held, n_free)``
     held: np.ndarray | None = None
+    #: ``(frequency_hz, damping_ratio)`` of the modes left out after the joint fit damped
+    #: them like no housing (``transfer_max_fitted_damping_ratio``)
+    left_out: tuple = ()
 
 
 def record_spectra(records: Sequence[Signal], band_hz: tuple[float, float], *,
@@ -312,6 +315,27 @@ def fit_transfer_path(records: Sequence[Signal], case: Case, plan: FitPlan,
         finally:
             data_weight[0] = weight
 
+    def without_broad(x):
+        """The fit again without the modes that the joint fits left damped beyond
+        ``settings.transfer_max_fitted_damping_ratio`` (a hump that broad, of half-power
+        width ``2 zeta f``, shapes a slope of the assembly's misfit, not a resonance of
+        the housing, and a mode kept for it would be written to the case file), and
+        their ``(frequency_hz, damping_ratio)``."""
+        modes = x[n_s:].reshape(-1, 3)
+        broad = np.exp(modes[:, 1]) > st.transfer_max_fitted_damping_ratio
+        if not broad.any():
+            return x, ()
+        out = tuple((math.exp(m[0]), math.exp(m[1])) for m in modes[broad])
+        rest = modes[~broad]
+        if rest.size:
+            lower = np.concatenate([lo_s, _mode_bounds(rest.ravel(), 0, st)])
+            upper = np.concatenate([hi_s, _mode_bounds(rest.ravel(), 1, st)])
+            x = solve(np.concatenate([x[:n_s], rest.ravel()]), lower, upper,
+                      max_nfev=st.transfer_max_joint_nfev).x
+        else:
+            x = x[:n_s].copy()
+        return x, out
+
     x, chi2, note = greedy(x)
     if retry and chi2 / max(1, n_data - x.size) > st.transfer_retry_reduced_chi2 and n_s:
         # the assembly alone may have taken the housing's peaks for its modes: start
@@ -319,6 +343,13 @@ def fit_transfer_path(records: Sequence[Signal], case: Case, plan: FitPlan,
         x2, chi2_2, note2 = greedy(mu.copy())
         if chi2_2 + math.log(n_data) * x2.size < chi2 + math.log(n_data) * x.size:
             x, chi2, note = x2, chi2_2, note2
+    x, left_out = without_broad(x)
+    if left_out:
+        chi2 = float(np.sum(data_residual(x) ** 2))
+        if x.size == n_s:
+            note = ("the joint fit damped every mode found like no housing (" + ", ".join(
+                f"{f:.0f} Hz, zeta {z:.3f}" for f, z in left_out) + "): a misfit of the "
+                "model, not a resonance")
     keep = x.size > n_s and not chi2_without < st.transfer_min_chi2_gain * chi2
     if keep:
         # neighbouring lines' residuals are correlated (the window's leakage, and the
@@ -369,7 +400,7 @@ def fit_transfer_path(records: Sequence[Signal], case: Case, plan: FitPlan,
                 "spectra of healthy records (spallkit.calibration.transfer)"),
         records=tuple(names[r] for r in used))
     return TransferFit(path, x[:n_s], std[:n_s], j_data[:, :n_s], chi2, n_data,
-                       chi2_without, note, shown, held[0])
+                       chi2_without, note, shown, held[0], left_out)
 
 
 def _mode_bounds(modes: np.ndarray, which: int, settings: CalibrationSettings) -> np.ndarray:

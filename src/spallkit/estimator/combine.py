@@ -32,7 +32,7 @@ from dataclasses import dataclass, field
 import numpy as np
 from scipy.special import logsumexp
 
-from .estimate import EstimateResult
+from .result import EstimateResult
 from .settings import DEFAULT_SETTINGS, EstimatorSettings
 from .verdict import BRANCH_UNCERTAIN, NOT_SIZED, SIZED, near_a_multiple
 
