@@ -158,6 +158,18 @@ def test_many_records_never_beat_the_model_error():
     assert (hi - lo) / 2 >= 1.645 * 0.6 * 0.99
 
 
+def test_a_model_error_common_to_the_records_is_not_combined_away():
+    """Records that carry a model error of their case (``EstimateResult.model_std_rad``,
+    e.g. an inner race timed through a transfer path) keep it when combined."""
+    one = replace(_one(60.0, 4.5), race="inner", model_std_rad=math.radians(4.0))
+    ten = combine_estimates([one] * 10, spacing_rad=math.radians(40))
+    lo, hi = (math.degrees(v) for v in ten.extent_interval_rad)
+    assert (hi - lo) / 2 >= 1.645 * 4.0 * 0.99
+    free = combine_estimates([replace(one, model_std_rad=0.0)] * 10,
+                             spacing_rad=math.radians(40))
+    assert np.ptp(free.extent_interval_rad) < np.ptp(ten.extent_interval_rad)
+
+
 def test_combined_records_that_disagree_are_tempered():
     """Answers 3 deg apart with 0.5 deg each: the Birge ratio tempers the product, and
     the interval holds both answers."""
@@ -298,22 +310,55 @@ def test_a_doubt_about_the_model_is_not_combined_away():
     assert math.radians(18.5) < lo < math.radians(20.0) < hi < math.radians(21.5)
 
 
-def test_a_mode_the_joint_fit_damps_like_no_housing_is_left_out():
-    """A housing mode is written to the case file only while the joint fit keeps it
-    damped like a structure: past ``transfer_max_fitted_damping_ratio`` it is left out,
-    the rest fitted again, and the calibration says so. Here the limit is set between the
-    housing's two dampings (0.04 and 0.01, each fitted to 25 %), then below both."""
+def _fit_path(rec, case, limit, *, all_fixed=False):
+    from spallkit.calibration.fit import transfer_band
+    from spallkit.calibration.parameters import parameters_of, plan_fit
+    from spallkit.calibration.settings import DEFAULT_SETTINGS
+    from spallkit.calibration.transfer import fit_transfer_path
+
+    st = replace(DEFAULT_SETTINGS, transfer_max_fitted_damping_ratio=limit)
+    keys = [p.key for p in parameters_of(case)] if all_fixed else ()
+    plan = plan_fit(case, fixed=keys, settings=st)
+    return fit_transfer_path([rec], case, plan, [None], transfer_band(case, settings=st),
+                             ["b"], settings=st)
+
+
+@pytest.fixture(scope="module")
+def two_mode_baseline():
+    case = paper_case().with_defect(None)
+    return case, _baseline(case, TransferPath((1200.0, 6000.0), (0.04, 0.01), (1.5, 1.0)))
+
+
+@pytest.mark.parametrize("all_fixed", [False, True])
+def test_a_mode_damped_beyond_the_limit_is_left_out(two_mode_baseline, all_fixed):
+    """A housing mode is kept only while the fit leaves it damped like a structure: past
+    ``transfer_max_fitted_damping_ratio`` it is left out (``TransferFit.left_out``) and
+    the rest fitted again, with the assembly free or fixed. Here the limit is set between
+    the housing's two dampings, 0.04 and 0.01 (each fitted to 25 %)."""
+    case, rec = two_mode_baseline
+    both = _fit_path(rec, case, 0.075, all_fixed=all_fixed)
+    assert both.path.n_modes == 2 and both.left_out == ()
+    one = _fit_path(rec, case, 0.025, all_fixed=all_fixed)
+    (f_out, z_out), = one.left_out
+    assert abs(f_out / 1200.0 - 1) < 0.01 and 0.025 < z_out < 0.05
+    assert one.path is not None and one.path.n_modes == 1
+    assert abs(one.path.frequency_hz[0] / 6000.0 - 1) < 0.01
+    assert max(one.path.damping_ratio) <= 0.025
+
+
+def test_every_mode_left_out_leaves_the_assembly_alone(two_mode_baseline):
+    """Where every mode found is too broad, there is no path, the fit is the assembly's
+    own (as if no mode had been tried) and the refusal names the modes left out."""
     from spallkit.calibration.settings import DEFAULT_SETTINGS
 
-    case = paper_case().with_defect(None)
-    rec = _baseline(case, TransferPath((1200.0, 6000.0), (0.04, 0.01), (1.5, 1.0)))
-    both = calibrate([rec], case, names=["b"])
-    assert both.case.transfer_path.n_modes == 2 and "left out" not in both.verdict
-    # without its 1200 Hz mode the path no longer fits the baseline: refused, and why
-    with pytest.raises(CalibrationError, match="left out of the path: a mode at 1[12]"):
-        calibrate([rec], case, names=["b"], settings=replace(
-            DEFAULT_SETTINGS, transfer_max_fitted_damping_ratio=0.025))
+    case, rec = two_mode_baseline
+    none = _fit_path(rec, case, 0.005)
+    assert none.path is None and len(none.left_out) == 2
+    assert none.chi2 == none.chi2_without
+    assert "too broad for a housing mode" in none.note
     # without a path the modes behind this housing are not seen: refused, and why
-    with pytest.raises(CalibrationError, match="damped every mode found like no housing"):
+    with pytest.raises(CalibrationError, match=r"left out of the path \(damped beyond "
+                       r"0.005, too broad for a housing mode: taken for the model's "
+                       r"misfit\): 1\d\d\d Hz \(zeta 0\.0\d\d\), 6\d\d\d Hz"):
         calibrate([rec], case, names=["b"], settings=replace(
             DEFAULT_SETTINGS, transfer_max_fitted_damping_ratio=0.005))

@@ -188,6 +188,13 @@ def test_an_inner_race_defect_through_a_transfer_path_is_not_sized(paper, inner_
     same = estimate_defect(inner_60, housed, settings=replace(
         DEFAULT_SETTINGS, inner_through_path_unsized=False))
     assert same.size_class == "sized" and same.model_caveat == ""
+    # the timing's error through the path widens the interval, and is carried as the
+    # model's own (common to combined records)
+    assert res.model_std_rad == pytest.approx(math.hypot(
+        DEFAULT_SETTINGS.inner_model_std_rad, DEFAULT_SETTINGS.inner_path_model_std_rad))
+    narrow = estimate_defect(inner_60, housed, settings=replace(
+        DEFAULT_SETTINGS, inner_path_model_std_rad=0.0))
+    assert np.ptp(narrow.extent_interval_rad) < np.ptp(res.extent_interval_rad)
 
 
 def test_the_model_error_of_an_inner_race_extent_grows_through_a_transfer_path(paper):

@@ -233,9 +233,9 @@ def calibrate(records: Sequence[Signal], case: Case, *, fixed: Sequence[str] = (
             tp_note = (f"; no transfer path: even with {fit.path.n_modes} housing mode(s) "
                        f"the model's spectrum stays {rms:.1f} times the spectral noise from "
                        "the records' (the records cannot support a calibration of the "
-                       f"assembly behind a housing){_left_out_words(fit)}")
+                       f"assembly behind a housing){_left_out_words(fit, st)}")
         else:
-            tp_note = f"; no transfer path: {fit.note}"
+            tp_note = f"; no transfer path: {fit.note}{_left_out_words(fit, st)}"
 
     visible = [(m, r) for m, r in zip((w[0] for w in windows), owner, strict=True)]
     if not windows:
@@ -379,13 +379,14 @@ def _estimates(plan, case, s_hat, post, sig, settings: CalibrationSettings
     return estimates
 
 
-def _left_out_words(fit) -> str:
-    """The housing modes a joint fit left out (``TransferFit.left_out``), in words."""
+def _left_out_words(fit, settings: CalibrationSettings) -> str:
+    """The housing modes the fit left out (``TransferFit.left_out``), in words."""
     if not fit.left_out:
         return ""
-    return ("; left out of the path: " + ", ".join(
-        f"a mode at {f:.0f} Hz that the joint fit damped to zeta {z:.3f}"
-        for f, z in fit.left_out) + " (like no housing: a misfit of the model)")
+    return (f"; left out of the path (damped beyond "
+            f"{settings.transfer_max_fitted_damping_ratio:g}, too broad for a housing mode: "
+            "taken for the model's misfit): " + ", ".join(
+                f"{f:.0f} Hz (zeta {z:.3f})" for f, z in sorted(fit.left_out)))
 
 
 def _transfer_result(case, plan, fit, sig, names, records, idents, nominal_modes,
@@ -399,7 +400,7 @@ def _transfer_result(case, plan, fit, sig, names, records, idents, nominal_modes
         verdict += (f"; {n_held} combination(s) of the assembly's parameters that the "
                     "records inform less than the prior are held at the prior (fitted "
                     "behind a housing, the model's own misfit would bend them)")
-    verdict += _left_out_words(fit)
+    verdict += _left_out_words(fit, settings)
     verdict += poor_fit_words(math.sqrt(fit.chi2 / max(1, fit.n_data)), "",
                               settings=settings)
     created = _dt.datetime.now(_dt.UTC).isoformat(timespec="seconds")

@@ -152,7 +152,7 @@ class CalibrationSettings:
     #: ... physics: and its damping ratio is below this (lightly damped: a structure, not
     #: a bearing mode, whose contact and support damping give ~0.03-0.15).
     transfer_max_damping_ratio: float = 0.05
-    #: physics: a kept mode that the joint fit with the assembly leaves damped beyond
+    #: tuned: a kept mode that the joint fit with the assembly leaves damped beyond
     #: this is dropped and the rest fitted again (1.5 times the limit above: kept modes
     #: settled at most at 0.057 on the housing benchmark's tuning stream, while modes
     #: that soak up the assembly's misfit ran to 0.2, the bound below).

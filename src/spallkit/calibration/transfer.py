@@ -32,7 +32,10 @@ A baseline seen through a housing determines only a few combinations of the asse
 (those that move the bearing modes' frequencies and damping); fitted over the whole band,
 the model's own misfit would bend the others far from the truth. Where a path is kept,
 the assembly's directions that the records inform less than the prior are held at the
-prior, with its spread (``TransferFit.held``; ``settings.transfer_hold_*``).
+prior, with its spread (``TransferFit.held``; ``settings.transfer_hold_*``). A mode that
+the fits with the assembly leave damped beyond ``transfer_max_fitted_damping_ratio`` is too
+broad for a housing's: it shapes a slope of the assembly's misfit, so it is left out and
+the rest fitted again (``TransferFit.left_out``; the verdict says so).
 """
 
 from __future__ import annotations
@@ -315,26 +318,29 @@ def fit_transfer_path(records: Sequence[Signal], case: Case, plan: FitPlan,
         finally:
             data_weight[0] = weight
 
+    def broad(x) -> np.ndarray:
+        """Which modes of ``x`` are damped beyond ``transfer_max_fitted_damping_ratio``."""
+        return np.exp(x[n_s:].reshape(-1, 3)[:, 1]) > st.transfer_max_fitted_damping_ratio
+
     def without_broad(x):
-        """The fit again without the modes that the joint fits left damped beyond
+        """The fit again without the modes that the fits left damped beyond
         ``settings.transfer_max_fitted_damping_ratio`` (a hump that broad, of half-power
-        width ``2 zeta f``, shapes a slope of the assembly's misfit, not a resonance of
-        the housing, and a mode kept for it would be written to the case file), and
-        their ``(frequency_hz, damping_ratio)``."""
-        modes = x[n_s:].reshape(-1, 3)
-        broad = np.exp(modes[:, 1]) > st.transfer_max_fitted_damping_ratio
-        if not broad.any():
-            return x, ()
-        out = tuple((math.exp(m[0]), math.exp(m[1])) for m in modes[broad])
-        rest = modes[~broad]
-        if rest.size:
-            lower = np.concatenate([lo_s, _mode_bounds(rest.ravel(), 0, st)])
-            upper = np.concatenate([hi_s, _mode_bounds(rest.ravel(), 1, st)])
-            x = solve(np.concatenate([x[:n_s], rest.ravel()]), lower, upper,
+        width ``2 zeta f``, shapes a slope of the assembly's misfit rather than a
+        resonance of the housing, and a mode kept for it would be written to the case
+        file), until none is left; and their ``(frequency_hz, damping_ratio)``. Where
+        every mode goes, the fit is the assembly's alone."""
+        out = []
+        while x.size > n_s and broad(x).any():
+            modes = x[n_s:].reshape(-1, 3)
+            out += [(math.exp(m[0]), math.exp(m[1])) for m in modes[broad(x)]]
+            rest = modes[~broad(x)].ravel()
+            if not rest.size:
+                return x_without.copy(), tuple(out)
+            lower = np.concatenate([lo_s, _mode_bounds(rest, 0, st)])
+            upper = np.concatenate([hi_s, _mode_bounds(rest, 1, st)])
+            x = solve(np.concatenate([x[:n_s], rest]), lower, upper,
                       max_nfev=st.transfer_max_joint_nfev).x
-        else:
-            x = x[:n_s].copy()
-        return x, out
+        return x, tuple(out)
 
     x, chi2, note = greedy(x)
     if retry and chi2 / max(1, n_data - x.size) > st.transfer_retry_reduced_chi2 and n_s:
@@ -347,9 +353,7 @@ def fit_transfer_path(records: Sequence[Signal], case: Case, plan: FitPlan,
     if left_out:
         chi2 = float(np.sum(data_residual(x) ** 2))
         if x.size == n_s:
-            note = ("the joint fit damped every mode found like no housing (" + ", ".join(
-                f"{f:.0f} Hz, zeta {z:.3f}" for f, z in left_out) + "): a misfit of the "
-                "model, not a resonance")
+            note = "every mode found was too broad for a housing mode"
     keep = x.size > n_s and not chi2_without < st.transfer_min_chi2_gain * chi2
     if keep:
         # neighbouring lines' residuals are correlated (the window's leakage, and the
@@ -362,8 +366,9 @@ def fit_transfer_path(records: Sequence[Signal], case: Case, plan: FitPlan,
                 and chi2 <= st.poor_fit_rms ** 2 * max(1, n_data)):
             x_held = hold_undetermined(x)
             chi2_held = float(np.sum(data_residual(x_held) ** 2))
-            if chi2_without < st.transfer_min_chi2_gain * chi2_held:
-                held[0] = np.zeros((0, n_s))  # held, the housing would not pay: unheld
+            if (chi2_without < st.transfer_min_chi2_gain * chi2_held
+                    or broad(x_held).any()):  # the housing would not pay, or a mode
+                held[0] = np.zeros((0, n_s))  # turns broad: unheld
             else:
                 x, chi2 = x_held, chi2_held
     # the posterior covariance (Gauss-Newton, Birge-inflated), for the path and the assembly
@@ -388,7 +393,7 @@ def fit_transfer_path(records: Sequence[Signal], case: Case, plan: FitPlan,
     if x.size == n_s:
         return TransferFit(None, x[:n_s], std[:n_s], j_data[:, :n_s], chi2, n_data,
                            chi2_without, note or "no housing mode stands out of the model's "
-                           "spectrum", shown)
+                           "spectrum", shown, left_out=left_out)
     path = TransferPath.from_log_modes(x[n_s:])
     m_std = std[n_s:].reshape(-1, 3)[np.argsort(np.exp(x[n_s:].reshape(-1, 3)[:, 0]))]
     path = TransferPath(

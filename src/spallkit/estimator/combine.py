@@ -149,9 +149,12 @@ def combine_estimates(results: Sequence[EstimateResult], *, spacing_rad: float,
     top = max(max(c.extent_rad for c in results[i].candidates if c.feasible) for i in used)
     grid = np.arange(0.0, top + 6 * max(results[i].extent_std_rad for i in used),
                      GRID_STEP_RAD)
-    common = settings.extent_floor_std_rad
-    if races == ["inner"]:  # the inner race's own model error is common to its records too
-        common = math.hypot(common, settings.inner_model_std_rad)
+    # the model's own error is common to the records too: the inner race's, and its
+    # timing through the case's transfer path (EstimateResult.model_std_rad)
+    own = max(getattr(results[i], "model_std_rad", 0.0) for i in used)
+    if races == ["inner"]:
+        own = max(own, settings.inner_model_std_rad)
+    common = math.hypot(settings.extent_floor_std_rad, own)
     logs = np.array([_log_likelihood(results[i], grid, common) for i in used])
     # the Birge ratio of the records' answers about their weighted mean
     best = np.array([results[i].extent_rad for i in used])

@@ -358,6 +358,7 @@ def _stage_two(model: ForwardModel, s1: Stage1Result, signal: Signal, depth_m: f
         mm_per_rad=model.arc_length_m(1.0) * 1e3,
         # one spread for all candidates (what a combination of records reads): the wider
         extent_std_rad=max(verdict.std_rad, other.extent_std_rad) if alt else verdict.std_rad,
+        model_std_rad=model.model_std_rad(),
         views=views, excerpt=excerpt)
 
 

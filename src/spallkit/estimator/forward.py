@@ -262,7 +262,10 @@ class ForwardModel:
     def model_std_rad(self) -> float:
         """The model's own error of an extent, rad: the inner race's
         (``inner_model_std_rad``), and its timing through the case's transfer path
-        (``inner_path_model_std_rad``), in quadrature; none on the outer race."""
+        (``inner_path_model_std_rad``), in quadrature; none on the outer race. (A path
+        fitted on the record itself, :mod:`spallkit.estimator.housing`, is also the case's
+        here; the caller adds its own ``housing_model_std_rad``. The inner race takes no
+        such path by default: ``housing_races``.)"""
         if self.race != "inner":
             return 0.0
         path = self.settings.inner_path_model_std_rad if (

@@ -7,17 +7,21 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass, field
+from typing import TYPE_CHECKING
 
 from ..model.transfer import TransferPath
-from .search import Candidate
 from .stage1 import EventTiming, FaultEvidence
 from .verdict import BELOW_RESOLUTION
+
+if TYPE_CHECKING:  # the annotation only: the answer does not need the search's machinery
+    from .search import Candidate
 
 
 @dataclass(frozen=True)
 class EstimateResult:
-    """What :func:`estimate_defect` found, in SI units; ``extent_rad`` is None when no
-    fault is seen. ``to_dict()`` gives degrees, millimetres and micrometres."""
+    """What :func:`~spallkit.estimator.estimate.estimate_defect` found, in SI units;
+    ``extent_rad`` is None when no fault is seen. ``to_dict()`` gives degrees, millimetres
+    and micrometres."""
 
     success: bool
     message: str
@@ -59,6 +63,11 @@ class EstimateResult:
     #: spread of the extent around each candidate in the interval's mixture, rad (for
     #: combining records: :mod:`spallkit.estimator.combine`)
     extent_std_rad: float | None = None
+    #: the part of that spread that is the model's own and common to every record of
+    #: the machine's case (the race's, and its timing through the case's transfer path:
+    #: :meth:`~spallkit.estimator.forward.ForwardModel.model_std_rad`), rad; no
+    #: combination of records removes it
+    model_std_rad: float = 0.0
     #: for the record-versus-model view: ``(candidate, synthesized Features)`` of the
     #: chosen candidate and the runner-up (``estimate_defect(..., keep_views=True)``)
     views: tuple = field(default=(), repr=False)

@@ -107,11 +107,12 @@ def judge(extents_rad: np.ndarray, probabilities: np.ndarray, *, spacing_rad: fl
     timing does not separate the branches there; ``caveat``: another reason not to trust
     the posterior, in words ("" for none: e.g. too few passes, or a calibration the
     record contradicts). Neither gives a "sized" answer. ``model_std_rad``: a
-    further spread of the model's own, in quadrature (the inner race's,
-    ``inner_model_std_rad``). ``other_std_rad``: per candidate, the spread of candidates
-    that another model scored (finite; NaN for this model's own), for a posterior over
-    the candidates of two models (a calibration the record does not confirm, and the
-    same assembly with its frequencies free).
+    further spread of the model's own, in quadrature (the race's and its transfer path's,
+    :meth:`~spallkit.estimator.forward.ForwardModel.model_std_rad`, and a housing fitted
+    on the record's, ``housing_model_std_rad``). ``other_std_rad``: per candidate, the
+    spread of candidates that another model scored (finite; NaN for this model's own),
+    for a posterior over the candidates of two models (a calibration the record does not
+    confirm, and the same assembly with its frequencies free).
     """
     st, s = settings, spacing_rad
     own = st.close_extent_std_rad if timing_std_rad is None else math.hypot(
