@@ -76,8 +76,8 @@ class TransferFit:
     #: the assembly's directions held at the prior, rows of unit vectors in the
     #: prior-whitened log factors ``(log_factors - mean) / sigma``: ``(n_held, n_free)``
     held: np.ndarray | None = None
-    #: ``(frequency_hz, damping_ratio)`` of the modes left out after the joint fit damped
-    #: them like no housing (``transfer_max_fitted_damping_ratio``)
+    #: ``(frequency_hz, damping_ratio)`` of the modes left out as too broad for a housing
+    #: mode once fitted with the assembly (``transfer_max_fitted_damping_ratio``)
     left_out: tuple = ()
 
 
@@ -330,10 +330,10 @@ def fit_transfer_path(records: Sequence[Signal], case: Case, plan: FitPlan,
         file), until none is left; and their ``(frequency_hz, damping_ratio)``. Where
         every mode goes, the fit is the assembly's alone."""
         out = []
-        while x.size > n_s and broad(x).any():
+        while x.size > n_s and (b := broad(x)).any():
             modes = x[n_s:].reshape(-1, 3)
-            out += [(math.exp(m[0]), math.exp(m[1])) for m in modes[broad(x)]]
-            rest = modes[~broad(x)].ravel()
+            out += [(math.exp(m[0]), math.exp(m[1])) for m in modes[b]]
+            rest = modes[~b].ravel()
             if not rest.size:
                 return x_without.copy(), tuple(out)
             lower = np.concatenate([lo_s, _mode_bounds(rest, 0, st)])
