@@ -249,12 +249,17 @@ class ForwardModel:
             out[ch] = self._background_cache[key]
         return out
 
+    @property
+    def inner_through_path(self) -> bool:
+        """An inner-race model seen through the case's transfer path: its timed events
+        carry the housing's ring-down (:meth:`timing_caveat`, :meth:`model_std_rad`)."""
+        return self.race == "inner" and self.case.transfer_path is not None
+
     def timing_caveat(self) -> str:
         """Why the record's timed events may not be the defect's own, in words, or "":
         an inner-race defect seen through the case's transfer path
         (``settings.inner_through_path_unsized``)."""
-        if (self.race == "inner" and self.case.transfer_path is not None
-                and self.settings.inner_through_path_unsized):
+        if self.inner_through_path and self.settings.inner_through_path_unsized:
             return ("an inner-race defect seen through the housing's transfer path, whose "
                     "ring-down can move the timed entry and exit")
         return ""
@@ -268,8 +273,7 @@ class ForwardModel:
         such path by default: ``housing_races``.)"""
         if self.race != "inner":
             return 0.0
-        path = self.settings.inner_path_model_std_rad if (
-            self.case.transfer_path is not None) else 0.0
+        path = self.settings.inner_path_model_std_rad if self.inner_through_path else 0.0
         return math.hypot(self.settings.inner_model_std_rad, path)
 
     def offset_std_rad(self) -> float:
